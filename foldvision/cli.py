@@ -1,0 +1,87 @@
+"""The ``foldvision`` command: the only place that parses arguments and sets up logging."""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+log = logging.getLogger("foldvision")
+
+
+def _cmd_theory(args: argparse.Namespace) -> int:
+    from .theory.tables import PAPER, threshold_values, write_theory_tables
+
+    values = threshold_values(args.n)
+    labels = {
+        "delta_minus": "delta_- / l   (flip: end force vanishes)",
+        "b_minus": "b_- / l",
+        "H_minus": "H_- / l",
+        "delta_plus": "delta_+ / l   (end arrives flat)",
+        "b_plus": "b_+ / l",
+        "delta_star": "delta_* / l   (largest enclosed volume)",
+        "V_star": "V_* / (l^2 w)",
+        "mu_flip": "mu above which only the flip occurs",
+        "delta_slip_mu_0.28": "delta_slip(mu = 0.28) / l",
+        "fold_length_min": "sheet per fold, shortest / l",
+        "fold_length_max": "sheet per fold, longest / l",
+        "speed_prefactor": "unfolding speed scaling v / sqrt(g l)",
+        "delta_limit_point": "largest gap on the family / l (not physical)",
+        "b_max_family": "largest free length on the family / l",
+    }
+    print(f"{'quantity':48s} {'foldvision':>16s} {'paper':>7s}")
+    for key, label in labels.items():
+        paper = PAPER.get(key)
+        print(f"{label:48s} {values[key]:16.10f} {'' if paper is None else f'{paper:7.2f}'}")
+    if args.write:
+        for p in write_theory_tables(args.write, n=args.n):
+            print(f"wrote {p}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if args.what == "theory":
+        from .bench.theory import main as bench_main
+    else:  # pragma: no cover - argparse restricts the choices
+        raise SystemExit(f"unknown benchmark {args.what!r}")
+    bench_main(out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = argparse.ArgumentParser(prog="foldvision", description=(
+        "Measure soft folds of thin elastic sheets from side-view frames and hold them "
+        "against the heavy-elastica theory."))
+    p.add_argument("--version", action="version", version=f"foldvision {__version__}")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("theory", help="print the theory's thresholds beside the paper's values")
+    t.add_argument("--write", metavar="DIR", type=Path,
+                   help="also write fold_branch.csv and thresholds.json to DIR (e.g. theory/)")
+    t.add_argument("--n", type=int, default=64, help="Chebyshev intervals (default 64)")
+    t.set_defaults(func=_cmd_theory)
+
+    b = sub.add_parser("bench", help="error against run time benchmarks")
+    b.add_argument("what", choices=["theory"], help="which benchmark")
+    b.add_argument("--out", default="bench_out", help="folder for the table and plot")
+    b.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"foldvision: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
