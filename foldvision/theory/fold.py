@@ -263,8 +263,8 @@ def solve_fold(*, delta: float | None = None, b: float | None = None,
     --------
     >>> from foldvision.theory import solve_fold
     >>> f = solve_fold(delta=1.8)
-    >>> f.is_fold, round(f.H, 3)
-    (True, 1.001)
+    >>> f.is_fold, round(f.H, 4), round(f.b, 4)
+    (True, 0.9495, 4.0892)
     """
     given = {k: v for k, v in (("delta", delta), ("b", b), ("end_angle", end_angle)) if v is not None}
     if len(given) != 1:
