@@ -266,3 +266,24 @@ def test_committed_tables_match_the_code():
         assert a["label"] == b["label"] and a["regime"] == b["regime"]
         for k in ("end_angle_deg", "b", "delta", "H", "area", "n_x", "n_y_end"):
             assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-9, abs=1e-10), (k, a)
+
+
+# --- finite thickness: the end rests on the lower layer's top surface --------------------
+
+@pytest.mark.parametrize("e", [0.005, 0.03])
+def test_raised_end_obeys_its_first_integral(e):
+    """With the end at height e (in l_eg), the first integral at s = 1 reads
+    n_y(1) sin(theta_1) - n_x (1 - cos(theta_1)) = e (forces in B / l_eg^2)."""
+    f = T.solve_fold(delta=1.7, end_height=e)
+    assert f.success and f.is_fold
+    assert f.y[-1] == pytest.approx(e, abs=1e-12) and -f.x[-1] == pytest.approx(1.7, abs=1e-11)
+    lhs = f.n_y_end * math.sin(f.end_angle) - f.n_x * (1 - math.cos(f.end_angle))
+    assert lhs == pytest.approx(e, rel=1e-7)
+    assert f.friction_ratio == pytest.approx(abs(f.n_x) / f.n_y_end)
+
+
+def test_raised_end_tends_to_the_thin_fold():
+    thin, thick = T.solve_fold(delta=1.7), T.solve_fold(delta=1.7, end_height=1e-7)
+    assert thick.b == pytest.approx(thin.b, abs=1e-6) and thick.H == pytest.approx(thin.H, abs=1e-6)
+    with pytest.raises(ValueError, match="end_height"):
+        T.solve_fold(delta=1.7, end_height=-0.1)

@@ -12,8 +12,14 @@ row 0                 theta(0) = 0           (leaves the table tangentially)
 row 1                 theta'(0) = 0          (no moment at the lift-off point)
 row 2                 theta'(1) = 0          (no moment at the free end)
 rows 3 .. n + 1       theta'' + n_y cos(theta) - n_x sin(theta) = 0 at interior nodes
-row n + 2             y(1) = integral sin(theta) = 0   (the end is on the lower layer)
+row n + 2             y(1) = integral sin(theta) = e / b   (the end is on the lower layer)
 ====================  =========================================================
+
+``e`` (``end_height``, in l_eg) is 0 in the thin-sheet theory of the paper. A sheet of
+thickness t rests its end on the lower layer's top surface, one thickness above that
+layer's centreline (from which heights are measured): e = t / l_eg. It matters at the
+percent level for thick elastomers (t / l_eg ~ 0.05) and is what the synthetic scenes
+render, so that their truth is an exact equilibrium.
 
 x(0) = y(0) = 0 hold by construction (x, y are integrals from s = 0). One more row closes
 the system and chooses the member of the one-parameter family: a given gap, a given free
@@ -30,7 +36,7 @@ from ._chebyshev import ChebGrid
 NX, NY1, BETA = -3, -2, -1  # positions of the scalar unknowns at the end of u
 
 
-def core_residual(grid: ChebGrid, u: np.ndarray) -> np.ndarray:
+def core_residual(grid: ChebGrid, u: np.ndarray, end_height: float = 0.0) -> np.ndarray:
     th = u[:-3]
     n_x, n_y1, beta = u[NX], u[NY1], u[BETA]
     n_y = n_y1 - beta * (1.0 - grid.s)
@@ -40,7 +46,7 @@ def core_residual(grid: ChebGrid, u: np.ndarray) -> np.ndarray:
     r[2] = grid.D[-1] @ th
     ode = grid.D2 @ th + n_y * np.cos(th) - n_x * np.sin(th)
     r[3 : grid.n + 2] = ode[1:-1]
-    r[grid.n + 2] = grid.w @ np.sin(th)
+    r[grid.n + 2] = grid.w @ np.sin(th) - end_height / np.cbrt(beta)
     return r
 
 
@@ -59,7 +65,7 @@ def _jacobian_template(n: int) -> np.ndarray:
     return J
 
 
-def core_jacobian(grid: ChebGrid, u: np.ndarray) -> np.ndarray:
+def core_jacobian(grid: ChebGrid, u: np.ndarray, end_height: float = 0.0) -> np.ndarray:
     th = u[:-3]
     n_x, n_y1, beta = u[NX], u[NY1], u[BETA]
     n = grid.n
@@ -73,6 +79,8 @@ def core_jacobian(grid: ChebGrid, u: np.ndarray) -> np.ndarray:
     J[3 : n + 2, NY1] = c[inner]
     J[3 : n + 2, BETA] = -(1.0 - grid.s[inner]) * c[inner]
     J[n + 2, : n + 1] = grid.w * c
+    if end_height:
+        J[n + 2, BETA] = end_height / (3.0 * beta * np.cbrt(beta))
     return J
 
 

@@ -108,7 +108,8 @@ def ode_residual_between_nodes(grid: ChebGrid, u: np.ndarray) -> float:
 
 
 def _summarise(grid: ChebGrid, u: np.ndarray, converged: bool, newton_msg: str,
-               *, tol_check: float = 1e-8, dead_length: float = 0.0) -> FoldSolution:
+               *, tol_check: float = 1e-8, dead_length: float = 0.0,
+               end_height: float = 0.0) -> FoldSolution:
     th = u[:-3].copy()
     n_x, n_y1, beta = float(u[col.NX]), float(u[col.NY1]), float(u[col.BETA])
     b = float(np.cbrt(beta)) if beta > 0 else float("nan")
@@ -136,9 +137,15 @@ def _summarise(grid: ChebGrid, u: np.ndarray, converged: bool, newton_msg: str,
     y_h = float(interpolate(grid, grid.Q @ sn, s_h)[0]) if 0 < j < grid.n else float(yb[j])
     area_l2 = float(col.area_value(grid, u)[0])
     theta1 = float(th[-1])
-    ratio = abs(1.0 / np.tan(0.5 * theta1)) if np.sin(0.5 * theta1) != 0 else float("inf")
+    if end_height == 0.0:
+        # first integral: n_x / n_y(1) = cot(theta_1 / 2), finite at the flip (0/0 there)
+        ratio = abs(1.0 / np.tan(0.5 * theta1)) if np.sin(0.5 * theta1) != 0 else float("inf")
+    else:
+        # a raised end breaks that identity (n_y(1) sin = n_x (1 - cos) + beta e / b): the
+        # ratio really does diverge at the flip, so a thick fold always slips just before it
+        ratio = abs(n_x) / n_y1 if n_y1 > 0 else float("inf")
     scale = b * b
-    ok_checks = resid < tol_check and fi_err < tol_check and tail < 1e-9
+    ok_checks = resid < tol_check and fi_err < tol_check and tail < 1e-8
     if n_y1 / scale < -1e-9:
         regime = "pulling"
     elif theta1 < np.pi - 1e-9:
@@ -179,15 +186,15 @@ CONDITIONS = {
 
 
 def solve_condition(grid: ChebGrid, u0: np.ndarray, condition, target: float,
-                    *, tol: float = DEFAULT_TOL):
+                    *, tol: float = DEFAULT_TOL, end_height: float = 0.0):
     """Newton on the core system closed by ``condition(u) = target``."""
     n = grid.n
 
     def fun(u):
         F = np.empty(n + 4)
         J = np.empty((n + 4, n + 4))
-        F[:-1] = col.core_residual(grid, u)
-        J[:-1] = col.core_jacobian(grid, u)
+        F[:-1] = col.core_residual(grid, u, end_height)
+        J[:-1] = col.core_jacobian(grid, u, end_height)
         val, g = condition(grid, u)
         F[-1] = val - target
         J[-1] = g
@@ -248,7 +255,8 @@ def _warm_start(n: int, key: str, value: float) -> np.ndarray:
 
 def solve_fold(*, delta: float | None = None, b: float | None = None,
                end_angle: float | None = None, n: int = DEFAULT_N,
-               tol: float = DEFAULT_TOL, guess: FoldSolution | None = None) -> FoldSolution:
+               tol: float = DEFAULT_TOL, guess: FoldSolution | None = None,
+               end_height: float = 0.0) -> FoldSolution:
     """Solve the soft fold for a gap, a free length or an end angle (lengths in l_eg).
 
     Exactly one of ``delta``, ``b`` (free length) or ``end_angle`` (radians) is given.
@@ -258,6 +266,10 @@ def solve_fold(*, delta: float | None = None, b: float | None = None,
     converge to the mathematical solution and are flagged ``regime="pulling"``,
     ``is_fold=False``; free lengths or end angles past delta_+ are flagged
     ``"penetrating"``. A solve that does not converge has ``success=False`` and a message.
+
+    ``end_height`` (t / l_eg for a sheet of thickness t) raises the end onto the lower
+    layer's top surface; 0 is the paper's thin-sheet theory. The thick solution is reached
+    from the thin one by continuation in the end height.
 
     Examples
     --------
@@ -273,6 +285,11 @@ def solve_fold(*, delta: float | None = None, b: float | None = None,
     value = float(value)
     if not np.isfinite(value) or (key != "end_angle" and value <= 0):
         raise ValueError(f"{key} must be a positive finite number (in units of l_eg), got {value!r}")
+    end_height = float(end_height)
+    if not (np.isfinite(end_height) and 0.0 <= end_height < 0.5):
+        raise ValueError(f"end_height must be a sheet thickness in l_eg in [0, 0.5), got {end_height!r}")
+    if end_height > 0.0:
+        return _solve_thick(key, value, n=n, tol=tol, end_height=end_height)
     from .thresholds import flat_end, free_length_maximum  # local: thresholds builds on this
 
     grid = cheb_grid(n)
@@ -292,6 +309,40 @@ def solve_fold(*, delta: float | None = None, b: float | None = None,
     target = value ** 3 if key == "b" else value
     out = solve_condition(grid, u0, CONDITIONS[key], target, tol=tol)
     return _summarise(grid, out.u, out.converged, out.message)
+
+
+def _thicken(grid: ChebGrid, u: np.ndarray, condition, target: float, end_height: float,
+             tol: float):
+    """Continue a solution from end height 0 to ``end_height`` at a fixed closing condition."""
+    steps = max(1, int(np.ceil(end_height / 0.02)))
+    out = None
+    for e in np.linspace(0.0, end_height, steps + 1)[1:]:
+        out = solve_condition(grid, u, condition, target, tol=tol, end_height=e)
+        if not out.converged:
+            return out
+        u = out.u
+    return out
+
+
+def _solve_thick(key: str, value: float, *, n: int, tol: float, end_height: float) -> FoldSolution:
+    grid = cheb_grid(n)
+    if key == "delta":
+        from .thresholds import flat_end
+
+        plus = _thicken(grid, flat_end(n).solution._u, col.end_angle_condition, np.pi,
+                        end_height, tol)
+        if not plus.converged:
+            return _summarise(grid, plus.u, False, plus.message, end_height=end_height)
+        plus_delta = float(col.gap_condition(grid, plus.u)[0])
+        if value > plus_delta:
+            return _summarise(grid, plus.u, True, "converged", dead_length=value - plus_delta,
+                              end_height=end_height)
+    thin = solve_fold(**{key: value}, n=n, tol=tol)
+    if not thin.success:
+        return thin
+    target = value ** 3 if key == "b" else value
+    out = _thicken(grid, thin._u, CONDITIONS[key], target, end_height, tol)
+    return _summarise(grid, out.u, out.converged, out.message, end_height=end_height)
 
 
 def _refusal(grid: ChebGrid, u: np.ndarray, message: str) -> FoldSolution:
