@@ -287,3 +287,13 @@ def test_raised_end_tends_to_the_thin_fold():
     assert thick.b == pytest.approx(thin.b, abs=1e-6) and thick.H == pytest.approx(thin.H, abs=1e-6)
     with pytest.raises(ValueError, match="end_height"):
         T.solve_fold(delta=1.7, end_height=-0.1)
+
+
+def test_slip_with_a_raised_end():
+    thin = T.slip(0.28)
+    thick = T.slip(0.28, end_height=0.01)
+    assert thick.success and thick.friction_ratio == pytest.approx(0.28, abs=1e-9)
+    assert thick.solution.y[-1] == pytest.approx(0.01, abs=1e-12)
+    # thickness adds a push that needs friction: the end slips earlier (at a larger gap)
+    assert thick.delta > thin.delta
+    assert T.slip(0.28, end_height=1e-7).delta == pytest.approx(thin.delta, abs=1e-5)

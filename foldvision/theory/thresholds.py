@@ -244,7 +244,17 @@ def slip_end_angle(mu: float) -> float:
     return 2.0 * np.pi - 2.0 * np.arctan2(1.0, mu)
 
 
-def slip(mu: float, n: int = DEFAULT_N) -> Threshold:
+def _friction_condition(mu: float):
+    """|n_x| = mu n_y(1) with n_x < 0 (the lower layer pushes the end away from the fold)."""
+    def condition(grid, u):
+        g = np.zeros_like(u)
+        g[col.NX] = 1.0
+        g[col.NY1] = mu
+        return u[col.NX] + mu * u[col.NY1], g
+    return condition
+
+
+def slip(mu: float, n: int = DEFAULT_N, *, end_height: float = 0.0) -> Threshold:
     """The gap at which an end with static friction ``mu`` starts to slip.
 
     Coming down from delta_+ the friction ratio grows from 0 to mu_flip at the flip; with
@@ -262,13 +272,21 @@ def slip(mu: float, n: int = DEFAULT_N) -> Threshold:
                                        "the fold flips (delta_-) before it can slip"})
     walk = _FamilyWalker(n, flat_end(n).solution._u)
     walk.move_to(slip_end_angle(mu))
-    return _threshold("slip", walk.solution())
+    if end_height == 0.0 or not walk.ok:
+        return _threshold("slip", walk.solution())
+    # a raised end (thickness): |n_x| = mu n_y(1) directly, continued from the thin slip
+    from .fold import _thicken
+
+    grid = cheb_grid(n)
+    out = _thicken(grid, walk.u, _friction_condition(mu), 0.0, end_height, 1e-12)
+    return _threshold("slip", _summarise(grid, out.u, out.converged, out.message,
+                                         end_height=end_height))
 
 
-def slip_gap(mu, n: int = DEFAULT_N):
+def slip_gap(mu, n: int = DEFAULT_N, *, end_height: float = 0.0):
     """delta_slip(mu) / l_eg, vectorised over mu (the flip gap where mu >= mu_flip)."""
     mus = np.atleast_1d(np.asarray(mu, dtype=float))
-    out = np.array([slip(m, n).delta for m in mus])
+    out = np.array([slip(m, n, end_height=end_height).delta for m in mus])
     return out if np.ndim(mu) else float(out[0])
 
 
