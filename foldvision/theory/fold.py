@@ -89,21 +89,33 @@ class FoldSolution:
         return {"s": s * self.b, "x": x, "y": y, "theta": th, "kappa": k}
 
 
+@lru_cache(maxsize=16)
+def _midpoint_operators(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodal values -> (values, second derivatives) at the n mid-points between nodes."""
+    grid = cheb_grid(n)
+    t_mid = -np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    V = _cheb.chebvander(t_mid, n)
+    d2 = np.array([np.pad(_cheb.chebder(np.eye(n + 1)[k], 2), (0, 2)) for k in range(n + 1)]).T
+    M0 = V @ grid.to_coef
+    M2 = 4.0 * V @ d2 @ grid.to_coef
+    for a in (M0, M2):
+        a.setflags(write=False)
+    return M0, M2
+
+
 def ode_residual_between_nodes(grid: ChebGrid, u: np.ndarray) -> float:
     """Max |theta'' + n_y cos(theta) - n_x sin(theta)| at the mid-points between the nodes.
 
-    The derivatives come from the Chebyshev coefficients of the interpolant (round-off
-    ~ n^2 eps) rather than from a differentiation matrix on a finer grid (~ n^4 eps), so
-    the number measures truncation error, not the way it was computed.
+    The operators go through the Chebyshev coefficients of the interpolant (round-off
+    ~ n^2 eps) rather than a differentiation matrix on a finer grid (~ n^4 eps), so the
+    number measures truncation error, not the way it was computed.
     """
     th = u[:-3]
     n_x, n_y1, beta = u[col.NX], u[col.NY1], u[col.BETA]
-    c = grid.to_coef @ th
-    t_mid = -np.cos(np.pi * (np.arange(grid.n) + 0.5) / grid.n)
-    th_m = _cheb.chebval(t_mid, c)
-    d2_m = 4.0 * _cheb.chebval(t_mid, _cheb.chebder(c, 2))
-    s_m = 0.5 * (1.0 + t_mid)
-    ode = d2_m + (n_y1 - beta * (1.0 - s_m)) * np.cos(th_m) - n_x * np.sin(th_m)
+    M0, M2 = _midpoint_operators(grid.n)
+    th_m = M0 @ th
+    s_m = 0.5 * (1.0 - np.cos(np.pi * (np.arange(grid.n) + 0.5) / grid.n))
+    ode = M2 @ th + (n_y1 - beta * (1.0 - s_m)) * np.cos(th_m) - n_x * np.sin(th_m)
     return float(np.max(np.abs(ode)))
 
 

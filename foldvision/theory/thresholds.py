@@ -73,7 +73,7 @@ class _FamilyWalker:
     a move costs two or three Newton iterations; moves longer than ``max_move`` are split.
     """
 
-    max_move = np.radians(15.0)
+    max_move = np.radians(25.0)
 
     def __init__(self, n: int, u: np.ndarray):
         self.n = n
@@ -270,8 +270,10 @@ def slip(mu: float, n: int = DEFAULT_N, *, end_height: float = 0.0) -> Threshold
         return Threshold(**{**fl.__dict__, "name": "slip",
                             "message": f"mu = {mu:g} >= mu_flip = {fl.friction_ratio:.6f}: "
                                        "the fold flips (delta_-) before it can slip"})
-    walk = _FamilyWalker(n, flat_end(n).solution._u)
-    walk.move_to(slip_end_angle(mu))
+    target = slip_end_angle(mu)
+    start = min((flat_end(n), fl), key=lambda t: abs(t.end_angle - target))
+    walk = _FamilyWalker(n, start.solution._u)
+    walk.move_to(target)
     if end_height == 0.0 or not walk.ok:
         return _threshold("slip", walk.solution())
     # a raised end (thickness): |n_x| = mu n_y(1) directly, continued from the thin slip
