@@ -65,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--n", type=int, default=64, help="Chebyshev intervals (default 64)")
     t.set_defaults(func=_cmd_theory)
 
+    from .synth.cli import add_parser as add_synth
+
+    add_synth(sub)
+
     b = sub.add_parser("bench", help="error against run time benchmarks")
     b.add_argument("what", choices=["theory"], help="which benchmark")
     b.add_argument("--out", default="bench_out", help="folder for the table and plot")
@@ -73,10 +77,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    raw = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(raw)
+    args.argv = raw
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
+        if args.command == "synth":
+            return int(args.func(args, args.argv) or 0)
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError) as exc:
         print(f"foldvision: error: {exc}", file=sys.stderr)
