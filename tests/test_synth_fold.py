@@ -81,7 +81,7 @@ def test_prescribed_unfolding_peak_and_closed_form_velocity():
 
 def test_unfold_scene_truth(tmp_path):
     im = Imaging(size=(240, 400), mm_per_px=15.0 / 55, noise_pct=0.5)
-    path = unfold_scene(tmp_path / "u", l_eg_mm=15.0, fps=1069.0, n_frames=40, thickness_mm=0.5,
+    path = unfold_scene(tmp_path / "u", l_eg_mm=15.0, fps=1069.0, n_frames=60, thickness_mm=0.5,
                         imaging=im, jitter_s=2e-6)
     scene = load_scene(path)
     truth = pd.read_csv(path / "truth.csv")
