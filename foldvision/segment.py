@@ -15,7 +15,7 @@ layer's centre in a column is (r_t + r_b) / 2; a robust straight-line fit throug
 of the columns where a band is present gives the substrate line and its tilt.
 
 Status (work in progress, not yet used by the pipeline): on 1280 x 1024 synthetic folds,
-`python /tmp/proto/seg_eval.py`-style checks give the baseline within 0.02-0.2 px for
+rendering folds with `foldvision.synth` and comparing with their truth gives the baseline within 0.02-0.2 px for
 0.8-9 px sheets in most cases, but 0.5-1.5 px off for some thin dark sheets and tilts (the
 loop's feet contaminate the column fits) and 5 px off for a 40 px bright band (the
 one-band model then fits the band's lower half); 90-150 ms per frame. Next: reject columns

@@ -45,6 +45,28 @@ def add_parser(sub) -> None:
     u.add_argument("--fps", type=float, default=1069.0)
     u.add_argument("--C", type=float, default=2.92, help="peak speed / sqrt(g l_eg)")
     u.add_argument("--jitter-s", type=float, default=0.0, help="timestamp jitter (writes timestamps.csv)")
+    s = p.add_argument_group("stack and cantilever")
+    s.add_argument("--folds", type=int, help="stack: fold count (side: U-turns; top: disc folds)")
+    s.add_argument("--view", choices=["side", "top"], default="side",
+                   help="stack: side view of a folded strip (--length-m) or top view of a "
+                        "folded disc (--radius-mm)")
+    s.add_argument("--fold-gaps", type=_floats,
+                   help="stack side: each U-turn's gap in l_eg, one or one per fold "
+                        "(default delta_+, ends arriving flat)")
+    s.add_argument("--radius-mm", type=float, help="stack top: the disc's radius")
+    s.add_argument("--rotation-deg", type=float,
+                   help="stack top: direction of the sector's axis (default: from the seed)")
+    s.add_argument("--apex-px", type=_floats, help="stack top: apex X,Y (default: centred)")
+    s.add_argument("--overhang-mm", type=_floats,
+                   help="cantilever: overhang length(s), comma-separated (one frame each)")
+    s.add_argument("--clamp-angle-deg", type=float, default=0.0,
+                   help="cantilever: clamp angle to the horizontal, positive up")
+    s.add_argument("--areal-weight", type=float,
+                   help="cantilever: weight per area, N/m^2 (default rho g h of the material)")
+    s.add_argument("--clamp-px", type=_floats,
+                   help="cantilever: clamp point X,Y in the image, drawn with a clamp block "
+                        "(default: at the image's edge)")
+    s.add_argument("--clamp-side", choices=["left", "right"], default="left")
     i = p.add_argument_group("imaging")
     i.add_argument("--size", type=_size, default=(720, 1280), help="HEIGHTxWIDTH")
     i.add_argument("--mm-per-px", type=float, default=0.2)
@@ -54,10 +76,14 @@ def add_parser(sub) -> None:
     i.add_argument("--tilt-deg", type=float, default=0.0)
     i.add_argument("--blur-px", type=float, default=0.7, help="optical PSF sigma")
     i.add_argument("--noise-pct", type=float, default=1.0, help="read noise, %% of contrast")
+    i.add_argument("--full-well", type=float, default=20000.0,
+                   help="electrons at full scale (shot noise); 0 turns shot noise off")
     i.add_argument("--exposure", type=float, default=0.5, help="shutter fraction (motion blur)")
     i.add_argument("--fibres", type=int, default=0)
     i.add_argument("--dust", type=int, default=0)
     i.add_argument("--shadow", type=float, default=0.0, help="shadow depth")
+    i.add_argument("--baseline-frac", type=float, default=0.8,
+                   help="row of the lower layer as a fraction of the height")
     i.add_argument("--dtype", choices=["uint8", "uint16"], default="uint8")
     i.add_argument("--colour", action="store_true", help="3-channel frames")
     p.set_defaults(func=run)
@@ -69,8 +95,10 @@ def run(args: argparse.Namespace, argv: list[str] | None = None) -> int:
     imaging = Imaging(size=args.size, mm_per_px=args.mm_per_px, thickness_px=args.thickness_px,
                       polarity=args.polarity, contrast=args.contrast, tilt_deg=args.tilt_deg,
                       psf_sigma_px=args.blur_px, noise_pct=args.noise_pct, exposure=args.exposure,
+                      full_well=args.full_well or None,
                       fibres=args.fibres, dust=args.dust, shadow_depth=args.shadow,
-                      dtype=args.dtype, channels=3 if args.colour else 1)
+                      dtype=args.dtype, channels=3 if args.colour else 1,
+                      baseline_frac=args.baseline_frac)
     material = None
     if args.youngs is not None or args.h_um is not None:
         if args.youngs is None or args.h_um is None:
