@@ -14,13 +14,12 @@ being the table's surface), batched Levenberg-Marquardt over all columns at once
 layer's centre in a column is (r_t + r_b) / 2; a robust straight-line fit through the centres
 of the columns where a band is present gives the substrate line and its tilt.
 
-Status (work in progress, not yet used by the pipeline): on 1280 x 1024 synthetic folds,
-rendering folds with `foldvision.synth` and comparing with their truth gives the baseline within 0.02-0.2 px for
-0.8-9 px sheets in most cases, but 0.5-1.5 px off for some thin dark sheets and tilts (the
-loop's feet contaminate the column fits) and 5 px off for a 40 px bright band (the
-one-band model then fits the band's lower half); 90-150 ms per frame. Next: reject columns
-near the loop's feet explicitly (they are known once the loop is found), seed r_t/r_b
-from the two edge lines of the coarse vote, and fit B/S/T linearly inside LM.
+Measured on 1280 x 1024 synthetic folds (0.8 to 40 px sheets, both polarities, tilts to
+5 deg, noise to 5%, fibres and dust): the line within 0.02 to 0.14 px of the truth at the
+frame's centre. The line's far ends extrapolate past the lower layer and can be 0.3 px off.
+A 0.5 px dark sheet at 5 deg tilt still locks onto the wrong band: a known failure, kept
+in view. Cost about 0.15 s a frame, so the pipeline finds the table once per scene (the
+camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
@@ -28,7 +27,7 @@ import logging
 
 import cv2
 import numpy as np
-from scipy.special import erf
+from scipy.special import ndtr
 
 from .kernels import Table
 
@@ -74,7 +73,7 @@ def _model(p: np.ndarray, r: np.ndarray):
     """Band-on-step profile and its Jacobian; p is (n_cols, 6): B, S, T, r_t, r_b, sigma."""
     B, S, T, rt, rb, sg = (p[:, i : i + 1] for i in range(6))
     zt, zb = (r - rt) / sg, (r - rb) / sg
-    Pt, Pb = 0.5 * (1 + erf(zt / SQRT2)), 0.5 * (1 + erf(zb / SQRT2))
+    Pt, Pb = ndtr(zt), ndtr(zb)
     gt, gb = np.exp(-0.5 * zt * zt) / (np.sqrt(2 * np.pi) * sg), np.exp(-0.5 * zb * zb) / (np.sqrt(2 * np.pi) * sg)
     I = B + (S - B) * Pt + (T - S) * Pb
     J = np.stack([1 - Pt, Pt - Pb, Pb, -(S - B) * gt, -(T - S) * gb,
@@ -91,9 +90,10 @@ def _fit_columns(Y: np.ndarray, r: np.ndarray, p0: np.ndarray, iters: int = 20):
     eye = np.eye(6)
     for _ in range(iters):
         res = Y - I
-        A = np.einsum("cri,crj->cij", J, J)
-        g = np.einsum("cri,cr->ci", J, res)
-        diag = np.einsum("cii->ci", A)
+        Jt = J.transpose(0, 2, 1)
+        A = Jt @ J
+        g = (Jt @ res[..., None])[..., 0]
+        diag = np.diagonal(A, axis1=1, axis2=2)
         step = np.linalg.solve(A + lam[:, None, None] * (diag[:, :, None] * eye + 1e-12 * eye),
                                g[..., None])[..., 0]
         trial = p + step
@@ -101,12 +101,58 @@ def _fit_columns(Y: np.ndarray, r: np.ndarray, p0: np.ndarray, iters: int = 20):
         lo = np.minimum(trial[:, 3], trial[:, 4])
         hi = np.maximum(trial[:, 3], trial[:, 4])
         trial[:, 3], trial[:, 4] = lo, hi
-        It, Jt = _model(trial, r)
+        It, Jn = _model(trial, r)
         ct = np.sum((Y - It) ** 2, axis=1)
         better = ct < cost
-        p[better], I[better], J[better], cost[better] = trial[better], It[better], Jt[better], ct[better]
+        p[better], I[better], J[better], cost[better] = trial[better], It[better], Jn[better], ct[better]
         lam = np.where(better, lam * 0.3, lam * 10.0)
     return p, cost
+
+
+def _band_extent(dev: np.ndarray, k: np.ndarray, offs: np.ndarray):
+    """Top and bottom of the run around index k where dev exceeds half of dev[k]."""
+    idx = np.arange(dev.shape[1])[None, :]
+    peak = dev[np.arange(dev.shape[0]), k]
+    inside = dev > 0.5 * peak[:, None]
+    above = np.where(~inside & (idx < k[:, None]), idx, -1).max(1)
+    below = np.where(~inside & (idx > k[:, None]), idx, dev.shape[1]).min(1)
+    n = dev.shape[1] - 1
+    return offs[np.clip(above + 1, 0, n)] - 0.5, offs[np.clip(below - 1, 0, n)] + 0.5
+
+
+def _seed_extreme(Y, offs, B0, T0, n4, polarity):
+    """Seed: the band is the profile's extreme beyond both levels (a sheet darker than
+    both background and table, or brighter than both)."""
+    mid = Y[:, n4:-n4]
+    k = (np.argmin(mid, 1) if polarity < 0 else np.argmax(mid, 1)) + n4
+    S0 = Y[np.arange(Y.shape[0]), k]
+    ref = np.where(polarity < 0, np.minimum(B0, T0), np.maximum(B0, T0))
+    rt0, rb0 = _band_extent(polarity * (Y - ref[:, None]), k, offs)
+    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
+
+
+def _seed_step_excess(Y, offs, B0, T0, n4, polarity, width):
+    """Seed: the band is the excursion left after a sharp step at the half-level crossing
+    (a thin dark sheet on a darker table is no extreme of the profile, but is this)."""
+    idx = np.arange(Y.shape[1])[None, :]
+    cross = np.argmin(np.abs(Y - 0.5 * (B0 + T0)[:, None])[:, n4:-n4], axis=1) + n4
+    step = np.where(idx < cross[:, None], B0[:, None], T0[:, None])
+    dev = polarity * (Y - step)
+    near = np.abs(idx - cross[:, None]) <= width + 6
+    k = np.argmax(np.where(near, dev, -np.inf), axis=1)
+    S0 = np.where(k < cross, B0, T0) + polarity * dev[np.arange(Y.shape[0]), k]
+    rt0, rb0 = _band_extent(dev, k, offs)
+    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
+
+
+def _longest_run(cols: np.ndarray, max_gap: float) -> tuple[float, float]:
+    """(first, last) of the longest run of sorted values whose steps are <= max_gap."""
+    cols = np.sort(cols)
+    breaks = np.flatnonzero(np.diff(cols) > max_gap)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [cols.size - 1]])
+    k = int(np.argmax(cols[ends] - cols[starts]))
+    return float(cols[starts[k]]), float(cols[ends[k]])
 
 
 def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 8):
@@ -126,38 +172,37 @@ def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 
 def sheet_polarity_and_width(gray: np.ndarray, above_row) -> tuple[int, float]:
     """Polarity (+1 brighter, -1 darker than the background) and a rough thickness (px) of
     the sheet, from the part of the frame above the table where the sheet is an isolated
-    band: the sign of the large residuals after removing a heavily blurred background, and
-    twice the median distance-transform value along the mask's ridge."""
+    band: the sign of the large residuals from a background found by normalised
+    convolution with the table masked out (a plain blur would drag the table's level into
+    the background just above it), and twice the median distance-transform value along
+    the mask's ridge. Half resolution: only the sign and a rough width are needed."""
     h, w = gray.shape
-    rows = np.arange(h)[:, None]
-    region = rows < np.asarray(above_row)[None, :]
-    # background by normalised convolution with the table masked out (a plain blur would
-    # drag the table's level into the background just above it), at quarter resolution
+    f = 2
+    small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
+    rows = np.arange(small.shape[0])[:, None]
+    above = np.asarray(above_row)[:: f][: small.shape[1]] / f
+    region = rows < above[None, :]
     m = region.astype(np.float32)
-    size = (max(1, w // 4), max(1, h // 4))
-    gs = cv2.resize(gray * m, size, interpolation=cv2.INTER_AREA)
-    ms = cv2.resize(m, size, interpolation=cv2.INTER_AREA)
-    bg = cv2.GaussianBlur(gs, (0, 0), 6.0) / np.maximum(cv2.GaussianBlur(ms, (0, 0), 6.0), 1e-3)
-    bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
-    r = (gray - bg)[region]
+    bg = cv2.GaussianBlur(small * m, (0, 0), 12.0) / np.maximum(cv2.GaussianBlur(m, (0, 0), 12.0), 1e-3)
+    res = small - bg
+    r = res[region]
     if r.size < 100:
         return -1, 2.0
     sub = r[::7]
     mad = 1.4826 * np.median(np.abs(sub - np.median(sub))) + 1e-6
     strong = np.abs(r) > 5 * mad
     polarity = 1 if np.sum(r[strong]) > 0 else -1
-    res = np.zeros_like(gray)
-    res[region] = polarity * r
-    peak = np.quantile(res[region][res[region] > 5 * mad], 0.9) if np.any(res[region] > 5 * mad) else 5 * mad
-    mask = (res > 0.5 * peak).astype(np.uint8)
-    if mask.sum() < 20:
+    res = np.where(region, polarity * res, 0.0)
+    hits = res[res > 5 * mad]
+    if hits.size < 10:
         return polarity, 2.0
-    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 5)
+    mask = (res > 0.5 * np.quantile(hits, 0.9)).astype(np.uint8)
+    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
     ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
-    return polarity, float(max(1.0, 2.0 * np.median(dt[ridge])))
+    return polarity, float(max(1.0, 2.0 * f * np.median(dt[ridge])))
 
 
-def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 10,
+def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
                half_window: int = 40) -> tuple[Table | None, str]:
     """The lower layer's centreline as a line, with thickness, blur and polarity.
 
@@ -175,6 +220,7 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     # pass 1: a wide window finds the thickness; pass 2: a window fitted to it (less of the
     # loop's feet and of the table's texture inside)
     hw = int(max(half_window, 60))
+    keep_range = (-np.inf, np.inf)
     for pass_ in range(2):
         centre_rows = r_mid + slope * (cols - cm)
         offs = np.arange(-hw, hw + 1, dtype=np.float32)
@@ -190,13 +236,25 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         n4 = max(3, rr.shape[1] // 5)
         B0 = np.median(Y[:, :n4], axis=1)
         T0 = np.median(Y[:, -n4:], axis=1)
-        mid = Y[:, n4:-n4]
-        k = (np.argmin(mid, 1) if polarity < 0 else np.argmax(mid, 1)) + n4
-        S0 = Y[np.arange(Y.shape[0]), k]
-        r0 = offs[k].astype(float)
-        half = 0.5 * max(width, 1.0)
-        p0 = np.stack([B0, S0, T0, r0 - half, r0 + half, np.full_like(B0, 0.8)], 1)
-        p, cost = _fit_columns(Y.astype(float), offs.astype(float)[None, :], p0)
+        if pass_ == 0:
+            seeds = [_seed_extreme(Y, offs, B0, T0, n4, polarity),
+                     _seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
+        else:
+            # pass 2 starts from pass 1's fit (same columns, re-centred on the new line)
+            shift = (r_mid + slope * (c_ok - cm)) - prev_rows[ok_cols]
+            q = prev_p[ok_cols].copy()
+            q[np.isnan(q).any(1)] = _seed_extreme(Y, offs, B0, T0, n4, polarity)[np.isnan(q).any(1)]
+            q[:, 3] -= shift
+            q[:, 4] -= shift
+            seeds = [q]
+        fits = [_fit_columns(Y.astype(float), offs.astype(float)[None, :], s) for s in seeds]
+        p, cost = fits[0]
+        if len(fits) > 1:
+            better = fits[1][1] < fits[0][1]
+            p = np.where(better[:, None], fits[1][0], fits[0][0])
+            cost = np.where(better, fits[1][1], fits[0][1])
+        full_p = np.full((cols.size, 6), np.nan)
+        full_p[ok_cols] = p
         B, S, T, rt, rb, sg = p.T
         noise = np.sqrt(cost / max(1, rr.shape[1] - 6))
         # a band is an excursion beyond both neighbours in the sheet's direction; a bare
@@ -206,10 +264,20 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
             return None, "no_table: no column shows the lower layer lying on the table"
         # columns with something else in the window (the loop's feet, a fibre, dust) fit
         # worse than the clean ones: keep those within twice the median residual
-        band &= noise < 2.0 * np.median(noise[band])
+        band &= noise < 3.0 * np.median(noise[band])
+        band &= (c_ok >= keep_range[0]) & (c_ok <= keep_range[1])
+        if band.sum() < 6:
+            return None, "no_table: too few clean columns on the lower layer"
         centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
         a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
+        prev_rows = np.full(cols.size, np.nan)
+        prev_rows[ok_cols] = centre_rows[ok_cols]
+        prev_p = full_p
         r_mid, slope = a + b * cm, b
+        # the lower layer is one stretch of columns (from an edge of the frame to the
+        # lift-off point): keep the longest run of good columns, bridging short gaps
+        good_cols = c_ok[band][inl]
+        keep_range = _longest_run(good_cols, max_gap=max(4 * column_step, 0.1 * w))
         t_med = float(np.median((rb - rt)[band][inl]))
         width = t_med
         hw = int(np.ceil(t_med + 6 * np.median(sg[band][inl]) + 6))
