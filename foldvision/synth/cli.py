@@ -100,9 +100,9 @@ def run(args: argparse.Namespace, argv: list[str] | None = None) -> int:
                       dtype=args.dtype, channels=3 if args.colour else 1,
                       baseline_frac=args.baseline_frac)
     material = None
-    if args.youngs is not None or args.h_um is not None:
-        if args.youngs is None or args.h_um is None:
-            raise ValueError("a material needs both --E and --h-um")
+    if args.youngs is not None:
+        if args.h_um is None:
+            raise ValueError("a material needs its thickness too: give --h-um with --E")
         material = Material(args.youngs, args.h_um * 1e-6, args.rho, args.nu, args.width_m,
                             args.length_m)
     command = command_line(argv) if argv is not None else None
