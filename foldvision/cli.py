@@ -49,6 +49,58 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Bar:
+    """A one-line progress bar on stderr (only on a terminal; otherwise log lines do)."""
+
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.stream, self.width, self.shown = stream, width, -1
+
+    def __call__(self, done: int, total: int) -> None:
+        filled = self.width * done // max(total, 1)
+        if filled == self.shown and done != total:
+            return                       # redraw only when the bar grows
+        self.shown = filled
+        self.stream.write(f"\ranalyze [{'#' * filled}{'.' * (self.width - filled)}] "
+                          f"{done}/{total} frames")
+        if done == total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from .pipeline import plan_scene, read_frames, run_scene
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    if args.plan:
+        frames = read_frames(scene)
+        timed = bool(scene.camera.fps or scene.camera.timestamps or frames.is_video)
+        print(plan_scene(scene, overlays=args.overlays, n_frames=len(frames), timed=timed)
+              .describe())
+        return 0
+    if args.out is None:
+        raise ValueError("analyze needs --out DIR (the folder for the results), or --plan")
+    bar = _Bar() if sys.stderr.isatty() else None
+    plog = logging.getLogger("foldvision.pipeline")
+    level = plog.level
+    if bar is None and plog.getEffectiveLevel() > logging.INFO:
+        plog.setLevel(logging.INFO)  # no terminal for a bar: the progress log lines report it
+    try:
+        result = run_scene(scene, args.out, jobs=args.jobs, overlays=args.overlays,
+                           progress=bar, command=" ".join(["foldvision", *args.argv]))
+    except OSError as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        print(f"foldvision: error: could not write the results: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        plog.setLevel(level)
+    frames = result.summary["frames"]
+    counts = ", ".join(f"{n} {s}" for s, n in frames["by_status"].items())
+    print(f"analyzed {frames['total']} frames ({counts}) -> {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -68,6 +120,20 @@ def build_parser() -> argparse.ArgumentParser:
     from .synth.cli import add_parser as add_synth
 
     add_synth(sub)
+
+    a = sub.add_parser("analyze", help="measure every frame of a scene", description=(
+        "Measure every frame of a scene into DIR: measurements.csv (one row per frame, with "
+        "its status), centerlines.csv, overlays/ and summary.json (written last: a folder "
+        "without it holds no complete result)."))
+    a.add_argument("scene", type=Path, help="scene folder (or its scene.toml)")
+    a.add_argument("--out", type=Path, metavar="DIR", help="folder for the results")
+    a.add_argument("--plan", action="store_true",
+                   help="print the stages this scene needs, and why, then exit")
+    a.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes (default 1; 0: every CPU)")
+    a.add_argument("--overlays", type=int, default=4, metavar="K",
+                   help="QA overlays to draw (default 4; 0: none)")
+    a.set_defaults(func=_cmd_analyze)
 
     b = sub.add_parser("bench", help="error against run time benchmarks")
     b.add_argument("what", choices=["theory"], help="which benchmark")

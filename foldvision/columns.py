@@ -1,0 +1,172 @@
+"""Column names of every table foldvision writes: one registry, so docs and code cannot drift.
+
+The pipeline, the report and the README all take their column names from here (as trackpy
+takes its position columns from ``default_pos_columns``). Every name carries its unit as a
+suffix (DESIGN.md, Outputs):
+
+======================  ===============================================================
+suffix                  unit
+======================  ===============================================================
+``_mm``, ``_mm2``,      millimetres, square and cubic millimetres
+``_mm3``
+``_s``, ``_m_s``        seconds, metres per second
+``_per_mm``             per millimetre (curvature)
+``_deg``                degrees
+``_px``                 image pixels (x = column, y = row, origin at the centre of pixel
+                        (0, 0)); kept only for QA, to find a point on the frame
+``_over_l``,            a length divided by l_eg (an area by l_eg^2)
+``_over_l2``
+======================  ===============================================================
+
+An uncertainty sits beside its value as ``<name>_err_<unit>`` (one sigma).
+
+Which columns a table has depends on what was asked for (``[outputs] want``) and what the
+scene gives (l_eg, the sheet's width, a clock), never on what the frames turned out to
+hold: a run whose every frame failed still has every column, and so does an empty table.
+
+>>> fold_columns({"H"}, l_eg=False, width=False, timed=False)
+['frame', 'file', 'status', 'message', 'H_mm', 'H_err_mm', 'table_tilt_deg', 'thickness_mm']
+>>> empty_table(CENTERLINE_COLUMNS).columns.tolist()
+['frame', 's_mm', 'x_mm', 'y_mm', 'theta', 'kappa_per_mm']
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column: its name, the Scene output it belongs to, when it exists, what it holds."""
+
+    name: str
+    doc: str
+    #: the ``[outputs] want`` entry that brings it in; None: every table of the kind has it
+    output: str | None = None
+    #: what else the scene must give: "l_eg" (a known l_eg), "width" (the sheet's width),
+    #: "timed" (fps, timestamps or a video); "" for nothing
+    needs: str = ""
+
+
+#: every per-frame table starts with these: every input frame has a row, and says why not
+FRAME = (
+    Column("frame", "frame index in the scene, from 0, in natural file order"),
+    Column("file", "the frame's file name (``clip.avi#12`` for a video frame)"),
+    Column("status", "``ok``, or a short reason the frame was not measured "
+                     "(``empty_file``, ``truncated``, ``size_mismatch``, ``kernel_error``, ...)"),
+    Column("message", "what went wrong, naming the file and what was expected; empty when ok"),
+    Column("t_s", "time of the frame (s): its timestamp, else index / fps", needs="timed"),
+)
+
+FOLD = (
+    Column("H_mm", "fold height: top of the centreline above the lower layer's centreline",
+           "H"),
+    Column("H_err_mm", "one-sigma uncertainty of H_mm", "H"),
+    Column("b_mm", "free length: arc length of the centreline between the two contacts", "b"),
+    Column("b_err_mm", "one-sigma uncertainty of b_mm", "b"),
+    Column("delta_mm", "gap: distance along the table between the two contacts", "delta"),
+    Column("delta_err_mm", "one-sigma uncertainty of delta_mm", "delta"),
+    Column("area_mm2", "area enclosed by the fold and the lower layer", "area"),
+    Column("area_err_mm2", "one-sigma uncertainty of area_mm2", "area"),
+    Column("volume_mm3", "enclosed volume: area_mm2 times the sheet's width", "area", "width"),
+    Column("volume_err_mm3", "one-sigma uncertainty of volume_mm3 (width taken as exact)",
+           "area", "width"),
+    Column("end_angle_deg", "tangent angle of the sheet at its end, in the table frame",
+           "end_angle"),
+    Column("dead_length_mm", "sheet lying flat on the lower layer past the touch-down point",
+           "contacts"),
+    Column("liftoff_x_px", "lift-off point, image column (QA)", "contacts"),
+    Column("liftoff_y_px", "lift-off point, image row (QA)", "contacts"),
+    Column("liftoff_err_mm", "one-sigma uncertainty of the lift-off point along the table",
+           "contacts"),
+    Column("touchdown_x_px", "touch-down point, image column (QA)", "contacts"),
+    Column("touchdown_y_px", "touch-down point, image row (QA)", "contacts"),
+    Column("touchdown_err_mm", "one-sigma uncertainty of the touch-down point along the table",
+           "contacts"),
+    Column("tip_x_px", "the sheet's end, image column (QA)", "contacts"),
+    Column("tip_y_px", "the sheet's end, image row (QA)", "contacts"),
+    Column("contact_method", "how the kernel located the contacts (its own name for it)",
+           "contacts"),
+    Column("table_tilt_deg", "tilt of the lower layer in the image; positive turns clockwise on "
+                             "screen (row grows with column), as synth.Camera.tilt_deg"),
+    Column("thickness_mm", "the sheet's apparent thickness across the lower layer"),
+    Column("H_over_l", "H_mm / l_eg", "H", "l_eg"),
+    Column("H_err_over_l", "H_err_mm / l_eg (the uncertainty of l_eg is not included)", "H",
+           "l_eg"),
+    Column("b_over_l", "b_mm / l_eg", "b", "l_eg"),
+    Column("b_err_over_l", "b_err_mm / l_eg", "b", "l_eg"),
+    Column("delta_over_l", "delta_mm / l_eg", "delta", "l_eg"),
+    Column("delta_err_over_l", "delta_err_mm / l_eg", "delta", "l_eg"),
+    Column("area_over_l2", "area_mm2 / l_eg^2", "area", "l_eg"),
+    Column("dead_length_over_l", "dead_length_mm / l_eg", "contacts", "l_eg"),
+)
+
+#: long format, one row per centreline point; x, y in the table frame (see the pipeline)
+CENTERLINE = (
+    Column("frame", "frame index, as in measurements.csv"),
+    Column("s_mm", "arc length from the lift-off point"),
+    Column("x_mm", "position along the table from the lift-off point, +x along +image column"),
+    Column("y_mm", "height above the lower layer's centreline (the theory's y = 0)"),
+    Column("theta", "tangent angle (radians) in the table frame"),
+    Column("kappa_per_mm", "curvature d theta / d s; NaN unless curvature was asked for"),
+)
+
+FRAME_COLUMNS = tuple(c.name for c in FRAME if not c.needs)
+CENTERLINE_COLUMNS = tuple(c.name for c in CENTERLINE)
+#: registry by kind, for the README and the report
+BY_KIND = {"fold": FRAME + FOLD}
+
+
+def err(name: str) -> str:
+    """The uncertainty column of a value column: ``H_mm`` -> ``H_err_mm``.
+
+    >>> err("H_mm"), err("area_mm2"), err("delta_over_l")
+    ('H_err_mm', 'area_err_mm2', 'delta_err_over_l')
+    """
+    for unit in ("_over_l2", "_over_l", "_mm3", "_mm2", "_mm", "_deg", "_m_s", "_s"):
+        if name.endswith(unit):
+            return name[: -len(unit)] + "_err" + unit
+    raise ValueError(f"column {name!r} carries no unit suffix; cannot name its uncertainty")
+
+
+def select(columns, wanted: set[str] | frozenset[str], *, l_eg: bool, width: bool,
+           timed: bool) -> list[str]:
+    """Names of ``columns`` that a table has for these outputs and this scene."""
+    have = {"": True, "l_eg": l_eg, "width": width, "timed": timed}
+    return [c.name for c in columns
+            if (c.output is None or c.output in wanted) and have[c.needs]]
+
+
+def fold_columns(wanted, *, l_eg: bool, width: bool, timed: bool) -> list[str]:
+    """Columns of a fold scene's ``measurements.csv``, in order.
+
+    ``wanted`` are the per-frame outputs measured (the plan's, requested ones and those
+    they imply); ``l_eg``, ``width`` and ``timed`` say whether the scene gives l_eg, the
+    sheet's width and a clock.
+    """
+    return select(FRAME + FOLD, set(wanted), l_eg=l_eg, width=width, timed=timed)
+
+
+def empty_table(columns) -> pd.DataFrame:
+    """A table with these columns and no rows (what "nothing measured" looks like)."""
+    return pd.DataFrame({name: pd.Series(dtype=_dtype(name)) for name in columns})
+
+
+def _dtype(name: str) -> str:
+    if name == "frame":
+        return "int64"
+    if name in ("file", "status", "message", "contact_method"):
+        return "object"
+    return "float64"
+
+
+def markdown(kind: str = "fold") -> str:
+    """The columns of a kind's ``measurements.csv`` as a Markdown table (README, report)."""
+    lines = ["| column | what | present when |", "| --- | --- | --- |"]
+    for c in BY_KIND[kind]:
+        when = [f"`{c.output}` is wanted"] if c.output else []
+        when += {"l_eg": ["l_eg is known"], "width": ["the width is known"],
+                 "timed": ["the frames have times"], "": []}[c.needs]
+        lines.append(f"| `{c.name}` | {c.doc} | {' and '.join(when) or 'always'} |")
+    return "\n".join(lines)
