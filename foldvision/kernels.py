@@ -24,6 +24,8 @@ class Table:
     blur_px: float         # Gaussian sigma of its edges
     polarity: int          # -1: sheet darker than the background, +1: brighter
     rms_px: float          # scatter of the per-column estimates about the line
+    levels: tuple = (NAN, NAN, NAN)        # background, sheet, table grey levels (medians)
+    layer_columns: tuple = (NAN, NAN)      # first and last column where the lower layer shows
 
     def height(self, xy: np.ndarray) -> np.ndarray:
         """Height above the line (px, positive up), perpendicular to it."""

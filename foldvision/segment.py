@@ -284,5 +284,8 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     cos_a = 1.0 / np.hypot(1.0, slope)
     table = Table(row0=float(a), slope=float(b), thickness_px=t_med * cos_a,
                   blur_px=float(np.median(sg[band][inl])) * cos_a, polarity=polarity,
-                  rms_px=float(np.sqrt(np.mean(res[inl] ** 2))))
+                  rms_px=float(np.sqrt(np.mean(res[inl] ** 2))),
+                  levels=(float(np.median(B[band][inl])), float(np.median(S[band][inl])),
+                          float(np.median(T[band][inl]))),
+                  layer_columns=(float(good_cols.min()), float(good_cols.max())))
     return table, "ok"

@@ -1,0 +1,160 @@
+"""Where the sheet touches: lift-off and touch-down, located from the shape near each.
+
+Per column near a contact, the grey profile is fitted with the picture the substrate fit
+already knows (levels, thickness, blur, table edge): a band at height c above the lower
+layer's centreline, plus the table edge, plus (on the tip side) the lower layer's own band.
+The amplitudes are linear; c is scanned. So the sheet's height is measured all the way
+down to the layer, where a centroid or a threshold would merge the two layers.
+
+Lift-off: the sheet leaves the flat layer tangentially with zero curvature, so near it
+v(u) = A x^3 + B x^4 + C x^5 (x = distance past the contact), v = 0 before. For each trial
+contact u0 the coefficients are a linear least-squares fit; u0 minimises the residual, and
+its uncertainty comes from the residual's curvature in u0 (a profile likelihood). No height
+threshold is involved: every point of the onset votes.
+
+Tip: the upper band's fitted amplitude drops from the sheet's to zero where the sheet ends;
+that step, located to sub-pixel precision, is the tip. An end resting flat on the layer
+(past delta_+) shows as a stretch at height ~t before the tip; its touch-down is then the
+mirror image of a lift-off, fitted the same way.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.special import ndtr
+
+from .kernels import Table
+
+
+def _band(r, c, t, s):
+    return ndtr((r - c + 0.5 * t) / s) - ndtr((r - c - 0.5 * t) / s)
+
+
+@dataclass(frozen=True)
+class ColumnHeights:
+    u: np.ndarray          # position along the table, px
+    v: np.ndarray          # fitted band height above the layer's centreline, px
+    amplitude: np.ndarray  # fitted band amplitude relative to the sheet's contrast
+    rms: np.ndarray        # fit residual per column
+
+
+def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max: float,
+                   with_lower_layer: bool, v_min: float | None = None) -> ColumnHeights:
+    """Fit the height of a band in profiles taken perpendicular to the table at ``u_cols``.
+
+    Profiles run from below the table edge to ``v_max`` above the layer. The model is
+    ``a0 + a1 band(c) + a2 edge [+ a3 band(0)]`` with the band's thickness and blur from
+    the substrate; c is scanned at 0.2 px and refined by a parabola.
+    """
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)     # unit normal, up
+    tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
+    r = np.arange(-(t + 4 * s + 4), v_max + 4 * s + 2, 0.5)
+    # point at height v above the layer and position u along it (u measured as in along())
+    base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)   # foot at height 0
+    px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
+    py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
+    Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+    lo = t + 0.05 if with_lower_layer else (-0.6 * t if v_min is None else v_min)
+    cands = np.arange(lo, v_max, 0.2)
+    edge = ndtr((-r - 0.5 * t) / s)                 # table below the layer's bottom surface
+    cols = [np.ones_like(r), edge] + ([_band(r, 0.0, t, s)] if with_lower_layer else [])
+    fixed = np.stack(cols, 1)
+    best = np.full(len(u_cols), np.inf)
+    best_c = np.zeros(len(u_cols))
+    rss_all = np.empty((len(cands), len(u_cols)))
+    amp_all = np.empty((len(cands), len(u_cols)))
+    for i, c in enumerate(cands):
+        X = np.column_stack([fixed, _band(r, c, t, s)])
+        coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
+        res = Y.T - X @ coef
+        rss = np.sum(res * res, axis=0)
+        rss_all[i], amp_all[i] = rss, coef[-1]
+    k = np.argmin(rss_all, axis=0)
+    kk = np.clip(k, 1, len(cands) - 2)
+    y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
+                  rss_all[kk + 1, np.arange(len(u_cols))])
+    denom = y0 - 2 * y1 + y2
+    frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
+    v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
+    lv = table.levels
+    contrast = (lv[1] - lv[0]) if np.all(np.isfinite(lv)) else 1.0
+    amp = amp_all[k, np.arange(len(u_cols))] / contrast
+    rms = np.sqrt(rss_all[k, np.arange(len(u_cols))] / len(r))
+    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms)
+
+
+@dataclass(frozen=True)
+class OnsetFit:
+    u0: float          # contact position along the table, px
+    u0_err: float
+    coef: np.ndarray   # A, B, C of v = A x^3 + B x^4 + C x^5
+    direction: int     # +1: the sheet rises towards +u from the contact
+    rss: float
+    n: int
+
+    def height(self, u: np.ndarray) -> np.ndarray:
+        x = np.clip(self.direction * (np.asarray(u) - self.u0), 0, None)
+        return self.coef[0] * x**3 + self.coef[1] * x**4 + self.coef[2] * x**5
+
+
+def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0) -> OnsetFit:
+    """Cubic onset from a flat base: v = b0 + A x^3 + B x^4 + C x^5 past u0, b0 before.
+
+    The free offset b0 absorbs a baseline read a few hundredths of a pixel off, which a
+    flat cubic onset would otherwise turn into a contact several pixels away.
+    """
+    vv = v - base
+
+    def rss_at(u0):
+        x = np.clip(direction * (u - u0), 0, None)
+        scale = max(float(x.max()), 1.0)
+        xs = x / scale
+        X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
+        coef, *_ = np.linalg.lstsq(X, vv, rcond=None)
+        res = vv - X @ coef
+        return float(res @ res), coef[1:] / np.array([scale**3, scale**4, scale**5])
+
+    grid = np.linspace(u.min(), u.max(), 200)
+    vals = np.array([rss_at(g)[0] for g in grid])
+    i = int(np.argmin(vals))
+    lo, hi = grid[max(i - 2, 0)], grid[min(i + 2, len(grid) - 1)]
+    for _ in range(40):                 # golden section on the bracket
+        a = hi - 0.618 * (hi - lo)
+        b = lo + 0.618 * (hi - lo)
+        if rss_at(a)[0] < rss_at(b)[0]:
+            hi = b
+        else:
+            lo = a
+    u0 = 0.5 * (lo + hi)
+    rss, coef = rss_at(u0)
+    # profile likelihood: sigma^2 from the residual, curvature of rss in u0
+    sigma2 = rss / max(len(u) - 4, 1)
+    h = 0.5
+    curv = (rss_at(u0 + h)[0] - 2 * rss + rss_at(u0 - h)[0]) / (h * h)
+    err = float(np.sqrt(2 * sigma2 / curv)) if curv > 0 else float("inf")
+    return OnsetFit(u0=u0, u0_err=err, coef=coef, direction=direction, rss=rss, n=len(u))
+
+
+def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[float, float]:
+    """Where the upper band's amplitude falls to half its plateau, walking towards the end
+    (``direction`` = +1 if the end lies towards +u). Returns (u_tip, uncertainty)."""
+    order = np.argsort(direction * u)
+    uu, aa = u[order], amplitude[order]
+    plateau = np.median(aa[: max(3, len(aa) // 3)])
+    if not plateau > 0:
+        return float("nan"), float("nan")
+    below = np.flatnonzero(aa < 0.5 * plateau)
+    if below.size == 0:
+        return float("nan"), float("nan")
+    j = below[0]
+    if j == 0:
+        return float("nan"), float("nan")
+    a0, a1 = aa[j - 1], aa[j]
+    f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
+    ut = uu[j - 1] + f * (uu[j] - uu[j - 1])
+    noise = 1.4826 * np.median(np.abs(aa[: max(3, len(aa) // 3)] - plateau))
+    slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
+    return float(ut), float(max(noise / max(slope, 1e-9), 0.05))

@@ -1,0 +1,167 @@
+"""Centreline + substrate -> the fold: contacts, H, b, delta, area, end angle, curvature.
+
+``measure_fold_frame`` is the per-frame kernel of ``fold`` scenes: a grey float image in,
+a :class:`~foldvision.kernels.FoldFrameResult` in pixels out, never an exception for a bad
+frame. Stages it skips when no requested output needs them: contacts (for H alone), the
+centreline's curvature.
+
+Each contact is located from the sheet near it (:mod:`foldvision.contacts`): the cubic
+onset at lift-off, the end of the upper band at the tip. The global fold solution is never
+fitted here, so the measured b and delta can be held against the theory without
+circularity (``DESIGN.md``).
+
+Status (work in progress; measured with synthetic frames against their truth): the
+centreline is 0.02 px RMS from the truth on a 2.2 px sheet, 0.12 px on 9 px and 0.17 px on
+40 px bands, and H is within 0.01-0.6% of l_eg on every frame tried, including all eight
+frames of ``sample_frames/sweep_pet_040um``. The contacts are not yet reliable:
+the lift-off comes within 1-2 px on clean thin sheets but tens of px off on thick bands,
+and on that sample sweep the lift-off/tip orientation rule (which end of the lower layer is
+inside the frame) swaps the ends on two frames and the tip search locks onto the wrong
+place on others, so b and delta can be off by 100% or more. A frame takes 0.3-1 s.
+Next: orient the feet from the
+cubic onset itself (the lift-off side has no second layer), search the tip along the
+whole lower layer under the loop, and vectorise the per-column scan.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .centerline import smooth_centreline, trace_loop
+from .contacts import column_heights, fit_onset, locate_tip
+from .kernels import NAN, FoldFrameResult, Table
+from .segment import find_table
+
+log = logging.getLogger(__name__)
+
+#: the onset fit uses heights below this fraction of H, where theta stays under ~25 deg and
+#: the quintic in the along-table coordinate still describes the heavy elastica
+ONSET_WINDOW = 0.15
+
+CONTACT_OUTPUTS = frozenset({"contacts", "b", "delta", "area", "end_angle", "last_stable",
+                             "centerline", "curvature", "l_eg"})
+
+
+def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    c = 1.0 / np.hypot(1.0, table.slope)
+    tang = np.array([1.0, table.slope]) * c
+    nrm = np.array([table.slope, -1.0]) * c
+    return np.stack([u * tang[0] + v * nrm[0], table.row0 + u * tang[1] + v * nrm[1]], -1)
+
+
+def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
+                       l_eg_px: float | None = None, table: Table | None = None) -> FoldFrameResult:
+    """Measure one side-view fold frame (see the module docstring)."""
+    try:
+        return _measure(gray, frozenset(want), l_eg_px, table)
+    except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
+        log.exception("fold kernel failed")
+        return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
+
+
+def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
+    if table is None:
+        table, msg = find_table(gray)
+        if table is None:
+            return FoldFrameResult(status=msg.split(":")[0], message=msg)
+    trace, msg = trace_loop(gray, table)
+    if trace is None:
+        return FoldFrameResult(status=msg.split(":")[0], message=msg, table=table)
+    u, v = table.along(trace.xy), table.height(trace.xy)
+    H_trace = float(v.max())
+    if not (want & CONTACT_OUTPUTS):
+        i = int(np.argmax(v))
+        top = v[max(0, i - 8): i + 9]
+        return FoldFrameResult(status="ok", message="H only (no contacts requested)",
+                               table=table, H_px=H_trace,
+                               H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02))
+    # which end lifts off: the lower layer stops there (it continues under the tip)
+    x_lo, x_hi = table.layer_columns
+    ends = [trace.xy[0], trace.xy[-1]]
+    gap = [min(abs(e[0] - x_hi), abs(e[0] - x_lo)) for e in ends]
+    inner_end = x_hi if abs(x_hi - 0.5 * gray.shape[1]) < abs(x_lo - 0.5 * gray.shape[1]) else x_lo
+    li = int(np.argmin([abs(e[0] - inner_end) for e in ends]))
+    if li == 1:
+        u, v = u[::-1], v[::-1]
+        xy = trace.xy[::-1]
+    else:
+        xy = trace.xy
+    # the loop rises from the lift-off towards +u or -u
+    direction = 1 if np.median(u[: max(5, len(u) // 10)]) > u[0] else -1
+    up = 0.35 * H_trace
+    t = table.thickness_px
+    # --- lift-off: heights in columns around the foot, cubic onset ----------------------
+    foot = u[0]
+    near_l = v < up
+    reach_in = (u[near_l].max() if direction > 0 else u[near_l].min()) if near_l.any() else foot
+    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
+    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
+    ok = ch.rms < 4 * np.median(ch.rms)
+    # heights just past the contact (under ~0.6 px) are where the band and the table edge
+    # are hardest to tell apart; the onset is fixed by the flat part and the rise above
+    vals = np.clip(ch.v, 0, None) * (ch.amplitude > 0.3)
+    ok &= vals < ONSET_WINDOW * H_trace
+    on = fit_onset(ch.u[ok], vals[ok], direction)
+    # --- tip: the upper band over the lower layer ----------------------------------------
+    tip_dir = -direction
+    near_t = v < up
+    foot_t = u[-1]
+    from_u = u[near_t][-1] if near_t.any() else foot_t
+    t_cols = np.arange(from_u, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
+    ct = column_heights(gray, table, t_cols, v_max=up + 6, with_lower_layer=True)
+    u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
+    if not np.isfinite(u_tip):
+        return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
+                               table=table, H_px=H_trace)
+    present = tip_dir * (ct.u - u_tip) < 0
+    vt = ct.v[present]
+    ut = ct.u[present]
+    # a flat end (dead length): a stretch resting at ~t before the tip
+    resting = np.abs(vt - t) < max(0.6, 0.3 * t)
+    dead = 0.0
+    touch_u, touch_err = u_tip, tip_err
+    if resting.sum() > 6:
+        near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
+        if resting[near_tip].mean() > 0.8:
+            fl = fit_onset(ut, vt, -tip_dir, base=t)
+            if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
+                touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
+    # --- the centreline from contact to contact ----------------------------------------
+    lift_u = np.linspace(on.u0, u[0], max(3, int(abs(u[0] - on.u0))))
+    lift_v = on.height(lift_u)
+    seg_t = tip_dir * (ut - u[-1]) > 0
+    tip_u = np.concatenate([ut[seg_t], [touch_u]])
+    tip_v = np.concatenate([vt[seg_t], [t]])
+    uu = np.concatenate([lift_u[:-1], u, tip_u])
+    vv = np.concatenate([lift_v[:-1], v, tip_v])
+    pts = _to_image(table, uu, vv)
+    xy, s, theta, kappa = smooth_centreline(pts, lam=max(4.0, 2.0 * t) ** 4)
+    uv_u, uv_v = table.along(xy), table.height(xy)
+    b = float(s[-1])
+    delta = abs(u_tip - on.u0)
+    area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
+    i = int(np.argmax(uv_v))
+    top = v[np.abs(np.arange(len(v)) - np.argmax(v)) < 8]
+    H = float(uv_v[i])
+    end = max(3, min(15, len(ut) // 3))
+    if len(ut) >= 4:
+        k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
+    else:
+        k = np.nan
+    end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
+    cos_t = 1.0 / np.hypot(1.0, table.slope)
+    return FoldFrameResult(
+        status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
+        kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
+        b_px=b, b_err=float(np.hypot(on.u0_err, touch_err) + 0.1),
+        delta_px=delta, delta_err=float(np.hypot(on.u0_err, tip_err)),
+        area_px2=area, area_err=float(H * np.hypot(on.u0_err, tip_err)),
+        end_angle_deg=end_angle, dead_length_px=dead,
+        liftoff_xy=tuple(_to_image(table, np.array(on.u0), np.array(0.0))),
+        liftoff_err=on.u0_err,
+        touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
+        tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
+        contact_method="cubic-onset lift-off; end of the upper band at the tip",
+        extras={"onset_coef": on.coef.tolist(), "cos_tilt": cos_t, "direction": direction},
+    )
