@@ -38,6 +38,7 @@ class ColumnHeights:
     v: np.ndarray          # fitted band height above the layer's centreline, px
     amplitude: np.ndarray  # fitted band amplitude relative to the sheet's contrast
     rms: np.ndarray        # fit residual per column
+    lower_amplitude: np.ndarray | None = None   # the lower layer's band, when fitted
 
 
 def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max: float,
@@ -60,18 +61,36 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     lo = t + 0.05 if with_lower_layer else (-0.6 * t if v_min is None else v_min)
     cands = np.arange(lo, v_max, 0.2)
     edge = ndtr((-r - 0.5 * t) / s)                 # table below the layer's bottom surface
-    cols = [np.ones_like(r), edge] + ([_band(r, 0.0, t, s)] if with_lower_layer else [])
+    lv = table.levels
+    known = all(np.isfinite(lv))
+    B, S, T = lv if known else (0.0, 1.0, 0.0)
+    # the table edge and a band lifted by a fraction of a pixel look almost alike; their
+    # contrasts (T - B, S - B) are known from the substrate, so the lift-off side ties the
+    # band to the edge (one illumination scale for both) and c is no longer degenerate
+    tie = known and not with_lower_layer
+    if with_lower_layer:
+        cols = [np.ones_like(r), (T - B) * edge + (S - B) * _band(r, 0.0, t, s)] if known else \
+            [np.ones_like(r), edge, _band(r, 0.0, t, s)]
+    else:
+        cols = [np.ones_like(r)] if tie else [np.ones_like(r), edge]
     fixed = np.stack(cols, 1)
     best = np.full(len(u_cols), np.inf)
     best_c = np.zeros(len(u_cols))
     rss_all = np.empty((len(cands), len(u_cols)))
     amp_all = np.empty((len(cands), len(u_cols)))
+    low_all = np.empty((len(cands), len(u_cols)))
     for i, c in enumerate(cands):
-        X = np.column_stack([fixed, _band(r, c, t, s)])
+        band = _band(r, c, t, s)
+        X = np.column_stack([fixed, (T - B) * edge + (S - B) * band]) if tie else np.column_stack([fixed, band])
         coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
         res = Y.T - X @ coef
         rss = np.sum(res * res, axis=0)
-        rss_all[i], amp_all[i] = rss, coef[-1]
+        rss_all[i] = rss
+        amp_all[i] = coef[-1] * (S - B) if tie else coef[-1]
+        if with_lower_layer:
+            low_all[i] = coef[1] * (S - B) if known else coef[2]
+        else:
+            low_all[i] = 0.0
     k = np.argmin(rss_all, axis=0)
     kk = np.clip(k, 1, len(cands) - 2)
     y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
@@ -79,11 +98,11 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     denom = y0 - 2 * y1 + y2
     frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
     v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
-    lv = table.levels
-    contrast = (lv[1] - lv[0]) if np.all(np.isfinite(lv)) else 1.0
+    contrast = (S - B) if known else 1.0
     amp = amp_all[k, np.arange(len(u_cols))] / contrast
     rms = np.sqrt(rss_all[k, np.arange(len(u_cols))] / len(r))
-    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms)
+    low = low_all[k, np.arange(len(u_cols))] / contrast if with_lower_layer else None
+    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
 
 
 @dataclass(frozen=True)
@@ -143,7 +162,8 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     (``direction`` = +1 if the end lies towards +u). Returns (u_tip, uncertainty)."""
     order = np.argsort(direction * u)
     uu, aa = u[order], amplitude[order]
-    plateau = np.median(aa[: max(3, len(aa) // 3)])
+    head = aa[: min(len(aa), 10)]              # the sheet is surely there, by the foot
+    plateau = np.median(head)
     if not plateau > 0:
         return float("nan"), float("nan")
     below = np.flatnonzero(aa < 0.5 * plateau)
@@ -155,6 +175,6 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     a0, a1 = aa[j - 1], aa[j]
     f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
     ut = uu[j - 1] + f * (uu[j] - uu[j - 1])
-    noise = 1.4826 * np.median(np.abs(aa[: max(3, len(aa) // 3)] - plateau))
+    noise = 1.4826 * np.median(np.abs(head - plateau))
     slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))

@@ -10,17 +10,15 @@ onset at lift-off, the end of the upper band at the tip. The global fold solutio
 fitted here, so the measured b and delta can be held against the theory without
 circularity (``DESIGN.md``).
 
-Status (work in progress; measured with synthetic frames against their truth): the
-centreline is 0.02 px RMS from the truth on a 2.2 px sheet, 0.12 px on 9 px and 0.17 px on
-40 px bands, and H is within 0.01-0.6% of l_eg on every frame tried, including all eight
-frames of ``sample_frames/sweep_pet_040um``. The contacts are not yet reliable:
-the lift-off comes within 1-2 px on clean thin sheets but tens of px off on thick bands,
-and on that sample sweep the lift-off/tip orientation rule (which end of the lower layer is
-inside the frame) swaps the ends on two frames and the tip search locks onto the wrong
-place on others, so b and delta can be off by 100% or more. A frame takes 0.3-1 s.
-Next: orient the feet from the
-cubic onset itself (the lift-off side has no second layer), search the tip along the
-whole lower layer under the loop, and vectorise the per-column scan.
+Status (work in progress; measured on the shipped sample sweeps against their truth with
+``python - <<EOF`` loops over ``sample_frames/sweep_pet_*`` frames): H within 0.6% of l_eg
+on every frame; on ``sweep_pet_125um`` (2.4 px sheet) b and delta within 2.1% of l_eg,
+lift-off within 0.3-2.7 px and tip within 1.2-3.2 px; on ``sweep_pet_040um`` (1 px sheet,
+fibres) delta within 0.1-3.8% and b within 0.5-3.9%, the lift-off up to 7 px off (the
+heights just past the contact, where band and table edge blend, read a few hundredths of a
+pixel off and a cubic onset magnifies that). The issue's 1% target for b and delta is not
+reached yet. The centreline is 0.02-0.17 px RMS from the truth (2.2-40 px sheets). A frame
+takes about 0.5 s (the per-column scans).
 """
 from __future__ import annotations
 
@@ -76,17 +74,15 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
         return FoldFrameResult(status="ok", message="H only (no contacts requested)",
                                table=table, H_px=H_trace,
                                H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02))
-    # which end lifts off: the lower layer stops there (it continues under the tip)
-    x_lo, x_hi = table.layer_columns
-    ends = [trace.xy[0], trace.xy[-1]]
-    gap = [min(abs(e[0] - x_hi), abs(e[0] - x_lo)) for e in ends]
-    inner_end = x_hi if abs(x_hi - 0.5 * gray.shape[1]) < abs(x_lo - 0.5 * gray.shape[1]) else x_lo
-    li = int(np.argmin([abs(e[0] - inner_end) for e in ends]))
-    if li == 1:
+    # which end lifts off: under the descending end lies the lower layer (a second band at
+    # height 0); under the rising sheet next to the lift-off lies bare table
+    under = []
+    for end in (slice(0, 20), slice(-20, None)):
+        cols = np.sort(u[end])
+        cl = column_heights(gray, table, cols, v_max=float(v[end].max()) + 6, with_lower_layer=True)
+        under.append(float(np.median(cl.lower_amplitude)))
+    if under[1] < under[0]:          # the path ends at the lift-off: turn it round
         u, v = u[::-1], v[::-1]
-        xy = trace.xy[::-1]
-    else:
-        xy = trace.xy
     # the loop rises from the lift-off towards +u or -u
     direction = 1 if np.median(u[: max(5, len(u) // 10)]) > u[0] else -1
     up = 0.35 * H_trace
@@ -100,7 +96,10 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     ok = ch.rms < 4 * np.median(ch.rms)
     # heights just past the contact (under ~0.6 px) are where the band and the table edge
     # are hardest to tell apart; the onset is fixed by the flat part and the rise above
-    vals = np.clip(ch.v, 0, None) * (ch.amplitude > 0.3)
+    # every column here holds the band (the flat layer, or the rising sheet); near the
+    # contact its amplitude is ill-determined (band and table edge nearly coincide), so it
+    # must not gate the height
+    vals = ch.v          # not clipped: the onset fit has its own offset for a biased baseline
     ok &= vals < ONSET_WINDOW * H_trace
     on = fit_onset(ch.u[ok], vals[ok], direction)
     # --- tip: the upper band over the lower layer ----------------------------------------
