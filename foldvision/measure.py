@@ -10,15 +10,22 @@ onset at lift-off, the end of the upper band at the tip. The global fold solutio
 fitted here, so the measured b and delta can be held against the theory without
 circularity (``DESIGN.md``).
 
-Status (work in progress; measured on the shipped sample sweeps against their truth with
-``python - <<EOF`` loops over ``sample_frames/sweep_pet_*`` frames): H within 0.6% of l_eg
-on every frame; on ``sweep_pet_125um`` (2.4 px sheet) b and delta within 2.1% of l_eg,
-lift-off within 0.3-2.7 px and tip within 1.2-3.2 px; on ``sweep_pet_040um`` (1 px sheet,
-fibres) delta within 0.1-3.8% and b within 0.5-3.9%, the lift-off up to 7 px off (the
-heights just past the contact, where band and table edge blend, read a few hundredths of a
-pixel off and a cubic onset magnifies that). The issue's 1% target for b and delta is not
-reached yet. The centreline is 0.02-0.17 px RMS from the truth (2.2-40 px sheets). A frame
-takes about 0.5 s (the per-column scans).
+Status (work in progress). ``foldvision bench vision`` measures it on the shipped sample
+sweeps against their truth (32 frames, 0.8-2.4 px sheets, both polarities, tilts to 3 deg,
+noise to 3%, fibres, dust):
+
+* H within 0.6% of l_eg on every frame of the 1.0-2.4 px sweeps, and 1.65% on the 0.8 px one;
+* b within 2-6% and delta within 2-6% of l_eg (worst frame per sweep), short of the 1%
+  target. The lift-off is the weak point: 3-13 px off on the worst frames. The heights just
+  past the contact, where band and table edge blend, read a few hundredths of a pixel off,
+  and a cubic onset magnifies that;
+* 2 of the 8 frames of the 0.8 px sweep fail with a status (no table, no tip);
+* about 0.4-0.45 s per frame for the kernel, plus 58 ms for the table, which the pipeline can
+  find once per scene. The 20 ms target is far off: the per-column scans are not vectorised
+  across candidates.
+
+The uncertainties reported are statistical only (the onset's profile likelihood, the
+tip's step) and are smaller than the errors above: a systematic term is missing.
 """
 from __future__ import annotations
 
@@ -74,14 +81,13 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
         return FoldFrameResult(status="ok", message="H only (no contacts requested)",
                                table=table, H_px=H_trace,
                                H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02))
-    # which end lifts off: under the descending end lies the lower layer (a second band at
-    # height 0); under the rising sheet next to the lift-off lies bare table
-    under = []
-    for end in (slice(0, 20), slice(-20, None)):
-        cols = np.sort(u[end])
-        cl = column_heights(gray, table, cols, v_max=float(v[end].max()) + 6, with_lower_layer=True)
-        under.append(float(np.median(cl.lower_amplitude)))
-    if under[1] < under[0]:          # the path ends at the lift-off: turn it round
+    # which end lifts off: a soft fold bulges past its lift-off point, on the side away
+    # from the tip, by 0.76-0.78 l_eg for every gap from delta_- to delta_+ (theory), while
+    # the tip is the loop's extreme on its own side; so the lift-off foot is the one far
+    # from the trace's nearest extreme along the table
+    ext = (float(u.min()), float(u.max()))
+    reach = [min(abs(u[0] - e) for e in ext), min(abs(u[-1] - e) for e in ext)]
+    if reach[1] > reach[0]:          # the path ends at the lift-off: turn it round
         u, v = u[::-1], v[::-1]
     # the loop rises from the lift-off towards +u or -u
     direction = 1 if np.median(u[: max(5, len(u) // 10)]) > u[0] else -1
