@@ -74,23 +74,15 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     else:
         cols = [np.ones_like(r)] if tie else [np.ones_like(r), edge]
     fixed = np.stack(cols, 1)
-    best = np.full(len(u_cols), np.inf)
-    best_c = np.zeros(len(u_cols))
-    rss_all = np.empty((len(cands), len(u_cols)))
-    amp_all = np.empty((len(cands), len(u_cols)))
-    low_all = np.empty((len(cands), len(u_cols)))
-    for i, c in enumerate(cands):
-        band = _band(r, c, t, s)
-        X = np.column_stack([fixed, (T - B) * edge + (S - B) * band]) if tie else np.column_stack([fixed, band])
-        coef, *_ = np.linalg.lstsq(X, Y.T, rcond=None)
-        res = Y.T - X @ coef
-        rss = np.sum(res * res, axis=0)
-        rss_all[i] = rss
-        amp_all[i] = coef[-1] * (S - B) if tie else coef[-1]
-        if with_lower_layer:
-            low_all[i] = coef[1] * (S - B) if known else coef[2]
-        else:
-            low_all[i] = 0.0
+    # every candidate c has one basis for all columns: with X = QR the residual is
+    # |Y|^2 - |Q^T Y|^2, so all candidates and columns come from one batched QR and one
+    # matmul; coefficients are solved only at each column's best candidate
+    bands = _band(r[None, :], cands[:, None], t, s)                          # (n_c, n_r)
+    last = ((T - B) * edge[None, :] + (S - B) * bands) if tie else bands
+    X = np.concatenate([np.broadcast_to(fixed, (len(cands),) + fixed.shape), last[:, :, None]], axis=2)
+    Q, R = np.linalg.qr(X)                                                   # (n_c, n_r, k)
+    QtY = np.matmul(Q.transpose(0, 2, 1), Y.T[None, :, :])                   # (n_c, k, n_cols)
+    rss_all = np.sum(Y * Y, axis=1)[None, :] - np.sum(QtY * QtY, axis=1)     # (n_c, n_cols)
     k = np.argmin(rss_all, axis=0)
     kk = np.clip(k, 1, len(cands) - 2)
     y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
@@ -99,9 +91,14 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
     v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
     contrast = (S - B) if known else 1.0
-    amp = amp_all[k, np.arange(len(u_cols))] / contrast
-    rms = np.sqrt(rss_all[k, np.arange(len(u_cols))] / len(r))
-    low = low_all[k, np.arange(len(u_cols))] / contrast if with_lower_layer else None
+    idx = np.arange(len(u_cols))
+    coef = np.linalg.solve(R[k], QtY[k, :, idx][..., None])[..., 0]       # (n_cols, k)
+    amp = (coef[:, -1] * (S - B) if tie else coef[:, -1]) / contrast
+    rms = np.sqrt(np.clip(rss_all[k, idx], 0, None) / len(r))
+    if with_lower_layer:
+        low = (coef[:, 1] * (S - B) if known else coef[:, 2]) / contrast
+    else:
+        low = None
     return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
 
 

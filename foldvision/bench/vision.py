@@ -48,11 +48,42 @@ def bench_scene(folder: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: rendered cases across the renderer's range (the issue's: 0.5-40 px, noise to 5% of the
+#: contrast, blur to 1.5 px, tilt to 5 deg, l_eg >= 80 px); thickness drawn = physical, so
+#: the end rests on the drawn lower layer
+RANGE_CASES = [  # thickness_px, polarity, tilt_deg, noise_pct, psf_sigma_px, fibres, gaps
+    (0.5, "dark", 1.0, 2.0, 0.8, 0, (1.4, 1.9)),
+    (1.2, "bright", -3.0, 3.0, 1.0, 3, (1.5, 2.1)),
+    (2.2, "dark", 2.0, 5.0, 1.5, 3, (1.3, 1.8, 2.3)),
+    (9.0, "dark", -5.0, 3.0, 0.8, 3, (1.6, 2.2)),
+    (40.0, "bright", 1.0, 3.0, 0.8, 0, (1.7,)),
+]
+
+
+def bench_range(out: Path, *, l_eg_mm: float = 37.1, mm_per_px: float = 0.2) -> list[Path]:
+    """Render the range cases as fold scenes (1024 x 1280, l_eg = 185 px) under ``out``."""
+    from ..synth.imaging import Imaging
+    from ..synth.scenes import fold_scene
+
+    paths = []
+    for i, (t, pol, tilt, noise, psf, fib, gaps) in enumerate(RANGE_CASES):
+        im = Imaging(size=(1024, 1280), mm_per_px=mm_per_px, thickness_px=t, polarity=pol,
+                     tilt_deg=tilt, noise_pct=noise, psf_sigma_px=psf, fibres=fib, dust=2,
+                     background=0.55 if pol == "bright" else 0.78, contrast=0.4)
+        name = f"range_{t:g}px_{pol}_tilt{tilt:g}"
+        paths.append(fold_scene(out / "scenes" / name, list(gaps), l_eg_mm=l_eg_mm,
+                                thickness_mm=t * mm_per_px, imaging=im, seed=100 + i))
+    return paths
+
+
 def main(out_dir, scenes=None) -> pd.DataFrame:
     root = Path(__file__).resolve().parents[2] / "sample_frames"
-    scenes = [Path(s) for s in scenes] if scenes else sorted(root.glob("sweep_pet_*"))
-    df = pd.concat([bench_scene(s) for s in scenes], ignore_index=True)
     out = Path(out_dir)
+    if scenes:
+        scenes = [Path(s) for s in scenes]
+    else:
+        scenes = bench_range(out) + sorted(root.glob("sweep_pet_*"))
+    df = pd.concat([bench_scene(s) for s in scenes], ignore_index=True)
     out.mkdir(parents=True, exist_ok=True)
     df.to_csv(out / "bench_vision.csv", index=False)
     cols = ["H_err_pct_l", "b_err_pct_l", "delta_err_pct_l", "area_err_pct", "liftoff_err_px", "tip_err_px"]
