@@ -5,7 +5,8 @@ import pytest
 
 from foldvision.scene import SceneError, dump_scene_toml, load_scene
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "real_frames" / "bendstiff_cantilever"
+# the copy shipped in sample_frames (../shared may not sit beside every checkout)
+REAL = Path(__file__).resolve().parents[1] / "sample_frames" / "bendstiff_cantilever"
 
 
 def write(tmp_path, text):
