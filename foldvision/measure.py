@@ -146,9 +146,16 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     b = float(s[-1])
     delta = abs(u_tip - on.u0)
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
-    i = int(np.argmax(uv_v))
-    top = v[np.abs(np.arange(len(v)) - np.argmax(v)) < 8]
-    H = float(uv_v[i])
+    # H from the traced loop's own top (a parabola through the highest refined points),
+    # which never depends on the contact models
+    j = int(np.argmax(v))
+    near = np.abs(np.arange(len(v)) - j) <= 6
+    if near.sum() >= 5:
+        cq = np.polyfit(u[near] - u[j], v[near], 2)
+        H = float(cq[2] - cq[1] ** 2 / (4 * cq[0])) if cq[0] < 0 else float(v[j])
+    else:
+        H = float(v[j])
+    top = v[near]
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
         k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
