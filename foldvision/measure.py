@@ -90,13 +90,15 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     if reach[1] > reach[0]:          # the path ends at the lift-off: turn it round
         u, v = u[::-1], v[::-1]
     # the loop rises from the lift-off towards +u or -u
-    direction = 1 if np.median(u[: max(5, len(u) // 10)]) > u[0] else -1
+    # at lift-off the sheet heads away from its own end (theory: lift-off at 0, tip at -delta)
+    direction = 1 if u[0] > u[-1] else -1
     up = 0.35 * H_trace
     t = table.thickness_px
     # --- lift-off: heights in columns around the foot, cubic onset ----------------------
     foot = u[0]
-    near_l = v < up
-    reach_in = (u[near_l].max() if direction > 0 else u[near_l].min()) if near_l.any() else foot
+    # the stretch of the path from the lift-off foot until it rises past 0.35 H
+    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
+    reach_in = float(u[max(run_l - 1, 0)])
     u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
     ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
     ok = ch.rms < 4 * np.median(ch.rms)
@@ -110,9 +112,9 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     on = fit_onset(ch.u[ok], vals[ok], direction)
     # --- tip: the upper band over the lower layer ----------------------------------------
     tip_dir = -direction
-    near_t = v < up
     foot_t = u[-1]
-    from_u = u[near_t][-1] if near_t.any() else foot_t
+    run_t = int(np.argmax(v[::-1] >= up)) if np.any(v >= up) else len(v)
+    from_u = float(u[len(v) - max(run_t, 1)])
     t_cols = np.arange(from_u, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=up + 6, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)

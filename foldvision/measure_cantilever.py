@@ -23,11 +23,11 @@ the camera's mm-per-pixel calibration holds. The face is the same curve swept ac
 width and foreshortened by perspective: its apparent width, its far boundary and its middle
 all depend on the viewing geometry, not on the bending. So the centreline measured here is the
 middle of the edge band (the middle of the thickness at the near edge), and the face is
-excluded on purpose: its level is far below the edge's, so the hysteresis thresholds leave it
-out of the mask, and the sub-pixel profile across the line is taken over the edge's own run
-(where it stays above half its peak) plus a short margin for the blur, so a face beside the
-edge adds at most a small pedestal. (This is also what the reference tool measures: its Otsu
-threshold keeps only the bright edge.)
+excluded on purpose: its level is far below the edge's (here 30-45 against 255), so the
+hysteresis thresholds leave it out of the mask, and the sub-pixel position across the line is
+the centroid of the profile's part above half its peak, in which a face below half the
+edge's level has no weight at all. The same holds for the reference tool, whose Otsu
+threshold keeps only the bright edge.
 
 Method (all in pixels; x = column, y = row, origin at the centre of pixel (0, 0))
 --------------------------------------------------------------------------------------
@@ -51,20 +51,25 @@ Method (all in pixels; x = column, y = row, origin at the centre of pixel (0, 0)
    full-resolution residual; the point is the centroid of the profile's part above half its
    peak, over the run around the peak (a symmetric profile gives its centre whatever the
    threshold; what lies below half the peak - a fibre's foot, the face, the background -
-   has no weight). Profiles much wider or narrower than their neighbours' running median (a
-   fibre joining the edge), or leaving the image, are dropped. Least-squares cubic splines
-   x(s), y(s) in arc length (knots every L/40, 8 to 40 px) with rejection of points beyond
-   4 sigma of the measured scatter across the line. A sharp turn (> 15 deg within about two
-   widths) in the outer half is the path running into a fibre at the end (a cantilever's
-   |curvature| falls monotonically to zero at its free end): the line is cut before it.
-5. Free end: along the end tangent, the residual integrated across the band's core every
-   0.25 px, m(t); the end is where m crosses halfway between the strip's own level (the
-   stations just before the end) and what follows (background, or a fibre carrying on past
-   the end), by linear interpolation - for a square end blurred by any symmetric PSF, exactly
-   the end. Profiles within a half-width of the end are cut by it: they are left out, and the
-   tip's position across the line comes from the last 15% of the strip fitted with
-   c0 + c1 a + c4 a^4 in the distance a from the end (a free end carries no moment and no
-   shear: curvature and its derivative vanish there).
+   has no weight). Dropped: profiles much wider or narrower than their neighbours' running
+   median (a fibre joining the edge), profiles leaving the image, and profiles that are not
+   a ridge in the raw image (darker, for a bright strip, by most of its contrast on both
+   sides; the rim of a large blob or a shading edge is not), and a component with few ridge
+   profiles is not a strip. Least-squares cubic splines x(s), y(s) in arc length (knots every
+   L/40, 8 to 40 px) with rejection of points beyond 4 sigma of the measured scatter across
+   the line. A sharp turn (> 15 deg within about two widths) in the outer half is the path
+   running into a fibre at the end (a cantilever's |curvature| falls monotonically to zero at
+   its free end): the line is cut before it.
+5. Free end: along the end's straight last stretch (the line fitted to the band's middle
+   over the last 30 px, refitted up to the end once found), the residual integrated across
+   the band's core every 0.25 px, m(t); the end is where m crosses halfway between the
+   strip's own level (the stations just before the end) and what follows (background, or a
+   fibre carrying on past the end), by linear interpolation: for a square end blurred by
+   any symmetric PSF, exactly the end. Its error adds the noise and the difference between
+   the two halves of the window (a slanted or ragged end). Profiles within a half-width of
+   the end are cut by it and are left out; the tip's position across the line comes from
+   the last 15% of the strip fitted with c0 + c1 a + c4 a^4 in the distance a from the end
+   (a free end carries no moment and no shear: curvature and its derivative vanish there).
 6. Clamp: on the image edge (x = -0.5 for a left clamp), where the line from the points near
    it, fitted with the known clamp tangent (c2 a^2 + c3 a^3 across the clamp's direction,
    within a fraction of the clamp's boundary layer ~ l_eg (l_eg / L)^(1/2)), crosses the
@@ -77,9 +82,11 @@ Failures (no strip, strip not at the clamp side, free end outside the image, a f
 not an image) return a result with ``status`` saying why and NaNs; the kernel never raises on
 a bad frame (argument errors, such as a negative ``mm_per_px``, do raise ``ValueError``).
 
-Measured here (1 core): 0.02 px RMS centreline, tip within 0.2 px and l_eg within 0.05 % on
-synthetic strips 2-10 px thick (noise, fibres, dust, shadow, either side); ~120 ms on the
-2193 x 1294 real photograph, ~40 ms of which is the elastica fit.
+Measured here (1 core; ``tests/test_measure_cantilever.py`` and random sweeps of 200 frames):
+on synthetic strips 2-10 px thick, L / l_eg 1 to 5, clamp angles -10 to 30 deg, 1-3 % noise,
+fibres, dust, a shadow, either side, either polarity: centreline 0.02-0.1 px RMS, tip median
+0.04 px (worst 1.4 px, a fibre lying along the end), l_eg within 0.2 %, the error bar's pulls
+of RMS ~0.8. ~120 ms on the 2193 x 1294 real photograph (40-80 ms of it the elastica fit).
 """
 from __future__ import annotations
 
@@ -389,7 +396,8 @@ def _profiles(img, grid, cell, polarity, pts, normals, half: float, peak_half: f
     u = _offsets(half)
     X = pts[:, :1] + u[None, :] * normals[:, :1]
     Y = pts[:, 1:] + u[None, :] * normals[:, 1:]
-    P = polarity * (_sample(img, X, Y) - _grid_sample(grid, X, Y, cell)).astype(float)
+    raw = polarity * _sample(img, X, Y).astype(float)
+    P = raw - polarity * _grid_sample(grid, X, Y, cell)
     m = len(u)
     rr = np.arange(len(P))
     j = np.arange(m)[None, :]
@@ -418,14 +426,21 @@ def _profiles(img, grid, cell, polarity, pts, normals, half: float, peak_half: f
     off = (wts * u[None, :]).sum(axis=1) / np.maximum(wsum, 1e-300)
     # integrated profile over the run and a margin (for trimming the end)
     mg = int(round(_MARGIN / _H))
-    win = (j >= np.maximum(left + 1 - mg, 0)[:, None]) & (j <= np.minimum(right - 1 + mg, m - 1)[:, None])
+    win = (j >= np.maximum(left + 1 - mg, 0)[:, None]) & \
+          (j <= np.minimum(right - 1 + mg, m - 1)[:, None])
     mass = np.where(win, P, 0.0).sum(axis=1) * _H
     # profiles that leave the image are not measured (a tilted strip at the clamp edge)
     H, W = img.shape
     Xr, Yr = np.where(run, X, 0.0), np.where(run, Y, 0.0)
     inside = (np.where(run, X, np.inf).min(axis=1) >= 0) & (Xr.max(axis=1) <= W - 1) & \
              (np.where(run, Y, np.inf).min(axis=1) >= 0) & (Yr.max(axis=1) <= H - 1)
-    ok = (peak > 0) & (left >= 0) & (right < m) & (wsum > 0) & inside
+    # a line is a ridge: the raw image 2 px past each half-maximum crossing is darker (for a
+    # bright line) than at the peak by most of the line's contrast, on both sides; the rim of
+    # a blob or a shading edge, which only the background estimate makes look like a line,
+    # has the background's own level on one side
+    flank = np.maximum(raw[rr, np.maximum(left - mg, 0)], raw[rr, np.minimum(right + mg, m - 1)])
+    ridge = raw[rr, pk] - flank > 0.5 * peak
+    ok = (peak > 0) & (left >= 0) & (right < m) & (wsum > 0) & inside & ridge
     # integrated over a fixed window +-fixed_half (the free end's measure, for its plateau)
     mfix = np.where(np.abs(u)[None, :] <= fixed_half, P, 0.0).sum(axis=1) * _H
     return off, fwhm, mass, mfix, ok
@@ -469,6 +484,36 @@ def _refine(img, grid, cell, polarity, stations, tangents, half, peak_half, clip
 
 def _knot_step(length: float, width: float) -> float:
     return float(np.clip(length / 40.0, max(8.0, 1.5 * width), 40.0))
+
+
+def _align_end_line(img, grid, cell, polarity, e_xy, t_hat, t_lo, t_hi, half):
+    """Put the end-search line on the strip: the middle of the band across the line (the
+    centroid above half the peak, every 0.5 px of t in [t_lo, t_hi]) fitted with a straight
+    line, which the free end's last stretch is. Returns the corrected (point, direction)."""
+    t = np.arange(t_lo, t_hi + 1e-9, 0.5)
+    if len(t) < 6:
+        return e_xy, t_hat
+    u = _offsets(half)
+    n_hat = np.array([-t_hat[1], t_hat[0]])
+    X = e_xy[0] + t[:, None] * t_hat[0] + u[None, :] * n_hat[0]
+    Y = e_xy[1] + t[:, None] * t_hat[1] + u[None, :] * n_hat[1]
+    P = polarity * (_sample(img, X, Y) - _grid_sample(grid, X, Y, cell)).astype(float)
+    peak = P.max(axis=1)
+    w = np.maximum(P - 0.5 * peak[:, None], 0.0)
+    uc = (w * u[None, :]).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-300)
+    keep = peak > 0.5 * np.median(peak)
+    for _ in range(3):
+        if keep.sum() < 6:
+            return e_xy, t_hat
+        b, a = np.polyfit(t[keep], uc[keep], 1)
+        r = uc - (a + b * t)
+        sig = 1.4826 * float(np.median(np.abs(r[keep])))
+        new = keep & (np.abs(r) <= max(3.0 * sig, 0.05))
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    d = t_hat + b * n_hat
+    return e_xy + a * n_hat, d / math.hypot(*d)
 
 
 def _end_search(img, grid, cell, polarity, e_xy, t_hat, back, ahead, half, plateau_from,
@@ -536,7 +581,22 @@ def _end_search(img, grid, cell, polarity, e_xy, t_hat, back, ahead, half, plate
         sig_m = 1.4826 * float(np.median(np.abs(np.diff(flat[::4])))) / math.sqrt(2.0)
     else:
         sig_m = 0.0
-    terr = math.hypot(sig_m / slope, 0.05)
+    # the end's own definition: the two halves of the window (either side of the line) put
+    # it where they put it; a slanted or ragged end shows as a difference
+    halves = []
+    for side in (u < 0, u > 0):
+        mh = np.convolve(np.pad(P[:, side].sum(axis=1) * _H, 1, mode="edge"),
+                         np.ones(3) / 3, mode="valid")
+        lev = 0.5 * (float(np.median(mh[t <= plateau_from])) +
+                     float(np.median(mh[min(j_end + 2 * na, len(mh) - 1):
+                                        min(j_end + 2 * na + n2, len(mh))])))
+        c = js[(mh[js - 1] >= lev) & (mh[js] < lev)]
+        if len(c):
+            k = int(c[np.argmin(np.abs(c - j_end))])
+            halves.append(t[k - 1] + (mh[k - 1] - lev) / (mh[k - 1] - mh[k]) * dt
+                          if mh[k - 1] != mh[k] else t[k])
+    spread = abs(halves[0] - halves[1]) if len(halves) == 2 else 0.0
+    terr = math.sqrt((sig_m / slope) ** 2 + (0.5 * spread) ** 2 + 0.05 ** 2)
     return float(te), float(terr)
 
 
@@ -637,7 +697,7 @@ def _clamp_on_edge(pts: np.ndarray, y0: float, alpha: float, ell: float):
         d = pts - np.array([-0.5, y])
         a = d @ tc
         sel = (a > 0) & (a <= ell)
-        if sel.sum() < 8:
+        if sel.sum() < 12:
             return None
         a, b = a[sel], (d @ nc)[sel]
         X = np.column_stack([np.full(a.size, nc[1]), a * a, a ** 3])
@@ -853,9 +913,10 @@ def _measure(gray, mm, side, alpha_deg, clamp_given, W_a, base):
     half = peak_half + 0.5 * w_est + _MARGIN + 1.0
     pts, normals, fwhm, w_loc, mass, _, ok = _refine(img, grid, cell, polarity, stations, tang,
                                                      half, peak_half)
-    if ok.sum() < 8:
-        return _fail("no_strip", "no line profile across the strip could be measured",
-                     polarity=polarity, **base)
+    if ok.sum() < max(8, 0.3 * len(ok)):
+        return _fail("no_strip", f"the component at the clamp side is not a thin line (only "
+                     f"{ok.sum()} of {len(ok)} profiles across it are ridges): an edge, a "
+                     f"blob or a shadow, not a strip", polarity=polarity, **base)
     sig = _noise_across(pts[ok], normals[ok])
     w_med = float(np.median(fwhm[ok]))
     sp = _Spline(s_st, pts, normals, max(sig, 0.1), ok, _knot_step(s_st[-1], w_med))
@@ -885,24 +946,27 @@ def _measure(gray, mm, side, alpha_deg, clamp_given, W_a, base):
     # trim the end: trailing stations that are outliers or carry less than half the mass
     strong = good & (mass2 > 0.5 * plateau)
     idx = np.nonzero(strong)[0]
+    if len(idx) < 8:
+        return _fail("no_strip", "too few consistent line profiles across the strip",
+                     polarity=polarity, **base)
     i_first, i_last = int(idx[0]), int(idx[-1])
     # a strip's |curvature| falls monotonically to zero at its free end: a sharp turn in the
     # outer half is the path running into a fibre at the end; cut before it
     kink = _first_kink(sp2, s_2[i_first], s_2[i_last], max(2.0 * w_med, 10.0))
     if kink is not None:
         cut = kink - (0.5 * w_med + 2.0)
-        keep = good & (s_2 <= cut)
+        keep = strong & (s_2 <= cut)
         if keep.sum() >= 8:
             sp2 = _Spline(s_2, pts2, normals2, sig2, keep, _knot_step(s_2[-1], w_med))
             good = sp2.ok
-            i_last = int(np.nonzero(good & (mass2 > 0.5 * plateau))[0][-1])
+            i_last = int(np.nonzero(good)[0][-1])
     t3 = time.perf_counter()
     timing["centreline_ms"] = 1e3 * (t3 - t2)
 
     # --- free end along the end tangent
     s_e = sp2.s[i_last]
     e_xy = sp2(np.array([s_e]))[0]
-    back = min(2.0 * w_med + 6.0, 0.5 * (s_e - sp2.s[i_first]))
+    back = min(max(2.0 * w_med + 6.0, 30.0), 0.5 * (s_e - sp2.s[i_first]))
     tb = sp2(np.array([max(s_e - back, sp2.s[i_first])]), 1)[0]
     te_ = sp2(np.array([s_e]), 1)[0]
     t_hat = tb + te_
@@ -910,9 +974,17 @@ def _measure(gray, mm, side, alpha_deg, clamp_given, W_a, base):
     # the strip's own level of m: the stations just before the end, same window (the level
     # drifts along a strip with the lighting, a shadow, or a fabric's thickness)
     near_end = good & (s_2 >= s_e - max(40.0, 6.0 * w_med)) & (s_2 <= s_e)
-    plateau_e = float(np.median(mfix2[near_end])) if near_end.any() else float(np.median(mfix2[good]))
+    plateau_e = float(np.median(mfix2[near_end] if near_end.any() else mfix2[good]))
+    wide = 0.5 * w_med + _MARGIN + 1.0
+    e_xy, t_hat = _align_end_line(img, grid, cell, polarity, e_xy, t_hat, -back, 0.0, wide)
     t_end, t_err = _end_search(img, grid, cell, polarity, e_xy, t_hat, back,
                                3.0 * w_med + 40.0, half_e, -0.5 * w_med - 2.0, plateau_e)
+    if math.isfinite(t_end):
+        # again, with the line fitted up to the end just found
+        e_xy, t_hat = _align_end_line(img, grid, cell, polarity, e_xy, t_hat, -back,
+                                      t_end - (0.5 * w_med + 2.0), wide)
+        t_end, t_err = _end_search(img, grid, cell, polarity, e_xy, t_hat, back,
+                                   3.0 * w_med + 40.0, half_e, -0.5 * w_med - 2.0, plateau_e)
     if not math.isfinite(t_end):
         return _fail("tip_outside", "the free end was not found inside the image (the strip "
                      "runs out of the frame, or its end is hidden)", polarity=polarity, **base)
@@ -964,9 +1036,14 @@ def _measure(gray, mm, side, alpha_deg, clamp_given, W_a, base):
             ell = min(ell, _CLAMP_WINDOW * c0 * math.sqrt(c0 / L0))
         est = _clamp_on_edge(pts2[good], clamp[1], math.radians(alpha_deg),
                              float(np.clip(ell, 15.0, 60.0)))
-        if est is not None:
+        # the known tangent sharpens the crossing; it must not move it far from the line's
+        # own extrapolation (too few points near the clamp, fibres there): then keep that
+        extrap_err = 4.0 * sig2 * math.sqrt(2.0 / _knot_step(s_2[-1], w_med)) + 0.05 * lam
+        if est is not None and est[1] < 0.5 and abs(est[0] - clamp[1]) < max(1.0, 4.0 * est[1]):
             clamp = np.array([-0.5, est[0]])
             clamp_err = est[1]
+        else:
+            clamp_err = extrap_err
     else:
         clamp = np.array(clamp_given)
         # cut the centreline at the foot of the perpendicular from the clamp point
@@ -975,22 +1052,23 @@ def _measure(gray, mm, side, alpha_deg, clamp_given, W_a, base):
         j = int(np.argmin(np.hypot(*(dense - clamp).T)))
         s_b = dense_s[j]
         b_xy = dense[j]
-        keep = sp2.s >= s_b
-        good = good & keep
+        good = good & (sp2.s >= s_b)
+        if good.sum() < 8:
+            return _fail("not_at_clamp", "the strip barely starts at the given clamp point",
+                         polarity=polarity, **base)
         i_first = int(np.nonzero(good)[0][0])
 
     # --- centreline, arc length
     s_in = sp2.s[i_first:i_last + 1]
     s_in = s_in[s_in >= s_b]
+    # arc length along the densely sampled spline, plus the straight pieces from the clamp
+    # to its start and from its end to the tip
     dense_s = np.linspace(s_b, s_e, max(8 * len(s_in), 16))
-    dense = sp2(dense_s)
-    arc_in = float(_arc(dense)[-1])
-    cl = np.vstack([clamp[None, :], sp2(s_in), tip[None, :]])
+    arc = _arc(sp2(dense_s))
     head = float(math.hypot(*(b_xy - clamp)))
-    s_px = np.concatenate([[0.0], head + (s_in - s_b) * (arc_in / max(s_e - s_b, 1e-12)),
-                           [head + arc_in + t_end]])
-    # exact arc-length positions of the station points along the dense spline
-    s_px[1:-1] = head + np.interp(s_in, dense_s, _arc(dense))
+    cl = np.vstack([clamp[None, :], sp2(s_in), tip[None, :]])
+    s_px = np.concatenate([[0.0], head + np.interp(s_in, dense_s, arc),
+                           [head + arc[-1] + t_end]])
     L = float(s_px[-1])
     t4 = time.perf_counter()
     timing["ends_ms"] = 1e3 * (t4 - t3)
