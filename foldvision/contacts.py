@@ -120,7 +120,9 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
     """Cubic onset from a flat base: v = b0 + A x^3 + B x^4 + C x^5 past u0, b0 before.
 
     The free offset b0 absorbs a baseline read a few hundredths of a pixel off, which a
-    flat cubic onset would otherwise turn into a contact several pixels away.
+    flat cubic onset would otherwise turn into a contact several pixels away. (A tilted
+    local baseline, fitted jointly or in two stages, was tried and measured worse over
+    ``foldvision bench vision``: the tilt trades off with the onset.)
     """
     vv = v - base
 
@@ -128,10 +130,13 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
         x = np.clip(direction * (u - u0), 0, None)
         scale = max(float(x.max()), 1.0)
         xs = x / scale
+        # a straight local baseline (the lower layer's own line near the contact): the
+        # global table line, extrapolated from far columns, can be tilted by a fraction of
+        # a pixel here, and a cubic onset turns that into a contact pixels away
         X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
         coef, *_ = np.linalg.lstsq(X, vv, rcond=None)
         res = vv - X @ coef
-        return float(res @ res), coef[1:] / np.array([scale**3, scale**4, scale**5])
+        return float(res @ res), coef[-3:] / np.array([scale**3, scale**4, scale**5])
 
     grid = np.linspace(u.min(), u.max(), 200)
     vals = np.array([rss_at(g)[0] for g in grid])

@@ -10,22 +10,19 @@ onset at lift-off, the end of the upper band at the tip. The global fold solutio
 fitted here, so the measured b and delta can be held against the theory without
 circularity (``DESIGN.md``).
 
-Status (work in progress). ``foldvision bench vision`` measures it on the shipped sample
-sweeps against their truth (32 frames, 0.8-2.4 px sheets, both polarities, tilts to 3 deg,
-noise to 3%, fibres, dust):
+Status (work in progress). ``foldvision bench vision`` measures it against exact truth on
+42 frames: rendered cases from 0.5 to 40 px and the four sample sweeps. The figures are in
+the README:
 
-* H within 0.6% of l_eg on every frame of the 1.0-2.4 px sweeps, and 1.65% on the 0.8 px one;
-* b within 2-6% and delta within 2-6% of l_eg (worst frame per sweep), short of the 1%
-  target. The lift-off is the weak point: 3-13 px off on the worst frames. The heights just
-  past the contact, where band and table edge blend, read a few hundredths of a pixel off,
-  and a cubic onset magnifies that;
-* 2 of the 8 frames of the 0.8 px sweep fail with a status (no table, no tip);
-* about 0.4-0.45 s per frame for the kernel, plus 58 ms for the table, which the pipeline can
-  find once per scene. The 20 ms target is far off: the per-column scans are not vectorised
-  across candidates.
+* H within 0.3% of l_eg on 1.2-2.4 px sheets and the 40 px band, and worse on the thinnest;
+* b and delta: median 2.4% and 2.7% of l_eg, 90th percentile 9.6% and 7.4% (target 1%);
+* about 0.12-0.23 s per frame;
+* the reported uncertainties are statistical only and smaller than these errors.
 
-The uncertainties reported are statistical only (the onset's profile likelihood, the
-tip's step) and are smaller than the errors above: a systematic term is missing.
+The lift-off is the weak point. Even on exact data the quintic onset model is biased (2.1 px
+late with a 0.15 H window). The heights next to the contact read a few hundredths of a pixel
+off, and the flat cubic onset magnifies that. Next steps: a local heavy-elastica onset from
+the contact, and a per-scene table passed to every frame.
 """
 from __future__ import annotations
 
@@ -99,6 +96,7 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     # the stretch of the path from the lift-off foot until it rises past 0.35 H
     run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
     reach_in = float(u[max(run_l - 1, 0)])
+    # the trimmed trace can start well up the onset: reach far enough back for the flat layer
     u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
     ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
     ok = ch.rms < 4 * np.median(ch.rms)
