@@ -11,9 +11,9 @@ foldvision synth sweep_pet_075um --kind fold --sweep-mu 0.28 --length-m 0.30 $PE
 foldvision synth sweep_pet_125um --kind fold --sweep-mu 0.28 --length-m 0.30 $PET --h-um 125 --frames 8 --size 400x720 --mm-per-px 0.45 --thickness-px 2.4 --noise-pct 3 --tilt-deg 3.0  --seed 125 --dust 4
 # unfolding clips of elastomer sheets (paper Fig. 4), peak tip speed 2.92 sqrt(g l_eg)
 VPS="--E 884e3 --rho 1150 --nu 0.5 --width-m 0.06"
-foldvision synth unfold_l08mm --kind unfold $VPS --h-um 240  --fps 1069 --C 2.92 --frames 80 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.0976 --noise-pct 0.6 --full-well 2e5 --seed 8
-foldvision synth unfold_l22mm --kind unfold $VPS --h-um 1106 --fps 1397 --C 2.92 --frames 80 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.268  --noise-pct 0.6 --full-well 2e5 --seed 22 --jitter-s 2e-6
-foldvision synth unfold_l34mm --kind unfold $VPS --h-um 2125 --fps 1069 --C 2.92 --frames 80 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.415  --noise-pct 0.6 --full-well 2e5 --seed 34
+foldvision synth unfold_l08mm --kind unfold $VPS --h-um 240  --fps 1069 --C 2.92 --frames 70 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.0976 --noise-pct 0.6 --full-well 2e5 --seed 8
+foldvision synth unfold_l22mm --kind unfold $VPS --h-um 1106 --fps 1397 --C 2.92 --frames 70 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.268  --noise-pct 0.6 --full-well 2e5 --seed 22 --jitter-s 2e-6
+foldvision synth unfold_l34mm --kind unfold $VPS --h-um 2125 --fps 1069 --C 2.92 --frames 70 --size 272x432 --baseline-frac 0.9 --mm-per-px 0.415  --noise-pct 0.6 --full-well 2e5 --seed 34
 # multiply folded PET strips, L = 60 cm (paper Fig. 3a/c), and a folded crepe seen from above (Fig. 1a/3d)
 foldvision synth stack_pet_025um_2folds --kind stack --folds 2 --length-m 0.6 $PET --h-um 25 --thickness-px 1.5 --size 400x720 --mm-per-px 0.9 --seed 61
 foldvision synth stack_pet_075um_1fold  --kind stack --folds 1 --length-m 0.6 $PET --h-um 75 --thickness-px 2.0 --size 400x720 --mm-per-px 0.6 --seed 62

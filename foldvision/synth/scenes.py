@@ -134,8 +134,8 @@ def unfold_scene(out, *, l_eg_mm: float, fps: float, C: float = 2.92, n_frames: 
                     expected_frames=len(times))
     try:
         for i, t in enumerate(times):
-            img, row = frames.render(float(t), rng=rng)
-            w.add_frame(img, {**row, "timestamp_s": stamps[i]})
+            img, row, cl = frames.render(float(t), rng=rng)
+            w.add_frame(img, {**row, "timestamp_s": stamps[i]}, cl)
         if jitter_s > 0:
             lines = ["frame,t_s"] + [f"{i},{s:.9f}" for i, s in enumerate(stamps)]
             w.add_file("timestamps.csv", ("\n".join(lines) + "\n").encode())

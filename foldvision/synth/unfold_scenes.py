@@ -67,7 +67,7 @@ class UnfoldFrames:
         return np.vstack([flat, free[: apex + 1]]), free[apex:]
 
     def render(self, t: float, rng=None):
-        """Frame at mid-exposure time t: (image, truth row)."""
+        """Frame at mid-exposure time t: (image, truth row, mid-exposure centreline)."""
         dt = self.imaging.exposure / self.fps
         taus = (np.arange(self.n_sub) + 0.5) / self.n_sub
         parts = [self._parts(t + (tau - 0.5) * dt) for tau in taus]
@@ -80,9 +80,13 @@ class UnfoldFrames:
                         camera=opts["camera"]).transform
         pos, vel = self.motion.tip(t)
         tip_px = T.apply(self._px(pos[0, 0], pos[0, 1]))
+        mid = self.motion.shape(t, n_points=80)     # the tip is the clip's truth; this is QA
+        mid_px = T.apply(self._px(mid["x"], mid["y"]))
+        centreline = {"s_mm": mid["s"] * 1e3, "x_mm": mid["x"] * 1e3, "y_mm": mid["y"] * 1e3,
+                      "x_px": mid_px[:, 0], "y_px": mid_px[:, 1]}
         row = {"t_s": t, "tip_x_mm": pos[0, 0] * 1e3, "tip_y_mm": pos[0, 1] * 1e3,
                "tip_vx_m_s": vel[0, 0], "tip_vy_m_s": vel[0, 1],
                "tip_speed_m_s": float(np.hypot(*vel[0])), "tip_x_px": float(tip_px[0]),
                "tip_y_px": float(tip_px[1]),
-               "progress": float(self.motion.shape(t, 2)["progress"])}
-        return img, row
+               "progress": float(mid["progress"])}
+        return img, row, centreline
