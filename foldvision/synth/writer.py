@@ -77,7 +77,7 @@ class SceneWriter:
                                            float_format="%.10g")
             if self.centrelines:
                 pd.concat(self.centrelines, ignore_index=True).to_csv(
-                    self._tmp / "truth_centerlines.csv", index=False, float_format="%.7g")
+                    self._tmp / "truth_centerlines.csv", index=False, float_format="%.8g")
             if self.folder.exists():
                 old = self.folder.with_name(f".{self.folder.name}.old")
                 if old.exists():
