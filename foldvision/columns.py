@@ -12,6 +12,7 @@ suffix                  unit
 ``_s``, ``_m_s``        seconds, metres per second
 ``_per_mm``             per millimetre (curvature)
 ``_deg``                degrees
+``_N_m``                newton metres: a bending rigidity per width (N m^2 per m of width)
 ``_px``                 image pixels (x = column, y = row, origin at the centre of pixel
                         (0, 0)); kept only for QA, to find a point on the frame
 ``_over_l``,            a length divided by l_eg (an area by l_eg^2)
@@ -42,11 +43,20 @@ class Column:
 
     name: str
     doc: str
-    #: the ``[outputs] want`` entry that brings it in; None: every table of the kind has it
-    output: str | None = None
+    #: the ``[outputs] want`` entry that brings it in (a tuple: all of them); None: every
+    #: table of the kind has it
+    output: str | tuple[str, ...] | None = None
     #: what else the scene must give: "l_eg" (a known l_eg), "width" (the sheet's width),
-    #: "timed" (fps, timestamps or a video); "" for nothing
+    #: "timed" (fps, timestamps or a video), "areal_weight" (the sheet's weight per area);
+    #: "" for nothing
     needs: str = ""
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The outputs that bring it in, all of which must be wanted (empty: always)."""
+        if self.output is None:
+            return ()
+        return (self.output,) if isinstance(self.output, str) else tuple(self.output)
 
 
 #: every per-frame table starts with these: every input frame has a row, and says why not
@@ -112,30 +122,109 @@ CENTERLINE = (
     Column("kappa_per_mm", "curvature d theta / d s; NaN unless curvature was asked for"),
 )
 
+#: a cantilever frame (Peirce test); the clamp frame has its origin where the strip leaves the
+#: clamp, x along the overhang (away from the clamp), y up
+CANTILEVER = (
+    Column("L_mm", "overhang: arc length of the centreline from the clamp to the free end"),
+    Column("L_err_mm", "one-sigma uncertainty of L_mm (the free end's, along the strip)"),
+    Column("tip_x_mm", "the free end, along the overhang from the clamp (clamp frame)"),
+    Column("tip_y_mm", "the free end's height above the clamp (negative: below it)"),
+    Column("chord_angle_deg", "droop of the clamp-to-tip chord below the horizontal, "
+                              "atan(-tip_y / tip_x)"),
+    Column("clamp_err_mm", "one-sigma uncertainty of the clamp point across the clamp's "
+                           "direction"),
+    Column("thickness_mm", "the strip's apparent thickness: FWHM of its band across the line"),
+    Column("scatter_mm", "the centreline points' own scatter across the line"),
+    Column("polarity", "``bright`` or ``dark``: the strip against its background (found)"),
+    Column("clamp_x_px", "where the strip leaves the clamp, image column (QA)"),
+    Column("clamp_y_px", "where the strip leaves the clamp, image row (QA)"),
+    Column("tip_x_px", "the free end, image column (QA)"),
+    Column("tip_y_px", "the free end, image row (QA)"),
+    Column("peirce_bending_length_mm", "Peirce's bending length c = L (cos(theta/2) / "
+                                       "(8 tan theta))^(1/3), theta the chord angle", "peirce"),
+    Column("peirce_rigidity_N_m", "Peirce's bending rigidity per width, W c^3 (ASTM D1388)",
+           ("peirce", "rigidity"), "areal_weight"),
+    Column("l_eg_mm", "l_eg of the heavy elastica fitted to the whole centreline, with the "
+                      "clamp angle as given and L as measured", "l_eg"),
+    Column("l_eg_err_mm", "one-sigma uncertainty of l_eg_mm (scatter, correlated misfit, L "
+                          "and the clamp point)", "l_eg"),
+    Column("L_over_l", "L_mm / l_eg_mm: the overhang in units of the fitted l_eg", "l_eg"),
+    Column("elastica_rms_mm", "RMS distance of the centreline points from the fitted elastica",
+           "l_eg"),
+    Column("elastica_status", "``ok``, ``failed`` (the fit did not converge) or ``not_run``",
+           "l_eg"),
+    Column("elastica_message", "the fit's own message", "l_eg"),
+    Column("elastica_rigidity_N_m", "bending rigidity per width from the fit, W l_eg^3",
+           ("l_eg", "rigidity"), "areal_weight"),
+    Column("elastica_rigidity_err_N_m", "one-sigma uncertainty of elastica_rigidity_N_m "
+                                        "(W taken as exact)", ("l_eg", "rigidity"),
+           "areal_weight"),
+)
+
+#: centerlines.csv of a cantilever scene: the same columns, in the clamp frame
+CANTILEVER_CENTERLINE = (
+    Column("frame", "frame index, as in measurements.csv"),
+    Column("s_mm", "arc length from the clamp"),
+    Column("x_mm", "position along the overhang from the clamp (away from it)"),
+    Column("y_mm", "height above the clamp (y up)"),
+    Column("theta", "tangent angle (radians) from the horizontal, positive up (near the "
+                    "clamp angle at s = 0)"),
+    Column("kappa_per_mm", "curvature d theta / d s of the centreline's spline (negative: "
+                           "bending down)"),
+)
+
+#: an unfolding clip: the tip (the sheet's free end) per frame, in the table frame of the
+#: lower layer (x along it from the lift-off point, +x along +image column; y up from its
+#: centreline), and its velocity from a smoothing differentiator (foldvision.speed)
+UNFOLD = (
+    Column("tip_x_mm", "the tip along the table from the lift-off point (+x along +image "
+                       "column); the lift-off's own uncertainty is in summary.json", "tip"),
+    Column("tip_x_err_mm", "one-sigma uncertainty of tip_x_mm (the tip's, per frame)", "tip"),
+    Column("tip_y_mm", "the tip's height above the lower layer's centreline", "tip"),
+    Column("tip_y_err_mm", "one-sigma uncertainty of tip_y_mm", "tip"),
+    Column("tip_x_px", "the tip, image column (QA)", "tip"),
+    Column("tip_y_px", "the tip, image row (QA)", "tip"),
+    Column("tip_search", "how the tip was found: ``tracked`` (a window around the prediction "
+                         "from earlier frames), ``full`` (a full-frame search) or ``flat`` "
+                         "(along the table: the tip lies on it)", "tip"),
+    Column("tip_vx_m_s", "the tip's velocity along the table (+x as tip_x_mm)", "speed"),
+    Column("tip_vx_err_m_s", "one-sigma uncertainty of tip_vx_m_s (from the position noise)",
+           "speed"),
+    Column("tip_vy_m_s", "the tip's velocity upwards", "speed"),
+    Column("tip_vy_err_m_s", "one-sigma uncertainty of tip_vy_m_s", "speed"),
+    Column("tip_speed_m_s", "the tip's speed, |(tip_vx, tip_vy)|", "speed"),
+    Column("tip_speed_err_m_s", "one-sigma uncertainty of tip_speed_m_s", "speed"),
+    Column("tip_x_over_l", "tip_x_mm / l_eg", "tip", "l_eg"),
+    Column("tip_y_over_l", "tip_y_mm / l_eg", "tip", "l_eg"),
+)
+
 FRAME_COLUMNS = tuple(c.name for c in FRAME if not c.needs)
 CENTERLINE_COLUMNS = tuple(c.name for c in CENTERLINE)
 #: registry by kind, for the README and the report
-BY_KIND = {"fold": FRAME + FOLD}
+BY_KIND = {"fold": FRAME + FOLD, "cantilever": FRAME + CANTILEVER, "unfold": FRAME + UNFOLD}
+#: centerlines.csv by kind (same names, each in its kind's own frame)
+CENTERLINE_BY_KIND = {"fold": CENTERLINE, "cantilever": CANTILEVER_CENTERLINE}
 
 
 def err(name: str) -> str:
     """The uncertainty column of a value column: ``H_mm`` -> ``H_err_mm``.
 
-    >>> err("H_mm"), err("area_mm2"), err("delta_over_l")
-    ('H_err_mm', 'area_err_mm2', 'delta_err_over_l')
+    >>> err("H_mm"), err("area_mm2"), err("delta_over_l"), err("peirce_rigidity_N_m")
+    ('H_err_mm', 'area_err_mm2', 'delta_err_over_l', 'peirce_rigidity_err_N_m')
     """
-    for unit in ("_over_l2", "_over_l", "_mm3", "_mm2", "_mm", "_deg", "_m_s", "_s"):
+    for unit in ("_over_l2", "_over_l", "_mm3", "_mm2", "_mm", "_deg", "_m_s", "_s", "_N_m"):
         if name.endswith(unit):
             return name[: -len(unit)] + "_err" + unit
     raise ValueError(f"column {name!r} carries no unit suffix; cannot name its uncertainty")
 
 
 def select(columns, wanted: set[str] | frozenset[str], *, l_eg: bool, width: bool,
-           timed: bool) -> list[str]:
+           timed: bool, areal_weight: bool = False) -> list[str]:
     """Names of ``columns`` that a table has for these outputs and this scene."""
-    have = {"": True, "l_eg": l_eg, "width": width, "timed": timed}
+    have = {"": True, "l_eg": l_eg, "width": width, "timed": timed,
+            "areal_weight": areal_weight}
     return [c.name for c in columns
-            if (c.output is None or c.output in wanted) and have[c.needs]]
+            if all(o in wanted for o in c.outputs) and have[c.needs]]
 
 
 def fold_columns(wanted, *, l_eg: bool, width: bool, timed: bool) -> list[str]:
@@ -148,15 +237,45 @@ def fold_columns(wanted, *, l_eg: bool, width: bool, timed: bool) -> list[str]:
     return select(FRAME + FOLD, set(wanted), l_eg=l_eg, width=width, timed=timed)
 
 
+def cantilever_columns(wanted, *, areal_weight: bool, timed: bool) -> list[str]:
+    """Columns of a cantilever scene's ``measurements.csv``, in order.
+
+    ``wanted`` are the outputs measured (the plan's: ``rigidity`` brings in ``l_eg``);
+    rigidities need the areal weight (``[sheet] areal_weight_N_m2``).
+
+    >>> cantilever_columns({"peirce"}, areal_weight=False, timed=False)[4:9]
+    ['L_mm', 'L_err_mm', 'tip_x_mm', 'tip_y_mm', 'chord_angle_deg']
+    >>> [c for c in cantilever_columns({"peirce", "rigidity", "l_eg"}, areal_weight=True,
+    ...                                timed=False) if c.endswith("_N_m")]
+    ['peirce_rigidity_N_m', 'elastica_rigidity_N_m', 'elastica_rigidity_err_N_m']
+    """
+    return select(FRAME + CANTILEVER, set(wanted), l_eg=False, width=False, timed=timed,
+                  areal_weight=areal_weight)
+
+
+def unfold_columns(wanted, *, l_eg: bool, timed: bool = True) -> list[str]:
+    """Columns of an unfold scene's ``measurements.csv``, in order (``speed`` needs ``tip``).
+
+    >>> unfold_columns({"tip", "speed"}, l_eg=False)[4:8]
+    ['t_s', 'tip_x_mm', 'tip_x_err_mm', 'tip_y_mm']
+    """
+    return select(FRAME + UNFOLD, set(wanted), l_eg=l_eg, width=False, timed=timed)
+
+
 def empty_table(columns) -> pd.DataFrame:
     """A table with these columns and no rows (what "nothing measured" looks like)."""
     return pd.DataFrame({name: pd.Series(dtype=_dtype(name)) for name in columns})
 
 
+#: columns holding text (all others are numbers, and carry a unit)
+TEXT_COLUMNS = frozenset({"file", "status", "message", "contact_method", "polarity", "tip_search",
+                          "elastica_status", "elastica_message"})
+
+
 def _dtype(name: str) -> str:
     if name == "frame":
         return "int64"
-    if name in ("file", "status", "message", "contact_method"):
+    if name in TEXT_COLUMNS:
         return "object"
     return "float64"
 
@@ -165,8 +284,9 @@ def markdown(kind: str = "fold") -> str:
     """The columns of a kind's ``measurements.csv`` as a Markdown table (README, report)."""
     lines = ["| column | what | present when |", "| --- | --- | --- |"]
     for c in BY_KIND[kind]:
-        when = [f"`{c.output}` is wanted"] if c.output else []
+        when = [f"`{o}` is wanted" for o in c.outputs]
         when += {"l_eg": ["l_eg is known"], "width": ["the width is known"],
-                 "timed": ["the frames have times"], "": []}[c.needs]
+                 "timed": ["the frames have times"],
+                 "areal_weight": ["the areal weight is known"], "": []}[c.needs]
         lines.append(f"| `{c.name}` | {c.doc} | {' and '.join(when) or 'always'} |")
     return "\n".join(lines)

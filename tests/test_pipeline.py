@@ -180,8 +180,7 @@ def test_without_l_eg_there_is_no_scaling_and_no_over_l(scene_dir):
     assert "volume_mm3" not in res.measurements     # no width either
 
 
-@pytest.mark.parametrize("kind, extra", [("unfold", "fps = 1000.0\n"), ("stack", ""),
-                                         ("cantilever", "")])
+@pytest.mark.parametrize("kind, extra", [("stack", "")])
 def test_kinds_without_a_kernel_are_refused_before_anything_is_written(tmp_path, kind, extra):
     (tmp_path / "s").mkdir()
     toml = f'kind = "{kind}"\n[camera]\nmm_per_px = 0.1\n{extra}'
@@ -422,11 +421,10 @@ def test_cli_bad_scene_toml_exits_2_and_writes_nothing(tmp_path, capsys):
 
 def test_cli_unsupported_kind_exits_2_with_a_clear_message(tmp_path, capsys):
     (tmp_path / "s").mkdir()
-    (tmp_path / "s" / "scene.toml").write_text('kind = "unfold"\n[camera]\nmm_per_px = 0.1\n'
-                                               'fps = 1000.0\n')
+    (tmp_path / "s" / "scene.toml").write_text('kind = "stack"\n[camera]\nmm_per_px = 0.1\n')
     assert main(["analyze", str(tmp_path / "s"), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert "unfold scenes are not supported yet" in err and "foldvision.track" in err
+    assert "stack scenes are not supported yet" in err and "foldvision.stack" in err
     assert "Traceback" not in err and not (tmp_path / "out").exists()
 
 

@@ -21,7 +21,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from ..io import Frame, FrameSequence, open_frames, to_gray_float
 from ..kernels import FoldFrameResult
@@ -50,14 +50,15 @@ class FrameSource:
 
 @dataclass(frozen=True)
 class FrameRecord:
-    """One input frame and what became of it (``result`` None if the kernel never ran)."""
+    """One input frame and what became of it (``result`` None if the kernel never ran; the
+    kind's result type: a FoldFrameResult, a CantileverFrameResult, ...)."""
 
     index: int
     name: str
     t_s: float | None
     status: str
     message: str
-    result: FoldFrameResult | None = None
+    result: Any = None
     kernel_ms: float = math.nan
 
     @property
@@ -65,8 +66,11 @@ class FrameRecord:
         return self.status == "ok"
 
 
-def measure_one(frame: Frame, kernel: Callable, kwargs: dict) -> FrameRecord:
-    """Run ``kernel`` on one frame; never raises for anything the frame or kernel does."""
+def measure_one(frame: Frame, kernel: Callable, kwargs: dict, *,
+                expect: type = FoldFrameResult) -> FrameRecord:
+    """Run ``kernel`` on one frame; never raises for anything the frame or kernel does.
+
+    A result that is not an ``expect`` (the kind's result type) is a ``kernel_error``."""
     base = dict(index=frame.index, name=frame.name, t_s=frame.timestamp_s)
     if frame.status != "ok":
         return FrameRecord(status=frame.status, message=frame.message, **base)
@@ -86,10 +90,10 @@ def measure_one(frame: Frame, kernel: Callable, kwargs: dict) -> FrameRecord:
         return FrameRecord(status="kernel_error", message=message,
                            kernel_ms=1e3 * (time.perf_counter() - t0), **base)
     ms = 1e3 * (time.perf_counter() - t0)
-    if not isinstance(result, FoldFrameResult):
+    if not isinstance(result, expect):
         return FrameRecord(status="kernel_error", kernel_ms=ms, **base,
                            message=f"{frame.name}: the kernel returned {type(result).__name__}, "
-                                   f"expected a FoldFrameResult")
+                                   f"expected a {expect.__name__}")
     return FrameRecord(status=str(result.status), message=str(result.message or ""),
                        result=result, kernel_ms=ms, **base)
 
@@ -101,6 +105,7 @@ class _Chunk:
     names: tuple[str, ...]          # the names the main process saw there
     kernel: Callable
     kwargs: dict
+    expect: type = FoldFrameResult
 
 
 def _run_chunk(chunk: _Chunk) -> list[FrameRecord]:
@@ -115,7 +120,8 @@ def _run_chunk(chunk: _Chunk) -> list[FrameRecord]:
                                        message=f"{name}: the folder changed while it was being "
                                                f"analyzed (expected {name} at position {pos})"))
                 continue
-            out.append(measure_one(frames[pos], chunk.kernel, chunk.kwargs))
+            out.append(measure_one(frames[pos], chunk.kernel, chunk.kwargs,
+                                   expect=chunk.expect))
         return out
 
 
@@ -149,9 +155,12 @@ class Progress:
 
 
 def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable, kwargs: dict, *,
-                   jobs: int = 1, progress: Callable[[int, int], None] | None = None
-                   ) -> list[FrameRecord]:
+                   jobs: int = 1, progress: Callable[[int, int], None] | None = None,
+                   expect: type = FoldFrameResult) -> list[FrameRecord]:
     """Every frame of ``frames`` through ``kernel(gray, **kwargs)``, results in frame order.
+
+    ``expect`` is the kind's result type; anything else the kernel returns is a
+    ``kernel_error`` row.
 
     ``jobs=1`` runs in this process (and the kernel is called as given, unpickled); more
     spreads contiguous chunks over that many processes, which need ``kernel`` picklable
@@ -162,7 +171,7 @@ def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable,
     if jobs <= 1 or n <= 1:
         records = []
         for frame in frames:
-            records.append(measure_one(frame, kernel, kwargs))
+            records.append(measure_one(frame, kernel, kwargs, expect=expect))
             tick.advance()
         return records
     jobs = min(jobs, n)
@@ -177,7 +186,7 @@ def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable,
     size = max(1, math.ceil(n / (4 * jobs)))
     names = frames.names
     chunks = [_Chunk(source, tuple(range(a, min(a + size, n))), tuple(names[a:a + size]),
-                     kernel, kwargs) for a in range(0, n, size)]
+                     kernel, kwargs, expect) for a in range(0, n, size)]
     by_pos: dict[int, FrameRecord] = {}
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(_run_chunk, c): c for c in chunks}

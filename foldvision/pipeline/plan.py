@@ -15,6 +15,14 @@ holds names from ``scene.OUTPUTS["fold"]`` that are measured per frame (:data:`F
 and ``"contacts"`` whenever any of them needs the lift-off and touch-down points; without
 ``"contacts"`` the kernel should not look for them (``H`` alone needs only the lower layer and
 the centreline). ``l_eg_px`` is None when the scene gives no l_eg.
+
+The cantilever kernel is called ``kernel(gray, *, mm_per_px, clamp_side, clamp_angle_deg,
+clamp_xy_px, areal_weight, fit_elastica)`` (:class:`~.cantilever.CantileverOptions`): the
+elastica is fitted only when ``l_eg`` or ``rigidity`` is wanted (the rigidity is W l_eg^3),
+and rigidities need ``[sheet] areal_weight_N_m2``.
+
+The unfold kernel is :func:`foldvision.track.locate_tip`, driven frame after frame by a
+:class:`~foldvision.track.TipTracker` (:mod:`.unfold`); a stand-in takes its signature.
 """
 from __future__ import annotations
 
@@ -26,10 +34,11 @@ from typing import Callable, Mapping
 from ..scene import OUTPUTS, Scene
 
 #: kind -> (module, function) of its per-frame kernel
-KERNEL_SPECS = {"fold": ("foldvision.measure", "measure_fold_frame")}
+KERNEL_SPECS = {"fold": ("foldvision.measure", "measure_fold_frame"),
+                "cantilever": ("foldvision.cantilever", "measure_cantilever_frame"),
+                "unfold": ("foldvision.track", "locate_tip")}
 #: kinds the pipeline cannot run yet, and the kernel module each is waiting for
-PENDING_KINDS = {"unfold": "foldvision.track", "stack": "foldvision.stack",
-                 "cantilever": "foldvision.measure_cantilever"}
+PENDING_KINDS = {"stack": "foldvision.stack"}
 #: kind -> kernel callable, consulted before KERNEL_SPECS (a registry for stand-ins)
 KERNELS: dict[str, Callable] = {}
 
@@ -38,6 +47,8 @@ FOLD_PER_FRAME = ("centerline", "contacts", "H", "b", "delta", "area", "end_angl
 #: outputs that need the lift-off and touch-down points (H needs only the lower layer)
 NEEDS_CONTACTS = frozenset({"centerline", "contacts", "b", "delta", "area", "end_angle",
                             "curvature"})
+#: outputs of a cantilever scene that need the elastica fit
+NEEDS_ELASTICA = frozenset({"l_eg", "rigidity"})
 
 
 class UnsupportedKindError(ValueError):
@@ -100,6 +111,11 @@ def _module_exists(name: str) -> bool:
         return False
 
 
+def _supported() -> str:
+    kinds = list(KERNEL_SPECS)
+    return " and ".join([", ".join(kinds[:-1]), kinds[-1]] if len(kinds) > 1 else kinds)
+
+
 def check_kind(kind: str, kernels: Mapping[str, Callable] | None = None) -> None:
     """Raise :class:`UnsupportedKindError` unless the pipeline can run a scene of ``kind``."""
     if kind in KERNEL_SPECS:
@@ -107,12 +123,12 @@ def check_kind(kind: str, kernels: Mapping[str, Callable] | None = None) -> None
     if kernels and kind in kernels or kind in KERNELS:
         raise UnsupportedKindError(
             f"a {kind} kernel was given, but the pipeline does not calibrate or tabulate {kind} "
-            f"results yet; only fold scenes can be analyzed")
+            f"results yet; only {_supported()} scenes can be analyzed")
     module = PENDING_KINDS.get(kind, "?")
     state = ("exists, but the pipeline does not run it yet" if _module_exists(module)
              else "is not written yet")
     raise UnsupportedKindError(f"{kind} scenes are not supported yet: their kernel ({module}) "
-                               f"{state}; only fold scenes can be analyzed")
+                               f"{state}; only {_supported()} scenes can be analyzed")
 
 
 def resolve_kernel(kind: str, kernels: Mapping[str, Callable] | None = None) -> Callable:
@@ -152,8 +168,19 @@ def plan_scene(scene: Scene, *, overlays: int = 4, n_frames: int | None = None,
     ------
     UnsupportedKindError
         For a kind the pipeline cannot run yet.
+    SceneError
+        For a cantilever scene whose ``[clamp]`` gives only one of ``x_px``, ``y_px``.
     """
     check_kind(scene.kind, kernels)
+    if scene.kind == "unfold":
+        from .unfold import plan_unfold
+
+        return plan_unfold(scene, overlays=overlays, n_frames=n_frames, kernels=kernels,
+                           timed=True if timed is None else timed)
+    if scene.kind == "cantilever":
+        return _plan_cantilever(scene, overlays=overlays, n_frames=n_frames,
+                                timed=bool(scene.camera.fps or scene.camera.timestamps)
+                                if timed is None else timed, kernels=kernels)
     return _plan_fold(scene, overlays=overlays, n_frames=n_frames,
                       timed=bool(scene.camera.fps or scene.camera.timestamps) if timed is None
                       else timed, kernels=kernels)
@@ -223,3 +250,94 @@ def _plan_fold(scene: Scene, *, overlays: int, n_frames: int | None, timed: bool
     ]
     return Plan(kind="fold", scene=str(scene.path), want=tuple(scene.want), measured=measured_t,
                 kernel=kernel, kernel_want=frozenset(measured), stages=tuple(stages))
+
+
+def _kernel_name(kind: str, kernels) -> str:
+    module, func = KERNEL_SPECS[kind]
+    given = (kernels and kind in kernels) or kind in KERNELS
+    kernel = "(a kernel given by the caller)" if given else f"{module}.{func}"
+    if not given and not _module_exists(module):
+        kernel += " [not written yet: analyze will refuse to run]"
+    return kernel
+
+
+def _plan_cantilever(scene: Scene, *, overlays: int, n_frames: int | None, timed: bool,
+                     kernels) -> Plan:
+    from .cantilever import CantileverOptions
+
+    opts = CantileverOptions.from_scene(scene)      # raises SceneError for half a clamp point
+    want = set(scene.want)
+    measured = set(want)
+    if "rigidity" in want:
+        measured.add("l_eg")            # the rigidity per width is W l_eg^3
+    if measured:
+        measured.add("centerline")      # every output is read off the centreline
+    measured_t = tuple(o for o in OUTPUTS["cantilever"] if o in measured)
+    kernel = _kernel_name("cantilever", kernels)
+    W = opts.areal_weight_N_m2
+    fit = "l_eg" in measured
+    rig = "rigidity" in want and W is not None
+    frames = f"{n_frames} files" if n_frames is not None else "every file"
+    pattern = f"matching {scene.frames!r}" if scene.frames else "with an image extension"
+    l_given = scene.sheet.l_eg_mm
+    needs_fit = sorted(want & NEEDS_ELASTICA)
+    horizontal = ("" if opts.clamp_angle_deg == 0.0 else
+                  f"; the clamp is at {opts.clamp_angle_deg:g} deg and Peirce's formula assumes "
+                  f"a horizontal one (each row's message says so)")
+
+    nothing = "nothing requested ([outputs] want is empty)"
+    S = Stage
+    stages = [
+        S("read_frames", True, f"{frames} {pattern} in {scene.folder}, natural order; every "
+                               f"one gets a row, readable or not"),
+        S("measure_cantilever", bool(measured),
+          f"per-frame kernel {kernel}, {opts.clamp_text()} ([clamp]); asked for "
+          f"{', '.join(measured_t)}" if measured else nothing),
+        S("segment", bool(measured), "the strip, its polarity and its medial path (found, not "
+                                     "configured)" if measured else nothing,
+          "measure_cantilever"),
+        S("centerline", bool(measured), "sub-pixel centreline clamp -> free end: L, the tip and "
+                                        "the chord angle; every output is read off it"
+          if measured else nothing, "measure_cantilever"),
+        S("peirce", "peirce" in measured,
+          "Peirce's bending length from L and the chord angle" + horizontal
+          if "peirce" in measured else "peirce not requested", "measure_cantilever"),
+        S("elastica_fit", fit,
+          f"heavy elastica fitted to the centreline with the clamp angle and L as measured, "
+          f"needed by {', '.join(needs_fit)}" if fit else
+          f"neither l_eg nor rigidity requested (want: {', '.join(scene.want) or 'nothing'})",
+          "measure_cantilever"),
+        S("rigidity", rig,
+          f"per width, with W = {W:g} N/m^2 ([sheet] areal_weight_N_m2): W l_eg^3 (elastica)"
+          + (" and W c^3 (Peirce)" if "peirce" in measured else "") if rig else
+          "rigidity not requested" if "rigidity" not in want else
+          "no [sheet] areal_weight_N_m2 (N/m^2), so no rigidity; l_eg"
+          + (" and Peirce's c are" if "peirce" in measured else " is") + " still measured",
+          "measure_cantilever"),
+        S("calibrate", bool(measured), f"px -> mm at {scene.camera.mm_per_px:g} mm/px ([camera] "
+                                       f"mm_per_px); tip and centreline in the clamp frame (x "
+                                       f"along the overhang, y up)" if measured else nothing),
+        S("compare_l_eg", bool(fit and l_given),
+          f"the measured l_eg against [sheet] l_eg = {l_given:.6g} mm "
+          f"({scene.sheet.l_eg_source}), in summary.json" if fit and l_given else
+          "l_eg not measured" if not fit else
+          "no l_eg in [sheet] to compare with (it is measured here)"),
+        S("report_timing", timed, "the frames have times (fps, timestamps or a video): "
+                                  "nominal rate against timestamps" if timed else
+          "stills without fps or timestamps"),
+        S("write_measurements", True, "measurements.csv: one row per frame, status and message"),
+        S("write_centerlines", "centerline" in want,
+          "centerlines.csv in the clamp frame, with theta and curvature (centerline requested)"
+          if "centerline" in want else "centerline not requested"),
+        S("draw_overlays", overlays > 0 and bool(measured),
+          f"QA images of {min(overlays, n_frames) if n_frames is not None else overlays} "
+          f"frame(s) in overlays/: centreline, clamp, chord, tip"
+          if overlays > 0 and measured else "--overlays 0" if overlays <= 0 else
+          "nothing measured to draw"),
+        S("write_summary", True, "summary.json: scene-level results (means over the ok frames "
+                                 "with uncertainties), the Scene, the plan; written last, it "
+                                 "marks the run complete"),
+    ]
+    return Plan(kind="cantilever", scene=str(scene.path), want=tuple(scene.want),
+                measured=measured_t, kernel=kernel, kernel_want=frozenset(measured),
+                stages=tuple(stages))

@@ -1,10 +1,12 @@
 """``run_scene``: a Scene in, its output folder written; each stage a named function below.
 
-The stages run in the order of the plan (:mod:`.plan`): read_frames -> measure_fold ->
-calibrate -> scale_by_l_eg -> report_timing -> write_measurements -> write_centerlines ->
-last_stable -> draw_overlays -> write_summary. Everything that can be checked before any
-work is checked first (the scene, the kind's kernel, the frame source), so a scene that
-cannot run writes nothing at all.
+The stages run in the order of the plan (:mod:`.plan`). A fold scene: read_frames ->
+measure_fold -> calibrate -> scale_by_l_eg -> report_timing -> write_measurements ->
+write_centerlines -> last_stable -> draw_overlays -> write_summary. A cantilever scene:
+read_frames -> measure_cantilever -> calibrate -> report_timing -> write_measurements ->
+write_centerlines -> (results, compare_l_eg) -> draw_overlays -> write_summary. Everything
+that can be checked before any work is checked first (the scene, the kind's kernel, the
+frame source), so a scene that cannot run writes nothing at all.
 """
 from __future__ import annotations
 
@@ -24,10 +26,12 @@ import pandas as pd
 
 from .. import __version__
 from .. import columns as C
+from ..cantilever.result import CantileverFrameResult
 from ..io import (FrameSequence, to_gray_float, write_csv_atomic, write_image_atomic,
                   write_json_atomic)
 from ..qa import fold_overlay, pick_frames
 from ..scene import Scene, load_scene
+from . import cantilever as cant
 from .fold import Calibration, calibrate, fold_results, scale_by_l_eg
 from .loop import FrameRecord, FrameSource, default_jobs, measure_frames
 from .outdir import MARKER, OutputFolder
@@ -64,6 +68,16 @@ def measure_fold(frames: FrameSequence, source: FrameSource, kernel: Callable, p
     kwargs = {"want": plan.kernel_want, "l_eg_px": cal.l_eg_px}
     log.info("measuring %d frames with %s (jobs=%d)", len(frames), plan.kernel, jobs)
     return measure_frames(frames, source, kernel, kwargs, jobs=jobs, progress=progress)
+
+
+def measure_cantilever(frames: FrameSequence, source: FrameSource, kernel: Callable, plan: Plan,
+                       opts: cant.CantileverOptions, *, jobs: int = 1,
+                       progress=None) -> list[FrameRecord]:
+    """Stage: the cantilever kernel on every frame, with the Scene's clamp and sheet."""
+    kwargs = opts.kernel_kwargs(plan.measured)
+    log.info("measuring %d frames with %s (jobs=%d)", len(frames), plan.kernel, jobs)
+    return measure_frames(frames, source, kernel, kwargs, jobs=jobs, progress=progress,
+                          expect=CantileverFrameResult)
 
 
 def _read_only(frames: FrameSequence) -> list[FrameRecord]:
@@ -106,10 +120,13 @@ def _caption(row: pd.Series) -> str:
 
 
 def draw_overlays(folder: OutputFolder, frames: FrameSequence, records: list[FrameRecord],
-                  table: pd.DataFrame, k: int) -> list[str]:
+                  table: pd.DataFrame, k: int, *, draw: Callable = fold_overlay,
+                  caption: Callable[[pd.Series], str] = _caption) -> list[str]:
     """Stage: QA pictures of ``k`` frames spread over the scene; returns the files written.
 
-    Frames with no pixels (unreadable files) have nothing to draw on and are left out.
+    ``draw(gray, result, caption_text)`` makes one picture (the kind's overlay), ``caption``
+    its text from the frame's row. Frames with no pixels (unreadable files) have nothing to
+    draw on and are left out.
     """
     where = folder.path("overlays")
     where.mkdir()
@@ -125,7 +142,7 @@ def draw_overlays(folder: OutputFolder, frames: FrameSequence, records: list[Fra
             continue
         row = table.iloc[pos]
         # a size_mismatch frame is drawn without the (unmeasured) geometry
-        pic = fold_overlay(gray, rec.result, _caption(row))
+        pic = draw(gray, rec.result, caption(row))
         name = f"frame_{rec.index:05d}.png"
         write_image_atomic(where / name, pic)
         written.append(f"overlays/{name}")
@@ -174,7 +191,9 @@ def run_scene(scene, out, *, jobs: int | None = 1, overlays: int = 4,
     kernels : mapping, optional
         ``kind -> kernel`` to use instead of the package's own (tests, experiments). A fold
         kernel is called ``kernel(gray, *, want=frozenset, l_eg_px=float | None)`` and
-        returns a :class:`~foldvision.kernels.FoldFrameResult`.
+        returns a :class:`~foldvision.kernels.FoldFrameResult`; a cantilever kernel is called
+        with the options of :meth:`.cantilever.CantileverOptions.kernel_kwargs` and returns a
+        :class:`~foldvision.cantilever.CantileverFrameResult`.
     progress : callable, optional
         ``progress(done, total)`` after each frame (the CLI draws a bar with it).
     command : str, optional
@@ -196,31 +215,14 @@ def run_scene(scene, out, *, jobs: int | None = 1, overlays: int = 4,
     frames = source.open()
     plan = plan_scene(scene, overlays=overlays, n_frames=len(frames), kernels=kernels,
                       timed=bool(scene.camera.fps or scene.camera.timestamps or frames.is_video))
-    cal = Calibration.from_scene(scene)
-    if not plan.runs("scale_by_l_eg"):
-        cal = Calibration(cal.mm_per_px, None, cal.width_mm)
-    cols = C.fold_columns(plan.measured, l_eg=cal.l_eg_mm is not None,
-                          width=cal.width_mm is not None, timed=plan.runs("report_timing"))
+    stages = _cantilever_stages if plan.kind == "cantilever" else _fold_stages
+    if plan.kind == "unfold":
+        from .unfold import unfold_stages as stages
 
     with OutputFolder(out) as folder:
-        if plan.runs("measure_fold"):
-            records = measure_fold(frames, source, kernel, plan, cal, jobs=jobs, progress=progress)
-        else:
-            records = _read_only(frames)
-        t_measured = time.perf_counter()
-        mm_cols = [c for c in cols if "_over_l" not in c]
-        if not plan.runs("calibrate"):    # nothing was measured: the rows hold statuses only
-            records = [FrameRecord(r.index, r.name, r.t_s, r.status, r.message) for r in records]
-        table, centerlines = calibrate(records, cal, mm_cols,
-                                       centerlines=plan.runs("write_centerlines"))
-        table = scale_by_l_eg(table, cal.l_eg_mm, cols) if plan.runs("scale_by_l_eg") else table
-        timing = report_timing(frames) if plan.runs("report_timing") else None
-        write_measurements(folder, table)
-        if plan.runs("write_centerlines"):
-            write_centerlines(folder, centerlines)
-        results = fold_results(table, cal, plan)
-        drawn = draw_overlays(folder, frames, records, table, overlays) \
-            if plan.runs("draw_overlays") else []
+        done = stages(folder, scene, plan, kernel, frames, source, jobs=jobs,
+                      overlays=overlays, progress=progress)
+        records, table = done.records, done.table
         counts = Counter(table["status"])
         kernel_ms = np.array([r.kernel_ms for r in records], float)
         kernel_ms = kernel_ms[np.isfinite(kernel_ms)]
@@ -234,15 +236,15 @@ def run_scene(scene, out, *, jobs: int | None = 1, overlays: int = 4,
             "frames": {"total": len(records), "ok": counts.get("ok", 0),
                        "by_status": dict(sorted(counts.items())), "source": str(frames.source),
                        "is_video": frames.is_video},
-            "results": results,
-            "timing": timing,
-            "run": {"jobs": jobs, "measure_s": t_measured - t0,
+            "results": done.results,
+            "timing": done.timing,
+            "run": {"jobs": jobs, "measure_s": done.t_measured - t0,
                     "kernel_ms_median": float(np.median(kernel_ms)) if kernel_ms.size else None,
                     "kernel_ms_total": float(kernel_ms.sum())},
             "columns": {"measurements.csv": list(table.columns),
                         **({"centerlines.csv": list(C.CENTERLINE_COLUMNS)}
                            if plan.runs("write_centerlines") else {})},
-            "overlays": drawn,
+            "overlays": done.overlays,
             "outputs": folder.listing(),
         }
         summary["run"]["elapsed_s"] = time.perf_counter() - t0
@@ -255,5 +257,75 @@ def run_scene(scene, out, *, jobs: int | None = 1, overlays: int = 4,
                     ", ".join(f"{v} {k}" for k, v in sorted(bad.items())),
                     Path(out) / "measurements.csv")
     log.info("analyzed %d frames in %.1f s -> %s", len(records), time.perf_counter() - t0, out)
-    return RunResult(out=Path(out), plan=plan, measurements=table, centerlines=centerlines,
+    return RunResult(out=Path(out), plan=plan, measurements=table, centerlines=done.centerlines,
                      summary=summary)
+
+
+@dataclass(frozen=True)
+class _Done:
+    """What a kind's stages produced, for the summary."""
+
+    records: list[FrameRecord]
+    table: pd.DataFrame
+    centerlines: pd.DataFrame
+    results: dict
+    timing: dict | None
+    overlays: list[str]
+    t_measured: float
+
+
+def _fold_stages(folder: OutputFolder, scene: Scene, plan: Plan, kernel: Callable,
+                 frames: FrameSequence, source: FrameSource, *, jobs: int, overlays: int,
+                 progress) -> _Done:
+    cal = Calibration.from_scene(scene)
+    if not plan.runs("scale_by_l_eg"):
+        cal = Calibration(cal.mm_per_px, None, cal.width_mm)
+    cols = C.fold_columns(plan.measured, l_eg=cal.l_eg_mm is not None,
+                          width=cal.width_mm is not None, timed=plan.runs("report_timing"))
+    if plan.runs("measure_fold"):
+        records = measure_fold(frames, source, kernel, plan, cal, jobs=jobs, progress=progress)
+    else:
+        records = _read_only(frames)
+    t_measured = time.perf_counter()
+    mm_cols = [c for c in cols if "_over_l" not in c]
+    if not plan.runs("calibrate"):    # nothing was measured: the rows hold statuses only
+        records = [FrameRecord(r.index, r.name, r.t_s, r.status, r.message) for r in records]
+    table, centerlines = calibrate(records, cal, mm_cols,
+                                   centerlines=plan.runs("write_centerlines"))
+    table = scale_by_l_eg(table, cal.l_eg_mm, cols) if plan.runs("scale_by_l_eg") else table
+    timing = report_timing(frames) if plan.runs("report_timing") else None
+    write_measurements(folder, table)
+    if plan.runs("write_centerlines"):
+        write_centerlines(folder, centerlines)
+    results = fold_results(table, cal, plan)
+    drawn = draw_overlays(folder, frames, records, table, overlays) \
+        if plan.runs("draw_overlays") else []
+    return _Done(records, table, centerlines, results, timing, drawn, t_measured)
+
+
+def _cantilever_stages(folder: OutputFolder, scene: Scene, plan: Plan, kernel: Callable,
+                       frames: FrameSequence, source: FrameSource, *, jobs: int, overlays: int,
+                       progress) -> _Done:
+    opts = cant.CantileverOptions.from_scene(scene)
+    cols = C.cantilever_columns(plan.measured, areal_weight=plan.runs("rigidity"),
+                                timed=plan.runs("report_timing"))
+    if plan.runs("measure_cantilever"):
+        records = measure_cantilever(frames, source, kernel, plan, opts, jobs=jobs,
+                                     progress=progress)
+    else:
+        records = _read_only(frames)
+    t_measured = time.perf_counter()
+    table, centerlines = cant.calibrate(records, cols,
+                                        centerlines=plan.runs("write_centerlines"))
+    timing = report_timing(frames) if plan.runs("report_timing") else None
+    write_measurements(folder, table)
+    if plan.runs("write_centerlines"):
+        write_centerlines(folder, centerlines)
+    results = cant.results(table, opts, plan, scene)
+
+    def draw(gray, result, text):
+        return cant.overlay(gray, result, text, opts.clamp_angle_deg)
+
+    drawn = draw_overlays(folder, frames, records, table, overlays, draw=draw,
+                          caption=cant.caption) if plan.runs("draw_overlays") else []
+    return _Done(records, table, centerlines, results, timing, drawn, t_measured)

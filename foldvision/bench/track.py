@@ -1,0 +1,346 @@
+"""Tip tracking on unfolding clips with exact truth: accuracy, speed against a plain finite
+difference, and throughput on full-size frames (``foldvision bench track``).
+
+Accuracy is measured on clips rendered from the prescribed motion
+(:class:`~foldvision.synth.motion.PrescribedUnfolding`), whose tip position and velocity are
+known in closed form at every frame's mid-exposure:
+
+* the shipped ``sample_frames/unfold_*`` clips, as they are;
+* the same clips re-rendered with the tip drawn as part of a long piece of sheet
+  (:class:`LongTipFrames`). ``UnfoldFrames`` splits the sheet into two curves at its highest
+  point, and once the tip *is* the highest point the second curve is a 0.4 px stub whose two
+  square caps, each blurred by the PSF, add up to a step whose half-level lies 0.23 px
+  beyond the true end (for sigma = 0.7 px). That is a property of the renderer, not of a
+  sheet; the re-rendered clips measure the tracker without it.
+
+Throughput: a 1400-frame clip of 1280 x 1024 frames rendered once (cached in the output
+folder), then analysed end to end by ``run_scene`` on 2 processes (PNG decoding included),
+and the tracker alone on frames already in memory.
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from ..io import open_frames
+from ..scene import dump_scene_toml, load_scene
+from ..speed import finite_difference, peak_speed, tip_velocity
+from ..synth.imaging import Imaging
+from ..synth.motion import PrescribedUnfolding
+from ..synth.unfold_scenes import UnfoldFrames, clip_times
+from ..synth.writer import frame_name
+from ..track import MEASURED, track_tip
+
+ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
+#: pieces of sheet shorter than this (px) at the tip are merged into the body when rendering
+MIN_TIP_PIECE_PX = 25.0
+
+
+class LongTipFrames(UnfoldFrames):
+    """``UnfoldFrames`` with the sheet split away from its tip (see the module docstring)."""
+
+    def _parts(self, t: float):
+        body, tip = super()._parts(t)
+        seg = np.hypot(*np.diff(tip, axis=0).T)
+        if seg.sum() >= MIN_TIP_PIECE_PX:
+            return body, tip
+        sheet = np.vstack([body, tip[1:]])
+        d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sheet, axis=0).T))])
+        k = int(np.searchsorted(d, d[-1] - MIN_TIP_PIECE_PX))
+        return sheet[: k + 1], sheet[k:]
+
+
+def _quiet_threads() -> None:
+    # two processes on two cores: OpenCV's own thread pool in each would only contend
+    cv2.setNumThreads(1)
+
+
+def _render_one(args):
+    """Worker: render one frame, write it, return its truth row."""
+    frames, t, seed, path = args
+    out = frames.render(float(t), rng=np.random.default_rng(seed))
+    img = out[0]
+    arr = img[..., ::-1] if img.ndim == 3 else img          # RGB -> BGR for OpenCV
+    if not cv2.imwrite(str(path), arr):
+        raise RuntimeError(f"could not write {path}")
+    return out[1]
+
+
+def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: float,
+              imaging: Imaging, seed: int = 0, jitter_s: float = 0.0, long_tip: bool = True,
+              times=None, ext: str = "png", jobs: int = 1) -> Path:
+    """A synthetic unfolding scene like :func:`~foldvision.synth.scenes.unfold_scene`.
+
+    ``long_tip`` renders with :class:`LongTipFrames`; ``times`` overrides the frame times
+    (s, mid-exposure); ``jobs`` renders (and encodes) in that many processes, each frame
+    with its own seed, so the clip does not depend on ``jobs``. The folder appears whole.
+    """
+    out = Path(out)
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    cls = LongTipFrames if long_tip else UnfoldFrames
+    frames = cls(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+    times = clip_times(motion, fps, n_frames) if times is None else np.asarray(times, float)
+    rng = np.random.default_rng(seed)
+    stamps = times + (rng.normal(0.0, jitter_s, times.size) if jitter_s > 0 else 0.0)
+    camera = {"mm_per_px": imaging.mm_per_px, "fps": float(fps)}
+    if jitter_s > 0:
+        camera["timestamps"] = "timestamps.csv"
+    doc = {"kind": "unfold", "frames": f"*.{ext}", "camera": camera,
+           "sheet": {"l_eg_mm": float(l_eg_mm)},
+           "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
+                    "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
+                    "impact_time_s": motion.duration, "long_tip": long_tip}}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        names = [frame_name(i, len(times), ext) for i in range(len(times))]
+        work = [(frames, t, seed * 100003 + i, tmp / nm) for i, (t, nm) in
+                enumerate(zip(times, names))]
+        if jobs > 1:
+            with ProcessPoolExecutor(jobs, initializer=_quiet_threads) as pool:
+                rows = list(pool.map(_render_one, work, chunksize=4))
+        else:
+            rows = [_render_one(item) for item in work]
+        truth = pd.DataFrame([{"frame": i, "file": nm, **r, "timestamp_s": st}
+                              for i, (nm, r, st) in enumerate(zip(names, rows, stamps))])
+        (tmp / "scene.toml").write_text(dump_scene_toml(
+            doc, "synthetic unfolding clip made by foldvision.bench.track; truth in truth.csv"))
+        load_scene(tmp)
+        truth.to_csv(tmp / "truth.csv", index=False, float_format="%.10g")
+        if jitter_s > 0:
+            pd.DataFrame({"frame": names, "t_s": stamps}).to_csv(
+                tmp / "timestamps.csv", index=False, float_format="%.9f")
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _sample_imaging(scene) -> Imaging:
+    m = scene.meta
+    keys = {k[len("imaging_"):]: v for k, v in m.items() if k.startswith("imaging_")}
+    keys["size"] = tuple(keys["size"])
+    return Imaging(**keys)
+
+
+def accuracy(folder: Path) -> dict:
+    """Tip and speed errors of one clip against its truth.csv."""
+    scene = load_scene(folder)
+    truth = pd.read_csv(folder / "truth.csv")
+    frames = open_frames(folder, scene.frames, timestamps=scene.camera.timestamps,
+                         fps=scene.camera.fps)
+    t0 = time.perf_counter()
+    df = track_tip(frames)
+    track_s = time.perf_counter() - t0
+    ok = df.status.isin(MEASURED).to_numpy()
+    ex = (df.x_px - truth.tip_x_px).to_numpy()
+    ey = (df.y_px - truth.tip_y_px).to_numpy()
+    e = np.hypot(ex, ey)
+    mpp = scene.camera.mm_per_px
+    t = df.t_s.to_numpy(float)
+    x, y = df.x_px.to_numpy(float) * mpp, -df.y_px.to_numpy(float) * mpp
+    vel = tip_velocity(t, x, y, valid=ok, contact=(df.search == "flat").to_numpy() & ok,
+                       noise_floor=0.05 * mpp)
+    pk = peak_speed(vel, rng=np.random.default_rng(0))
+    fd = finite_difference(t, x, y, valid=ok)
+    v_true = truth.tip_speed_m_s.to_numpy() * 1e3       # mm/s
+    fly = ok & (truth.progress.to_numpy() < 1.0)
+    fly[np.flatnonzero(fly)[[0, -1]]] = False             # ends: one-sided for both
+    err_s = vel.speed[fly] - v_true[fly]
+    err_fd = fd.speed[fly] - v_true[fly]
+    v_star = scene.meta["peak_speed_m_s"]
+    # the clip's clock (index / fps, or its timestamps) against the motion's (0 at release)
+    t_star = scene.meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(t[0])
+    fps = scene.camera.fps
+    fd_peak = int(np.nanargmax(np.where(fly, fd.speed, -np.inf)))
+    return {
+        "clip": folder.name, "frames": len(df), "measured": int(ok.sum()),
+        "tip_rms_px": float(np.sqrt(np.mean(e[ok] ** 2))), "tip_max_px": float(e[ok].max()),
+        "pull_rms": float(np.sqrt(np.mean(((ex / df.x_err_px) ** 2
+                                           + (ey / df.y_err_px) ** 2)[ok] / 2))),
+        "speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_s ** 2)) / v_star / 1e3),
+        "fd_speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_fd ** 2)) / v_star / 1e3),
+        "peak_err_pct": float(100 * (pk.v_star / 1e3 / v_star - 1)),
+        "peak_ci_pct": [float(100 * (c / 1e3 / v_star - 1)) for c in pk.v_star_ci],
+        "peak_time_err_frames": float((pk.t_star - t_star) * fps),
+        "peak_time_ci_frames": [float((c - t_star) * fps) for c in pk.t_star_ci],
+        "fd_peak_err_pct": float(100 * (fd.speed[fd_peak] / 1e3 / v_star - 1)),
+        "fd_peak_time_err_frames": float((t[fd_peak] - t_star) * fps),
+        "window_frames": int(2 * vel.window + 1), "outliers": int(vel.outliers.sum()),
+        "track_ms_per_frame": 1e3 * track_s / len(df),
+    }
+
+
+#: harder clips (all with the long tip): name -> (l_eg mm, fps, frames, thickness mm or None,
+#: imaging options); frames 0 = from 5 frames before release to 10 after impact
+CASES = {
+    "l22_tilt2_noise2": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, tilt_deg=2.0,
+                                                     noise_pct=2.0)),
+    "l22_noise3_8bit": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, noise_pct=3.0,
+                                                    full_well=2e4)),
+    "l22_bright": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, polarity="bright")),
+    "l22_band_10px": (22.0, 1397, 70, None, dict(mm_per_px=0.268, thickness_px=10.0)),
+    "l22_line_1px": (22.0, 1397, 70, None, dict(mm_per_px=0.268, thickness_px=1.0)),
+    "l22_rgb_16bit": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, dtype="uint16",
+                                                  channels=3)),
+    "l22_fibres_dust": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, fibres=3, dust=4)),
+    "l08_from_release_500fps": (8.0, 500, 0, 0.24, dict(mm_per_px=0.0976)),
+}
+_BASE = dict(size=(272, 432), baseline_frac=0.9, noise_pct=0.6, full_well=2e5)
+
+
+def case_clip(out: Path, name: str) -> Path:
+    """Render (once) one of :data:`CASES`."""
+    l_eg, fps, n, th, kw = CASES[name]
+    clip = out / "clips" / name
+    if (clip / "truth.csv").exists():
+        return clip
+    times = None
+    if n == 0:
+        m = PrescribedUnfolding(l_eg * 1e-3)
+        n = int(m.duration * fps) + 16
+        times = (np.arange(n) - 5) / fps
+    return make_clip(clip, l_eg_mm=l_eg, fps=fps, n_frames=n, thickness_mm=th or 1.0,
+                     imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2)
+
+
+def accuracy_table(out: Path, *, rerender: bool = True, cases: bool = True) -> pd.DataFrame:
+    """The shipped clips; the same clips re-rendered with a long tip piece; the harder
+    :data:`CASES`."""
+    rows = []
+    for folder in sorted(ROOT.glob("unfold_*")):
+        rows.append({"render": "shipped", **accuracy(folder)})
+        if rerender:
+            scene = load_scene(folder)
+            m = scene.meta
+            n = len(pd.read_csv(folder / "truth.csv"))
+            clip = out / "clips" / f"{folder.name}_longtip"
+            if not (clip / "truth.csv").exists():
+                make_clip(clip, l_eg_mm=m["l_eg_mm"], fps=scene.camera.fps, n_frames=n,
+                          thickness_mm=scene.sheet.thickness_m * 1e3,
+                          imaging=_sample_imaging(scene), seed=m["seed"],
+                          jitter_s=2e-6 if scene.camera.timestamps else 0.0, jobs=2)
+            rows.append({"render": "long tip", **accuracy(clip)})
+    for name in CASES if cases else ():
+        rows.append({"render": "long tip", **accuracy(case_clip(out, name))})
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------- throughput
+
+BENCH_IMAGING = Imaging(size=(1024, 1280), mm_per_px=0.09, noise_pct=0.6, full_well=2e5,
+                        baseline_frac=0.9)
+
+
+def throughput_clip(out: Path, n_frames: int = 1400, *, jobs: int = 2) -> Path:
+    """The 1400-frame 1280 x 1024 clip: l_eg = 22 mm, the frame rate chosen so that the
+    whole unfolding (release to 10 frames after impact) fills the clip."""
+    clip = out / f"clip_{n_frames}x1280x1024"
+    if (clip / "truth.csv").exists():
+        return clip
+    motion = PrescribedUnfolding(0.022)
+    fps = (n_frames - 16) / motion.duration
+    times = (np.arange(n_frames) - 5) / fps
+    return make_clip(clip, l_eg_mm=22.0, fps=fps, n_frames=n_frames, thickness_mm=1.1,
+                     imaging=BENCH_IMAGING, seed=1400, times=times, jobs=jobs)
+
+
+def _rss_mb(who=resource.RUSAGE_SELF) -> float:
+    return resource.getrusage(who).ru_maxrss / 1024.0
+
+
+def _subclip(clip: Path, n: int) -> Path:
+    """The clip's first ``n`` frames as a scene of their own (links to the same files)."""
+    sub = clip.parent / f"{clip.name}_first{n}"
+    if not sub.exists():
+        sub.mkdir()
+        shutil.copy(clip / "scene.toml", sub / "scene.toml")
+        for p in sorted(clip.glob("frame_*"))[:n]:
+            os.symlink(p.resolve(), sub / p.name)
+    return sub
+
+
+def _analyze(clip: Path, jobs: int) -> tuple[float, object]:
+    from ..pipeline import run_scene
+
+    t0 = time.perf_counter()
+    res = run_scene(clip, clip.parent / f"out_{clip.name}", jobs=jobs, overlays=0)
+    return time.perf_counter() - t0, res
+
+
+def throughput(clip: Path, *, jobs: int = 2) -> dict:
+    """Wall time of ``run_scene`` on the clip (PNG decoding included), on a quarter of it
+    (memory must not grow with the frames), and of the tracker alone on decoded frames."""
+    from ..track import TipTracker, find_unfold_table
+
+    n_all = len(list(clip.glob("frame_*")))
+    wall_q, _ = _analyze(_subclip(clip, n_all // 4), jobs)
+    rss_q = (_rss_mb(), _rss_mb(resource.RUSAGE_CHILDREN))
+    wall, res = _analyze(clip, jobs)
+    rss_all = (_rss_mb(), _rss_mb(resource.RUSAGE_CHILDREN))
+    frames = open_frames(clip, "*.png", fps=load_scene(clip).camera.fps)
+    n = len(frames)
+    # the tracker alone, one process, on frames decoded beforehand (100 at a time)
+    table, _ = find_unfold_table([frames[i].image for i in (0, n // 2, n - 1)])
+    tracker = TipTracker(table)
+    track_s = decode_s = 0.0
+    for a in range(0, n, 100):
+        t1 = time.perf_counter()
+        imgs = [(f.image, f.timestamp_s, f.index) for f in frames[a:a + 100]]
+        decode_s += time.perf_counter() - t1
+        t1 = time.perf_counter()
+        for img, ts, i in imgs:
+            tracker.update(img, ts, index=i)
+        track_s += time.perf_counter() - t1
+    truth = pd.read_csv(clip / "truth.csv")
+    m = res.measurements
+    ok = m.status.isin(MEASURED)
+    e = np.hypot(m.tip_x_px - truth.tip_x_px, m.tip_y_px - truth.tip_y_px)[ok]
+    pk = res.summary["results"]["peak_speed"]
+    meta = load_scene(clip).meta
+    fps = load_scene(clip).camera.fps
+    t_star = meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(m.t_s.iloc[0])
+    return {"frames": n, "size": "1280x1024", "jobs": jobs, "analyze_wall_s": wall,
+            "analyze_ms_per_frame": 1e3 * wall / n,
+            "analyze_track_s": res.summary["run"]["measure_s"],
+            "analyze_quarter_wall_s": wall_q,
+            "track_only_ms_per_frame_1_core": 1e3 * track_s / n,
+            "decode_ms_per_frame_1_core": 1e3 * decode_s / n,
+            "rss_mb_main_quarter_then_all": list(rss_q[:1]) + list(rss_all[:1]),
+            "rss_mb_workers_quarter_then_all": [rss_q[1], rss_all[1]],
+            "tip_rms_px": float(np.sqrt(np.mean(e ** 2))), "ok": int(ok.sum()),
+            "by_search": res.summary["results"]["tracking"]["by_search"],
+            "v_star_err_pct": 100 * (pk["v_star_m_s"] / meta["peak_speed_m_s"] - 1),
+            "t_star_err_frames": (pk["t_star_s"] - t_star) * fps}
+
+
+def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    acc = accuracy_table(out)
+    acc.to_csv(out / "bench_track_accuracy.csv", index=False)
+    with pd.option_context("display.width", 250, "display.max_columns", 30):
+        print(acc.drop(columns=["peak_ci_pct"]).to_string(float_format=lambda v: f"{v:.3f}"))
+    print(f"\nrendering the {throughput_frames}-frame clip unless cached "
+          f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
+    clip = throughput_clip(out, throughput_frames)
+    thr = throughput(clip)
+    (out / "bench_track_throughput.json").write_text(json.dumps(thr, indent=2))
+    for k, v in thr.items():
+        print(f"{k:34s} {v:.4g}" if isinstance(v, float) else f"{k:34s} {v}")
+    print(f"\nwrote {out / 'bench_track_accuracy.csv'} and {out / 'bench_track_throughput.json'}; "
+          f"{os.cpu_count()} CPUs")
+    return acc

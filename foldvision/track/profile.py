@@ -1,0 +1,254 @@
+"""The sheet's free end, to sub-pixel precision, from the intensity profile around it.
+
+Pixels in, pixels out (x = column, y = row, origin at the centre of pixel (0, 0)). Used by
+:mod:`foldvision.track`; nothing here opens a file or keeps state between frames.
+
+The model. Near its free end a sheet is straight (the free end carries no moment, so its
+curvature vanishes there), and the renderer's square end, blurred by the optics, gives an
+*along-tangent* profile of the signal integrated across the sheet that is an error-function
+step: ``P(u) = c + A Phi((u0 - u) / s)``. Its half-level point ``u0`` is the end. Motion blur
+during the exposure averages such steps over the end's positions; for a uniform motion the
+average of symmetric steps is symmetric about the mid-exposure position, so ``u0`` is the
+tip at mid-exposure, whatever the blur length (the fitted ``s`` grows with it). The
+*lateral* position is the centroid of the signal across the sheet, fitted along the last
+stretch of the sheet by a low-order polynomial and read off at ``u0`` (the centroid of a
+motion-blurred band is its mean position over the exposure, again mid-exposure).
+
+Why a fit and not a threshold crossing: the fit uses the whole step (tens of samples), so
+its noise is several times lower than that of the two samples bracketing a crossing, and
+its covariance gives the uncertainty.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.special import ndtr
+
+_SQRT_2PI = np.sqrt(2.0 * np.pi)
+#: profiles are sampled every STEP px along and across; neighbouring samples of a bilinear
+#: interpolation share pixels, so a fit's formal variance is scaled by 1 / STEP per axis
+STEP = 0.5
+
+
+@dataclass(frozen=True)
+class EndFit:
+    """One refinement of the end: position, direction and how well each is known (px)."""
+
+    xy: np.ndarray            # (2,) the end, x, y
+    direction: np.ndarray     # (2,) unit tangent, pointing out of the sheet
+    along_err: float          # one sigma along the tangent
+    lateral_err: float        # one sigma across it
+    level: float              # plateau A of the along profile: signal x px across the sheet
+    edge_px: float            # fitted width s of the step (blur along the tangent)
+    offset: float             # fitted c (residual background beyond the end)
+    ok: bool
+    reason: str = ""
+
+
+def sample_strip(sig: np.ndarray, origin, d, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``sig`` at ``origin + u d + v n`` (n = d turned +90 deg), shape (len(u), len(v)).
+
+    Samples outside ``sig`` are NaN (bilinear interpolation, pixel centres at integers).
+    """
+    n = np.array([-d[1], d[0]])
+    X = origin[0] + u[:, None] * d[0] + v[None, :] * n[0]
+    Y = origin[1] + u[:, None] * d[1] + v[None, :] * n[1]
+    out = cv2.remap(sig, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    h, w = sig.shape
+    outside = (X < 0) | (Y < 0) | (X > w - 1) | (Y > h - 1)
+    out[outside] = np.nan
+    return out
+
+
+def fit_step(u: np.ndarray, P: np.ndarray, u0: float, s0: float, iters: int = 30,
+             w: np.ndarray | None = None, p0=None):
+    """Least squares of ``c + A Phi((u0 - u) / s)`` (Levenberg-Marquardt, 4 parameters),
+    weighted by ``w`` if given, from ``p0`` = [c, A, u0, s] if given.
+
+    Returns ``(params [c, A, u0, s], covariance (4, 4), residual rms)``; the covariance is
+    ``rms^2 (J^T W J)^-1`` at the solution, not yet corrected for correlated samples.
+    """
+    w = np.ones_like(u) if w is None else w
+    if p0 is None:
+        inside = P[u < u0 - 2 * s0 - 1]
+        beyond = P[u > u0 + 2 * s0 + 1]
+        c = float(np.mean(beyond)) if beyond.size else 0.0
+        A = float(np.mean(inside)) - c if inside.size else float(P.max() - c)
+        p = np.array([c, A, u0, max(s0, 0.3)])
+    else:
+        p = np.array(p0, float)
+
+    def model(q):
+        z = (q[2] - u) / q[3]
+        Phi = ndtr(z)
+        phi = np.exp(-0.5 * z * z) / _SQRT_2PI
+        J = np.stack([np.ones_like(u), Phi, q[1] * phi / q[3], -q[1] * phi * z / q[3]], 1)
+        return q[0] + q[1] * Phi, J
+
+    M, J = model(p)
+    cost = float(np.sum(w * (P - M) ** 2))
+    lam = 1e-3
+    for _ in range(iters):
+        Jw = J * w[:, None]
+        A_ = Jw.T @ J
+        g = Jw.T @ (P - M)
+        try:
+            step = np.linalg.solve(A_ + lam * np.diag(np.diag(A_) + 1e-12), g)
+        except np.linalg.LinAlgError:
+            break
+        trial = p + step
+        trial[3] = np.clip(trial[3], 0.2, 50.0)
+        Mt, Jt = model(trial)
+        ct = float(np.sum(w * (P - Mt) ** 2))
+        if ct < cost:
+            converged = abs(step[2]) < 2e-4 and abs(step[3]) < 2e-3
+            p, M, J, cost = trial, Mt, Jt, ct
+            lam *= 0.3
+            if converged:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e8:
+                break
+    dof = max(1.0, float(np.sum(w)) - 4)
+    rms = np.sqrt(cost / dof)
+    try:
+        cov = rms ** 2 * np.linalg.inv((J * w[:, None]).T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((4, 4), np.inf)
+    return p, cov, rms
+
+
+def _tukey(r: np.ndarray, scale: float) -> np.ndarray:
+    z = r / (4.685 * scale)
+    return np.where(np.abs(z) < 1.0, (1.0 - z * z) ** 2, 0.0)
+
+
+def robust_step(u: np.ndarray, P: np.ndarray, u0: float, s0: float, *, rounds: int = 3):
+    """:func:`fit_step`, then reweighted (Tukey biweight) while the residuals hold outliers:
+    a loose fibre, a speck of dust or a neighbouring object crossing the strip adds a bump to
+    the profile that least squares would bend the step towards."""
+    p, cov, rms = fit_step(u, P, u0, s0)
+    for _ in range(rounds):
+        c, A, m0, sw = p
+        r = P - (c + A * ndtr((m0 - u) / sw))
+        scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        if not scale > 0 or np.max(np.abs(r)) < 4.0 * scale:
+            break
+        w = _tukey(r, scale)
+        if w.sum() < 0.5 * u.size:
+            break
+        p, cov, rms = fit_step(u, P, m0, sw, w=w, p0=p)
+    return p, cov, rms
+
+
+def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, deg: int, *, rounds: int = 3):
+    """Weighted polynomial fit of y(x), reweighted (Tukey) while it has outliers: value and
+    slope at x = 0, and the value's sigma (weights are relative; the scale comes from the
+    weighted residuals)."""
+    V = np.vander(x, deg + 1, increasing=True)
+    w0 = w.copy()
+    for k in range(rounds + 1):
+        sw = np.sqrt(w)
+        coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
+        res = y - V @ coef
+        if k == rounds:
+            break
+        scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+        if not scale > 0 or np.max(np.abs(res)) < 4.0 * scale:
+            break
+        wn = w0 * _tukey(res, scale)
+        if (wn > 0).sum() < deg + 4:
+            break
+        w = wn
+    s2 = float(np.sum(w * res ** 2)) / max(1, int((w > 0).sum()) - deg - 1)
+    try:
+        cov = s2 * np.linalg.inv((V * w[:, None]).T @ V)
+    except np.linalg.LinAlgError:
+        cov = np.full((deg + 1, deg + 1), np.inf)
+    slope = float(coef[1]) if deg >= 1 else 0.0
+    return float(coef[0]), slope, float(np.sqrt(max(cov[0, 0], 0.0)))
+
+
+def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: float,
+               spread: float = 0.0, lateral: bool = True, passes: int = 3,
+               across: tuple[float, float] | None = None) -> EndFit:
+    """Refine a rough end ``xy`` with outward tangent ``d`` on the signal image ``sig``.
+
+    Parameters
+    ----------
+    sig : ndarray (H, W) float32
+        Polarity-corrected, background-removed signal (the sheet positive).
+    xy, d : (2,) arrays
+        Rough end (within a few px) and unit tangent pointing out of the sheet.
+    thickness, blur : float
+        The sheet's thickness and the edge blur sigma (px), from the lower layer.
+    back : float
+        Length of sheet behind the end that the fit may use (px).
+    spread : float
+        Expected smear across the sheet during the exposure (px): widens the strip.
+    lateral : bool
+        False keeps the lateral position as given (a tip lying on the table).
+    across : (float, float), optional
+        The strip's extent across the sheet (px, along n = d turned +90 deg); default
+        symmetric, wide enough for the thickness, the blur and the smear.
+    """
+    xy = np.asarray(xy, float).copy()
+    d = np.asarray(d, float) / np.hypot(*d)
+    half = 0.5 * thickness + 3.0 * blur + 0.5 * spread + 2.0
+    ahead = max(4.0 * blur + 6.0, 8.0)
+    u = np.arange(-back, ahead + 1e-9, STEP)
+    lo, hi = (-half, half) if across is None else across
+    v = np.arange(lo, hi + 1e-9, STEP)
+    fit = None
+    for _ in range(passes):
+        S = sample_strip(sig, xy, d, u, v)
+        rows_ok = ~np.isnan(S).any(axis=1)
+        if rows_ok.sum() < 0.6 * u.size or not rows_ok[u > 0].any():
+            return EndFit(xy, d, np.nan, np.nan, np.nan, np.nan, np.nan, False, "out_of_frame")
+        P = S[rows_ok].sum(axis=1) * STEP
+        uu = u[rows_ok]
+        p, cov, _ = robust_step(uu, P, 0.0, blur + 0.5)
+        c, A, u0, s = p
+        if not (A > 0 and np.isfinite(cov[2, 2])):
+            return EndFit(xy, d, np.nan, np.nan, A, s, c, False, "no_step")
+        if not (uu[0] + 2.0 < u0 < uu[-1] - 1.0):
+            why = "out_of_frame" if not rows_ok.all() else "step_outside_window"
+            return EndFit(xy, d, np.nan, np.nan, A, s, c, False, why)
+        along_err = float(np.sqrt(cov[2, 2] / STEP))
+        off, slope, lat_err = 0.0, 0.0, 0.0
+        if lateral:
+            body = rows_ok & (u < u0 - 2.0 * s - 1.0) & (u > u0 - back)
+            if body.sum() < 6:
+                return EndFit(xy, d, np.nan, np.nan, A, s, c, False, "too_short")
+            Sb = S[body]
+            thr = 0.15 * float(np.mean(Sb.max(axis=1)))
+            Wt = np.clip(Sb - thr, 0.0, None)
+            mass = Wt.sum(axis=1)
+            good = mass > 0.25 * float(np.mean(mass))
+            cen = (Wt @ v) / np.maximum(mass, 1e-12)
+            x = u[body][good] - u0
+            # a quadratic follows a curved end (a linear fit would leave kappa a b / 2 at the
+            # end for a stretch [a, b] behind it); too short a stretch cannot carry one
+            deg = 2 if x.size > 8 and -x.min() > 10.0 else 1
+            off, slope, lat_err = _poly_at_zero(x, cen[good], mass[good], deg)
+            lat_err /= np.sqrt(STEP)
+        n = np.array([-d[1], d[0]])
+        xy = xy + u0 * d + off * n
+        d = d + slope * n
+        d /= np.hypot(*d)
+        fit = EndFit(xy.copy(), d.copy(), along_err, lat_err, float(A), float(s), float(c), True)
+        if abs(u0) < 0.25 and abs(off) < 0.25 and abs(slope) < 0.01:
+            break          # the strip was centred on the end already: another pass changes little
+    return fit
+
+
+def end_errors(fit: EndFit) -> tuple[float, float]:
+    """One-sigma errors in x and y from the along/lateral errors of a fit."""
+    d = fit.direction
+    ex = np.hypot(fit.along_err * d[0], fit.lateral_err * d[1])
+    ey = np.hypot(fit.along_err * d[1], fit.lateral_err * d[0])
+    return float(ex), float(ey)

@@ -1,0 +1,143 @@
+"""The memory: frame after frame, the tip predicted from the last ones and looked for there."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+
+from ..kernels import Table
+from .layer import find_unfold_table
+from .result import NAN, TipResult
+from .search import locate_tip
+
+
+class TipTracker:
+    """Tracks the tip through consecutive frames; one :meth:`update` per frame, in order.
+
+    Parameters
+    ----------
+    table : Table
+        The clip's lower-layer line.
+    locate : callable
+        The per-frame kernel, :func:`locate_tip` by default (a stand-in has its signature).
+    liftoff_col : float, optional
+        Lift-off column (tells the sheet's ends apart in a full search).
+    history : int
+        Frames the prediction uses (a quadratic in time through the last three measured).
+    """
+
+    def __init__(self, table: Table, *, locate=None, liftoff_col: float | None = None,
+                 history: int = 8):
+        self.table = table
+        self.locate = locate or locate_tip
+        self.liftoff_col = liftoff_col
+        self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._levels: list[float] = []
+        self._miss: list[float] = []      # recent prediction misses (px)
+        self._n = history
+        self._last_image = None
+        self._last_index = None
+        self._on_table = False
+
+    @property
+    def level(self) -> float | None:
+        return float(np.median(self._levels)) if self._levels else None
+
+    def predict(self, t: float | None):
+        """``(xy, direction, radius, spread)`` for time ``t``, or None to search the frame."""
+        H = [hp for hp in self._hist if t is not None and hp[0] < t]
+        if len(H) < 2 or t is None:
+            return None
+        (t1, p1, _), (t2, p2, d2) = H[-2], H[-1]
+        if not t2 > t1:
+            return None
+        v = (p2 - p1) / (t2 - t1)
+        dt = t - t2
+        pred = p2 + v * dt
+        if len(H) >= 3:
+            t0, p0, _ = H[-3]
+            if t1 > t0:
+                a = 2.0 * ((p2 - p1) / (t2 - t1) - (p1 - p0) / (t1 - t0)) / (t2 - t0)
+                pred = pred + 0.5 * a * dt * (dt + (t2 - t1))
+        step = float(np.hypot(*(v * dt)))
+        miss = float(np.max(self._miss[-5:])) if self._miss else 0.0
+        t_px = float(self.table.thickness_px)
+        radius = 4.0 + 0.5 * t_px + 0.3 * step + 3.0 * miss
+        spread = float(np.hypot(*(v * (t2 - t1))))
+        return pred, d2, radius, spread
+
+    def update(self, image: np.ndarray, t: float | None, *, index: int | None = None) -> TipResult:
+        """The tip in this frame (``t`` its time, s; None if unknown)."""
+        if self._last_image is not None and image.shape == self._last_image.shape \
+                and np.array_equal(image, self._last_image):
+            prev = "" if self._last_index is None else f" ({self._last_index})"
+            return TipResult("duplicate_frame", f"its pixels are identical to those of the "
+                             f"previous frame{prev}; a camera that repeats a frame: not measured")
+        self._last_image, self._last_index = image, index
+        pred = self.predict(t)
+        lift = self.liftoff_col
+        if pred is None:
+            res = self.locate(image, self.table, liftoff_col=lift)
+        else:
+            xy, d, radius, spread = pred
+            res = self.locate(image, self.table, guess=xy, direction=d, radius=radius,
+                              spread=spread, level=self.level, liftoff_col=lift,
+                              on_table=self._on_table)
+            if res.ok:
+                self._miss.append(float(np.hypot(*(np.array(res.xy) - xy))))
+            elif res.status not in ("tip_out_of_frame",):
+                why = res.message
+                full = self.locate(image, self.table, liftoff_col=lift, spread=spread)
+                if full.ok:
+                    res = dataclasses.replace(full, status="reacquired", message=(
+                        f"track lost ({why}); found again by a full-frame search"))
+                else:
+                    res = dataclasses.replace(full, message=(
+                        f"track lost ({why}); full-frame search: {full.message}"))
+                self._hist.clear()
+                self._miss.clear()
+        self._on_table = res.ok and res.search == "flat"
+        if res.ok:
+            self._hist.append((t if t is not None else NAN, np.array(res.xy, float),
+                               np.array(res.direction, float)))
+            del self._hist[:-self._n]
+            if res.search != "flat" and np.isfinite(res.level):
+                self._levels.append(res.level)
+                del self._levels[:-10]
+        elif res.status != "lost":
+            self._hist.clear()
+        return res
+
+
+def track_tip(frames, *, table: Table | None = None, liftoff_col: float | None = None,
+              locate=None) -> pd.DataFrame:
+    """Track the tip through a sequence of frames: one row per frame, in pixels.
+
+    ``frames`` is a :class:`~foldvision.io.FrameSequence` (or any sequence of objects with
+    ``index``, ``name``, ``image``, ``status``, ``message``, ``timestamp_s``); unreadable
+    frames keep their reader's status. Columns: frame, file, status, message, t_s, x_px,
+    y_px, x_err_px, y_err_px, height_px, search.
+    """
+    if table is None:
+        n = len(frames)
+        picks = [frames[int(i)] for i in np.unique(np.linspace(0, n - 1, min(n, 5)).round())]
+        table, why = find_unfold_table([f.image for f in picks if f.image is not None and f.ok])
+        if table is None:
+            raise ValueError(f"no lower layer found in the frames: {why}")
+    tracker = TipTracker(table, locate=locate, liftoff_col=liftoff_col)
+    rows = []
+    for f in frames:
+        row = {"frame": f.index, "file": f.name, "status": f.status, "message": f.message,
+               "t_s": NAN if f.timestamp_s is None else f.timestamp_s}
+        if f.ok:
+            # without a clock, the frame index is the time (the prediction needs one)
+            when = f.timestamp_s if f.timestamp_s is not None else float(f.index)
+            r = tracker.update(f.image, when, index=f.index)
+            row.update(status=r.status, message=r.message, x_px=r.xy[0], y_px=r.xy[1],
+                       x_err_px=r.err[0], y_err_px=r.err[1], height_px=r.height_px,
+                       search=r.search)
+        rows.append(row)
+    cols = ["frame", "file", "status", "message", "t_s", "x_px", "y_px", "x_err_px",
+            "y_err_px", "height_px", "search"]
+    return pd.DataFrame(rows).reindex(columns=cols)
