@@ -11,15 +11,25 @@ known in closed form at every frame's mid-exposure:
   point, and once the tip *is* the highest point the second curve is a 0.4 px stub whose two
   square caps, each blurred by the PSF, add up to a step whose half-level lies 0.23 px
   beyond the true end (for sigma = 0.7 px). That is a property of the renderer, not of a
-  sheet; the re-rendered clips measure the tracker without it.
+  sheet; the re-rendered clips measure the tracker without it;
+* harder clips (:data:`CASES`): tilt and noise, a bright sheet, a 10 px band, a 1 px line,
+  16-bit colour, loose fibres and dust, a clip from before release.
+
+Each clip is compared with a plain central finite difference of the same positions: the
+speed's RMS error in flight, v* and the time of the peak.
 
 Throughput: a 1400-frame clip of 1280 x 1024 frames rendered once (cached in the output
 folder), then analysed end to end by ``run_scene`` on 2 processes (PNG decoding included),
-and the tracker alone on frames already in memory.
+in one process (its peak memory measured on a quarter of the clip and on all of it), and
+the tracker alone on frames already in memory.
+
+Run it as ``main(out_dir)`` from a script or the CLI, not from code piped into python:
+worker processes are started by a fresh server process, which imports the main module.
 """
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import resource
 import shutil
@@ -107,7 +117,12 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
         work = [(frames, t, seed * 100003 + i, tmp / nm) for i, (t, nm) in
                 enumerate(zip(times, names))]
         if jobs > 1:
-            with ProcessPoolExecutor(jobs, initializer=_quiet_threads) as pool:
+            # a fresh server process forks the workers: forking this one after OpenCV has
+            # run its thread pool can hang a worker at its first OpenCV call
+            ctx = multiprocessing.get_context(
+                "forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
+                else "spawn")
+            with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_quiet_threads) as pool:
                 rows = list(pool.map(_render_one, work, chunksize=4))
         else:
             rows = [_render_one(item) for item in work]
@@ -287,10 +302,13 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
     from ..track import TipTracker, find_unfold_table
 
     n_all = len(list(clip.glob("frame_*")))
-    wall_q, _ = _analyze(_subclip(clip, n_all // 4), jobs)
-    rss_q = (_rss_mb(), _rss_mb(resource.RUSAGE_CHILDREN))
+    # memory: one process (jobs=1) on a quarter of the clip, then on all of it; the peak
+    # resident size of this process is a high-water mark, so growth would show
+    _analyze(_subclip(clip, n_all // 4), 1)
+    rss_q = _rss_mb()
+    wall_1, _ = _analyze(clip, 1)
+    rss_all = _rss_mb()
     wall, res = _analyze(clip, jobs)
-    rss_all = (_rss_mb(), _rss_mb(resource.RUSAGE_CHILDREN))
     frames = open_frames(clip, "*.png", fps=load_scene(clip).camera.fps)
     n = len(frames)
     # the tracker alone, one process, on frames decoded beforehand (100 at a time)
@@ -316,11 +334,10 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
     return {"frames": n, "size": "1280x1024", "jobs": jobs, "analyze_wall_s": wall,
             "analyze_ms_per_frame": 1e3 * wall / n,
             "analyze_track_s": res.summary["run"]["measure_s"],
-            "analyze_quarter_wall_s": wall_q,
+            "analyze_wall_s_1_process": wall_1,
             "track_only_ms_per_frame_1_core": 1e3 * track_s / n,
             "decode_ms_per_frame_1_core": 1e3 * decode_s / n,
-            "rss_mb_main_quarter_then_all": list(rss_q[:1]) + list(rss_all[:1]),
-            "rss_mb_workers_quarter_then_all": [rss_q[1], rss_all[1]],
+            "peak_rss_mb_1_process_quarter_then_all": [rss_q, rss_all],
             "tip_rms_px": float(np.sqrt(np.mean(e ** 2))), "ok": int(ok.sum()),
             "by_search": res.summary["results"]["tracking"]["by_search"],
             "v_star_err_pct": 100 * (pk["v_star_m_s"] / meta["peak_speed_m_s"] - 1),
@@ -328,6 +345,9 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
 
 
 def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
+    """``foldvision bench track``: the accuracy table (bench_track_accuracy.csv) and the
+    throughput (bench_track_throughput.json) into ``out_dir``, where the rendered clips are
+    cached (about 4 min to render them the first time, 1 min to measure)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     acc = accuracy_table(out)
@@ -341,6 +361,6 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
     (out / "bench_track_throughput.json").write_text(json.dumps(thr, indent=2))
     for k, v in thr.items():
         print(f"{k:34s} {v:.4g}" if isinstance(v, float) else f"{k:34s} {v}")
-    print(f"\nwrote {out / 'bench_track_accuracy.csv'} and {out / 'bench_track_throughput.json'}; "
-          f"{os.cpu_count()} CPUs")
+    print(f"\nwrote {out / 'bench_track_accuracy.csv'} and "
+          f"{out / 'bench_track_throughput.json'}; {os.cpu_count()} CPUs")
     return acc

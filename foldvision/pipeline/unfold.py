@@ -50,8 +50,8 @@ log = logging.getLogger(__name__)
 
 #: frames tracked (not recorded) before a worker's chunk, so its first frame is tracked
 WARM_UP = 3
-#: frames the lower layer is looked for on
-TABLE_FRAMES = 5
+#: frames the lower layer is looked for on (spread over the clip: its first and last among them)
+TABLE_FRAMES = 3
 #: frames overlaid in the chronophotograph
 CHRONO_FRAMES = 12
 CHRONO_NAME = "chronophotograph.png"
@@ -92,9 +92,10 @@ def plan_unfold(scene: Scene, *, overlays: int, n_frames: int | None, timed: boo
         S("differentiate", speed, "velocity by local quadratics on the frames' times, the "
                                   "window chosen from the data" if speed else
           "speed not requested"),
-        S("peak_speed", "peak_speed" in want and speed,
-          "v* and its time, with bootstrap intervals" if "peak_speed" in want else
-          "peak_speed not requested"),
+        S("peak_speed", bool(want & {"peak_speed", "chronophotograph"}) and speed,
+          "v* and its time, with bootstrap intervals" + ("" if "peak_speed" in want else
+                                                          " (marked on the chronophotograph)")
+          if want & {"peak_speed", "chronophotograph"} else "peak_speed not requested"),
         S("scale_by_l_eg", bool(l_eg and tip),
           f"_over_l columns and C = v*/sqrt(g l_eg) with l_eg = {l_eg:.6g} mm "
           f"({scene.sheet.l_eg_source})" if l_eg else
@@ -254,6 +255,8 @@ def track_stage(frames: FrameSequence, source: FrameSource, locate: Callable, ta
     # inherit a held lock and hang the worker at its first OpenCV call
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["foldvision.track", "foldvision.pipeline.unfold"])
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         futures = {pool.submit(_track_chunk, c): c for c in chunks}
         for fut in as_completed(futures):
@@ -401,14 +404,17 @@ def chronophotograph_stage(folder, frames: FrameSequence, table: pd.DataFrame, v
         k = int(np.flatnonzero(table["frame"].to_numpy() == impacts[0])[0])
         use[k + 3:] = False
     picks = pick_frames(t, use, CHRONO_FRAMES)
-    grays = []
-    for p in picks:
-        f = frames[p]
-        if f.image is not None and f.ok:
-            grays.append(to_gray_float(f.image))
-    if not grays:
+
+    def grays():            # one frame in memory at a time
+        for p in picks:
+            f = frames[p]
+            if f.image is not None and f.ok:
+                yield to_gray_float(f.image)
+
+    try:
+        img = composite(grays(), polarity=polarity)
+    except ValueError:      # none of them could be read again
         return None
-    img = composite(iter(grays), polarity=polarity)
     xy = table[["tip_x_px", "tip_y_px"]].to_numpy(float)
     v = table["tip_speed_m_s"].to_numpy(float)
     kw = {}

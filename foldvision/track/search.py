@@ -21,7 +21,7 @@ from .window import (crop_gray, finish, geometry, height_grid, pca_direction, re
 def _local_candidate(image, table: Table, guess, d, radius: float, spread: float, level):
     """Rough end near a prediction: the sheet pixel farthest along the predicted tangent."""
     t, sg, back, _, reach = geometry(table)
-    half = radius + back + 3 * reach
+    half = radius + back + reach + 4
     crop, box = crop_gray(image, (guess[0] - half, guess[1] - half, guess[0] + half + 1,
                               guess[1] + half + 1))
     sig, noise = window_signal(crop, table, spread)
@@ -284,7 +284,8 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "
                          f"({cand[0]:.0f}, {cand[1]:.0f}) and cannot be told from it",
-                         search="full")
+                         search="full", extras={"rests_at": (float(cand[0]), float(cand[1])),
+                                                "direction": (float(d[0]), float(d[1]))})
     if kind == "table":
         # the end is down near the table beyond the lift-off: still in the air, or landed
         res = refine_window(image, table, cand, d, spread=spread, search="full")

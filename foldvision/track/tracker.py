@@ -12,6 +12,10 @@ from .result import NAN, TipResult
 from .search import locate_tip
 
 
+#: frames an end resting on the layer is only checked where it rests, before a full search
+RECHECK_RESTING = 10
+
+
 class TipTracker:
     """Tracks the tip through consecutive frames; one :meth:`update` per frame, in order.
 
@@ -39,6 +43,7 @@ class TipTracker:
         self._last_image = None
         self._last_index = None
         self._on_table = False
+        self._resting = None       # (where the end rests on the layer, direction, frames since)
 
     @property
     def level(self) -> float | None:
@@ -67,6 +72,22 @@ class TipTracker:
         spread = float(np.hypot(*(v * (t2 - t1))))
         return pred, d2, radius, spread
 
+    def _check_resting(self, image) -> TipResult:
+        """While the end rests on the lower layer (before release), only the window where it
+        rests is looked at: it is still there unless an end clear of the layer shows in it.
+        A full search confirms every RECHECK_RESTING frames."""
+        xy, d, age = self._resting
+        t, sg = float(self.table.thickness_px), float(self.table.blur_px)
+        r = self.locate(image, self.table, guess=xy, direction=d, radius=3 * t + 10,
+                        liftoff_col=self.liftoff_col)
+        if r.ok and r.search != "flat" and r.height_px > t + 2.5 * sg + 1.0:
+            return r                                # it has left the layer
+        self._resting = (xy, d, age + 1)
+        return TipResult("tip_on_layer", f"the sheet's end still rests on the lower layer near "
+                         f"({xy[0]:.0f}, {xy[1]:.0f}) (looked for where it rested)",
+                         search="tracked", extras={"rests_at": tuple(xy),
+                                                   "direction": tuple(d)})
+
     def update(self, image: np.ndarray, t: float | None, *, index: int | None = None) -> TipResult:
         """The tip in this frame (``t`` its time, s; None if unknown)."""
         if self._last_image is not None and image.shape == self._last_image.shape \
@@ -77,7 +98,9 @@ class TipTracker:
         self._last_image, self._last_index = image, index
         pred = self.predict(t)
         lift = self.liftoff_col
-        if pred is None:
+        if pred is None and self._resting is not None and self._resting[2] < RECHECK_RESTING:
+            res = self._check_resting(image)
+        elif pred is None:
             res = self.locate(image, self.table, liftoff_col=lift)
         else:
             xy, d, radius, spread = pred
@@ -98,6 +121,11 @@ class TipTracker:
                 self._hist.clear()
                 self._miss.clear()
         self._on_table = res.ok and res.search == "flat"
+        if res.status == "tip_on_layer" and res.search == "full" and "rests_at" in res.extras:
+            self._resting = (np.array(res.extras["rests_at"]), np.array(res.extras["direction"]),
+                             0)
+        elif res.status != "tip_on_layer":
+            self._resting = None
         if res.ok:
             self._hist.append((t if t is not None else NAN, np.array(res.xy, float),
                                np.array(res.direction, float)))

@@ -95,7 +95,7 @@ def refine_flat(image, table: Table, along_guess: float, side: int, *, search: s
     # the point of the line at this along coordinate
     x = along_guess * cosa
     p = np.array([x, table.row0 + table.slope * x])
-    half = back + 3 * reach + 10
+    half = back + reach + 10
     crop, box = crop_gray(image, (p[0] - half, p[1] - half, p[0] + half + 1, p[1] + half + 1))
     sig = np.ascontiguousarray(table.polarity * crop, np.float32)   # the sheet positive
     local = p - np.array([box[0], box[1]], float)
@@ -120,7 +120,7 @@ def refine_window(image, table: Table, xy, d, *, spread: float, search: str,
                   status="ok", message="", extras=None) -> TipResult:
     """Refine a rough end on a window of the frame; switch to the flat model on the table."""
     t, sg, back, _, reach = geometry(table)
-    half = back + 0.5 * spread + 3 * reach + 12
+    half = back + 0.5 * spread + reach + 10   # the fit's strip, and the filter's reach past it
     crop, box = crop_gray(image, (xy[0] - half, xy[1] - half, xy[0] + half + 1, xy[1] + half + 1))
     sig, _ = window_signal(crop, table, spread)
     local = np.asarray(xy, float) - np.array([box[0], box[1]], float)
