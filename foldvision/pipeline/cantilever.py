@@ -24,7 +24,6 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from .. import columns as C
 from ..qa import (_ONE, _SHIFT, CENTERLINE_COLOUR, LIFTOFF_COLOUR, TIP_COLOUR, _caption,
                   _finite, _pts, to_rgb8)
 from ..scene import Scene, SceneError
@@ -174,23 +173,10 @@ def calibrate(records: list[FrameRecord], columns: list[str], *,
     A result that cannot be tabulated (a kernel returning malformed arrays) turns its frame
     into a ``kernel_error`` row instead of stopping the run.
     """
-    rows, lines = [], []
-    for rec in records:
-        try:
-            row = _row(rec)
-            cl = _centerline(rec) if centerlines else None
-        except (ValueError, TypeError, IndexError, AttributeError) as exc:
-            msg = f"{rec.name}: the kernel's result could not be tabulated: {exc}"
-            log.warning("%s", msg)
-            row = _row(FrameRecord(rec.index, rec.name, rec.t_s, "kernel_error", msg))
-            cl = None
-        rows.append(row)
-        if cl is not None:
-            lines.append(cl)
-    table = pd.DataFrame(rows).reindex(columns=columns) if rows else C.empty_table(columns)
-    table["frame"] = table["frame"].astype("int64")
-    cls = pd.concat(lines, ignore_index=True) if lines else C.empty_table(C.CENTERLINE_COLUMNS)
-    return table, cls
+    from .fold import tabulate
+
+    return tabulate(records, _row, _centerline, columns, centerlines=centerlines,
+                    verb="tabulated")
 
 
 def _finite_values(frame: pd.DataFrame, col: str) -> np.ndarray:

@@ -116,16 +116,27 @@ def calibrate(records: list[FrameRecord], cal: Calibration, columns: list[str], 
     A result that cannot be calibrated (a kernel returning malformed arrays) turns its frame
     into a ``kernel_error`` row instead of stopping the run.
     """
+    return tabulate(records, lambda rec: _row(rec, cal), lambda rec: _centerline(rec, cal),
+                    columns, centerlines=centerlines, verb="calibrated")
+
+
+def tabulate(records, row_of, centerline_of, columns: list[str], *, centerlines: bool,
+             verb: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Rows and centreline tables from kernel results, for any scene kind.
+
+    ``row_of(record)`` and ``centerline_of(record)`` are the kind's own converters; a record
+    they cannot convert becomes a ``kernel_error`` row ("could not be <verb>"), never a gap.
+    """
     rows, lines = [], []
     for rec in records:
         try:
-            row = _row(rec, cal)
-            cl = _centerline(rec, cal) if centerlines else None
+            row = row_of(rec)
+            cl = centerline_of(rec) if centerlines else None
         except (ValueError, TypeError, IndexError, AttributeError) as exc:
-            msg = f"{rec.name}: the kernel's result could not be calibrated: {exc}"
+            msg = f"{rec.name}: the kernel's result could not be {verb}: {exc}"
             log.warning("%s", msg)
             failed = FrameRecord(rec.index, rec.name, rec.t_s, "kernel_error", msg)
-            row, cl = _row(failed, cal), None
+            row, cl = row_of(failed), None
         rows.append(row)
         if cl is not None:
             lines.append(cl)
