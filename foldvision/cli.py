@@ -105,6 +105,38 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import build_report
+
+    if sys.stderr.isatty():
+        def progress(done, total, name):
+            filled = 30 * done // max(total, 1)
+            sys.stderr.write(f"\rreport [{'#' * filled}{'.' * (30 - filled)}] {done}/{total} "
+                             f"scenes ({name})".ljust(90))
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+    else:
+        progress = None
+        rlog = logging.getLogger("foldvision.report")
+        if rlog.getEffectiveLevel() > logging.INFO:
+            rlog.setLevel(logging.INFO)   # no terminal for a bar: one log line per scene
+    bench = False if args.no_bench else (args.bench or None)
+    result = build_report(args.scenes, args.out, force=args.force, jobs=args.jobs,
+                          overlays=args.overlays, sweep_end=args.sweep_end, bench=bench,
+                          command=" ".join(["foldvision", *args.argv]), progress=progress)
+    for fit in result.data.fits.values():
+        print(fit.describe(".4f"))
+    for name, l in sorted(result.data.measured_l_eg.items()):
+        if l.success:
+            ci = f" [{l.ci_mm[0]:.4f}, {l.ci_mm[1]:.4f}]" if l.ci_mm else ""
+            print(f"l_eg({name}) = {l.l_eg_mm:.4f} mm{ci} ({l.source})")
+    for s in result.failed:
+        print(f"failed: {s.name}: {s.reason}")
+    print(f"report: {result.html}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -138,6 +170,27 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--overlays", type=int, default=4, metavar="K",
                    help="QA overlays to draw (default 4; 0: none)")
     a.set_defaults(func=_cmd_analyze)
+
+    r = sub.add_parser("report", help="analyze many scenes, fit mu and C, write report.html",
+                       description=(
+        "Gather every scene (folders with a scene.toml, found recursively), run analyze where "
+        "results are missing or stale, fit mu, the speed prefactor and l_eg, and write DIR/"
+        "report.html (self-contained) with figures as PNG + CSV."))
+    r.add_argument("scenes", nargs="+", type=Path, help="scene folders or folders of scenes")
+    r.add_argument("--out", type=Path, required=True, metavar="DIR", help="report folder")
+    r.add_argument("--force", action="store_true", help="analyze every scene again")
+    r.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes per scene")
+    r.add_argument("--overlays", type=int, default=4, metavar="K", help="QA overlays per scene")
+    r.add_argument("--sweep-end", choices=["slip", "stable"], default="slip",
+                   help="a sweep whose last frame is stable, with nothing after it: 'slip' "
+                        "(default; filming stopped because the next step slipped, so its gap "
+                        "measures the threshold) or 'stable' (it just stopped: a lower bound "
+                        "on mu only)")
+    r.add_argument("--bench", nargs="+", type=Path, metavar="CSV",
+                   help="benchmark tables (e.g. bench_theory.csv) for the error-vs-time plot; "
+                        "default: a small inline theory benchmark")
+    r.add_argument("--no-bench", action="store_true", help="no error-vs-time plot")
+    r.set_defaults(func=_cmd_report)
 
     b = sub.add_parser("bench", help="error against run time benchmarks")
     b.add_argument("what", choices=["theory", "vision", "track"], help="which benchmark")

@@ -1,0 +1,227 @@
+"""The report's figures: each function draws on given axes (or new ones) and returns them.
+
+Every figure's data (points and theory curves) are also returned as DataFrames, which the
+report writes beside the PNG as CSV, so a figure can be redrawn in any tool.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+
+G = 9.81
+PAPER_MU = 0.28
+PAPER_C = 2.92
+
+
+def _axes(ax, n=1, size=(6.4, 4.4)):
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        return ax
+    fig, axes = plt.subplots(1, n, figsize=(size[0] * n, size[1]), squeeze=False)
+    return axes[0] if n > 1 else axes[0][0]
+
+
+@lru_cache(maxsize=1)
+def theory_points() -> dict:
+    """The thresholds used on the figures (thin sheet), computed, not typed in."""
+    from ..theory import flat_end, flip, scaling_prefactor, slip
+
+    fl, fe, sl = flip(), flat_end(), slip(PAPER_MU)
+    return {"delta_minus": fl.delta, "b_minus": fl.b, "H_minus": fl.H, "mu_flip": fl.friction_ratio,
+            "delta_plus": fe.delta, "b_plus": fe.b, "delta_slip_paper": sl.delta,
+            "C_scaling": scaling_prefactor()}
+
+
+@lru_cache(maxsize=1)
+def theory_branch() -> pd.DataFrame:
+    """H and b along the fold family between delta_- and delta_+ (and the pulling side)."""
+    from ..theory import fold_branch
+
+    t = fold_branch(ds_max=0.03, b_min=2.6).table
+    df = pd.DataFrame({k: np.asarray(t[k]) for k in ("delta", "H", "b", "regime", "friction_ratio")})
+    keep = (df.regime == "fold") | ((df.regime == "pulling") & (df.delta > 0.9))
+    return df[keep].sort_values("delta").reset_index(drop=True)
+
+
+def _slip_band(mu_fit):
+    """Gaps of the slip threshold over the fitted mu's interval (thin sheet), or None."""
+    from ..theory import slip
+
+    if mu_fit is None or mu_fit.ci is None:
+        return None
+    lo, hi = mu_fit.ci
+    hi = min(hi, theory_points()["mu_flip"])
+    return slip(hi).delta, slip(lo).delta
+
+
+def fold_shapes(folds: pd.DataFrame, mu_fit=None, axes=None):
+    """Paper fig. 2c: H / l_eg and b / l_eg against delta / l_eg, theory and friction band."""
+    axes = _axes(axes, 2)
+    tp, br = theory_points(), theory_branch()
+    band = _slip_band(mu_fit)
+    for ax, q, label in ((axes[0], "H", "H / l_eg"), (axes[1], "b", "b / l_eg")):
+        for regime, ls in (("fold", "-"), ("pulling", ":")):
+            d = br[br.regime == regime]
+            ax.plot(d.delta, d[q], "k", ls=ls, lw=1.2,
+                    label="theory (heavy elastica)" if regime == "fold" else "theory, pulling side")
+        ax.axvline(tp["delta_minus"], color="tab:red", lw=0.8, ls="--", label="delta_- (flip)")
+        ax.axvline(tp["delta_plus"], color="tab:blue", lw=0.8, ls="--", label="delta_+ (flat end)")
+        ax.axvline(tp["delta_slip_paper"], color="tab:orange", lw=0.8, ls=":",
+                   label=f"slip at mu = {PAPER_MU} (paper)")
+        if band is not None:
+            ax.axvspan(*band, color="tab:orange", alpha=0.25, label="slip, fitted mu (95%)")
+        if len(folds):
+            for name, d in folds.groupby("scene", sort=True):
+                ax.errorbar(d.delta_over_l, d[f"{q}_over_l"], xerr=d.delta_err_over_l,
+                            yerr=d[f"{q}_err_over_l"], fmt="o", ms=4, capsize=2, label=name)
+        ax.set_xlabel("delta / l_eg")
+        ax.set_ylabel(label)
+        ax.set_xlim(0.9, 2.65)
+    axes[0].legend(fontsize=7, loc="best")
+    axes[0].set_title("Fold height against gap")
+    axes[1].set_title("Free length against gap")
+    theory = br[["delta", "H", "b", "regime", "friction_ratio"]]
+    return axes, theory
+
+
+def thresholds(sweeps: pd.DataFrame, mu_fit=None, ax=None):
+    """Paper fig. 2d: each sweep's last stable gap against its l_eg, with the thresholds."""
+    ax = _axes(ax)
+    tp = theory_points()
+    ax.axhline(tp["delta_minus"], color="tab:red", ls="--", lw=1, label="delta_- (flip)")
+    ax.axhline(tp["delta_plus"], color="tab:blue", ls="--", lw=1, label="delta_+ (flat end)")
+    ax.axhline(tp["delta_slip_paper"], color="tab:orange", ls=":", lw=1,
+               label=f"slip, mu = {PAPER_MU} (paper)")
+    band = _slip_band(mu_fit)
+    if band is not None:
+        ax.axhspan(*band, color="tab:orange", alpha=0.25, label="slip, fitted mu (95%)")
+    if len(sweeps):
+        pt = sweeps[sweeps.ended == "slipped"]
+        lb = sweeps[sweeps.ended != "slipped"]
+        ax.errorbar(pt.l_eg_mm, pt.delta_over_l, yerr=pt.delta_err_over_l, fmt="o", capsize=3,
+                    color="k", label="last stable gap")
+        if len(lb):
+            ax.errorbar(lb.l_eg_mm, lb.delta_over_l, yerr=lb.delta_err_over_l, fmt="^",
+                        capsize=3, color="grey", label="never slipped (bounds mu from below)")
+        ax.set_xscale("log")
+        from matplotlib.ticker import LogLocator, ScalarFormatter
+
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_minor_formatter(ScalarFormatter())
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.set_xlabel("l_eg [mm]")
+    ax.set_ylabel("gap / l_eg")
+    ax.set_ylim(1.0, 2.7)
+    ax.legend(fontsize=7, loc="upper left", ncol=2)
+    ax.set_title("Thresholds against l_eg")
+    return ax
+
+
+def _bound_curves(kind: str, x: np.ndarray) -> pd.DataFrame:
+    from ..theory import disc_fold_bounds, strip_fold_bounds
+
+    f = strip_fold_bounds if kind == "strip" else disc_fold_bounds
+    b = [f(v) for v in x]
+    return pd.DataFrame({"x": x, "lower": [v.lower for v in b], "upper": [v.upper for v in b],
+                         "n_min": [v.n_min for v in b], "n_max": [v.n_max for v in b]})
+
+
+def fold_counts(stacks: pd.DataFrame, axes=None):
+    """Paper figs. 3c, 3d: fold count against L / l_eg (strips) and R / l_eg (discs)."""
+    axes = _axes(axes, 2)
+    curves = {}
+    for ax, kind, col, label in ((axes[0], "strip", "L_over_l", "L / l_eg"),
+                                 (axes[1], "disc", "R_over_l", "R / l_eg")):
+        x = np.linspace(1.0, 60.0, 400) if kind == "strip" else np.geomspace(1.0, 60.0, 400)
+        c = _bound_curves(kind, x)
+        curves[kind] = c
+        ax.fill_between(c.x, c.lower, c.upper, color="tab:green", alpha=0.2,
+                        label="theory: between l/l_+ and l/l_- folds")
+        ax.step(c.x, c.n_min, where="post", color="tab:green", lw=0.8, ls="--", label="integer bounds")
+        ax.step(c.x, c.n_max, where="post", color="tab:green", lw=0.8, ls="--")
+        d = stacks[np.isfinite(stacks[col])] if len(stacks) and col in stacks else stacks.iloc[0:0]
+        got = d[np.isfinite(d.n_folds)] if len(d) else d
+        miss = d[~np.isfinite(d.n_folds)] if len(d) else d
+        if len(got):
+            ax.plot(got[col], got.n_folds, "ko", label="measured")
+        for _, r in miss.iterrows():
+            ax.axvline(r[col], color="grey", lw=0.8, ls=":")
+            ax.annotate(f"{r.scene}: no count", (r[col], 0.98), rotation=90, fontsize=6,
+                        color="grey", va="top", ha="right", xycoords=("data", "axes fraction"))
+        ax.set_xlabel(label)
+        ax.set_ylabel("number of folds")
+        ax.set_ylim(0, None)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0].set_title("Strips (side view)")
+    axes[1].set_title("Discs (top view)")
+    theory = pd.concat([c.assign(kind=k) for k, c in curves.items()], ignore_index=True)
+    return axes, theory
+
+
+def peak_speed(clips: pd.DataFrame, C_fit=None, dynamics: dict | None = None, ax=None):
+    """Paper fig. 4b: peak unfolding speed against l_eg, theory and fit."""
+    ax = _axes(ax)
+    tp = theory_points()
+    hi = max(60.0, float(clips.l_eg_mm.max()) * 1.3) if len(clips) else 60.0
+    l = np.linspace(0.5, hi, 300)
+    root = np.sqrt(G * l * 1e-3)
+    ax.plot(l, tp["C_scaling"] * root, "k--", lw=1,
+            label=f"scaling, C = {tp['C_scaling']:.3f}")
+    ax.plot(l, PAPER_C * root, color="tab:purple", ls=":", lw=1,
+            label=f"paper's experiments, C = {PAPER_C}")
+    curves = {"l_eg_mm": l, "v_scaling_m_s": tp["C_scaling"] * root, "v_paper_m_s": PAPER_C * root}
+    if C_fit is not None and C_fit.success:
+        ax.plot(l, C_fit.estimate * root, color="tab:red", lw=1.2,
+                label=f"fit, C = {C_fit.estimate:.4f}")
+        ax.fill_between(l, C_fit.ci[0] * root, C_fit.ci[1] * root, color="tab:red", alpha=0.2)
+        curves["v_fit_m_s"] = C_fit.estimate * root
+    if dynamics and dynamics.get("C"):
+        ax.plot(l, dynamics["C"] * root, color="tab:cyan", lw=1,
+                label=f"simulated dynamics, C = {dynamics['C']:.3f}")
+        curves["v_dynamics_m_s"] = dynamics["C"] * root
+    if len(clips):
+        ax.errorbar(clips.l_eg_mm, clips.v_m_s, xerr=clips.l_eg_err_mm, yerr=clips.v_err_m_s,
+                    fmt="o", color="k", capsize=3, label="measured v*")
+    ax.set_xlabel("l_eg [mm]")
+    ax.set_ylabel("peak tip speed v* [m/s]")
+    ax.set_xlim(0, hi)
+    ax.set_ylim(0, None)
+    ax.legend(fontsize=7)
+    ax.set_title("Unfolding speed against l_eg")
+    return ax, pd.DataFrame(curves)
+
+
+def bench(df: pd.DataFrame, ax=None):
+    """Error against run time; one line per method."""
+    ax = _axes(ax)
+    for method, d in df.groupby("method", sort=True):
+        d = d.sort_values("time_s")
+        err = np.maximum(d.max_rel_err.to_numpy(float), 1e-16)
+        ax.loglog(d.time_s * 1e3, err, "o-", label=method)
+        for t, e, lab in zip(d.time_s * 1e3, err, d.label):
+            ax.annotate(str(lab), (t, e), textcoords="offset points", xytext=(3, 3), fontsize=7)
+    ax.set_xlabel("run time [ms]")
+    ax.set_ylabel("max relative error")
+    ax.legend(fontsize=7)
+    ax.set_title("Error against run time")
+    return ax
+
+
+def save(ax_or_axes, dpi: int = 110) -> bytes:
+    """PNG bytes of the figure holding these axes (the caller writes them atomically)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    ax = ax_or_axes[0] if isinstance(ax_or_axes, (list, tuple, np.ndarray)) else ax_or_axes
+    fig = ax.figure
+    fig.tight_layout()
+    buf = io.BytesIO()
+    # no timestamps or software tags: the same data give the same bytes
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
