@@ -1,0 +1,197 @@
+"""foldvision report on tiny synthetic inputs: analyses are written by hand (with their
+fingerprints, so the report reuses them), which keeps these tests fast and their truth exact."""
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from foldvision.fit.mu import threshold_gap
+from foldvision.fit.speed import G
+from foldvision.io import write_json_atomic
+from foldvision.report import build_report, find_scenes, fingerprint, staleness
+from foldvision.report.bench import read_bench
+from foldvision.report.gather import FINGERPRINT, SceneRef
+from foldvision.theory import solve_fold
+
+MU = 0.30
+
+
+def _scene(folder: Path, kind: str, sheet: dict, meta: dict | None = None, extra="") -> Path:
+    folder.mkdir(parents=True)
+    lines = [f'kind = "{kind}"', 'frames = "*.png"', "[camera]", "mm_per_px = 0.1",
+             "fps = 1000.0" if kind == "unfold" else "", extra, "[sheet]"]
+    lines += [f"{k} = {v!r}" for k, v in sheet.items()]
+    if meta:
+        lines += ["[meta]"] + [f"{k} = {v!r}" for k, v in meta.items()]
+    (folder / "scene.toml").write_text("\n".join(lines) + "\n")
+    (folder / "frame_0000.png").write_bytes(b"not really a png")   # only fingerprinted
+    return folder
+
+
+def _analysis(out: Path, ref_folder: Path, summary: dict, table: pd.DataFrame | None = None):
+    """What analyze would have left: summary.json (complete), measurements.csv, fingerprint."""
+    out.mkdir(parents=True)
+    if table is not None:
+        table.to_csv(out / "measurements.csv", index=False)
+    write_json_atomic(out / "summary.json", {"complete": True, "overlays": [], **summary})
+    write_json_atomic(out / FINGERPRINT, fingerprint(ref_folder))
+
+
+def _sweep(root, report, name, l_mm, h_m, err=0.002):
+    e = h_m * 1e3 / l_mm
+    gap = float(threshold_gap(MU, e))
+    folder = _scene(root / name, "fold", {"l_eg_mm": l_mm, "thickness_m": h_m},
+                    {"sweep_mu": MU, "last_stable_delta_over_l": gap})
+    rows = []
+    for i, d in enumerate((2.0, gap)):
+        f = solve_fold(delta=d, end_height=e)
+        rows.append({"frame": i, "file": f"f{i}.png", "status": "ok", "message": "ok",
+                     "delta_mm": d * l_mm, "delta_err_mm": err * l_mm, "H_mm": f.H * l_mm,
+                     "H_err_mm": 0.01 * l_mm, "b_mm": f.b * l_mm, "b_err_mm": 0.01 * l_mm})
+    summary = {"scene": {"kind": "fold", "sheet": {"l_eg_mm": l_mm, "thickness_m": h_m,
+                                                   "l_eg_source": "given"},
+                         "meta": {"sweep_mu": MU, "last_stable_delta_over_l": gap}},
+               "frames": {"total": 2, "ok": 2},
+               "results": {"last_stable": {"status": "ok", "delta_mm": gap * l_mm,
+                                           "delta_err_mm": err * l_mm, "n_frames_in_sweep": 2,
+                                           "followed_by": None, "ended_by": None}}}
+    _analysis(report / "scenes" / name, folder, summary, pd.DataFrame(rows))
+
+
+def _clip(root, report, name, l_mm, C=2.92, rel=5e-4):
+    v = C * math.sqrt(G * l_mm * 1e-3)
+    folder = _scene(root / name, "unfold", {"l_eg_mm": l_mm}, {"C": C, "peak_speed_m_s": v})
+    summary = {"scene": {"kind": "unfold", "sheet": {"l_eg_mm": l_mm, "l_eg_source": "given"},
+                         "meta": {"C": C, "peak_speed_m_s": v}},
+               "frames": {"total": 3, "ok": 3},
+               "results": {"peak_speed": {"status": "ok", "success": True, "v_star_m_s": v,
+                                          "v_star_err_m_s": rel * v}}}
+    _analysis(report / "scenes" / name, folder, summary)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """One report over two sweeps, three clips, a stack scene and a broken scene.toml."""
+    tmp = tmp_path_factory.mktemp("report")
+    root, report = tmp / "scenes_in", tmp / "report"
+    _sweep(root, report, "sweep_a", 30.0, 40e-6)
+    _sweep(root, report, "sweep_b", 60.0, 120e-6)
+    for name, l in (("clip_a", 8.0), ("clip_b", 22.0), ("clip_c", 34.0)):
+        _clip(root, report, name, l)
+    _scene(root / "stack_x", "stack", {"l_eg_mm": 27.0, "length_m": 0.6}, {"fold_count": 2},
+           extra='[stack]\nview = "side"')
+    (root / "broken").mkdir()
+    (root / "broken" / "scene.toml").write_text('kind = "fold"\n')     # no [camera]
+    return root, report, build_report([root], report, bench=False)
+
+
+def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
+    root, report, r = built
+    fits = json.loads((report / "fits.json").read_text())
+    assert fits["mu"]["status"] == "ok"
+    assert fits["mu"]["ci"][0] < MU < fits["mu"]["ci"][1]
+    assert fits["mu"]["estimate"] == pytest.approx(MU, abs=1e-3)
+    assert fits["C"]["ci"][0] < 2.92 < fits["C"]["ci"][1]
+    assert fits["C"]["estimate"] == pytest.approx(2.92, rel=1e-3)
+    assert fits["exponent"]["ci"][0] < 0.5 < fits["exponent"]["ci"][1]
+    failed = {s.name: s.reason for s in r.failed}
+    assert set(failed) == {"stack_x", "broken"}
+    assert "stack" in failed["stack_x"] and "camera" in failed["broken"]
+    html = r.html.read_text()
+    for name, why in failed.items():
+        assert name in html and why.split(":")[0][:30] in html
+    # the stack scene that could not be counted is still placed by its L / l_eg
+    stacks = pd.read_csv(report / "figures" / "fig3cd_fold_counts.csv")
+    assert stacks.loc[stacks.scene == "stack_x", "L_over_l"].item() == pytest.approx(600 / 27)
+    scenes_csv = pd.read_csv(report / "scenes.csv")
+    assert len(scenes_csv) == 7 and (scenes_csv.status == "failed").sum() == 2
+    comp = pd.read_csv(report / "comparisons.csv")
+    mu_row = comp[(comp.quantity == "mu") & (comp.reference_is == "truth [meta]")]
+    assert bool(mu_row.within.item()) and abs(mu_row.z.item()) < 1.96
+    # frames drawn on the theory: H and b sit on it (z ~ 0 up to the solver's tolerance)
+    assert np.abs(r.data.folds[["H_z", "b_z"]].to_numpy()).max() < 1e-6
+
+
+def test_html_is_self_contained(built):
+    html = built[2].html.read_text()
+    refs = re.findall(r"""(?:src|href)\s*=\s*["']([^"']*)""", html, flags=re.I)
+    assert refs and all(u.startswith(("data:", "#")) for u in refs), \
+        [u for u in refs if not u.startswith(("data:", "#"))]
+    assert "<link" not in html and "@import" not in html and "url(" not in html
+    assert html.count("data:image/png;base64,") >= 4          # the four paper figures
+
+
+def test_rerun_writes_the_same_numbers_and_reuses_analyses(built):
+    root, report, _ = built
+    first = {n: (report / n).read_bytes() for n in ("fits.json", "comparisons.csv")}
+    figs = sorted(p.name for p in (report / "figures").iterdir())
+    r = build_report([root], report, bench=False)
+    assert {n: (report / n).read_bytes() for n in first} == first
+    assert sorted(p.name for p in (report / "figures").iterdir()) == figs
+    assert not any(s.reanalyzed for s in r.data.scenes)
+    assert not list(report.glob(".staging-*")) and not list(report.glob(".old-*"))
+
+
+def test_interrupted_report_leaves_the_old_one_and_no_partial(built, monkeypatch):
+    root, report, _ = built
+    before = {n: (report / n).read_bytes() for n in ("report.html", "fits.json")}
+    from foldvision.report import figures
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(figures, "thresholds", boom)      # dies while drawing, mid-staging
+    with pytest.raises(KeyboardInterrupt):
+        build_report([root], report, bench=False)
+    assert {n: (report / n).read_bytes() for n in before} == before
+    assert not list(report.glob(".staging-*"))
+
+
+def test_sweeps_read_as_stopped_give_only_a_bound(built):
+    from foldvision.report.collect import collect
+
+    data = collect(built[2].data.scenes, sweep_end="stable")
+    mu = data.fits["mu"]
+    assert mu.status == "lower_bound" and mu.estimate is None and mu.ci[0] < MU
+    assert set(data.sweeps.ended) == {"not_slipped"}
+    with pytest.raises(ValueError, match="sweep_end"):
+        collect(built[2].data.scenes, sweep_end="maybe")
+
+
+def test_staleness_follows_frames_toml_and_version(tmp_path):
+    folder = _scene(tmp_path / "s", "fold", {"l_eg_mm": 20.0})
+    ref, out = SceneRef("s", folder), tmp_path / "out"
+    assert staleness(ref, out) == "no complete summary.json"
+    _analysis(out, folder, {"scene": {"kind": "fold"}})
+    assert staleness(ref, out) is None
+    (folder / "frame_0000.png").write_bytes(b"another frame")
+    assert staleness(ref, out) == "scene.toml or frames changed"
+    write_json_atomic(out / FINGERPRINT, {**fingerprint(folder), "foldvision": "0.0.1"})
+    assert "version changed" in staleness(ref, out)
+    write_json_atomic(out / "summary.json", {"complete": False})
+    assert staleness(ref, out) == "no complete summary.json"
+
+
+def test_find_scenes_recursive_names_and_errors(tmp_path):
+    _scene(tmp_path / "a" / "one", "fold", {"l_eg_mm": 20.0})
+    _scene(tmp_path / "b" / "one", "fold", {"l_eg_mm": 20.0})
+    refs = find_scenes([tmp_path])
+    assert [r.name for r in refs] == ["a__one", "b__one"]
+    assert find_scenes([tmp_path / "a" / "one"])[0].name == "one"
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no scene.toml"):
+        find_scenes([tmp_path / "empty"])
+
+
+def test_bench_tables_are_checked(tmp_path):
+    good = tmp_path / "b.csv"
+    pd.DataFrame({"method": ["spectral"], "label": ["n=32"], "time_s": [0.01],
+                  "max_rel_err": [1e-9]}).to_csv(good, index=False)
+    assert read_bench([good]).source.tolist() == ["b.csv"]
+    bad = tmp_path / "bad.csv"
+    pd.DataFrame({"method": ["x"]}).to_csv(bad, index=False)
+    with pytest.raises(ValueError, match="bad.csv.*time_s"):
+        read_bench([bad])
