@@ -118,27 +118,28 @@ def _classify(ends: list[SweepEnd]) -> list[str]:
     return kinds
 
 
-def _nll(mu: float, ends, kinds, scale: float) -> float:
-    total = 0.0
+def _nll(mu, ends, kinds, scale):
+    """-log L at ``mu`` (a number or an array of them), constants dropped."""
+    mu = np.asarray(mu, float)
+    total = np.zeros(mu.shape)
     for e, k in zip(ends, kinds):
-        T = float(threshold_gap(mu, e.end_height_over_l))
+        T = threshold_gap(mu, e.end_height_over_l)
         s = e.err_over_l * scale
         if k == "point":
-            z = (e.delta_over_l - T) / s
-            total += 0.5 * z * z
+            total += 0.5 * np.square((e.delta_over_l - T) / s)
         elif k == "lower":
             total -= norm.logcdf((e.delta_over_l - T) / s)
         else:
             s2 = (e.next_err_over_l or e.err_over_l) * scale
             p = norm.cdf((e.delta_over_l - T) / s) - norm.cdf((e.next_delta_over_l - T) / s2)
-            total -= math.log(max(p, 1e-300))
-    return total
+            total -= np.log(np.maximum(p, 1e-300))
+    return total if total.ndim else float(total)
 
 
 def _profile(ends, kinds, scale, level):
     """MLE and the profile-likelihood interval on [0, MU_MAX]."""
     grid = np.linspace(0.0, MU_MAX, 601)
-    nll = np.array([_nll(m, ends, kinds, scale) for m in grid])
+    nll = _nll(grid, ends, kinds, scale)
     i = int(np.argmin(nll))
     lo_b, hi_b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     best = minimize_scalar(lambda m: _nll(m, ends, kinds, scale), bounds=(lo_b, hi_b),

@@ -150,8 +150,8 @@ def fold_counts(stacks: pd.DataFrame, axes=None):
             ax.plot(got[col], got.n_folds, "ko", label="measured")
         for _, r in miss.iterrows():
             ax.axvline(r[col], color="grey", lw=0.8, ls=":")
-            ax.annotate(f"{r.scene}: no count", (r[col], 0.98), rotation=90, fontsize=6,
-                        color="grey", va="top", ha="right", xycoords=("data", "axes fraction"))
+            ax.annotate(f"{r.scene}: no count", (r[col], 0.02), rotation=90, fontsize=6,
+                        color="grey", va="bottom", ha="right", xycoords=("data", "axes fraction"))
         ax.set_xlabel(label)
         ax.set_ylabel("number of folds")
         ax.set_ylim(0, None)

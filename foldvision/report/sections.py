@@ -70,6 +70,12 @@ def recovered(data: ReportData) -> str:
     line = (f"<li><b>{esc(C.describe('.4f'))}</b>. {esc(what_C)}: C = {ref_C:g}; within the "
             f"interval: {verdict(C.contains(ref_C))}. Scaling theory C = {tp['C_scaling']:.3f}: "
             f"within: {verdict(C.contains(tp['C_scaling']))}")
+    stat = C.details.get("statistical_errors_only")
+    if stat and stat.get("ci"):
+        lo, hi = stat["ci"]
+        line += (f". With the tracker's statistical errors alone (its bias estimate left out): "
+                 f"C = {stat['estimate']:.4f} [{lo:.4f}, {hi:.4f}], {ref_C:g} within: "
+                 f"{verdict(lo <= ref_C <= hi)}")
     dyn = data.dynamics
     if dyn and dyn.get("C"):
         line += (f". Simulated dynamics C = {fmt(dyn.get('C'))} ± {fmt(dyn.get('C_err'))}: "
@@ -193,6 +199,12 @@ def _notes(data: ReportData, sweep_end: str) -> str:
            "<b>stopped without slipping</b> (--sweep-end stable: lower bounds only)."))
     items.append("C and the exponent: parametric bootstrap (2000 replicates, fixed seed) over "
                  "each clip's v* and l_eg errors; errors widened by the Birge ratio where the "
-                 "clips scatter more than their errors allow. An l_eg given by the scene.toml "
+                 "clips scatter more than their errors allow. A clip's v* error is the "
+                 "tracker's statistical error and the size of its own bias estimate "
+                 "(v_star_bias_estimate_m_s) in quadrature. An l_eg given by the scene.toml "
                  "carries no stated uncertainty (0).")
+    items.append("H and b against theory: the fold solved at each frame's measured gap with that "
+                 "sheet's end height; z per frame = (measured - theory) / the frame's error, the "
+                 "table shows medians. This tests the shape at a given gap, not the contacts "
+                 "(the gap itself is measured).")
     return "<ul>" + "".join(f"<li>{i}</li>" for i in items) + "</ul>"
