@@ -195,3 +195,18 @@ def test_bench_tables_are_checked(tmp_path):
     pd.DataFrame({"method": ["x"]}).to_csv(bad, index=False)
     with pytest.raises(ValueError, match="bad.csv.*time_s"):
         read_bench([bad])
+
+
+def test_a_scene_whose_analysis_crashes_is_failed_not_fatal(tmp_path, monkeypatch):
+    from foldvision import pipeline
+    from foldvision.report.gather import analyze_scene
+
+    folder = _scene(tmp_path / "s", "fold", {"l_eg_mm": 20.0})
+
+    def crash(*a, **k):
+        raise KeyError("centreline")
+    monkeypatch.setattr(pipeline, "run_scene", crash)
+    got = analyze_scene(SceneRef("s", folder), tmp_path / "out")
+    assert got.status == "failed" and got.reason == "KeyError: 'centreline'"
+    assert got.kind == "fold" and got.summary["complete"] is False
+    assert not (tmp_path / "out" / "s" / FINGERPRINT).exists()

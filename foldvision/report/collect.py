@@ -78,7 +78,10 @@ def fold_rows(s: AnalyzedScene, l_mm: float) -> pd.DataFrame:
             row[f"{q}_over_l"] = _num(r.get(f"{q}_mm")) / l_mm
             row[f"{q}_err_over_l"] = _num(r.get(f"{q}_err_mm")) / l_mm
         d = row["delta_over_l"]
-        th = solve_fold(delta=d, end_height=e) if math.isfinite(d) and d > 0 else None
+        try:
+            th = solve_fold(delta=d, end_height=e) if math.isfinite(d) and d > 0 else None
+        except ValueError:                  # a gap the theory has no fold for
+            th = None
         ok = th is not None and th.success
         row["H_theory_over_l"] = th.H if ok else math.nan
         row["b_theory_over_l"] = th.b if ok else math.nan
@@ -88,8 +91,13 @@ def fold_rows(s: AnalyzedScene, l_mm: float) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def sweep_row(s: AnalyzedScene, l_mm: float, sweep_end: str) -> dict | None:
-    """The sweep's end (results.last_stable) in l_eg, and how it ended."""
+def sweep_row(s: AnalyzedScene, l_mm: float, sweep_end: str,
+              l_err_mm: float | None = None) -> dict | None:
+    """The sweep's end (results.last_stable) in l_eg, and how it ended.
+
+    A measured l_eg's error (``l_err_mm``) joins the gap's own in quadrature: the ratio
+    delta / l_eg carries both.
+    """
     ls = (s.summary.get("results") or {}).get("last_stable")
     if not isinstance(ls, dict) or ls.get("status") != "ok" or ls.get("n_frames_in_sweep", 0) < 2:
         return None
@@ -100,8 +108,10 @@ def sweep_row(s: AnalyzedScene, l_mm: float, sweep_end: str) -> dict | None:
     observed = bool(ls.get("followed_by") or ls.get("ended_by"))
     ended = "slipped" if observed else SWEEP_END_CHOICES[sweep_end]
     meta = _meta(s)
+    rel_l = (l_err_mm or 0.0) / l_mm
     return {"scene": s.name, "l_eg_mm": l_mm, "delta_over_l": d / l_mm,
-            "delta_err_over_l": err / l_mm, "end_height_over_l": e, "thickness_known": known,
+            "delta_err_over_l": math.hypot(err / l_mm, d / l_mm * rel_l),
+            "end_height_over_l": e, "thickness_known": known,
             "ended": ended, "end_seen": observed, "n_frames": ls.get("n_frames_in_sweep"),
             "truth_delta_over_l": _num(meta.get("last_stable_delta_over_l")),
             "truth_mu": _num(meta.get("sweep_mu"))}
@@ -188,7 +198,7 @@ def collect(scenes: list[AnalyzedScene], *, sweep_end: str = "slip") -> ReportDa
             continue
         if s.kind == "fold":
             folds.append(fold_rows(s, l.l_eg_mm))
-            row = sweep_row(s, l.l_eg_mm, sweep_end)
+            row = sweep_row(s, l.l_eg_mm, sweep_end, l.err_mm)
             if row:
                 sweeps.append(row)
                 if not row["thickness_known"]:
@@ -200,6 +210,17 @@ def collect(scenes: list[AnalyzedScene], *, sweep_end: str = "slip") -> ReportDa
                 clips.append(row)
     folds = pd.concat(folds, ignore_index=True) if folds else pd.DataFrame()
     sweeps, clips, stacks = pd.DataFrame(sweeps), pd.DataFrame(clips), pd.DataFrame(stacks)
+    # an observation without a usable uncertainty cannot be weighted: left out, and said so
+    if len(sweeps):
+        bad = ~(sweeps.delta_err_over_l > 0)
+        for name in sweeps.scene[bad]:
+            notes.append(f"{name}: last stable gap has no uncertainty; left out of the mu fit")
+        sweeps = sweeps[~bad].reset_index(drop=True)
+    if len(clips):
+        bad = ~((clips.v_err_m_s > 0) & (clips.v_m_s > 0) & (clips.l_eg_mm > 0))
+        for name in clips.scene[bad]:
+            notes.append(f"{name}: peak speed without a usable uncertainty; left out of the C fit")
+        clips = clips[~bad].reset_index(drop=True)
     ends = [SweepEnd(r.delta_over_l, r.delta_err_over_l, r.end_height_over_l, r.ended,
                      label=r.scene) for r in sweeps.itertuples()] if len(sweeps) else []
     obs = [SpeedObservation(r.v_m_s, r.v_err_m_s, r.l_eg_mm * 1e-3, r.l_eg_err_mm * 1e-3,

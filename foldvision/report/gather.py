@@ -152,7 +152,10 @@ def analyze_scene(ref: SceneRef, scenes_dir: Path, *, force: bool = False, jobs:
     try:
         result = run_scene(scene, out, jobs=jobs, overlays=overlays, kernels=kernels,
                            progress=progress, command=f"foldvision report ({ref.folder})")
-    except (ValueError, OSError, RuntimeError) as exc:
+    except Exception as exc:  # noqa: BLE001 - one scene's failure is reported, not fatal
+        if not isinstance(exc, (ValueError, OSError)):
+            log.debug("%s: analyze raised", ref.name, exc_info=True)
+            exc = f"{type(exc).__name__}: {exc}"
         log.warning("%s: analyze failed: %s", ref.name, exc)
         from ..pipeline.run import _plain
 
