@@ -105,26 +105,46 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+class _ReportBar:
+    """One line on stderr: scenes done, and the frames of the scene being analysed."""
+
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.stream, self.width, self.text = stream, width, ""
+
+    def _draw(self, text: str) -> None:
+        self.stream.write("\r" + text.ljust(max(len(self.text), len(text))))
+        self.text = text
+        self.stream.flush()
+
+    def scene(self, done: int, total: int, name: str) -> None:
+        filled = self.width * done // max(total, 1)
+        self.head = f"report [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} scenes"
+        self._draw(f"{self.head}  {name if done < total else ''}")
+        self.name = name
+
+    def frames(self, done: int, total: int) -> None:
+        self._draw(f"{self.head}  {self.name}: {done}/{total} frames")
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_report
 
-    if sys.stderr.isatty():
-        def progress(done, total, name):
-            filled = 30 * done // max(total, 1)
-            sys.stderr.write(f"\rreport [{'#' * filled}{'.' * (30 - filled)}] {done}/{total} "
-                             f"scenes ({name})".ljust(90))
-            if done == total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-    else:
-        progress = None
+    bar = _ReportBar() if sys.stderr.isatty() else None
+    if bar is None:
         rlog = logging.getLogger("foldvision.report")
         if rlog.getEffectiveLevel() > logging.INFO:
             rlog.setLevel(logging.INFO)   # no terminal for a bar: one log line per scene
     bench = False if args.no_bench else (args.bench or None)
     result = build_report(args.scenes, args.out, force=args.force, jobs=args.jobs,
                           overlays=args.overlays, sweep_end=args.sweep_end, bench=bench,
-                          command=" ".join(["foldvision", *args.argv]), progress=progress)
+                          command=" ".join(["foldvision", *args.argv]),
+                          progress=bar and bar.scene, frame_progress=bar and bar.frames)
+    if bar is not None:
+        bar.close()
     for fit in result.data.fits.values():
         print(fit.describe(".4f"))
     for name, l in sorted(result.data.measured_l_eg.items()):

@@ -122,14 +122,16 @@ def _bench(bench):
 
 def build_report(paths, out, *, force: bool = False, jobs: int = 1, overlays: int = 4,
                  sweep_end: str = "slip", bench=None, kernels=None, command: str | None = None,
-                 progress: Callable[[int, int, str], None] | None = None) -> ReportResult:
+                 progress: Callable[[int, int, str], None] | None = None,
+                 frame_progress: Callable[[int, int], None] | None = None) -> ReportResult:
     """Analyze (where needed) every scene under ``paths`` and write the report into ``out``.
 
     ``sweep_end``: how a sweep whose last frame is stable with nothing after it ended --
     "slip" (filming stopped because the next step slipped: the last gap measures the
     threshold) or "stable" (it simply stopped: the gap only bounds mu from below).
     ``bench``: None runs the small inline benchmark, a list of CSV paths reads them, False
-    skips it. ``progress(done, total, scene_name)`` is called after each scene.
+    skips it. ``progress(done, total, scene_name)`` is called before the first scene and
+    after each one, ``frame_progress(done, total)`` after each frame analyze measures.
     """
     refs = find_scenes(paths)
     out = Path(out)
@@ -138,8 +140,10 @@ def build_report(paths, out, *, force: bool = False, jobs: int = 1, overlays: in
     _clean_staging(out)
     analyzed = []
     for i, ref in enumerate(refs):
+        if progress:
+            progress(i, len(refs), ref.name)
         analyzed.append(analyze_scene(ref, scenes_dir, force=force, jobs=jobs, overlays=overlays,
-                                      kernels=kernels))
+                                      kernels=kernels, progress=frame_progress))
         log.info("[%d/%d] %s: %s%s", i + 1, len(refs), ref.name, analyzed[-1].status,
                  f" ({analyzed[-1].reason})" if analyzed[-1].reason else "")
         if progress:

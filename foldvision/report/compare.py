@@ -54,7 +54,7 @@ def _shared(values) -> float | None:
 
 
 def comparisons(data: ReportData) -> pd.DataFrame:
-    from ..fit.mu import threshold_gap
+    from ..fit.mu import mu_at_gap, threshold_curve, threshold_gap
 
     tp = theory_points()
     rows = []
@@ -70,6 +70,13 @@ def comparisons(data: ReportData) -> pd.DataFrame:
                        (dyn.get("C"), "simulated dynamics")])
     rows += _fit_rows(data.fits["exponent"], "exponent of v* in l_eg", [(0.5, "theory (scaling)")])
     for r in sw.itertuples() if len(sw) else []:
+        if r.ended == "slipped":
+            # this sweep alone: mu where T(mu) = its gap, sigma through the slope dT/dmu
+            m = mu_at_gap(r.delta_over_l, r.end_height_over_l)
+            if math.isfinite(m):
+                slope = abs(float(threshold_curve(r.end_height_over_l).derivative()(m)))
+                rows.append(_row("mu (this sweep alone)", r.scene, m,
+                                 r.delta_err_over_l / slope, PAPER_MU, "paper (experiments)"))
         rows.append(_row("last stable gap / l_eg", r.scene, r.delta_over_l, r.delta_err_over_l,
                          float(threshold_gap(PAPER_MU, r.end_height_over_l)),
                          f"theory: slip at mu = {PAPER_MU}"))
