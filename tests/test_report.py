@@ -210,3 +210,17 @@ def test_a_scene_whose_analysis_crashes_is_failed_not_fatal(tmp_path, monkeypatc
     assert got.status == "failed" and got.reason == "KeyError: 'centreline'"
     assert got.kind == "fold" and got.summary["complete"] is False
     assert not (tmp_path / "out" / "s" / FINGERPRINT).exists()
+
+
+def test_real_analysis_is_fingerprinted_then_reused(tmp_path):
+    from foldvision.fit import l_eg_from_summary
+    from foldvision.report.gather import analyze_scene
+
+    ref = find_scenes([Path(__file__).parents[1] / "sample_frames" / "cantilever_synthetic"])[0]
+    first = analyze_scene(ref, tmp_path, overlays=0)
+    assert first.ok and first.reanalyzed and (first.out / FINGERPRINT).is_file()
+    again = analyze_scene(ref, tmp_path, overlays=0)
+    assert again.ok and not again.reanalyzed and again.summary == first.summary
+    l = l_eg_from_summary(again.summary, ref.name)
+    truth = again.summary["scene"]["meta"]["l_eg_mm"]
+    assert l.source == "cantilever elastica" and l.ci_mm[0] <= truth <= l.ci_mm[1]
