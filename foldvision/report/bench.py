@@ -34,7 +34,7 @@ def read_bench(paths) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def inline_theory_bench(ns=INLINE_N, reference_n: int = 128) -> pd.DataFrame:
+def inline_theory_bench(ns=INLINE_N, reference_n: int = 128, repeats: int = 3) -> pd.DataFrame:
     """Spectral thresholds at resolutions ``ns``: max relative error and CPU seconds."""
     from ..bench import theory as tb
 
@@ -43,12 +43,15 @@ def inline_theory_bench(ns=INLINE_N, reference_n: int = 128) -> pd.DataFrame:
     ref, _ = tb.spectral_values(reference_n)
     rows = []
     for n in ns:
-        tb._fresh_state()
-        t0 = time.process_time()
-        vals, ok = tb.spectral_values(n)
-        dt = time.process_time() - t0
+        tb._setup_time(n, 1)      # Chebyshev matrices built and kept, as the full bench does
+        dt = float("inf")
+        for _ in range(repeats):  # best of a few: the CPU time of a shared machine still jitters
+            tb._fresh_state()
+            t0 = time.process_time()
+            vals, ok = tb.spectral_values(n)
+            dt = min(dt, time.process_time() - t0)
         err = max(abs(vals[k] - ref[k]) / abs(ref[k]) for k in ref)
-        rows.append({"method": "spectral (inline, CPU time)", "label": f"n={n}", "time_s": dt,
+        rows.append({"method": "spectral (inline, CPU time)", "label": f"n={n}", "n": n, "time_s": dt,
                      "max_rel_err": err, "all_success": ok, "source": "inline"})
     tb._fresh_state()
     return pd.DataFrame(rows)

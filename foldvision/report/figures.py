@@ -199,7 +199,7 @@ def bench(df: pd.DataFrame, ax=None):
     """Error against run time; one line per method."""
     ax = _axes(ax)
     for method, d in df.groupby("method", sort=True):
-        d = d.sort_values("time_s")
+        d = d.sort_values("n") if "n" in d and d["n"].notna().all() else d.sort_values("time_s")
         err = np.maximum(d.max_rel_err.to_numpy(float), 1e-16)
         ax.loglog(d.time_s * 1e3, err, "o-", label=method)
         for t, e, lab in zip(d.time_s * 1e3, err, d.label):
