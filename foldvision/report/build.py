@@ -14,10 +14,7 @@ analyze itself (see :mod:`foldvision.pipeline.outdir`).
 """
 from __future__ import annotations
 
-import io
-import json
 import logging
-import math
 import os
 import secrets
 import shutil

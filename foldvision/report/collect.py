@@ -10,7 +10,6 @@ import logging
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 import pandas as pd
 
 from ..fit import (FitResult, SpeedObservation, SweepEnd, fit_mu, fit_speed_exponent,

@@ -5,7 +5,6 @@ report writes beside the PNG as CSV, so a figure can be redrawn in any tool.
 """
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
