@@ -86,6 +86,16 @@ def built(tmp_path_factory):
            extra='[stack]\nview = "side"')
     (root / "broken").mkdir()
     (root / "broken" / "scene.toml").write_text('kind = "fold"\n')     # no [camera]
+    # a stack scene as the fold-count kernel will report it (its contract, by hand)
+    folder = _scene(root / "stack_y", "stack", {"l_eg_mm": 27.0, "length_m": 0.6},
+                    {"fold_count": 3}, extra='[stack]\nview = "side"')
+    _analysis(report / "scenes" / "stack_y", folder, {
+        "scene": {"kind": "stack", "stack_view": "side",
+                  "sheet": {"l_eg_mm": 27.0, "length_m": 0.6, "l_eg_source": "given"},
+                  "meta": {"fold_count": 3}},
+        "results": {"fold_count": {"status": "ok", "success": True, "message": "", "n_folds": 3,
+                                   "view": "side", "method": "test", "L_over_l": 600 / 27,
+                                   "R_over_l": None, "sector_angle_deg": None}}})
     return root, report, build_report([root], report, bench=False)
 
 
@@ -107,11 +117,16 @@ def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
     # the stack scene that could not be counted is still placed by its L / l_eg
     stacks = pd.read_csv(report / "figures" / "fig3cd_fold_counts.csv")
     assert stacks.loc[stacks.scene == "stack_x", "L_over_l"].item() == pytest.approx(600 / 27)
+    assert stacks.loc[stacks.scene == "stack_y", "n_folds"].item() == 3
     scenes_csv = pd.read_csv(report / "scenes.csv")
-    assert len(scenes_csv) == 7 and (scenes_csv.status == "failed").sum() == 2
+    assert len(scenes_csv) == 8 and (scenes_csv.status == "failed").sum() == 2
     comp = pd.read_csv(report / "comparisons.csv")
     mu_row = comp[(comp.quantity == "mu") & (comp.reference_is == "truth [meta]")]
     assert bool(mu_row.within.item()) and abs(mu_row.z.item()) < 1.96
+    # L / l_eg = 22.2 admits 3 to 5 folds (strip bounds); the counted 3 lies within them
+    bounds = comp[(comp.scene == "stack_y") & comp.reference_is.str.startswith("theory")]
+    assert bounds.reference_is.item().startswith("theory: 3 to 5 folds")
+    assert bool(bounds.within.item())
     # frames drawn on the theory: H and b sit on it (z ~ 0 up to the solver's tolerance)
     assert np.abs(r.data.folds[["H_z", "b_z"]].to_numpy()).max() < 1e-6
 
