@@ -239,3 +239,21 @@ def test_real_analysis_is_fingerprinted_then_reused(tmp_path):
     l = l_eg_from_summary(again.summary, ref.name)
     truth = again.summary["scene"]["meta"]["l_eg_mm"]
     assert l.source == "cantilever elastica" and l.ci_mm[0] <= truth <= l.ci_mm[1]
+
+
+def test_simulated_prefactor_is_shown_when_the_dynamics_module_has_it(built, monkeypatch):
+    import sys
+    import types
+
+    from foldvision.report.collect import _dynamics, collect
+    from foldvision.report.compare import comparisons
+
+    monkeypatch.setitem(sys.modules, "foldvision.dynamics", types.ModuleType("foldvision.dynamics"))
+    assert _dynamics() is None                       # module without predicted_prefactor
+    fake = types.ModuleType("foldvision.dynamics")
+    fake.predicted_prefactor = lambda: {"C": 2.7, "C_err": 0.05}
+    monkeypatch.setitem(sys.modules, "foldvision.dynamics", fake)
+    data = collect(built[2].data.scenes)
+    assert data.dynamics == {"C": 2.7, "C_err": 0.05}
+    row = comparisons(data).query("reference_is == 'simulated dynamics'")
+    assert row.reference.item() == 2.7 and not bool(row.within.item())
