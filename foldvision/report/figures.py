@@ -203,6 +203,12 @@ def bench(df: pd.DataFrame, ax=None):
         ax.loglog(d.time_s * 1e3, err, "o-", label=method)
         for t, e, lab in zip(d.time_s * 1e3, err, d.label):
             ax.annotate(str(lab), (t, e), textcoords="offset points", xytext=(3, 3), fontsize=7)
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    # a narrow time range gets only minor log ticks; label 1-2-5 ticks plainly instead
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("run time [ms]")
     ax.set_ylabel("max relative error")
     ax.legend(fontsize=7)
