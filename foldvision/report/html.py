@@ -47,7 +47,7 @@ def img(png: bytes, alt: str, mime: str = "image/png") -> str:
 
 def verdict(ok) -> str:
     if ok is None:
-        return '<span class="bound">no interval</span>'
+        return '<span class="bound" title="no interval, or nothing measured">n/a</span>'
     return '<span class="yes">yes</span>' if ok else '<span class="no">no</span>'
 
 
