@@ -59,7 +59,8 @@ def table(df: pd.DataFrame, columns=None, num=(), digits: int = 4, verdicts=()) 
         for c in columns:
             v = r.get(c)
             if c in verdicts:
-                cells.append(f"<td>{verdict(None if v is None or (isinstance(v, float) and math.isnan(v)) else bool(v))}</td>")
+                unknown = v is None or (isinstance(v, float) and math.isnan(v))
+                cells.append(f"<td>{verdict(None if unknown else bool(v))}</td>")
             elif c in num:
                 cells.append(f'<td class="num">{esc(fmt(v, digits))}</td>')
             else:

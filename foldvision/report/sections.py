@@ -161,8 +161,8 @@ def render(data: ReportData, comp: pd.DataFrame, pngs: dict, *, bench_note: str,
         ("Fits", _fits_table(data)),
         ("Measured against theory", "<p class=\"note\">z = (measured - reference) / sigma; "
          "for fits sigma = 95% half-width / 1.96 and <i>within</i> says whether the reference "
-         "lies in the 95% interval (n/a: no interval, or nothing measured).</p>" + table(comp, num=("measured", "sigma", "reference", "z"),
-                                                 verdicts=("within",))),
+         "lies in the 95% interval (n/a: no interval, or nothing measured).</p>"
+         + table(comp, num=("measured", "sigma", "reference", "z"), verdicts=("within",))),
         ("Fold height and free length (fig. 2c)", _figure(
             pngs, "fig2c_fold_shapes", "Every ok frame of every fold scene, scaled by its l_eg; "
             "theory: the heavy-elastica fold family (thin sheet); band: the slip threshold over "
