@@ -33,6 +33,7 @@ import numpy as np
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
+from .onset import fit_elastica_onset, kappa_from_statics
 from .segment import find_table
 
 log = logging.getLogger(__name__)
@@ -52,17 +53,121 @@ def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.stack([u * tang[0] + v * nrm[0], table.row0 + u * tang[1] + v * nrm[1]], -1)
 
 
+LIFTOFF_METHODS = ("elastica", "quintic")
+
+
+def _liftoff_quintic(gray, table, u, v, direction, H_trace):
+    """The older cubic-onset fit: heights in columns around the foot, quintic from a flat base."""
+    up = 0.35 * H_trace
+    foot = u[0]
+    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
+    reach_in = float(u[max(run_l - 1, 0)])
+    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
+    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
+    ok = (ch.rms < 4 * np.median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
+    return fit_onset(ch.u[ok], ch.v[ok], direction)
+
+
+#: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
+#: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
+ELASTICA_THETA = 1.15
+
+
+def _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px):
+    """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
+    cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
+    where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
+    band and the table edge trade off and read ~0.25 px low). The contact itself, where the
+    two merge, is extrapolated by the model: no height threshold is involved."""
+    cut, s = trace.cut_height, max(table.blur_px, 0.3)
+    # the trace from the lift-off foot up to ELASTICA_THETA
+    ang = np.arctan2(np.gradient(v), direction * np.gradient(u))
+    steep = np.flatnonzero(ang > ELASTICA_THETA)
+    stop = int(steep[0]) if steep.size else len(u)
+    if stop < 8:
+        stop = min(len(u), 8)
+    tu, tv, tw = u[:stop], v[:stop], np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA))
+    lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9   # starting point only
+    # a first contact from the cubic start of the series, x^3 = 6 lambda^2 v
+    u0_guess = float(np.median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
+    # the flat layer just before the contact: its own level and slope, read from column
+    # heights. The global table line can be off here by a pixel or two (a short stretch of
+    # visible layer, extrapolated), and a cubic onset turns a height offset into a contact
+    # many pixels away; fitted only where the sheet surely lies flat, the baseline cannot
+    # trade off with the onset (a jointly fitted tilt does, and was measured worse)
+    flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
+                       direction * 1.0)
+    base = _layer_line(gray, table, flat_u, u0_guess)
+    # column heights between the first guess and the trace's first point, where the gap
+    # under the sheet is resolved
+    v_lo = 2.0 * s + 1.0
+    uu, vv, ww = tu, tv, tw
+    v_hi = float(tv[0])          # the trace may start well above its cut (trimmed feet)
+    if v_hi > v_lo + 0.5:
+        u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
+        ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
+        good = (ch.rms < 4 * np.median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
+        uu = np.concatenate([ch.u[good], tu])
+        vv = np.concatenate([ch.v[good], tv])
+        ww = np.concatenate([np.ones(int(good.sum())), tw])
+    vv = vv - np.polyval(base, uu - u0_guess)
+    # the free loop's length, for gravity's share of the shape when l_eg is not given: the
+    # trace's arc length plus the stretches to either contact it does not reach
+    arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
+    b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
+    prior = kappa_from_statics(lam0, b_est)
+    on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
+                            l_eg_px=l_eg_px, weights=ww, kappa_prior=prior)
+    if l_eg_px is None and on.success:      # the prior's scale is the fitted lambda
+        on = fit_elastica_onset(uu, vv, direction, u0_guess=on.u0, lam_guess=on.lam,
+                                weights=ww, kappa_prior=kappa_from_statics(on.lam, b_est))
+    return on
+
+
+def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
+    """Height of the flat layer's centreline above the table line along ``flat_u``: a robust
+    straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
+    if flat_u.size < 10:
+        return np.zeros(2)
+    ch = column_heights(gray, table, flat_u, v_max=3.0 + 2 * table.blur_px, with_lower_layer=False,
+                        v_min=-3.0 - 2 * table.blur_px)
+    x, y = ch.u - u_ref, ch.v
+    keep = np.isfinite(y) & (ch.rms < 4 * np.median(ch.rms))
+    for _ in range(3):                 # clip fibres and specks lying on the layer
+        if keep.sum() < 10:
+            return np.zeros(2)
+        c = np.polyfit(x[keep], y[keep], 1)
+        r = y - np.polyval(c, x)
+        mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
+        keep &= np.abs(r) < 3 * mad
+    return c
+
+
+def _onset_extras(on) -> dict:
+    if hasattr(on, "lam"):
+        return {"lambda_px": on.lam, "kappa": on.kappa, "nu": on.nu, "rms_px": on.rms, "n": on.n}
+    return {"coef": on.coef.tolist()}
+
+
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
-                       l_eg_px: float | None = None, table: Table | None = None) -> FoldFrameResult:
-    """Measure one side-view fold frame (see the module docstring)."""
+                       l_eg_px: float | None = None, table: Table | None = None,
+                       liftoff: str = "elastica") -> FoldFrameResult:
+    """Measure one side-view fold frame (see the module docstring).
+
+    ``liftoff``: "elastica" fits the local heavy elastica from a free contact
+    (:mod:`foldvision.onset`); "quintic" the older flat-base quintic onset in the
+    along-table coordinate (kept for comparison: biased by pixels on exact shapes).
+    """
+    if liftoff not in LIFTOFF_METHODS:
+        raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table)
+        return _measure(gray, frozenset(want), l_eg_px, table, liftoff)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
@@ -91,23 +196,14 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     direction = 1 if u[0] > u[-1] else -1
     up = 0.35 * H_trace
     t = table.thickness_px
-    # --- lift-off: heights in columns around the foot, cubic onset ----------------------
-    foot = u[0]
-    # the stretch of the path from the lift-off foot until it rises past 0.35 H
-    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
-    reach_in = float(u[max(run_l - 1, 0)])
-    # the trimmed trace can start well up the onset: reach far enough back for the flat layer
-    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
-    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
-    ok = ch.rms < 4 * np.median(ch.rms)
-    # heights just past the contact (under ~0.6 px) are where the band and the table edge
-    # are hardest to tell apart; the onset is fixed by the flat part and the rise above
-    # every column here holds the band (the flat layer, or the rising sheet); near the
-    # contact its amplitude is ill-determined (band and table edge nearly coincide), so it
-    # must not gate the height
-    vals = ch.v          # not clipped: the onset fit has its own offset for a biased baseline
-    ok &= vals < ONSET_WINDOW * H_trace
-    on = fit_onset(ch.u[ok], vals[ok], direction)
+    # --- lift-off -------------------------------------------------------------------------
+    if liftoff == "elastica":
+        on = _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px)
+        if not on.success:
+            return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
+                                   table=table, H_px=H_trace)
+    else:
+        on = _liftoff_quintic(gray, table, u, v, direction, H_trace)
     # --- tip: the upper band over the lower layer ----------------------------------------
     tip_dir = -direction
     foot_t = u[-1]
@@ -175,5 +271,5 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
         contact_method="cubic-onset lift-off; end of the upper band at the tip",
-        extras={"onset_coef": on.coef.tolist(), "cos_tilt": cos_t, "direction": direction},
+        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
     )

@@ -1,0 +1,221 @@
+"""The sheet near a free contact: the local heavy elastica, fitted to measured heights.
+
+Where a sheet leaves a flat layer it does so tangentially and with zero curvature (no
+moment at a free contact). From there on it obeys the heavy-elastica equation with the
+internal force ``N = (N_x, N_y)`` it carries, its vertical part growing by the weight:
+
+    B theta'' = -N_y cos(theta) + N_x sin(theta),   N_y(s) = N_0 + w g s,
+    theta(0) = theta'(0) = 0.
+
+With ``p = -N_0 / B > 0`` (the sheet is pulled up), ``lambda = p^(-1/2)`` as the unit of
+length and ``sigma = s / lambda``, this is a two-parameter family of shapes:
+
+    theta'' = (1 - kappa sigma) cos(theta) + nu sin(theta),
+    kappa = lambda^3 / l_eg^3  (gravity),   nu = N_x lambda^2 / B  (axial force).
+
+Its series is v(x) = x^3 / 6 - kappa x^4 / 24 + nu x^5 / 120 + ... in units of lambda, the
+``a4 = -1 / (24 l_eg^3)`` of the brief; but a power series in the *along-table* coordinate
+converges slowly (x lags s by s^5 / 40 and the x^7 terms carry 1 px at half an l_eg), and
+truncated at x^5 it puts the contact 1-10 px off on exact theory shapes (measured in
+``tests/test_onset.py``). So the family is integrated exactly (RK4 on a table of
+(kappa, nu), interpolated), and the fit adjusts the contact u0, the scale lambda, kappa
+and nu. Nothing of the far boundary conditions enters: this is the mechanics that holds
+near the contact, not the global fold solution (``DESIGN.md``, "Beware circularity").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import least_squares
+
+#: tables of the local family: sigma step, range, and the (kappa, nu) grid
+_H = 0.01
+_SIGMA_MAX = 3.0
+_KAPPA = np.linspace(0.0, 1.0, 51)
+_NU = np.linspace(-0.6, 0.6, 25)
+#: Prior width on nu = N_x lambda^2 / B. The axial force and gravity enter the shape only
+#: at x^4 and x^5 and trade off over a short window; unconstrained, nu runs to any bound on
+#: real frames. For a fold, N_x is the friction at the free end (at most mu times the end's
+#: small reaction) while -N_0 carries the weight of the whole loop: |nu| < 0.03 over the
+#: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint.
+NU_SIGMA = 0.05
+#: beyond this tangent angle the along-table coordinate stops being a good abscissa
+THETA_MAX = 1.3
+
+
+@lru_cache(maxsize=1)
+def _family() -> tuple[np.ndarray, np.ndarray]:
+    """X(sigma), Y(sigma) for every (kappa, nu) on the grid: arrays (n_kappa, n_nu, n_sigma).
+
+    Past THETA_MAX the curve is continued straight (it is never used there: the fit
+    window stops below that angle, and a monotone X keeps interpolation defined)."""
+    k, nu = np.meshgrid(_KAPPA, _NU, indexing="ij")
+    k, nu = k.ravel(), nu.ravel()
+    n = int(round(_SIGMA_MAX / _H)) + 1
+
+    def rhs(sig, st):
+        th, w = st[0], st[1]
+        return np.stack([w, (1.0 - k * sig) * np.cos(th) + nu * np.sin(th), np.cos(th), np.sin(th)])
+
+    st = np.zeros((4, k.size))
+    out = np.empty((n, 4, k.size))
+    out[0] = st
+    for i in range(1, n):               # classical RK4, fixed step (error ~1e-10 at h = 0.01)
+        s = (i - 1) * _H
+        k1 = rhs(s, st)
+        k2 = rhs(s + 0.5 * _H, st + 0.5 * _H * k1)
+        k3 = rhs(s + 0.5 * _H, st + 0.5 * _H * k2)
+        k4 = rhs(s + _H, st + _H * k3)
+        st = st + _H / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[i] = st
+    th, X, Y = out[:, 0], out[:, 2], out[:, 3]
+    for j in range(k.size):             # straight continuation past THETA_MAX
+        bad = np.flatnonzero(np.abs(th[:, j]) > THETA_MAX)
+        if bad.size:
+            i0 = bad[0]
+            ds = (np.arange(n) - i0 + 1)[i0:] * _H
+            c, sn = np.cos(th[i0 - 1, j]), np.sin(th[i0 - 1, j])
+            X[i0:, j] = X[i0 - 1, j] + ds * c
+            Y[i0:, j] = Y[i0 - 1, j] + ds * sn
+    shape = (len(_KAPPA), len(_NU), n)
+    return X.T.reshape(shape), Y.T.reshape(shape)
+
+
+def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray]:
+    """The family member (kappa, nu) in units of lambda: X(sigma), Y(sigma), bilinear in the
+    table (errors ~1e-5 lambda)."""
+    X, Y = _family()
+    fk = np.clip((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0, len(_KAPPA) - 1.000001)
+    fn = np.clip((nu - _NU[0]) / (_NU[1] - _NU[0]), 0, len(_NU) - 1.000001)
+    i, j = int(fk), int(fn)
+    a, b = fk - i, fn - j
+    w = ((1 - a) * (1 - b), a * (1 - b), (1 - a) * b, a * b)
+    idx = ((i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1))
+    xs = sum(wi * X[ii, jj] for wi, (ii, jj) in zip(w, idx))
+    ys = sum(wi * Y[ii, jj] for wi, (ii, jj) in zip(w, idx))
+    return xs, ys
+
+
+def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
+    """Height above the layer at distance ``x >= 0`` past the contact (px), 0 before it."""
+    xs, ys = local_shape(kappa, nu)
+    x = np.asarray(x, float)
+    out = lam * np.interp(np.clip(x, 0, None) / lam, xs, ys)
+    return np.where(x > 0, out, 0.0)
+
+
+@dataclass(frozen=True)
+class ElasticaOnset:
+    """A contact located with the local heavy elastica (see the module docstring)."""
+
+    success: bool
+    status: int          # 0 ok; 1 the fit did not converge; 2 too few points; 3 at a bound
+    message: str
+    u0: float            # contact position along the table, px
+    u0_err: float        # one sigma, from the fit's covariance
+    direction: int       # +1: the sheet rises towards +u
+    lam: float           # length scale lambda = (-N_0 / B)^(-1/2), px
+    kappa: float         # lambda^3 / l_eg^3
+    nu: float            # N_x lambda^2 / B
+    offset: float        # the layer's level near the contact, relative to the table line
+    rms: float           # residual rms, px
+    n: int
+
+    @property
+    def l_eg_px(self) -> float:
+        """l_eg implied by the local gravity term (noisy: kappa is a small correction)."""
+        return self.lam / np.cbrt(self.kappa) if self.kappa > 0 else float("inf")
+
+    def height(self, u: np.ndarray) -> np.ndarray:
+        return onset_height(self.direction * (np.asarray(u, float) - self.u0),
+                            self.lam, self.kappa, self.nu)
+
+
+def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
+                       u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
+                       free_offset: bool = False, weights: np.ndarray | None = None,
+                       nu_sigma: float | None = NU_SIGMA,
+                       kappa_prior: tuple[float, float] | None = None) -> ElasticaOnset:
+    """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
+    positions ``u`` along the table; the sheet rises towards ``direction * u``.
+
+    Points before the contact count as the flat layer (height ``offset``). With ``l_eg_px``
+    the gravity term is tied to the scale (kappa = (lambda / l_eg)^3); otherwise kappa is
+    fitted. ``weights`` are inverse standard deviations per point. ``nu_sigma`` is the
+    width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``kappa_prior``
+    (mean, sigma) constrains a fitted kappa (see :func:`kappa_from_statics`).
+    """
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
+    npar = 3 + (l_eg_px is None) + free_offset
+    if u.size < npar + 3:
+        return _failed(2, f"too few points for the onset fit ({u.size})", direction)
+
+    def unpack(p):
+        u0, lam, nu = p[0], p[1], p[2]
+        kappa = p[3] if l_eg_px is None else (lam / l_eg_px) ** 3
+        off = p[-1] if free_offset else 0.0
+        return u0, lam, kappa, nu, off
+
+    def resid(p):
+        u0, lam, kappa, nu, off = unpack(p)
+        r = w * (v - off - onset_height(direction * (u - u0), lam, kappa, nu))
+        extra = [nu / nu_sigma] if nu_sigma else []
+        if kappa_prior is not None and l_eg_px is None:
+            extra.append((kappa - kappa_prior[0]) / kappa_prior[1])
+        return np.append(r, extra) if extra else r
+
+    p0 = [u0_guess, lam_guess, 0.0] + ([0.15] if l_eg_px is None else []) + ([0.0] if free_offset else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
+    p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    try:
+        res = least_squares(resid, p0, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
+                            ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else []),
+                            diff_step=1e-4, max_nfev=200)
+    except ValueError as exc:
+        return _failed(1, f"onset fit failed: {exc}", direction)
+    u0, lam, kappa, nu, off = unpack(res.x)
+    r = res.fun[: u.size]
+    dof = max(u.size - npar, 1)
+    s2 = float(r @ r) / dof
+    try:
+        cov = np.linalg.inv(res.jac.T @ res.jac) * s2
+        err = float(np.sqrt(cov[0, 0]))
+    except np.linalg.LinAlgError:
+        err = float("inf")
+    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6) |
+                      np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    status = 0 if res.success and not at_bound else (3 if at_bound else 1)
+    msg = "ok" if status == 0 else ("a shape parameter ran to its bound" if at_bound else res.message)
+    rms = float(np.sqrt(np.mean((r / w) ** 2)))
+    return ElasticaOnset(success=status == 0, status=status, message=msg, u0=float(u0), u0_err=err,
+                         direction=direction, lam=float(lam), kappa=float(kappa), nu=float(nu),
+                         offset=float(off), rms=rms, n=int(u.size))
+
+
+#: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and
+#: ~0.2 at delta_+ over the theory's fold family (tests/test_onset.py checks the bounds)
+END_REACTION_FRACTION = (0.12, 0.1)
+
+
+def kappa_from_statics(lam: float, free_length: float,
+                       end_reaction_fraction: tuple[float, float] = END_REACTION_FRACTION):
+    """A prior (mean, sigma) on kappa from the free loop's vertical force balance.
+
+    N_y grows by the weight along the sheet, so at the far end N_y(b) = N_0 + w g b = R, the
+    layer's push on the end (>= 0). With p = -N_0 / B = 1 / lambda^2 and 1 / l_eg^3 = w g / B
+    this gives kappa = lambda^3 / l_eg^3 = lambda / (b (1 - f)), f = R / (w g b): gravity's
+    term is fixed by the loop's length and the end's share of its weight, not by l_eg. Only
+    statics of the free part enter (no boundary condition at the far contact).
+    """
+    f, sf = end_reaction_fraction
+    mean = lam / (free_length * (1.0 - f))
+    return mean, mean * sf / (1.0 - f)
+
+
+def _failed(status, message, direction) -> ElasticaOnset:
+    nan = float("nan")
+    return ElasticaOnset(False, status, message, nan, nan, direction, nan, nan, nan, nan, nan, 0)
