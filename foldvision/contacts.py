@@ -102,6 +102,43 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
 
 
+def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0):
+    """Height of the flat layer's centreline above the table line at ``u_cols`` (px), with
+    the rms of each column's fit.
+
+    Where the sheet lies flat on the table, the layer and the table's edge under it move
+    together when the table line is off; :func:`column_heights` keeps the edge on the line
+    and, for a thin layer, trades the band against the edge (reading a line 1 px off as
+    2 px). Here the whole template (edge + band, with the substrate's levels) is shifted by
+    c, scanned over +-``reach`` px at 0.05 px and refined by a parabola.
+    """
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    lv = table.levels
+    B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
+    n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
+    tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
+    r = np.arange(-(t + 4 * s + reach + 3), t + 4 * s + reach + 3, 0.5)
+    base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)
+    px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
+    py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
+    Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+    cands = np.arange(-reach, reach + 1e-9, 0.05)
+    rr = r[None, :] - cands[:, None]
+    tmpl = (T - B) * ndtr((-rr - 0.5 * t) / s) + (S - B) * _band(rr, 0.0, t, s)    # (n_c, n_r)
+    # basis [1, template]: residual via the centred template, one matmul for all columns
+    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
+    Yc = Y - Y.mean(axis=1, keepdims=True)
+    proj = (tc @ Yc.T) ** 2 / np.sum(tc * tc, axis=1)[:, None]                  # (n_c, n_cols)
+    rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
+    k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
+    idx = np.arange(len(u_cols))
+    y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
+    den = y0 - 2 * y1 + y2
+    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
+    c = cands[k] + 0.05 * np.clip(frac, -1, 1)
+    return c, np.sqrt(np.clip(y1, 0, None) / len(r))
+
+
 @dataclass(frozen=True)
 class OnsetFit:
     u0: float          # contact position along the table, px

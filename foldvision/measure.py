@@ -27,11 +27,12 @@ the contact, and a per-scene table passed to every frame.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, locate_tip
+from .contacts import column_heights, fit_onset, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset, kappa_from_statics
 from .segment import find_table
@@ -73,7 +74,7 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
 ELASTICA_THETA = 1.15
 
 
-def _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px):
+def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px):
     """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
     cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
     where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
@@ -81,7 +82,12 @@ def _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px):
     two merge, is extrapolated by the model: no height threshold is involved."""
     cut, s = trace.cut_height, max(table.blur_px, 0.3)
     # the trace from the lift-off foot up to ELASTICA_THETA
-    ang = np.arctan2(np.gradient(v), direction * np.gradient(u))
+    # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
+    # spike past any limit long before the sheet does
+    k = 4
+    pad_u = np.pad(u, k, mode="edge")
+    pad_v = np.pad(v, k, mode="edge")
+    ang = np.arctan2(pad_v[2 * k:] - pad_v[:-2 * k], direction * (pad_u[2 * k:] - pad_u[:-2 * k]))
     steep = np.flatnonzero(ang > ELASTICA_THETA)
     stop = int(steep[0]) if steep.size else len(u)
     if stop < 8:
@@ -98,19 +104,22 @@ def _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px):
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
     base = _layer_line(gray, table, flat_u, u0_guess)
+    if np.any(base != 0):
+        table = _shifted_table(table, base, u0_guess)
+        u, v = table.along(xy), table.height(xy)
+        tu, tv = u[:stop], v[:stop]
     # column heights between the first guess and the trace's first point, where the gap
     # under the sheet is resolved
     v_lo = 2.0 * s + 1.0
     uu, vv, ww = tu, tv, tw
     v_hi = float(tv[0])          # the trace may start well above its cut (trimmed feet)
-    if v_hi > v_lo + 0.5:
-        u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
+    u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
+    if v_hi > v_lo + 0.5 and u_cols.size >= 3:
         ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
         good = (ch.rms < 4 * np.median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
         uu = np.concatenate([ch.u[good], tu])
         vv = np.concatenate([ch.v[good], tv])
         ww = np.concatenate([np.ones(int(good.sum())), tw])
-    vv = vv - np.polyval(base, uu - u0_guess)
     # the free loop's length, for gravity's share of the shape when l_eg is not given: the
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
@@ -121,7 +130,7 @@ def _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px):
     if l_eg_px is None and on.success:      # the prior's scale is the fitted lambda
         on = fit_elastica_onset(uu, vv, direction, u0_guess=on.u0, lam_guess=on.lam,
                                 weights=ww, kappa_prior=kappa_from_statics(on.lam, b_est))
-    return on
+    return on, table
 
 
 def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
@@ -129,10 +138,9 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
     straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
     if flat_u.size < 10:
         return np.zeros(2)
-    ch = column_heights(gray, table, flat_u, v_max=3.0 + 2 * table.blur_px, with_lower_layer=False,
-                        v_min=-3.0 - 2 * table.blur_px)
-    x, y = ch.u - u_ref, ch.v
-    keep = np.isfinite(y) & (ch.rms < 4 * np.median(ch.rms))
+    y, rms = layer_heights(gray, table, flat_u)
+    x = flat_u - u_ref
+    keep = np.isfinite(y) & (rms < 4 * np.median(rms))
     for _ in range(3):                 # clip fibres and specks lying on the layer
         if keep.sum() < 10:
             return np.zeros(2)
@@ -141,6 +149,44 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
         mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
         keep &= np.abs(r) < 3 * mad
     return c
+
+
+def _shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
+    """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
+    offset of the layer's height above the old line, against u - u_ref)."""
+    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
+                    np.array([base[1], base[1] + 100.0 * base[0]]))
+    slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
+    return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))
+
+
+def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
+    """Which tip-side column heights continue the trace's descent to the end.
+
+    A column can lock onto a fibre or a speck above the sheet, and one such height adds
+    tens of pixels to the arc length. The end descends monotonically onto the layer, so a
+    column is kept when it lies within a tolerance of a robust quadratic through the
+    trace's last points and the columns, and below every kept column before it."""
+    n = min(len(u), 25)
+    x = np.concatenate([u[-n:], ut]) - u[-1]
+    y = np.concatenate([v[-n:], vt])
+    keep = np.ones(x.size, bool)
+    tol = max(1.5, 0.5 * t)
+    for _ in range(3):
+        if keep.sum() < 5:
+            break
+        c = np.polyfit(x[keep], y[keep], 2)
+        keep = np.abs(y - np.polyval(c, x)) < max(tol, 3 * 1.4826 * np.median(np.abs(y - np.polyval(c, x))[keep]))
+    ok = keep[n:]
+    order = np.argsort(tip_dir * ut)
+    lowest = np.inf
+    for i in order:
+        if ok[i]:
+            if vt[i] > lowest + tol:
+                ok[i] = False
+            else:
+                lowest = min(lowest, vt[i])
+    return ok
 
 
 def _onset_extras(on) -> dict:
@@ -189,8 +235,9 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     # from the trace's nearest extreme along the table
     ext = (float(u.min()), float(u.max()))
     reach = [min(abs(u[0] - e) for e in ext), min(abs(u[-1] - e) for e in ext)]
+    xy_path = trace.xy
     if reach[1] > reach[0]:          # the path ends at the lift-off: turn it round
-        u, v = u[::-1], v[::-1]
+        u, v, xy_path = u[::-1], v[::-1], xy_path[::-1]
     # the loop rises from the lift-off towards +u or -u
     # at lift-off the sheet heads away from its own end (theory: lift-off at 0, tip at -delta)
     direction = 1 if u[0] > u[-1] else -1
@@ -198,12 +245,12 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on = _liftoff_elastica(gray, table, trace, u, v, direction, H_trace, l_eg_px)
+        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px)
         if not on.success:
             return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
                                    table=table, H_px=H_trace)
     else:
-        on = _liftoff_quintic(gray, table, u, v, direction, H_trace)
+        on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------
     tip_dir = -direction
     foot_t = u[-1]
@@ -229,9 +276,14 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
             if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
                 touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
     # --- the centreline from contact to contact ----------------------------------------
-    lift_u = np.linspace(on.u0, u[0], max(3, int(abs(u[0] - on.u0))))
-    lift_v = on.height(lift_u)
+    # the onset model from the contact to the trace's first point, drawn on the layer's own
+    # line there (the lift-off's table), then read in the frame's table like the rest
+    u_first = float(lift_table.along(xy_path[0]))
+    lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
+    lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
+    lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
+    seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
     uu = np.concatenate([lift_u[:-1], u, tip_u])
@@ -239,8 +291,11 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     pts = _to_image(table, uu, vv)
     xy, s, theta, kappa = smooth_centreline(pts, lam=max(4.0, 2.0 * t) ** 4)
     uv_u, uv_v = table.along(xy), table.height(xy)
-    b = float(s[-1])
-    delta = abs(u_tip - on.u0)
+    # the resampled spline stops up to one step short of its end: add the remainder, or b
+    # comes out in whole pixels, ~0.5 px short on average
+    b = float(s[-1] + np.hypot(*(pts[-1] - xy[-1])))
+    lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
+    delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
     # H from the traced loop's own top (a parabola through the highest refined points),
     # which never depends on the contact models
@@ -266,7 +321,7 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
         delta_px=delta, delta_err=float(np.hypot(on.u0_err, tip_err)),
         area_px2=area, area_err=float(H * np.hypot(on.u0_err, tip_err)),
         end_angle_deg=end_angle, dead_length_px=dead,
-        liftoff_xy=tuple(_to_image(table, np.array(on.u0), np.array(0.0))),
+        liftoff_xy=tuple(lift_pt),
         liftoff_err=on.u0_err,
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
