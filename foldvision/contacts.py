@@ -110,7 +110,9 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
     together when the table line is off; :func:`column_heights` keeps the edge on the line
     and, for a thin layer, trades the band against the edge (reading a line 1 px off as
     2 px). Here the whole template (edge + band, with the substrate's levels) is shifted by
-    c, scanned over +-``reach`` px at 0.05 px and refined by a parabola.
+    c, scanned over +-``reach`` px at 0.05 px and refined by a parabola. (Leaving the two
+    amplitudes free was tried: they trade off with c on a thin layer and read the line up
+    to 0.9 px off, where the tied template stays within ~0.12 px on the sample sweeps.)
     """
     t, s = table.thickness_px, max(table.blur_px, 0.3)
     lv = table.levels
@@ -217,3 +219,67 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     noise = 1.4826 * np.median(np.abs(head - plateau))
     slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))
+
+
+@dataclass(frozen=True)
+class TipStep:
+    """The end of the upper band, from the step of its amplitude along the table."""
+
+    success: bool
+    message: str
+    u_end: float       # px along the table: the centreline's end
+    u_err: float       # one sigma, from the fit's profile
+    width: float       # the step's width (blur and the cap's projection), px
+    plateau: float     # the amplitude just before the end
+    floor: float       # the amplitude past it (the model's bias where no band is, ~0)
+
+
+def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: float, *,
+                 half_window: float) -> TipStep:
+    """Fit ``floor + (plateau - floor) * Phi((u_end - x) / w)``, x = direction * u, to the upper
+    band's amplitude within ``half_window`` of ``u_guess``.
+
+    A band's square end, blurred by the PSF and seen in columns, fades over its cap's
+    projection and the blur symmetrically about the centreline's end, so the step's middle
+    is the end whatever its width; a fixed fraction of a plateau read far from the end is not
+    (near a grazing end the upper band shares its columns with the layer and its fitted
+    amplitude sags, putting a half-plateau threshold a pixel or more short). The plateau and
+    floor are linear; u_end and w are scanned and the best refined by a parabola.
+    """
+    x = direction * np.asarray(u, float)
+    a = np.asarray(amplitude, float)
+    xg = direction * u_guess
+    sel = np.abs(x - xg) <= half_window
+    x, a = x[sel], a[sel]
+    if x.size < 8:
+        return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
+    ends = np.arange(xg - 0.6 * half_window, xg + 0.6 * half_window, 0.1)
+    widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16)
+    E, W = np.meshgrid(ends, widths, indexing="ij")
+    phi = ndtr((E[..., None] - x) / W[..., None])                    # (n_e, n_w, n_x)
+    # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell
+    n = x.size
+    sp, spp = phi.sum(-1), (phi * phi).sum(-1)
+    sa, spa = a.sum(), (phi * a).sum(-1)
+    det = n * spp - sp * sp
+    det = np.where(np.abs(det) > 1e-12, det, np.nan)
+    step = (n * spa - sp * sa) / det
+    floor = (sa - step * sp) / n
+    rss = (a @ a) - floor * sa - step * spa            # |a|^2 - coef . X^T a
+    rss = np.where(np.isfinite(rss) & (step > 0), rss, np.inf)
+    i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    if not np.isfinite(rss[i, j]):
+        return TipStep(False, "no step in the upper band's amplitude", np.nan, np.nan, np.nan, np.nan, np.nan)
+    prof = rss[:, j]
+    ii = int(np.clip(i, 1, len(ends) - 2))
+    y0, y1, y2 = prof[ii - 1], prof[ii], prof[ii + 1]
+    den = y0 - 2 * y1 + y2
+    h = ends[1] - ends[0]
+    frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
+    e = ends[ii] + h * float(np.clip(frac, -1, 1))
+    s2 = rss[i, j] / max(n - 4, 1)
+    err = float(np.sqrt(2 * s2 * h * h / den)) if np.isfinite(den) and den > 0 else float("inf")
+    at_edge = i in (0, len(ends) - 1)
+    return TipStep(not at_edge, "ok" if not at_edge else "the step lies at the window's edge",
+                   float(direction * e), err, float(widths[j]), float(floor[i, j] + step[i, j]),
+                   float(floor[i, j]))

@@ -32,7 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, layer_heights, locate_tip
+from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset, kappa_from_statics
 from .segment import find_table
@@ -72,6 +72,9 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
 #: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
+SMOOTH_PX = 4.0
+
+
 
 
 def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px):
@@ -262,6 +265,11 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
                                table=table, H_px=H_trace)
+    # the half-plateau crossing is a first guess; the end is the middle of the amplitude's
+    # step, fitted about it
+    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=12.0 + 2.0 * t + 3.0 * table.blur_px)
+    if step.success:
+        u_tip, tip_err = step.u_end, step.u_err
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]
@@ -289,7 +297,7 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
-    xy, s, theta, kappa = smooth_centreline(pts, lam=max(4.0, 2.0 * t) ** 4)
+    xy, s, theta, kappa = smooth_centreline(pts, lam=max(SMOOTH_PX, 2.0 * t) ** 4)
     uv_u, uv_v = table.along(xy), table.height(xy)
     # the resampled spline stops up to one step short of its end: add the remainder, or b
     # comes out in whole pixels, ~0.5 px short on average
