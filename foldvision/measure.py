@@ -34,7 +34,7 @@ import numpy as np
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
-from .onset import fit_elastica_onset, kappa_from_statics
+from .onset import fit_elastica_onset
 from .segment import find_table
 
 log = logging.getLogger(__name__)
@@ -55,6 +55,12 @@ def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 LIFTOFF_METHODS = ("elastica", "quintic")
+#: what the contact_method column says for each lift-off method
+CONTACT_METHODS = {
+    "elastica": "lift-off: local heavy elastica from a free contact, on the layer's own line; "
+                "tip: middle of the upper band's amplitude step",
+    "quintic": "lift-off: flat-base quintic onset; tip: middle of the upper band's amplitude step",
+}
 
 
 def _liftoff_quintic(gray, table, u, v, direction, H_trace):
@@ -68,6 +74,14 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
     ok = (ch.rms < 4 * np.median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
     return fit_onset(ch.u[ok], ch.v[ok], direction)
 
+
+#: one-sigma error of the layer's level read next to the lift-off (the tied template of
+#: contacts.layer_heights against the truth on the sample sweeps: 0.05-0.14 px); the
+#: lift-off's systematic uncertainty is this times the fit's gain d u0 / d level
+LAYER_LEVEL_SIGMA_PX = 0.12
+#: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
+#: over the sample sweeps, where its statistical error is ~0.2 px)
+TIP_SYSTEMATIC_PX = 0.5
 
 #: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
@@ -127,12 +141,8 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
-    prior = kappa_from_statics(lam0, b_est)
     on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
-                            l_eg_px=l_eg_px, weights=ww, kappa_prior=prior)
-    if l_eg_px is None and on.success:      # the prior's scale is the fitted lambda
-        on = fit_elastica_onset(uu, vv, direction, u0_guess=on.u0, lam_guess=on.lam,
-                                weights=ww, kappa_prior=kappa_from_statics(on.lam, b_est))
+                            l_eg_px=l_eg_px, weights=ww, free_length=b_est)
     return on, table
 
 
@@ -256,11 +266,12 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
         on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------
     tip_dir = -direction
+    # columns from a little before the trace's last point (the trace covers the descent
+    # above its cut) to well past it (a flat end can reach far), heights up to the cut
     foot_t = u[-1]
-    run_t = int(np.argmax(v[::-1] >= up)) if np.any(v >= up) else len(v)
-    from_u = float(u[len(v) - max(run_t, 1)])
-    t_cols = np.arange(from_u, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
-    ct = column_heights(gray, table, t_cols, v_max=up + 6, with_lower_layer=True)
+    v_top = max(float(v[-1]), trace.cut_height) + 6.0
+    t_cols = np.arange(foot_t - tip_dir * 10.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
+    ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
@@ -269,7 +280,7 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     # step, fitted about it
     step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=12.0 + 2.0 * t + 3.0 * table.blur_px)
     if step.success:
-        u_tip, tip_err = step.u_end, step.u_err
+        u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]
@@ -322,17 +333,20 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
         k = np.nan
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
     cos_t = 1.0 / np.hypot(1.0, table.slope)
+    lift_err = on.u0_err
+    if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
+        lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
     return FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
-        b_px=b, b_err=float(np.hypot(on.u0_err, touch_err) + 0.1),
-        delta_px=delta, delta_err=float(np.hypot(on.u0_err, tip_err)),
-        area_px2=area, area_err=float(H * np.hypot(on.u0_err, tip_err)),
+        b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
+        delta_px=delta, delta_err=float(np.hypot(lift_err, tip_err)),
+        area_px2=area, area_err=float(H * np.hypot(lift_err, tip_err)),
         end_angle_deg=end_angle, dead_length_px=dead,
         liftoff_xy=tuple(lift_pt),
-        liftoff_err=on.u0_err,
+        liftoff_err=lift_err,
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
-        contact_method="cubic-onset lift-off; end of the upper band at the tip",
+        contact_method=CONTACT_METHODS[liftoff],
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
     )

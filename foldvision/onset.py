@@ -122,6 +122,7 @@ class ElasticaOnset:
     offset: float        # the layer's level near the contact, relative to the table line
     rms: float           # residual rms, px
     n: int
+    offset_gain: float = float("nan")   # |d u0 / d layer level|: px of contact per px of height
 
     @property
     def l_eg_px(self) -> float:
@@ -137,15 +138,16 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
                        u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                        free_offset: bool = False, weights: np.ndarray | None = None,
                        nu_sigma: float | None = NU_SIGMA,
-                       kappa_prior: tuple[float, float] | None = None) -> ElasticaOnset:
+                       free_length: float | None = None) -> ElasticaOnset:
     """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
     positions ``u`` along the table; the sheet rises towards ``direction * u``.
 
     Points before the contact count as the flat layer (height ``offset``). With ``l_eg_px``
     the gravity term is tied to the scale (kappa = (lambda / l_eg)^3); otherwise kappa is
     fitted. ``weights`` are inverse standard deviations per point. ``nu_sigma`` is the
-    width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``kappa_prior``
-    (mean, sigma) constrains a fitted kappa (see :func:`kappa_from_statics`).
+    width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``free_length``
+    (px, the loop's length from this contact to the far end) constrains a fitted kappa by
+    the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
     """
     u, v = np.asarray(u, float), np.asarray(v, float)
     w = np.ones_like(v) if weights is None else np.asarray(weights, float)
@@ -163,8 +165,9 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         u0, lam, kappa, nu, off = unpack(p)
         r = w * (v - off - onset_height(direction * (u - u0), lam, kappa, nu))
         extra = [nu / nu_sigma] if nu_sigma else []
-        if kappa_prior is not None and l_eg_px is None:
-            extra.append((kappa - kappa_prior[0]) / kappa_prior[1])
+        if free_length is not None and l_eg_px is None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
     p0 = [u0_guess, lam_guess, 0.0] + ([0.15] if l_eg_px is None else []) + ([0.0] if free_offset else [])
@@ -181,11 +184,17 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     r = res.fun[: u.size]
     dof = max(u.size - npar, 1)
     s2 = float(r @ r) / dof
+    J = res.jac
     try:
-        cov = np.linalg.inv(res.jac.T @ res.jac) * s2
-        err = float(np.sqrt(cov[0, 0]))
+        JtJ_inv = np.linalg.inv(J.T @ J)
+        err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per px of error in the layer's level (all heights shifted):
+        # the linearised least-squares response to the residual vector w * 1
+        dres = np.zeros(J.shape[0])
+        dres[: u.size] = w
+        offset_gain = float(abs((JtJ_inv @ (J.T @ dres))[0]))
     except np.linalg.LinAlgError:
-        err = float("inf")
+        err, offset_gain = float("inf"), float("inf")
     at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6) |
                       np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
     status = 0 if res.success and not at_bound else (3 if at_bound else 1)
@@ -193,7 +202,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     rms = float(np.sqrt(np.mean((r / w) ** 2)))
     return ElasticaOnset(success=status == 0, status=status, message=msg, u0=float(u0), u0_err=err,
                          direction=direction, lam=float(lam), kappa=float(kappa), nu=float(nu),
-                         offset=float(off), rms=rms, n=int(u.size))
+                         offset=float(off), rms=rms, n=int(u.size), offset_gain=offset_gain)
 
 
 #: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and
