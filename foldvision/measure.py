@@ -83,6 +83,11 @@ LAYER_LEVEL_SIGMA_PX = 0.12
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 
+#: one-sigma scatter of single heights (px): refined trace points across the sheet, and
+#: column fits (weights of the onset fit, against which its priors are weighed)
+TRACE_SIGMA_PX = 0.15
+COLUMN_SIGMA_PX = 0.2
+
 #: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
@@ -109,7 +114,8 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     stop = int(steep[0]) if steep.size else len(u)
     if stop < 8:
         stop = min(len(u), 8)
-    tu, tv, tw = u[:stop], v[:stop], np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA))
+    tu, tv = u[:stop], v[:stop]
+    tw = np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA)) / TRACE_SIGMA_PX
     lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9   # starting point only
     # a first contact from the cubic start of the series, x^3 = 6 lambda^2 v
     u0_guess = float(np.median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
@@ -136,7 +142,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
         good = (ch.rms < 4 * np.median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
         uu = np.concatenate([ch.u[good], tu])
         vv = np.concatenate([ch.v[good], tv])
-        ww = np.concatenate([np.ones(int(good.sum())), tw])
+        ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw])
     # the free loop's length, for gravity's share of the shape when l_eg is not given: the
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
@@ -276,9 +282,12 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
                                table=table, H_px=H_trace)
-    # the half-plateau crossing is a first guess; the end is the middle of the amplitude's
-    # step, fitted about it
-    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=12.0 + 2.0 * t + 3.0 * table.blur_px)
+    # the half-plateau crossing is a first guess; the end is the middle of the upper band's
+    # amplitude step, fitted about it. (The step of the summed signal over the bare layer
+    # past the end was tried: illumination and noise summed over a tall window put it up
+    # to 10 px off on the sample sweeps.)
+    half = 12.0 + 2.0 * t + 3.0 * table.blur_px
+    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
     if step.success:
         u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
     present = tip_dir * (ct.u - u_tip) < 0

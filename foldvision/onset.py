@@ -46,8 +46,9 @@ THETA_MAX = 1.3
 
 
 @lru_cache(maxsize=1)
-def _family() -> tuple[np.ndarray, np.ndarray]:
-    """X(sigma), Y(sigma) for every (kappa, nu) on the grid: arrays (n_kappa, n_nu, n_sigma).
+def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X, Y and the slope dY/dX = tan(theta) at every sigma node, for every (kappa, nu) on the
+    grid: arrays (n_kappa, n_nu, n_sigma).
 
     Past THETA_MAX the curve is continued straight (it is never used there: the fit
     window stops below that angle, and a monotone X keeps interpolation defined)."""
@@ -79,31 +80,40 @@ def _family() -> tuple[np.ndarray, np.ndarray]:
             c, sn = np.cos(th[i0 - 1, j]), np.sin(th[i0 - 1, j])
             X[i0:, j] = X[i0 - 1, j] + ds * c
             Y[i0:, j] = Y[i0 - 1, j] + ds * sn
+            th[i0:, j] = th[i0 - 1, j]
     shape = (len(_KAPPA), len(_NU), n)
-    return X.T.reshape(shape), Y.T.reshape(shape)
+    return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
 
 
-def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray]:
-    """The family member (kappa, nu) in units of lambda: X(sigma), Y(sigma), bilinear in the
-    table (errors ~1e-5 lambda)."""
-    X, Y = _family()
+def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
+    bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
+    grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
+    X, Y, M = _family()
     fk = np.clip((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0, len(_KAPPA) - 1.000001)
     fn = np.clip((nu - _NU[0]) / (_NU[1] - _NU[0]), 0, len(_NU) - 1.000001)
     i, j = int(fk), int(fn)
     a, b = fk - i, fn - j
     w = ((1 - a) * (1 - b), a * (1 - b), (1 - a) * b, a * b)
     idx = ((i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1))
-    xs = sum(wi * X[ii, jj] for wi, (ii, jj) in zip(w, idx))
-    ys = sum(wi * Y[ii, jj] for wi, (ii, jj) in zip(w, idx))
-    return xs, ys
+    return tuple(sum(wi * T[ii, jj] for wi, (ii, jj) in zip(w, idx)) for T in (X, Y, M))
 
 
 def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
-    """Height above the layer at distance ``x >= 0`` past the contact (px), 0 before it."""
-    xs, ys = local_shape(kappa, nu)
+    """Height above the layer at distance ``x >= 0`` past the contact (px), 0 before it.
+
+    Cubic Hermite in X between the sigma nodes, with the tabulated slopes (linear
+    interpolation would leave ~h^2/8 Y'' ~ 1e-3 px at a 1 px node spacing)."""
+    xs, ys, ms = local_shape(kappa, nu)
     x = np.asarray(x, float)
-    out = lam * np.interp(np.clip(x, 0, None) / lam, xs, ys)
-    return np.where(x > 0, out, 0.0)
+    q = np.clip(x, 0, None) / lam
+    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    h = xs[i + 1] - xs[i]
+    t = (q - xs[i]) / h
+    t2, t3 = t * t, t * t * t
+    y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
+         + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
+    return np.where(x > 0, lam * y, 0.0)
 
 
 @dataclass(frozen=True)
@@ -144,7 +154,8 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
 
     Points before the contact count as the flat layer (height ``offset``). With ``l_eg_px``
     the gravity term is tied to the scale (kappa = (lambda / l_eg)^3); otherwise kappa is
-    fitted. ``weights`` are inverse standard deviations per point. ``nu_sigma`` is the
+    fitted. ``weights`` are inverse standard deviations per point (px^-1): they set how
+    much the priors below count against the data, so give them in earnest. ``nu_sigma`` is the
     width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``free_length``
     (px, the loop's length from this contact to the far end) constrains a fitted kappa by
     the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
