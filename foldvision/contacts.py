@@ -235,7 +235,8 @@ class TipStep:
 
 
 def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: float, *,
-                 half_window: float) -> TipStep:
+                 half_window: float, width: float | None = None,
+                 before: float | None = None) -> TipStep:
     """Fit ``floor + (plateau - floor) * Phi((u_end - x) / w)``, x = direction * u, to the upper
     band's amplitude within ``half_window`` of ``u_guess``.
 
@@ -245,16 +246,20 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     (near a grazing end the upper band shares its columns with the layer and its fitted
     amplitude sags, putting a half-plateau threshold a pixel or more short). The plateau and
     floor are linear; u_end and w are scanned and the best refined by a parabola.
+
+    ``width`` fixes w (the blur); ``before`` limits the window on the sheet's side to that
+    many px before ``u_guess``, so that only the end's own fall is fitted.
     """
     x = direction * np.asarray(u, float)
     a = np.asarray(amplitude, float)
     xg = direction * u_guess
-    sel = np.abs(x - xg) <= half_window
+    lo_side = half_window if before is None else before
+    sel = (x - xg >= -lo_side) & (x - xg <= half_window)
     x, a = x[sel], a[sel]
     if x.size < 8:
         return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
-    ends = np.arange(xg - 0.6 * half_window, xg + 0.6 * half_window, 0.1)
-    widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16)
+    ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * half_window, 0.1)
+    widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
     E, W = np.meshgrid(ends, widths, indexing="ij")
     phi = ndtr((E[..., None] - x) / W[..., None])                    # (n_e, n_w, n_x)
     # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell

@@ -82,6 +82,7 @@ LAYER_LEVEL_SIGMA_PX = 0.12
 #: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
+TIP_ONE_SIDED = True
 
 #: one-sigma scatter of single heights (px): refined trace points across the sheet, and
 #: column fits (weights of the onset fit, against which its priors are weighed)
@@ -288,6 +289,15 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     # to 10 px off on the sample sweeps.)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
     step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    if step.success and TIP_ONE_SIDED:
+        # near a grazing end the upper band shares its columns with the layer and its
+        # amplitude sags before the end, which drags a symmetric step's middle short: refit
+        # the end's own fall, the blur-wide edge past it, with the blur's width
+        w = max(table.blur_px, 0.5)
+        step2 = fit_tip_step(ct.u, ct.amplitude, tip_dir, step.u_end, half_window=half,
+                             width=w, before=2.0 * w + 1.0)
+        if step2.success:
+            step = step2
     if step.success:
         u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
     present = tip_dir * (ct.u - u_tip) < 0
