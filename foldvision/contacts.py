@@ -19,7 +19,7 @@ mirror image of a lift-off, fitted the same way.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -100,6 +100,29 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     else:
         low = None
     return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
+
+
+def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float:
+    """The flat layer's thickness (px), from the template that fits columns ``u_cols`` best.
+
+    The substrate fit can return a thickness several times off for a sheet under a pixel
+    (3.25 px for a 0.8 px one on a sample sweep), and a band template of the wrong width
+    reads the layer's level a pixel off; each candidate width is fitted with its own best
+    shift and the total residual decides."""
+    t0 = table.thickness_px
+    cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 14), [t0]]), 0.3, None))
+    rss = [float(np.sum(layer_heights(gray, replace(table, thickness_px=float(tc)), u_cols)[1] ** 2))
+           for tc in cands]
+    i = int(np.argmin(rss))
+    if 0 < i < len(cands) - 1:          # parabola in log thickness
+        y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
+        l0, l1, l2 = np.log(cands[i - 1: i + 2])
+        den = (l0 - l1) * (l0 - l2) * (l1 - l2)
+        a = (l2 * (y1 - y0) + l1 * (y0 - y2) + l0 * (y2 - y1)) / den
+        b = (l2**2 * (y0 - y1) + l1**2 * (y2 - y0) + l0**2 * (y1 - y2)) / den
+        if a > 0:
+            return float(np.exp(np.clip(-b / (2 * a), l0, l2)))
+    return float(cands[i])
 
 
 def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0):

@@ -32,7 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
+from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -127,6 +127,8 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     # trade off with the onset (a jointly fitted tilt does, and was measured worse)
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
+    if flat_u.size >= 10:
+        table = replace(table, thickness_px=layer_thickness(gray, table, flat_u[::3]))
     base = _layer_line(gray, table, flat_u, u0_guess)
     if np.any(base != 0):
         table = _shifted_table(table, base, u0_guess)
