@@ -230,12 +230,15 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     plateau = np.median(head)
     if not plateau > 0:
         return float("nan"), float("nan")
-    below = np.flatnonzero(aa < 0.5 * plateau)
+    # the first columns can miss a steeply landing sheet (above their height range): start
+    # where the band is first seen
+    seen = np.flatnonzero(aa >= 0.5 * plateau)
+    if seen.size == 0:
+        return float("nan"), float("nan")
+    below = np.flatnonzero((aa < 0.5 * plateau) & (np.arange(aa.size) > seen[0]))
     if below.size == 0:
         return float("nan"), float("nan")
     j = below[0]
-    if j == 0:
-        return float("nan"), float("nan")
     a0, a1 = aa[j - 1], aa[j]
     f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
     ut = uu[j - 1] + f * (uu[j] - uu[j - 1])

@@ -274,12 +274,17 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     else:
         on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------
+    # with the layer's thickness as read by the lift-off (the substrate's can be far off
+    # under a few pixels, and a two-band model with the wrong one puts an "upper band"
+    # on every column of bare layer)
+    table = replace(table, thickness_px=lift_table.thickness_px)
+    t = table.thickness_px
     tip_dir = -direction
-    # columns from a little before the trace's last point (the trace covers the descent
-    # above its cut) to well past it (a flat end can reach far), heights up to the cut
+    # columns from the trace's last point (the trace covers the descent above its cut) to
+    # well past it (a flat end can reach far), heights up to the cut
     foot_t = u[-1]
     v_top = max(float(v[-1]), trace.cut_height) + 6.0
-    t_cols = np.arange(foot_t - tip_dir * 10.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
+    t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     if not np.isfinite(u_tip):
