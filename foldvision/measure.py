@@ -280,6 +280,18 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     table = replace(table, thickness_px=lift_table.thickness_px)
     t = table.thickness_px
     tip_dir = -direction
+    # and on the layer's own line under the loop and past the end: a tilt read a few
+    # hundredths off puts the line pixels off at the tip, and the two-band model then
+    # finds an "upper band" on bare layer
+    lift_u = float(table.along(_to_image(lift_table, np.array(on.u0), np.array(0.0))))
+    span = np.arange(lift_u + tip_dir * 15.0, u[-1] + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 3.0)
+    w_img = gray.shape[1]
+    xs = _to_image(table, span, np.zeros_like(span))[:, 0]
+    span = span[(xs > 2) & (xs < w_img - 3)]
+    line = _layer_line(gray, table, span, lift_u)
+    if np.any(line != 0):
+        table = _shifted_table(table, line, lift_u)
+        u, v = table.along(xy_path), table.height(xy_path)
     # columns from the trace's last point (the trace covers the descent above its cut) to
     # well past it (a flat end can reach far), heights up to the cut
     foot_t = u[-1]
