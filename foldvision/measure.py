@@ -5,24 +5,25 @@ a :class:`~foldvision.kernels.FoldFrameResult` in pixels out, never an exception
 frame. Stages it skips when no requested output needs them: contacts (for H alone), the
 centreline's curvature.
 
-Each contact is located from the sheet near it (:mod:`foldvision.contacts`): the cubic
-onset at lift-off, the end of the upper band at the tip. The global fold solution is never
-fitted here, so the measured b and delta can be held against the theory without
-circularity (``DESIGN.md``).
+Each contact is located from the sheet near it, with only the mechanics that holds there
+(``DESIGN.md``, "Beware circularity"; the global fold solution is never fitted here):
 
-Status (work in progress). ``foldvision bench vision`` measures it against exact truth on
-42 frames: rendered cases from 0.5 to 40 px and the four sample sweeps. The figures are in
-the README:
+* lift-off (:mod:`foldvision.onset`): the local heavy elastica from a free contact (zero
+  curvature, gravity, an axial force), fitted to the refined trace and to column heights
+  where the gap under the sheet is resolved, on the flat layer's own line read next to the
+  contact (:func:`~foldvision.contacts.layer_heights`, with the layer's thickness);
+* tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
+  along the table, refitted on the end's own fall, on the layer's line under the loop.
 
-* H within 0.3% of l_eg on 1.2-2.4 px sheets and the 40 px band, and worse on the thinnest;
-* b and delta: median 2.4% and 2.7% of l_eg, 90th percentile 9.6% and 7.4% (target 1%);
-* about 0.12-0.23 s per frame;
-* the reported uncertainties are statistical only and smaller than these errors.
+Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
+layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
 
-The lift-off is the weak point. Even on exact data the quintic onset model is biased (2.1 px
-late with a 0.15 H window). The heights next to the contact read a few hundredths of a pixel
-off, and the flat cubic onset magnifies that. Next steps: a local heavy-elastica onset from
-the contact, and a per-scene table passed to every frame.
+Status. ``foldvision bench vision`` (42 frames with exact truth, 0.5-40 px), medians and
+90th percentiles in % of l_eg: b 0.44 / 0.92, delta 0.33 / 0.75, H 0.05 / 0.13; 37 frames
+ok. Short of the issue: single frames to 2% (b) where the layer's level next to a ~1 px
+sheet reads ~0.3 px off (blur and thickness trade off; the onset turns 1 px of level into
+~7 px of contact); the 0.5 px and 40 px range cases end with a status (no_tip,
+no_liftoff) instead of a number.
 """
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
-"""The fold kernel's parts that are measured to work: the centreline and the height.
-
-(The contacts are still in progress; see foldvision/measure.py. Nothing here asserts them.)
+"""The fold kernel's centreline and height. The contacts, b and delta are asserted in
+tests/test_contacts.py, the local onset model against the theory in tests/test_onset.py.
 """
 import numpy as np
 import pytest
