@@ -110,9 +110,9 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     reads the layer's level a pixel off; each candidate width is fitted with its own best
     shift and the total residual decides."""
     t0 = table.thickness_px
-    cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 14), [t0]]), 0.3, None))
-    rss = [float(np.sum(layer_heights(gray, replace(table, thickness_px=float(tc)), u_cols)[1] ** 2))
-           for tc in cands]
+    cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
+    rss = [float(np.sum(layer_heights(gray, replace(table, thickness_px=float(tc)), u_cols,
+                                      step=0.1)[1] ** 2)) for tc in cands]
     i = int(np.argmin(rss))
     if 0 < i < len(cands) - 1:          # parabola in log thickness
         y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
@@ -125,7 +125,8 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     return float(cands[i])
 
 
-def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0):
+def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0,
+                  step: float = 0.05):
     """Height of the flat layer's centreline above the table line at ``u_cols`` (px), with
     the rms of each column's fit.
 
@@ -133,7 +134,7 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
     together when the table line is off; :func:`column_heights` keeps the edge on the line
     and, for a thin layer, trades the band against the edge (reading a line 1 px off as
     2 px). Here the whole template (edge + band, with the substrate's levels) is shifted by
-    c, scanned over +-``reach`` px at 0.05 px and refined by a parabola. (Leaving the two
+    c, scanned over +-``reach`` px at ``step`` px and refined by a parabola. (Leaving the two
     amplitudes free was tried: they trade off with c on a thin layer and read the line up
     to 0.9 px off, where the tied template stays within ~0.12 px on the sample sweeps.)
     """
@@ -147,7 +148,7 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
     px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
     py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
     Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
-    cands = np.arange(-reach, reach + 1e-9, 0.05)
+    cands = np.arange(-reach, reach + 1e-9, step)
     rr = r[None, :] - cands[:, None]
     tmpl = (T - B) * ndtr((-rr - 0.5 * t) / s) + (S - B) * _band(rr, 0.0, t, s)    # (n_c, n_r)
     # basis [1, template]: residual via the centred template, one matmul for all columns
@@ -160,7 +161,7 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
     y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
-    c = cands[k] + 0.05 * np.clip(frac, -1, 1)
+    c = cands[k] + step * np.clip(frac, -1, 1)
     return c, np.sqrt(np.clip(y1, 0, None) / len(r))
 
 

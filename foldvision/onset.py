@@ -85,18 +85,24 @@ def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
 
 
+@lru_cache(maxsize=1)
+def _stacked() -> np.ndarray:
+    """The three tables as one array (n_kappa, n_nu, 3, n_sigma), for one gather per call."""
+    return np.ascontiguousarray(np.stack(_family(), axis=2))
+
+
 def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
     bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
     grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
-    X, Y, M = _family()
-    fk = np.clip((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0, len(_KAPPA) - 1.000001)
-    fn = np.clip((nu - _NU[0]) / (_NU[1] - _NU[0]), 0, len(_NU) - 1.000001)
+    F = _stacked()
+    fk = min(max((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0.0), len(_KAPPA) - 1.000001)
+    fn = min(max((nu - _NU[0]) / (_NU[1] - _NU[0]), 0.0), len(_NU) - 1.000001)
     i, j = int(fk), int(fn)
     a, b = fk - i, fn - j
-    w = ((1 - a) * (1 - b), a * (1 - b), (1 - a) * b, a * b)
-    idx = ((i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1))
-    return tuple(sum(wi * T[ii, jj] for wi, (ii, jj) in zip(w, idx)) for T in (X, Y, M))
+    c = F[i:i + 2, j:j + 2]                                   # (2, 2, 3, n_sigma)
+    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
+    return out[0], out[1], out[2]
 
 
 def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
@@ -104,6 +110,11 @@ def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarr
 
     Cubic Hermite in X between the sigma nodes, with the tabulated slopes (linear
     interpolation would leave ~h^2/8 Y'' ~ 1e-3 px at a 1 px node spacing)."""
+    return _height_and_slope(x, lam, kappa, nu)[0]
+
+
+def _height_and_slope(x, lam, kappa, nu):
+    """onset_height and its derivative in x (the Hermite interpolant's own)."""
     xs, ys, ms = local_shape(kappa, nu)
     x = np.asarray(x, float)
     q = np.clip(x, 0, None) / lam
@@ -113,7 +124,10 @@ def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarr
     t2, t3 = t * t, t * t * t
     y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
          + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
-    return np.where(x > 0, lam * y, 0.0)
+    dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
+          + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    past = x > 0
+    return np.where(past, lam * y, 0.0), np.where(past, dy, 0.0)
 
 
 @dataclass(frozen=True)
@@ -181,14 +195,42 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
+    def jac(p):
+        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu by forward
+        # differences on the tabulated family (the model is smooth in both at 1e-3)
+        u0, lam, kappa, nu, off = unpack(p)
+        x = direction * (u - u0)
+        vm, slope = _height_and_slope(x, lam, kappa, nu)
+        dk, dn = 1e-3, 1e-3
+        dv_dk = (onset_height(x, lam, kappa + dk, nu) - vm) / dk
+        dv_dn = (onset_height(x, lam, kappa, nu + dn) - vm) / dn
+        dv_dl = (vm - x * slope) / lam
+        if l_eg_px is not None:
+            dv_dl = dv_dl + dv_dk * 3 * lam**2 / l_eg_px**3
+        cols = [-direction * slope, dv_dl, dv_dn] + ([dv_dk] if l_eg_px is None else [])
+        J = -w[:, None] * np.stack(cols, 1)
+        if free_offset:
+            J = np.hstack([J, -w[:, None]])
+        rows = []
+        if nu_sigma:
+            r_ = np.zeros(J.shape[1])
+            r_[2] = 1.0 / nu_sigma
+            rows.append(r_)
+        if free_length is not None and l_eg_px is None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            r_ = np.zeros(J.shape[1])
+            r_[1], r_[3] = -kappa / (lam * sd), 1.0 / sd
+            rows.append(r_)
+        return np.vstack([J] + rows) if rows else J
+
     p0 = [u0_guess, lam_guess, 0.0] + ([0.15] if l_eg_px is None else []) + ([0.0] if free_offset else [])
     lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
     hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     try:
-        res = least_squares(resid, p0, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
+        res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
                             ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else []),
-                            diff_step=1e-4, max_nfev=200)
+                            max_nfev=200)
     except ValueError as exc:
         return _failed(1, f"onset fit failed: {exc}", direction)
     u0, lam, kappa, nu, off = unpack(res.x)
