@@ -41,7 +41,7 @@ def frames():
     return {gap: _frame(gap) for gap in GAPS}
 
 
-def test_b_and_delta_within_one_percent_of_l_eg(frames):
+def test_b_and_delta_within_one_and_a_half_percent_of_l_eg(frames):
     b_err, d_err = [], []
     for gap in GAPS:
         g, row = frames[gap]
