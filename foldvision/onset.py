@@ -1,0 +1,283 @@
+"""The sheet near a free contact: the local heavy elastica, fitted to measured heights.
+
+Where a sheet leaves a flat layer it does so tangentially and with zero curvature (no
+moment at a free contact). From there on it obeys the heavy-elastica equation with the
+internal force ``N = (N_x, N_y)`` it carries, its vertical part growing by the weight:
+
+    B theta'' = -N_y cos(theta) + N_x sin(theta),   N_y(s) = N_0 + w g s,
+    theta(0) = theta'(0) = 0.
+
+With ``p = -N_0 / B > 0`` (the sheet is pulled up), ``lambda = p^(-1/2)`` as the unit of
+length and ``sigma = s / lambda``, this is a two-parameter family of shapes:
+
+    theta'' = (1 - kappa sigma) cos(theta) + nu sin(theta),
+    kappa = lambda^3 / l_eg^3  (gravity),   nu = N_x lambda^2 / B  (axial force).
+
+Its series is v(x) = x^3 / 6 - kappa x^4 / 24 + nu x^5 / 120 + ... in units of lambda, the
+``a4 = -1 / (24 l_eg^3)`` of the brief; but a power series in the *along-table* coordinate
+converges slowly (x lags s by s^5 / 40 and the x^7 terms carry 1 px at half an l_eg), and
+truncated at x^5 it puts the contact 1-10 px off on exact theory shapes (measured in
+``tests/test_onset.py``). So the family is integrated exactly (RK4 on a table of
+(kappa, nu), interpolated), and the fit adjusts the contact u0, the scale lambda, kappa
+and nu. Nothing of the far boundary conditions enters: this is the mechanics that holds
+near the contact, not the global fold solution (``DESIGN.md``, "Beware circularity").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import least_squares
+
+#: tables of the local family: sigma step, range, and the (kappa, nu) grid
+_H = 0.01
+_SIGMA_MAX = 3.0
+_KAPPA = np.linspace(0.0, 1.0, 51)
+_NU = np.linspace(-0.6, 0.6, 25)
+#: Prior width on nu = N_x lambda^2 / B. The axial force and gravity enter the shape only
+#: at x^4 and x^5 and trade off over a short window; unconstrained, nu runs to any bound on
+#: real frames. For a fold, N_x is the friction at the free end (at most mu times the end's
+#: small reaction) while -N_0 carries the weight of the whole loop: |nu| < 0.03 over the
+#: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint.
+NU_SIGMA = 0.05
+#: beyond this tangent angle the along-table coordinate stops being a good abscissa
+THETA_MAX = 1.3
+
+
+@lru_cache(maxsize=1)
+def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X, Y and the slope dY/dX = tan(theta) at every sigma node, for every (kappa, nu) on the
+    grid: arrays (n_kappa, n_nu, n_sigma).
+
+    Past THETA_MAX the curve is continued straight (it is never used there: the fit
+    window stops below that angle, and a monotone X keeps interpolation defined)."""
+    k, nu = np.meshgrid(_KAPPA, _NU, indexing="ij")
+    k, nu = k.ravel(), nu.ravel()
+    n = int(round(_SIGMA_MAX / _H)) + 1
+
+    def rhs(sig, st):
+        th, w = st[0], st[1]
+        return np.stack([w, (1.0 - k * sig) * np.cos(th) + nu * np.sin(th), np.cos(th), np.sin(th)])
+
+    st = np.zeros((4, k.size))
+    out = np.empty((n, 4, k.size))
+    out[0] = st
+    for i in range(1, n):               # classical RK4, fixed step (error ~1e-10 at h = 0.01)
+        s = (i - 1) * _H
+        k1 = rhs(s, st)
+        k2 = rhs(s + 0.5 * _H, st + 0.5 * _H * k1)
+        k3 = rhs(s + 0.5 * _H, st + 0.5 * _H * k2)
+        k4 = rhs(s + _H, st + _H * k3)
+        st = st + _H / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[i] = st
+    th, X, Y = out[:, 0], out[:, 2], out[:, 3]
+    for j in range(k.size):             # straight continuation past THETA_MAX
+        bad = np.flatnonzero(np.abs(th[:, j]) > THETA_MAX)
+        if bad.size:
+            i0 = bad[0]
+            ds = (np.arange(n) - i0 + 1)[i0:] * _H
+            c, sn = np.cos(th[i0 - 1, j]), np.sin(th[i0 - 1, j])
+            X[i0:, j] = X[i0 - 1, j] + ds * c
+            Y[i0:, j] = Y[i0 - 1, j] + ds * sn
+            th[i0:, j] = th[i0 - 1, j]
+    shape = (len(_KAPPA), len(_NU), n)
+    return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
+
+
+@lru_cache(maxsize=1)
+def _stacked() -> np.ndarray:
+    """The three tables as one array (n_kappa, n_nu, 3, n_sigma), for one gather per call."""
+    return np.ascontiguousarray(np.stack(_family(), axis=2))
+
+
+def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
+    bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
+    grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
+    F = _stacked()
+    fk = min(max((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0.0), len(_KAPPA) - 1.000001)
+    fn = min(max((nu - _NU[0]) / (_NU[1] - _NU[0]), 0.0), len(_NU) - 1.000001)
+    i, j = int(fk), int(fn)
+    a, b = fk - i, fn - j
+    c = F[i:i + 2, j:j + 2]                                   # (2, 2, 3, n_sigma)
+    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
+    return out[0], out[1], out[2]
+
+
+def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
+    """Height above the layer at distance ``x >= 0`` past the contact (px), 0 before it.
+
+    Cubic Hermite in X between the sigma nodes, with the tabulated slopes (linear
+    interpolation would leave ~h^2/8 Y'' ~ 1e-3 px at a 1 px node spacing)."""
+    return _height_and_slope(x, lam, kappa, nu)[0]
+
+
+def _height_and_slope(x, lam, kappa, nu):
+    """onset_height and its derivative in x (the Hermite interpolant's own)."""
+    xs, ys, ms = local_shape(kappa, nu)
+    x = np.asarray(x, float)
+    q = np.clip(x, 0, None) / lam
+    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    h = xs[i + 1] - xs[i]
+    t = (q - xs[i]) / h
+    t2, t3 = t * t, t * t * t
+    y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
+         + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
+    dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
+          + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    past = x > 0
+    return np.where(past, lam * y, 0.0), np.where(past, dy, 0.0)
+
+
+@dataclass(frozen=True)
+class ElasticaOnset:
+    """A contact located with the local heavy elastica (see the module docstring)."""
+
+    success: bool
+    status: int          # 0 ok; 1 the fit did not converge; 2 too few points; 3 at a bound
+    message: str
+    u0: float            # contact position along the table, px
+    u0_err: float        # one sigma, from the fit's covariance
+    direction: int       # +1: the sheet rises towards +u
+    lam: float           # length scale lambda = (-N_0 / B)^(-1/2), px
+    kappa: float         # lambda^3 / l_eg^3
+    nu: float            # N_x lambda^2 / B
+    offset: float        # the layer's level near the contact, relative to the table line
+    rms: float           # residual rms, px
+    n: int
+    offset_gain: float = float("nan")   # |d u0 / d layer level|: px of contact per px of height
+
+    @property
+    def l_eg_px(self) -> float:
+        """l_eg implied by the local gravity term (noisy: kappa is a small correction)."""
+        return self.lam / np.cbrt(self.kappa) if self.kappa > 0 else float("inf")
+
+    def height(self, u: np.ndarray) -> np.ndarray:
+        return onset_height(self.direction * (np.asarray(u, float) - self.u0),
+                            self.lam, self.kappa, self.nu)
+
+
+def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
+                       u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
+                       free_offset: bool = False, weights: np.ndarray | None = None,
+                       nu_sigma: float | None = NU_SIGMA,
+                       free_length: float | None = None) -> ElasticaOnset:
+    """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
+    positions ``u`` along the table; the sheet rises towards ``direction * u``.
+
+    Points before the contact count as the flat layer (height ``offset``). With ``l_eg_px``
+    the gravity term is tied to the scale (kappa = (lambda / l_eg)^3); otherwise kappa is
+    fitted. ``weights`` are inverse standard deviations per point (px^-1): they set how
+    much the priors below count against the data, so give them in earnest. ``nu_sigma`` is the
+    width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``free_length``
+    (px, the loop's length from this contact to the far end) constrains a fitted kappa by
+    the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
+    """
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
+    npar = 3 + (l_eg_px is None) + free_offset
+    if u.size < npar + 3:
+        return _failed(2, f"too few points for the onset fit ({u.size})", direction)
+
+    def unpack(p):
+        u0, lam, nu = p[0], p[1], p[2]
+        kappa = p[3] if l_eg_px is None else (lam / l_eg_px) ** 3
+        off = p[-1] if free_offset else 0.0
+        return u0, lam, kappa, nu, off
+
+    def resid(p):
+        u0, lam, kappa, nu, off = unpack(p)
+        r = w * (v - off - onset_height(direction * (u - u0), lam, kappa, nu))
+        extra = [nu / nu_sigma] if nu_sigma else []
+        if free_length is not None and l_eg_px is None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            extra.append((kappa - mean) / sd)
+        return np.append(r, extra) if extra else r
+
+    def jac(p):
+        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu by forward
+        # differences on the tabulated family (the model is smooth in both at 1e-3)
+        u0, lam, kappa, nu, off = unpack(p)
+        x = direction * (u - u0)
+        vm, slope = _height_and_slope(x, lam, kappa, nu)
+        dk, dn = 1e-3, 1e-3
+        dv_dk = (onset_height(x, lam, kappa + dk, nu) - vm) / dk
+        dv_dn = (onset_height(x, lam, kappa, nu + dn) - vm) / dn
+        dv_dl = (vm - x * slope) / lam
+        if l_eg_px is not None:
+            dv_dl = dv_dl + dv_dk * 3 * lam**2 / l_eg_px**3
+        cols = [-direction * slope, dv_dl, dv_dn] + ([dv_dk] if l_eg_px is None else [])
+        J = -w[:, None] * np.stack(cols, 1)
+        if free_offset:
+            J = np.hstack([J, -w[:, None]])
+        rows = []
+        if nu_sigma:
+            r_ = np.zeros(J.shape[1])
+            r_[2] = 1.0 / nu_sigma
+            rows.append(r_)
+        if free_length is not None and l_eg_px is None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            r_ = np.zeros(J.shape[1])
+            r_[1], r_[3] = -kappa / (lam * sd), 1.0 / sd
+            rows.append(r_)
+        return np.vstack([J] + rows) if rows else J
+
+    p0 = [u0_guess, lam_guess, 0.0] + ([0.15] if l_eg_px is None else []) + ([0.0] if free_offset else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
+    p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    try:
+        res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
+                            ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else []),
+                            max_nfev=200)
+    except ValueError as exc:
+        return _failed(1, f"onset fit failed: {exc}", direction)
+    u0, lam, kappa, nu, off = unpack(res.x)
+    r = res.fun[: u.size]
+    dof = max(u.size - npar, 1)
+    s2 = float(r @ r) / dof
+    J = res.jac
+    try:
+        JtJ_inv = np.linalg.inv(J.T @ J)
+        err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per px of error in the layer's level (all heights shifted):
+        # the linearised least-squares response to the residual vector w * 1
+        dres = np.zeros(J.shape[0])
+        dres[: u.size] = w
+        offset_gain = float(abs((JtJ_inv @ (J.T @ dres))[0]))
+    except np.linalg.LinAlgError:
+        err, offset_gain = float("inf"), float("inf")
+    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6) |
+                      np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    status = 0 if res.success and not at_bound else (3 if at_bound else 1)
+    msg = "ok" if status == 0 else ("a shape parameter ran to its bound" if at_bound else res.message)
+    rms = float(np.sqrt(np.mean((r / w) ** 2)))
+    return ElasticaOnset(success=status == 0, status=status, message=msg, u0=float(u0), u0_err=err,
+                         direction=direction, lam=float(lam), kappa=float(kappa), nu=float(nu),
+                         offset=float(off), rms=rms, n=int(u.size), offset_gain=offset_gain)
+
+
+#: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and
+#: ~0.2 at delta_+ over the theory's fold family (tests/test_onset.py checks the bounds)
+END_REACTION_FRACTION = (0.12, 0.1)
+
+
+def kappa_from_statics(lam: float, free_length: float,
+                       end_reaction_fraction: tuple[float, float] = END_REACTION_FRACTION):
+    """A prior (mean, sigma) on kappa from the free loop's vertical force balance.
+
+    N_y grows by the weight along the sheet, so at the far end N_y(b) = N_0 + w g b = R, the
+    layer's push on the end (>= 0). With p = -N_0 / B = 1 / lambda^2 and 1 / l_eg^3 = w g / B
+    this gives kappa = lambda^3 / l_eg^3 = lambda / (b (1 - f)), f = R / (w g b): gravity's
+    term is fixed by the loop's length and the end's share of its weight, not by l_eg. Only
+    statics of the free part enter (no boundary condition at the far contact).
+    """
+    f, sf = end_reaction_fraction
+    mean = lam / (free_length * (1.0 - f))
+    return mean, mean * sf / (1.0 - f)
+
+
+def _failed(status, message, direction) -> ElasticaOnset:
+    nan = float("nan")
+    return ElasticaOnset(False, status, message, nan, nan, direction, nan, nan, nan, nan, nan, 0)
