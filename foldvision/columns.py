@@ -198,10 +198,56 @@ UNFOLD = (
     Column("tip_y_over_l", "tip_y_mm / l_eg", "tip", "l_eg"),
 )
 
+#: a stack frame; ``needs`` "side" / "top" (the scene's [stack] view) pick the view's columns
+STACK = (
+    Column("n_folds", "fold count: U-turns (side view) or log2(2 pi / sector angle) rounded "
+                      "(top view); -1 when not measured", "fold_count"),
+    Column("method", "how the count was made (the kernel's own words)", "fold_count"),
+    Column("thickness_mm", "the sheet's apparent thickness (side view)", "fold_count", "side"),
+    Column("fold_length_mean_mm", "mean over the U-turns of the sheet each uses (gap + b); "
+                                  "every U-turn's in folds.csv", "fold_lengths", "side"),
+    Column("fold_length_min_mm", "shortest U-turn (gap + b)", "fold_lengths", "side"),
+    Column("fold_length_max_mm", "longest U-turn (gap + b)", "fold_lengths", "side"),
+    Column("sector_angle_deg", "angle between the sector's two straight edges", "fold_count",
+           "top"),
+    Column("sector_angle_err_deg", "one-sigma uncertainty of sector_angle_deg (the edge lines' "
+                                   "residuals)", "fold_count", "top"),
+    Column("sector_angle_area_deg", "the angle again from the area, 2 A / R^2 (a check)",
+           "fold_count", "top"),
+    Column("n_folds_continuous", "log2(2 pi / sector angle): an integer for a disc folded in "
+                                 "halves", "fold_count", "top"),
+    Column("n_folds_continuous_err", "one-sigma uncertainty of n_folds_continuous",
+           "fold_count", "top"),
+    Column("radius_mm", "the arc's radius about the apex: the disc's radius", "fold_count",
+           "top"),
+    Column("radius_err_mm", "one-sigma uncertainty of radius_mm", "fold_count", "top"),
+    Column("apex_x_px", "the sector's apex, image column (QA)", "fold_count", "top"),
+    Column("apex_y_px", "the sector's apex, image row (QA)", "fold_count", "top"),
+)
+
+#: folds.csv of a side-view stack: one row per U-turn of every ok frame; u along the table
+FOLD_LENGTHS = (
+    Column("frame", "frame index, as in measurements.csv"),
+    Column("fold", "U-turn number in the frame, left to right"),
+    Column("end", "``left`` or ``right``: the side the U-turn's nose bulges to"),
+    Column("gap_mm", "distance along the table between its lift-off and its touch-down"),
+    Column("b_mm", "arc length of its centreline from lift-off to touch-down"),
+    Column("fold_length_mm", "the sheet the fold uses: gap + b"),
+    Column("fold_length_err_mm", "one-sigma uncertainty of fold_length_mm"),
+    Column("H_mm", "its top above the centreline of the layer it lifts off"),
+    Column("liftoff_x_px", "lift-off point, image column (QA)"),
+    Column("liftoff_err_mm", "one-sigma uncertainty of the lift-off along the table"),
+    Column("touchdown_x_px", "touch-down point, image column (QA)"),
+    Column("touchdown_err_mm", "one-sigma uncertainty of the touch-down along the table"),
+    Column("fold_length_over_l", "fold_length_mm / l_eg (the theory's range: 4.78 to 7.17)",
+           needs="l_eg"),
+)
+
 FRAME_COLUMNS = tuple(c.name for c in FRAME if not c.needs)
 CENTERLINE_COLUMNS = tuple(c.name for c in CENTERLINE)
 #: registry by kind, for the README and the report
-BY_KIND = {"fold": FRAME + FOLD, "cantilever": FRAME + CANTILEVER, "unfold": FRAME + UNFOLD}
+BY_KIND = {"fold": FRAME + FOLD, "cantilever": FRAME + CANTILEVER, "unfold": FRAME + UNFOLD,
+           "stack": FRAME + STACK}
 #: centerlines.csv by kind (same names, each in its kind's own frame)
 CENTERLINE_BY_KIND = {"fold": CENTERLINE, "cantilever": CANTILEVER_CENTERLINE}
 
@@ -262,6 +308,22 @@ def unfold_columns(wanted, *, l_eg: bool, timed: bool = True) -> list[str]:
     return select(FRAME + UNFOLD, set(wanted), l_eg=l_eg, width=False, timed=timed)
 
 
+def stack_columns(wanted, *, view: str, timed: bool) -> list[str]:
+    """Columns of a stack scene's ``measurements.csv`` for its view (``side`` or ``top``).
+
+    >>> stack_columns({"fold_count"}, view="top", timed=False)[4:7]
+    ['n_folds', 'method', 'sector_angle_deg']
+    """
+    have = {"": True, "timed": timed, "side": view == "side", "top": view == "top"}
+    return [c.name for c in FRAME + STACK
+            if all(o in wanted for o in c.outputs) and have.get(c.needs, False)]
+
+
+def fold_length_columns(*, l_eg: bool) -> list[str]:
+    """Columns of a side-view stack's ``folds.csv``."""
+    return [c.name for c in FOLD_LENGTHS if not c.needs or (c.needs == "l_eg" and l_eg)]
+
+
 def empty_table(columns) -> pd.DataFrame:
     """A table with these columns and no rows (what "nothing measured" looks like)."""
     return pd.DataFrame({name: pd.Series(dtype=_dtype(name)) for name in columns})
@@ -269,11 +331,11 @@ def empty_table(columns) -> pd.DataFrame:
 
 #: columns holding text (all others are numbers, and carry a unit)
 TEXT_COLUMNS = frozenset({"file", "status", "message", "contact_method", "polarity", "tip_search",
-                          "elastica_status", "elastica_message"})
+                          "elastica_status", "elastica_message", "method", "end"})
 
 
 def _dtype(name: str) -> str:
-    if name == "frame":
+    if name in ("frame", "n_folds", "fold"):
         return "int64"
     if name in TEXT_COLUMNS:
         return "object"
@@ -287,6 +349,7 @@ def markdown(kind: str = "fold") -> str:
         when = [f"`{o}` is wanted" for o in c.outputs]
         when += {"l_eg": ["l_eg is known"], "width": ["the width is known"],
                  "timed": ["the frames have times"],
-                 "areal_weight": ["the areal weight is known"], "": []}[c.needs]
+                 "areal_weight": ["the areal weight is known"], "side": ["the view is side"],
+                 "top": ["the view is top"], "": []}[c.needs]
         lines.append(f"| `{c.name}` | {c.doc} | {' and '.join(when) or 'always'} |")
     return "\n".join(lines)

@@ -22,6 +22,7 @@ from foldvision.io import open_frames, to_gray_float
 from foldvision.kernels import FoldFrameResult, Table
 from foldvision.pipeline import (KERNELS, FrameRecord, UnsupportedKindError, calibrate,
                                  last_stable, plan_scene, run_scene)
+from foldvision.pipeline import KERNEL_SPECS, PENDING_KINDS
 from foldvision.pipeline import outdir as outdir_mod
 from foldvision.pipeline import run as run_mod
 from foldvision.pipeline.fold import Calibration
@@ -181,7 +182,11 @@ def test_without_l_eg_there_is_no_scaling_and_no_over_l(scene_dir):
 
 
 @pytest.mark.parametrize("kind, extra", [("stack", "")])
-def test_kinds_without_a_kernel_are_refused_before_anything_is_written(tmp_path, kind, extra):
+def test_kinds_without_a_kernel_are_refused_before_anything_is_written(tmp_path, kind, extra,
+                                                                       monkeypatch):
+    # every kind has a kernel now: pretend this one is still waiting for its module
+    monkeypatch.delitem(KERNEL_SPECS, kind)
+    monkeypatch.setitem(PENDING_KINDS, kind, f"foldvision.no_such_{kind}_module")
     (tmp_path / "s").mkdir()
     toml = f'kind = "{kind}"\n[camera]\nmm_per_px = 0.1\n{extra}'
     (tmp_path / "s" / "scene.toml").write_text(toml)
@@ -419,7 +424,9 @@ def test_cli_bad_scene_toml_exits_2_and_writes_nothing(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
 
 
-def test_cli_unsupported_kind_exits_2_with_a_clear_message(tmp_path, capsys):
+def test_cli_unsupported_kind_exits_2_with_a_clear_message(tmp_path, capsys, monkeypatch):
+    monkeypatch.delitem(KERNEL_SPECS, "stack")
+    monkeypatch.setitem(PENDING_KINDS, "stack", "foldvision.stack")
     (tmp_path / "s").mkdir()
     (tmp_path / "s" / "scene.toml").write_text('kind = "stack"\n[camera]\nmm_per_px = 0.1\n')
     assert main(["analyze", str(tmp_path / "s"), "--out", str(tmp_path / "out")]) == 2

@@ -30,7 +30,8 @@ log = logging.getLogger(__name__)
 
 MARKER = "summary.json"
 #: everything a run may write into DIR (anything else there is left alone)
-OUTPUT_NAMES = ("measurements.csv", "centerlines.csv", "chronophotograph.png", "overlays", MARKER)
+OUTPUT_NAMES = ("measurements.csv", "centerlines.csv", "chronophotograph.png", "folds.csv",
+                "overlays", MARKER)
 _STAGING = re.compile(r"^\.partial-(\d+)-[0-9a-f]+$")
 
 

@@ -36,9 +36,10 @@ from ..scene import OUTPUTS, Scene
 #: kind -> (module, function) of its per-frame kernel
 KERNEL_SPECS = {"fold": ("foldvision.measure", "measure_fold_frame"),
                 "cantilever": ("foldvision.cantilever", "measure_cantilever_frame"),
-                "unfold": ("foldvision.track", "locate_tip")}
+                "unfold": ("foldvision.track", "locate_tip"),
+                "stack": ("foldvision.stack", "measure_stack_frame")}
 #: kinds the pipeline cannot run yet, and the kernel module each is waiting for
-PENDING_KINDS = {"stack": "foldvision.stack"}
+PENDING_KINDS: dict[str, str] = {}
 #: kind -> kernel callable, consulted before KERNEL_SPECS (a registry for stand-ins)
 KERNELS: dict[str, Callable] = {}
 
@@ -177,6 +178,12 @@ def plan_scene(scene: Scene, *, overlays: int = 4, n_frames: int | None = None,
 
         return plan_unfold(scene, overlays=overlays, n_frames=n_frames, kernels=kernels,
                            timed=True if timed is None else timed)
+    if scene.kind == "stack":
+        from .stack import plan_stack
+
+        return plan_stack(scene, overlays=overlays, n_frames=n_frames, kernels=kernels,
+                          timed=bool(scene.camera.fps or scene.camera.timestamps)
+                          if timed is None else timed)
     if scene.kind == "cantilever":
         return _plan_cantilever(scene, overlays=overlays, n_frames=n_frames,
                                 timed=bool(scene.camera.fps or scene.camera.timestamps)

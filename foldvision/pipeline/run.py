@@ -218,6 +218,8 @@ def run_scene(scene, out, *, jobs: int | None = 1, overlays: int = 4,
     stages = _cantilever_stages if plan.kind == "cantilever" else _fold_stages
     if plan.kind == "unfold":
         from .unfold import unfold_stages as stages
+    if plan.kind == "stack":
+        from .stack import stack_stages as stages
 
     with OutputFolder(out) as folder:
         done = stages(folder, scene, plan, kernel, frames, source, jobs=jobs,
