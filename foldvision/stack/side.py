@@ -12,8 +12,8 @@ how bright. The kernel:
 2. removes a smooth background (a cubic surface fitted to the pixels away from the sheet,
    above the table) and thresholds the sheet's signal;
 3. takes the holes: background regions not reaching the frame's border, closed by the
-   sheet and the table. A hole is a U-turn if it is tall (at least :data:`MIN_HOLE_HEIGHT`
-   sheet thicknesses, which the thin gaps left between loosely stacked layers are not) and
+   sheet and the table. A hole is a U-turn if it is tall for its width
+   (:data:`MIN_HOLE_ASPECT`; the thin gaps left between loosely stacked layers are not) and
    stands on the stack (solid all the way down to the table under its lowest point: a loose
    fibre across a loop cuts off an upper piece, which stands on the fibre and is rejected);
 4. for each U-turn, the side its nose bulges to (the hole reaches past its own floor on
@@ -31,6 +31,7 @@ how bright. The kernel:
 from __future__ import annotations
 
 import math
+import warnings
 
 import cv2
 import numpy as np
@@ -40,8 +41,13 @@ from ..contacts import fit_onset
 from ..kernels import Table
 from .result import StackFrameResult, UTurnMeasurement
 
-#: a U-turn's hole is at least this many sheet thicknesses tall
-MIN_HOLE_HEIGHT = 6.0
+#: a U-turn's hole is at least this tall (px) and this tall for its width: a loop stands
+#: 0.9 l_eg high over 2 to 3 l_eg of table (0.3 to 0.45 in the theory), while a gap left
+#: between two loosely stacked layers is long and a few pixels high
+MIN_HOLE_HEIGHT_PX = 8.0
+MIN_HOLE_ASPECT = 0.15
+#: holes apart by a barrier at most this wide (px) are one hole cut by a loose fibre
+FIBRE_BARRIER_PX = 4
 #: the loop's traced centreline starts this fraction of its height above its floor (and at
 #: least two sheet thicknesses and a pixel, where the sheet stands clear of the layer);
 #: below it, the moment heights and the cubic onsets take over. It must stay well under
@@ -151,19 +157,35 @@ def measure_stack_side(gray: np.ndarray) -> StackFrameResult:
     sheet = (sig > max(5 * noise, 0.25 * peak)) & above
     solid = sheet | (v_img <= 2.0)
     n, lab, stats, _ = cv2.connectedComponentsWithStats((~solid).astype(np.uint8), connectivity=4)
-    # apparent thickness: sheet pixels per column where the sheet crosses once (median run)
-    runs = sheet[:, ::4].sum(0)
-    thick = float(np.median(runs[runs > 0])) if np.any(runs > 0) else 1.0
+    # apparent thickness: the short runs of sheet pixels down the columns (a loop's branches;
+    # the stack's layers merge into longer runs)
+    col = sheet[:, ::2].astype(np.int8)
+    edges = np.diff(np.vstack([np.zeros((1, col.shape[1]), np.int8), col,
+                               np.zeros((1, col.shape[1]), np.int8)]), axis=0)
+    starts, ends = np.nonzero(edges.T == 1), np.nonzero(edges.T == -1)
+    lengths = ends[1] - starts[1]
+    thick = float(np.percentile(lengths, 25)) if lengths.size else 1.0
     thick = max(1.0, min(thick, 0.05 * h))
+    # every background region closed off from the frame's border; a loose fibre reaching
+    # across a loop splits its hole, so holes separated by a barrier thinner than
+    # :data:`FIBRE_BARRIER_PX` are one (the walls between two loops are two sheets and a
+    # clearance: thicker)
+    inner = np.zeros((h, w), np.uint8)
+    for k in range(1, n):
+        x, y, ww, hh, area = stats[k]
+        if not (x == 0 or y == 0 or x + ww >= w or y + hh >= h):
+            inner[lab == k] = 1
+    r = FIBRE_BARRIER_PX // 2 + 1
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    merged = cv2.morphologyEx(inner, cv2.MORPH_CLOSE, disk)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=4)
     folds = []
     for k in range(1, n):
         x, y, ww, hh, area = stats[k]
-        if x == 0 or y == 0 or x + ww >= w or y + hh >= h:
-            continue
         m = lab == k
         vv = v_img[m]
         height = float(vv.max() - vv.min())
-        if height < max(MIN_HOLE_HEIGHT * thick, 8.0):
+        if height < max(MIN_HOLE_HEIGHT_PX, MIN_HOLE_ASPECT * ww):
             continue
         ys, xs = np.nonzero(m)
         i = int(np.argmin(vv))
@@ -213,7 +235,8 @@ def _column_moments(sig, u_img, v_img, u_cols, v_lo, v_hi, table: Table, noise: 
     # fraction of the noise, and the moment weighs it by the height): its median over the
     # samples without sheet, removed; then only samples clearly on the sheet are summed
     bgk = np.where(prof < 3 * noise, prof, np.nan)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # a column all on the sheet
         off = np.nanmedian(bgk, axis=1)
     prof = prof - np.nan_to_num(off)[:, None]
     prof = np.where(prof > 3 * noise, prof, 0.0)
@@ -300,6 +323,9 @@ def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
         ok = I > 0.3 * np.median(I)
         contacts.append(fit_onset(cols[ok], hgt[ok], sgn))
     lift, touch = contacts
+    for which, on in (("lift-off", lift), ("touch-down", touch)):
+        if not (np.isfinite(on.u0) and np.isfinite(on.u0_err)):
+            return f"its {which} was not located (the onset fit has no minimum)"
 
     def onset_piece(on, u_join, v_join, u0=None):
         u0 = on.u0 if u0 is None else u0
