@@ -197,6 +197,10 @@ def _plan_fold(scene: Scene, *, overlays: int, n_frames: int | None, timed: bool
                kernels) -> Plan:
     want = set(scene.want)
     measured = want & set(FOLD_PER_FRAME)
+    l_eg, mpp = scene.sheet.l_eg_mm, scene.camera.mm_per_px
+    fit_l = "l_eg" in want and not l_eg
+    if fit_l:
+        measured |= {"centerline", "delta"}   # the shape fit reads both
     if "last_stable" in want:
         measured.add("delta")           # the sweep's rule reads the gap of each frame
     if "curvature" in measured:
@@ -210,7 +214,6 @@ def _plan_fold(scene: Scene, *, overlays: int, n_frames: int | None, timed: bool
     kernel = "(a kernel given by the caller)" if given else f"{module}.{func}"
     if not given and not _module_exists(module):
         kernel += " [not written yet: analyze will refuse to run]"
-    l_eg, mpp = scene.sheet.l_eg_mm, scene.camera.mm_per_px
     need_contacts = sorted(measured & NEEDS_CONTACTS - {"contacts"})
     frames = f"{n_frames} files" if n_frames is not None else "every file"
     pattern = f"matching {scene.frames!r}" if scene.frames else "with an image extension"
@@ -248,8 +251,11 @@ def _plan_fold(scene: Scene, *, overlays: int, n_frames: int | None, timed: bool
         S("last_stable", "last_stable" in want,
           "last_stable requested: the last ok frame of the decreasing gaps"
           if "last_stable" in want else "last_stable not requested"),
-        S("fit_l_eg", False, "l_eg requested, but the whole-shape fit (foldvision.fit) is not "
-                             "in the pipeline yet" if "l_eg" in want else "l_eg not requested"),
+        S("fit_l_eg", fit_l, "l_eg requested and not given: the theory's fold at each frame's "
+                             "gap fitted to its centreline (foldvision.fit.shape_l_eg), in "
+                             "columns of its own" if fit_l else
+          f"l_eg given ({scene.sheet.l_eg_source}); the whole-shape fit runs only without it"
+          if "l_eg" in want else "l_eg not requested"),
         S("draw_overlays", overlays > 0, f"QA images of {overlays} frame(s) in overlays/"
           if overlays > 0 else "--overlays 0"),
         S("write_summary", True, "summary.json: scene-level results, the Scene, the plan; "

@@ -296,10 +296,17 @@ def _fold_stages(folder: OutputFolder, scene: Scene, plan: Plan, kernel: Callabl
                                    centerlines=plan.runs("write_centerlines"))
     table = scale_by_l_eg(table, cal.l_eg_mm, cols) if plan.runs("scale_by_l_eg") else table
     timing = report_timing(frames) if plan.runs("report_timing") else None
+    l_eg_fit = None
+    if plan.runs("fit_l_eg"):
+        from .shape_fit import fit_l_eg_stage
+
+        table, l_eg_fit = fit_l_eg_stage(table, centerlines, mm_per_px=cal.mm_per_px)
     write_measurements(folder, table)
     if plan.runs("write_centerlines"):
         write_centerlines(folder, centerlines)
     results = fold_results(table, cal, plan)
+    if l_eg_fit is not None:
+        results["l_eg_fit"] = l_eg_fit
     drawn = draw_overlays(folder, frames, records, table, overlays) \
         if plan.runs("draw_overlays") else []
     return _Done(records, table, centerlines, results, timing, drawn, t_measured)
