@@ -3,9 +3,9 @@
 Folding a disc halves its sector each time, so after n folds the sector angle is
 alpha = pi / 2^(n-1) (theory.stacking), i.e. n = log2(2 pi / alpha). The kernel:
 
-1. segments the sheet against the plate (Otsu on a lightly smoothed copy; the class whose
-   largest component does not touch the frame's border is the sheet, whatever its polarity;
-   holes filled, specks dropped with the other components);
+1. segments the sheet against the plate: a smooth (cubic) plate fitted without the sheet,
+   the sheet where the frame departs from it by half the sheet's contrast, of either sign
+   (the polarity is found); the largest region inside the frame, holes filled;
 2. moves every boundary pixel to the sub-pixel crossing of the grey level halfway between
    the sheet's and the plate's medians, along the local gradient (unbiased for a
    symmetric blur);
@@ -42,28 +42,60 @@ AREA_TOL = 0.06
 METHOD = "top view: apex = centre of the arc, angle between the two edge lines"
 
 
+def _plate(sm4: np.ndarray, exclude4: np.ndarray | None) -> np.ndarray:
+    """A cubic surface through the plate's pixels of a 4x-decimated frame (``exclude4``
+    left out), evaluated on that grid."""
+    h, w = sm4.shape
+    Y, X = np.mgrid[0:h, 0:w]
+    X, Y = X / w - 0.5, Y / h - 0.5
+    B = np.stack([X ** i * Y ** j for i in range(4) for j in range(4 - i)], -1)
+    sel = np.ones(sm4.shape, bool) if exclude4 is None else ~exclude4
+    coef, *_ = np.linalg.lstsq(B[sel], sm4[sel], rcond=None)
+    return B @ coef
+
+
 def _sheet_mask(gray: np.ndarray) -> tuple[np.ndarray | None, str]:
-    sm = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.5)
-    lo, hi = np.percentile(sm, [0.5, 99.5])
-    if not hi - lo > 1e-6:
-        return None, "no_sheet: the frame is uniform"
-    u8 = np.clip((sm - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8)
-    _, bw = cv2.threshold(u8, 0, 1, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    best, best_area = None, 0
+    """The sheet: where the frame departs from a smooth plate by more than half the
+    sheet's contrast (the plate refitted without the sheet; polarity from the larger
+    excursion), largest component inside the frame, holes filled."""
+    sm = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.5).astype(float)
+    sm4 = sm[::4, ::4]
+    exclude = None
+    for _ in range(3):
+        res4 = sm4 - _plate(sm4, exclude)
+        lo, hi = np.percentile(res4, [0.1, 99.9])
+        pol = 1.0 if abs(hi) > abs(lo) else -1.0
+        peak = max(abs(hi), abs(lo))
+        exclude = cv2.dilate((pol * res4 > 0.25 * peak).astype(np.uint8), np.ones((5, 5))) > 0
+    plate = res4[~exclude] if (~exclude).sum() > 100 else res4.ravel()
     h, w = gray.shape
-    for cls in (bw, 1 - bw):
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(cls.astype(np.uint8), connectivity=8)
-        for k in range(1, n):
-            x, y, ww, hh, area = stats[k]
-            if x == 0 or y == 0 or x + ww >= w or y + hh >= h:
-                continue            # the plate (or something cut by the frame)
-            if area > best_area:
-                best, best_area = (lab == k), area
+    # the plate back at full resolution (a cubic is smooth: linear interpolation is exact
+    # to far below the noise); decimated pixel k sits at full-resolution 4 k
+    base = _plate(sm4, exclude).astype(np.float32)
+    full = cv2.resize(base, (base.shape[1] * 4, base.shape[0] * 4), interpolation=cv2.INTER_LINEAR)
+    shift = np.float32([[1, 0, 1.5], [0, 1, 1.5]])   # resize puts sample k at 4 k + 1.5
+    full = cv2.warpAffine(full, shift, (w, h), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE, dst=None)
+    res = sm - full
+    sd = 1.4826 * float(np.median(np.abs(plate - np.median(plate)))) + 1e-9
+    if not peak > 6 * sd:
+        return None, "no_sheet: nothing stands out from the plate"
+    # the sheet's own level: the median of the clearly-sheet pixels (the peak percentile
+    # is noise-high), the mask at half of it
+    level = float(np.median(pol * res[pol * res > 0.5 * peak]))
+    bw = (pol * res > 0.5 * level).astype(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(bw, connectivity=8)
+    best, best_area = None, 0
+    for k in range(1, n):
+        x, y, ww, hh, area = stats[k]
+        if x == 0 or y == 0 or x + ww >= w or y + hh >= h:
+            continue            # cut by the frame: not a whole sheet
+        if area > best_area:
+            best, best_area = (lab == k), area
     if best is None or best_area < 200:
         return None, "no_sheet: no region inside the frame stands out from the plate"
-    filled = best.astype(np.uint8)
-    cnts, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    out = np.zeros_like(filled)
+    cnts, _ = cv2.findContours(best.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    out = np.zeros(gray.shape, np.uint8)
     cv2.drawContours(out, cnts, -1, 1, thickness=cv2.FILLED)
     return out.astype(bool), "ok"
 
@@ -87,8 +119,9 @@ def _subpixel_boundary(gray: np.ndarray, mask: np.ndarray, sign: float):
                      borderMode=cv2.BORDER_REPLICATE).astype(float) * sign
     outer = np.median(prof[:, steps <= -4], axis=1)
     inner = np.median(prof[:, steps >= 4], axis=1)
-    prof = cv2.remap(gray.astype(np.float32), X, Y, cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE).astype(float) * sign
+    # the crossing on the lightly smoothed copy too: noise moves a raw crossing by
+    # noise / slope, and a symmetric blur does not move a straight edge's mid-level crossing
+    # (on the arc, by sigma^2 / 2R: under 0.01 px here)
     prof -= 0.5 * (outer + inner)[:, None]
     # prof rises through 0 along +normal (towards the sheet); take the crossing nearest 0
     s = np.sign(prof)
@@ -101,7 +134,7 @@ def _subpixel_boundary(gray: np.ndarray, mask: np.ndarray, sign: float):
     a, b = prof[k, j], prof[k, j + 1]
     f = np.where(b - a > 0, -a / np.where(b - a > 0, b - a, 1), 0.5)
     off = steps[j] + 0.25 * np.clip(f, 0, 1)
-    return (P + off[:, None] * nrm)[good]
+    return (P + off[:, None] * nrm)[good], P
 
 
 def _circle_fit(P: np.ndarray, c0, r0):
@@ -177,7 +210,9 @@ def measure_sector(gray: np.ndarray, *, power_tol: float = POWER_TOL,
                                 "disc", view="top", method=METHOD)
     S, B = float(np.median(gray[core])), float(np.median(gray[ring]))
     sign = 1.0 if S > B else -1.0
-    P = _subpixel_boundary(gray, mask, sign)
+    # the sub-pixel outline; where the sheet is too narrow for levels on both sides (near
+    # a sharp apex) points are dropped, so the apex is sought on the pixel outline Q
+    P, Q = _subpixel_boundary(gray, mask, sign)
     # area inside the sub-pixel outline (the points are in contour order): shoelace
     area = 0.5 * abs(float(np.dot(P[:, 0], np.roll(P[:, 1], -1))
                            - np.dot(P[:, 1], np.roll(P[:, 0], -1))))
@@ -186,7 +221,9 @@ def measure_sector(gray: np.ndarray, *, power_tol: float = POWER_TOL,
         return StackFrameResult("no_sheet", "no_sheet: the boundary is too short", **base)
     (cx, cy), r0 = _kasa(P)
     p, perr, rms = _circle_fit(P, (cx, cy), r0)
-    if rms < 0.5 + 0.003 * p[2]:          # the whole boundary is one circle: an unfolded disc
+    # the whole boundary is one circle enclosing the area of a disc: an unfolded disc (a thin
+    # sliver's two long edges also fit a huge circle, but not its area)
+    if rms < 0.5 + 0.003 * p[2] and abs(area / (math.pi * p[2] ** 2) - 1) < area_tol:
         alpha = 2 * math.pi
         alpha_area = area / p[2] ** 2 * 2
         return StackFrameResult(
@@ -194,7 +231,9 @@ def measure_sector(gray: np.ndarray, *, power_tol: float = POWER_TOL,
             sector_angle_err_rad=0.0, sector_angle_area_rad=alpha_area, n_continuous=0.0,
             n_continuous_err=0.0, apex_xy=(float(p[0]), float(p[1])), radius_px=float(p[2]),
             radius_err_px=float(perr[2]), **base)
-    c, R, arc = _find_apex(P, 1.0)
+    c, R, _ = _find_apex(Q, 1.5)
+    r_in = max(5.0, 0.08 * R)
+    arc = np.abs(np.hypot(P[:, 0] - c[0], P[:, 1] - c[1]) - R) < 1.5 + 0.005 * R
     for _ in range(4):
         # the arc fixes R given the apex; the edges fix the apex (their intersection) and the
         # angle. A circle fitted to a short arc alone trades its centre against its radius
@@ -203,7 +242,7 @@ def measure_sector(gray: np.ndarray, *, power_tol: float = POWER_TOL,
         R = float(np.median(r[arc]))
         tol = 1.0 + 0.005 * R
         arc = np.abs(r - R) < tol
-        edge = (r < R - 3 * tol) & (r > max(5.0, 0.08 * R))
+        edge = (r < R - 3 * tol) & (r > r_in)
         ang = np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0])
         bis = math.atan2(np.sin(ang[arc]).mean(), np.cos(ang[arc]).mean())
         side = np.sin(ang - bis) > 0
@@ -214,12 +253,23 @@ def measure_sector(gray: np.ndarray, *, power_tol: float = POWER_TOL,
                                     apex_xy=tuple(map(float, c)), radius_px=R, **base)
         lines = [_edge_line(g) for g in groups]
         (m1, u1, _), (m2, u2, _) = lines
+        # the grey levels each side of an edge are read up to 7 px out (_subpixel_boundary):
+        # where the sector is narrower than twice that plus margin, the far edge's level
+        # leaks in; those points are left out once the angle is known roughly
+        wedge = math.acos(float(np.clip(abs(u1 @ u2), -1.0, 1.0)))
+        if wedge > 1e-3:
+            r_in = max(5.0, 0.08 * R, min(16.0 / wedge, 0.6 * R))
+        u1 = u1 if (m1 - c) @ u1 > 0 else -u1
+        u2 = u2 if (m2 - c) @ u2 > 0 else -u2
         M = np.array([u1, -u2]).T
-        if abs(np.linalg.det(M)) > 1e-3:      # not collinear (a half disc has one line)
+        if u1 @ u2 > -math.cos(math.radians(15.0)):     # not the two halves of one line
             t1 = np.linalg.solve(M, m2 - m1)[0]
             c = m1 + t1 * u1
-        else:                                 # one straight edge: the apex is on it, under the
-            c = m1 + ((c - m1) @ u1) * u1     # arc's centre
+        else:
+            # (nearly) one straight edge, a half disc: the intersection is ill-conditioned;
+            # the apex is the arc's centre moved onto the line through both halves
+            mb, ub, _ = _edge_line(np.vstack(groups))
+            c = mb + ((c - mb) @ ub) * ub
     dirs, errs = [], []
     for m, u, e in lines:
         if (m - c) @ u < 0:
