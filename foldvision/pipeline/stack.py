@@ -116,7 +116,7 @@ def _row(rec: FrameRecord, mpp: float) -> dict:
                    apex_x_px=float(r.apex_xy[0]), apex_y_px=float(r.apex_xy[1]))
     else:
         row["thickness_mm"] = r.thickness_px * mpp
-        lengths = [f.length_px * mpp for f in r.folds]
+        lengths = [f.length_px * mpp for f in r.folds if np.isfinite(f.length_px)]
         if lengths:
             row.update(fold_length_mean_mm=float(np.mean(lengths)),
                        fold_length_min_mm=min(lengths), fold_length_max_mm=max(lengths))

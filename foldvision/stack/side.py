@@ -207,9 +207,10 @@ def measure_stack_side(gray: np.ndarray) -> StackFrameResult:
                   for j, f in enumerate(folds, 1) if j != idx]
         res = _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others)
         if isinstance(res, str):
+            # counted, but not measured: its side and extent only, lengths NaN
             notes.append(f"U-turn {idx}: {res}")
-        else:
-            out.append(res)
+            res = _unmeasured(idx, m, u_img, v_img, thick)
+        out.append(res)
     message = f"{len(folds)} U-turn(s)" + (f"; lengths not measured for {'; '.join(notes)}"
                                            if notes else "")
     return StackFrameResult("ok", message, n_folds=len(folds), folds=tuple(out), table=table,
@@ -249,14 +250,25 @@ def m_dil(m: np.ndarray, thick: float) -> np.ndarray:
     return (cv2.dilate(m.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~m
 
 
-def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
-    uu, vv = u_img[m], v_img[m]
+def _side_of(uu: np.ndarray, vv: np.ndarray, thick: float):
+    """Floor, height, the floor's ends and the side the nose bulges to, from a hole."""
     floor = float(np.percentile(vv, 1))
-    H = float(vv.max() - floor)
     low = vv < floor + 2 * thick
     a, b = float(uu[low].min()), float(uu[low].max())
     U0, U1 = float(uu.min()), float(uu.max())
     end = "right" if (U1 - b) > (a - U0) else "left"
+    return floor, float(vv.max() - floor), a, b, U0, U1, end
+
+
+def _unmeasured(idx, m, u_img, v_img, thick) -> UTurnMeasurement:
+    floor, H, a, b, U0, U1, end = _side_of(u_img[m], v_img[m], thick)
+    nan = float("nan")
+    return UTurnMeasurement(idx, end, nan, nan, nan, nan, float(floor), nan, nan, nan, nan,
+                            float(H), float(U1 if end == "right" else U0), float(m.sum()))
+
+
+def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
+    floor, H, a, b, U0, U1, end = _side_of(u_img[m], v_img[m], thick)
     sgn = 1 if end == "right" else -1
     # the hole's outline (ordered), its part above the join height, moved into the sheet
     cnts, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -319,9 +331,38 @@ def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
         if cols.size < 8:
             return f"too few columns by its {which} contact"
         M, I = _column_moments(sig, u_img, v_img, cols, -thick - 3, cap, table, noise)
+        # the number of bands down a column is the same on both sides of a contact (the
+        # sheet lifting off was the layer); a change in it (the free end of a layer, another
+        # loop's foot) is not the onset: the window stops where the column's signal, from
+        # the join backwards, departs from its value there by half a layer's
+        ref = float(np.median(I[-max(5, I.size // 6):]))
+        off_run = np.flatnonzero(np.abs(I[::-1] - ref) > 0.5 * I1)
+        if off_run.size:
+            keep_from = I.size - off_run[0]
+            cols, M, I = cols[keep_from:], M[keep_from:], I[keep_from:]
+        if cols.size < 8:
+            return f"too few columns by its {which} contact"
         hgt = M / I1
         ok = I > 0.3 * np.median(I)
-        contacts.append(fit_onset(cols[ok], hgt[ok], sgn))
+        # the moment heights end at the join; the traced branch beyond it, up to 0.35 H
+        # (the nose turns vertical at 0.51 H), constrains how the onset grows. Both as
+        # heights above the layer's centreline: the moments less their flat level far from
+        # the contact, the trace less the floor's centreline
+        flat = float(np.median(hgt[ok][: max(5, ok.sum() // 5)]))
+        layer_c = floor - 0.5 * t_true if which == "lift" else floor + 0.5 * t_true
+        seq = np.arange(len(ur)) if which == "lift" else np.arange(len(ur))[::-1]
+        ext_u, ext_v = [], []
+        last = u_join
+        for j in seq:
+            if vr[j] - floor > 0.35 * H:
+                break
+            if sgn * (ur[j] - last) > 0:          # single-valued in u, moving away
+                ext_u.append(ur[j])
+                ext_v.append(vr[j] - layer_c)
+                last = ur[j]
+        uu = np.concatenate([cols[ok], ext_u])
+        vv = np.concatenate([hgt[ok] - flat, ext_v])
+        contacts.append(fit_onset(uu, vv, sgn))
     lift, touch = contacts
     for which, on in (("lift-off", lift), ("touch-down", touch)):
         if not (np.isfinite(on.u0) and np.isfinite(on.u0_err)):
