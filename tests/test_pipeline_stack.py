@@ -1,0 +1,94 @@
+"""Stack scenes through analyze: the plan, the tables and the fold_count contract."""
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from foldvision import columns as C
+from foldvision.pipeline import plan_scene, run_scene
+from foldvision.scene import SceneError, load_scene
+from foldvision.synth.imaging import Imaging
+from foldvision.synth.stack_scenes import stack_side_scene, stack_top_scene
+
+CONTRACT = {"status", "success", "message", "n_folds", "view", "method", "L_over_l",
+            "R_over_l", "sector_angle_deg", "per_fold_lengths_mm", "theory_bounds"}
+
+
+def test_top_view_scene_counts_and_bounds(tmp_path):
+    path = stack_top_scene(tmp_path / "top", folds=2, radius_mm=50.0, rotation_deg=70.0,
+                           l_eg_mm=8.0, imaging=Imaging(size=(300, 420), mm_per_px=0.5),
+                           seed=2)
+    res = run_scene(path, tmp_path / "out", overlays=1)
+    fc = res.summary["results"]["fold_count"]
+    assert CONTRACT <= set(fc)
+    assert (fc["status"], fc["success"], fc["n_folds"], fc["view"]) == ("ok", True, 2, "top")
+    assert fc["sector_angle_deg"] == pytest.approx(90.0, abs=0.2)
+    assert fc["R_over_l"] == pytest.approx(50.0 / 8.0, rel=0.01)
+    assert fc["L_over_l"] is None and fc["per_fold_lengths_mm"] == []
+    b = fc["theory_bounds"]
+    assert b["n_min"] <= b["n_max"] and b["lower"] <= b["upper"]
+    m = pd.read_csv(tmp_path / "out" / "measurements.csv")
+    assert list(m.columns) == C.stack_columns({"fold_count"}, view="top", timed=False)
+    assert not (tmp_path / "out" / "folds.csv").exists()
+    assert res.summary["overlays"] == ["overlays/frame_00000.png"]
+
+
+def test_side_view_scene_writes_folds(tmp_path):
+    path = stack_side_scene(tmp_path / "side", folds=2, length_mm=215.0, l_eg_mm=12.0,
+                            thickness_mm=0.5, gaps_over_l=[1.6, 2.0],
+                            imaging=Imaging(size=(360, 800), mm_per_px=0.25), seed=3)
+    res = run_scene(path, tmp_path / "out", overlays=0)
+    fc = res.summary["results"]["fold_count"]
+    assert (fc["status"], fc["n_folds"], fc["view"]) == ("ok", 2, "side")
+    assert fc["L_over_l"] == pytest.approx(215.0 / 12.0)
+    assert len(fc["per_fold_lengths_mm"]) == 2
+    folds = pd.read_csv(tmp_path / "out" / "folds.csv")
+    assert list(folds.columns) == C.fold_length_columns(l_eg=True)
+    truth = pd.read_csv(path / "truth_folds.csv")
+    # the lengths of a small stack (l_eg = 48 px) within 10% (measured: +8.8% and +5.8%)
+    for _, f in folds.iterrows():
+        want = truth[truth["end"] == f["end"]]["fold_length_mm"].iloc[0]
+        assert abs(f["fold_length_mm"] / want - 1) < 0.10
+    # the summary says whether the count drawn lies within the theory's bounds for 215 mm
+    assert fc["theory_bounds"]["admits"] is (fc["theory_bounds"]["n_min"] <= 2)
+
+
+def test_no_l_eg_no_bounds(tmp_path):
+    path = stack_top_scene(tmp_path / "top", folds=3, radius_mm=50.0, rotation_deg=10.0,
+                           imaging=Imaging(size=(300, 420), mm_per_px=0.5), seed=4)
+    plan = plan_scene(load_scene(path))
+    assert not plan.runs("theory_bounds")
+    fc = run_scene(path, tmp_path / "out", overlays=0).summary["results"]["fold_count"]
+    assert fc["n_folds"] == 3 and fc["theory_bounds"] is None and fc["R_over_l"] is None
+
+
+def test_unreadable_frame_is_a_row_and_the_count_still_agrees(tmp_path):
+    path = stack_top_scene(tmp_path / "top", folds=1, radius_mm=50.0, rotation_deg=200.0,
+                           imaging=Imaging(size=(300, 420), mm_per_px=0.5), seed=5)
+    (path / "frame_0001.png").write_bytes(b"")
+    res = run_scene(path, tmp_path / "out", overlays=0)
+    m = res.measurements
+    assert list(m["status"]) == ["ok", "empty_file"] and m["n_folds"].tolist() == [1, -1]
+    assert res.summary["results"]["fold_count"]["n_folds"] == 1
+
+
+def test_bad_view_is_a_scene_error_naming_the_key(tmp_path):
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "scene.toml").write_text(
+        'kind = "stack"\n[camera]\nmm_per_px = 0.1\n[stack]\nview = "front"\n')
+    with pytest.raises(SceneError, match=r"\[stack\] view must be 'side' or 'top'"):
+        load_scene(tmp_path / "s")
+    (tmp_path / "s" / "scene.toml").write_text(
+        'kind = "stack"\n[camera]\nmm_per_px = 0.1\n[stack]\nveiw = "top"\n')
+    with pytest.raises(SceneError, match="did you mean 'view'"):
+        load_scene(tmp_path / "s")
+
+
+def test_plan_says_why(tmp_path):
+    path = stack_top_scene(tmp_path / "top", folds=2, radius_mm=50.0, rotation_deg=0.0,
+                           l_eg_mm=8.0, imaging=Imaging(size=(300, 420), mm_per_px=0.5))
+    text = plan_scene(load_scene(path)).describe()
+    assert "view = 'top'" in text and "a top view shows no U-turns" in text
+    assert json.dumps(plan_scene(load_scene(path)).as_dict())
