@@ -101,18 +101,21 @@ def _table_surface(gray: np.ndarray, strip: int = 8):
 
 
 def _background(gray: np.ndarray, above: np.ndarray, exclude: np.ndarray) -> np.ndarray:
-    """A cubic surface through the background pixels (above the table, not sheet)."""
+    """A cubic surface through the background pixels (above the table, not sheet), fitted
+    on every 4th pixel and evaluated as a sum of outer products (cheap at full size)."""
     h, w = gray.shape
     yy, xx = np.mgrid[0:h:4, 0:w:4]
     sel = above[::4, ::4] & ~exclude[::4, ::4]
     X, Y = xx[sel] / w - 0.5, yy[sel] / h - 0.5
-
-    def basis(X, Y):
-        return np.stack([X ** i * Y ** j for i in range(4) for j in range(4 - i)], -1)
-
-    coef, *_ = np.linalg.lstsq(basis(X, Y), gray[::4, ::4][sel], rcond=None)
-    Yf, Xf = np.mgrid[0:h, 0:w]
-    return (basis(Xf / w - 0.5, Yf / h - 0.5) @ coef).astype(np.float32)
+    powers = [(i, j) for i in range(4) for j in range(4 - i)]
+    A = np.stack([X ** i * Y ** j for i, j in powers], -1)
+    coef, *_ = np.linalg.lstsq(A, gray[::4, ::4][sel], rcond=None)
+    xs = (np.arange(w) / w - 0.5).astype(np.float32)
+    ys = (np.arange(h) / h - 0.5).astype(np.float32)
+    out = np.zeros((h, w), np.float32)
+    for c, (i, j) in zip(coef, powers):
+        out += np.float32(c) * np.outer(ys ** j, xs ** i)
+    return out
 
 
 def _contour_normals(P: np.ndarray, k: int = 3) -> np.ndarray:
@@ -360,6 +363,12 @@ def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
                 ext_u.append(ur[j])
                 ext_v.append(vr[j] - layer_c)
                 last = ur[j]
+        ext_v = np.asarray(ext_v, float)
+        if ext_v.size and ok[-3:].all():
+            # the trace's heights are tied to the moments' at the join column (both see the
+            # same sheet there; the floor's level from the hole's pixels is only good to a
+            # fraction of a pixel, which would bend the onset)
+            ext_v = ext_v - (ext_v[0] - (float(np.median(hgt[-3:])) - flat))
         uu = np.concatenate([cols[ok], ext_u])
         vv = np.concatenate([hgt[ok] - flat, ext_v])
         contacts.append(fit_onset(uu, vv, sgn))
