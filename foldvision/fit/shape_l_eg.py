@@ -4,7 +4,9 @@ A soft fold at gap delta has one free parameter once the gap is known: l_eg. For
 l, the theory's fold at delta / l (:func:`foldvision.theory.solve_fold`, with the sheet's
 thickness as ``end_height = t / l``), scaled by l, is laid over the measured centreline
 (mm, in the table frame: x from the lift-off, y above the lower layer's centreline); the
-misfit is the RMS distance from the measured points to that curve. l is the minimiser, a
+misfit is the RMS distance from the measured points to that curve, with the measured
+curve free to slide along the table by up to 0.1 l (its origin is the kernel's lift-off,
+whose error must not read as a change of shape). l is the minimiser, a
 bounded 1-D search (a coarse scan first: the misfit need not be convex far from it).
 
 Uncertainty: the profile of the residual. With sigma^2 = RSS_min / (N_eff - 1), the 95%
@@ -136,8 +138,19 @@ def fit_shape_l_eg(x_mm, y_mm, delta_mm: float, *, thickness_mm: float = 0.0,
             if curve is None:
                 cache[key] = math.inf
             else:
-                d, _ = cKDTree(curve).query(P)
-                cache[key] = float(d @ d)
+                tree = cKDTree(curve)
+
+                def at(x0):
+                    d, _ = tree.query(P + np.array([x0, 0.0]))
+                    return float(d @ d)
+
+                # the measured curve may sit a little along the table from the theory's:
+                # its origin is the kernel's lift-off, whose error would otherwise be read
+                # as a change of shape; the offset is a nuisance, minimised out for each l
+                # (within a tenth of l; the gap, from the same contacts, is kept as measured)
+                r = minimize_scalar(at, bounds=(-0.1 * l, 0.1 * l), method="bounded",
+                                    options={"xatol": 1e-4 * l})
+                cache[key] = min(float(r.fun), at(0.0))
         return cache[key]
 
     grid = np.geomspace(lo, hi, 13)
