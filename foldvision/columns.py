@@ -198,6 +198,18 @@ UNFOLD = (
     Column("tip_y_over_l", "tip_y_mm / l_eg", "tip", "l_eg"),
 )
 
+#: a fold scene whose l_eg is inferred from its shapes (stage fit_l_eg): columns of their own,
+#: never fed back into b or delta
+SHAPE_FIT = (
+    Column("l_eg_fit_mm", "l_eg of the theory fold (at the frame's measured gap) fitted to its "
+                          "whole centreline; a check on the theory, never used for b or delta",
+           "l_eg"),
+    Column("l_eg_fit_err_mm", "one-sigma uncertainty of l_eg_fit_mm (profile of the residual)",
+           "l_eg"),
+    Column("shape_residual_mm", "RMS distance of the centreline from that fitted theory fold "
+                                "(large: a frame the ideal theory does not describe)", "l_eg"),
+)
+
 #: a stack frame; ``needs`` "side" / "top" (the scene's [stack] view) pick the view's columns
 STACK = (
     Column("n_folds", "fold count: U-turns (side view) or log2(2 pi / sector angle) rounded "

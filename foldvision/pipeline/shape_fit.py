@@ -15,17 +15,13 @@ import math
 import numpy as np
 import pandas as pd
 
+from .. import columns as C
 from ..fit.shape_l_eg import METHOD, combine_frames, fit_shape_l_eg
 
 log = logging.getLogger(__name__)
 
-#: per-frame columns of the fit (measurements.csv), with what they hold
-COLUMNS = {
-    "l_eg_fit_mm": "l_eg of the theory fold (at the frame's measured gap) fitted to its "
-                   "whole centreline; a check on the theory, never used for b or delta",
-    "l_eg_fit_err_mm": "one-sigma uncertainty of l_eg_fit_mm (profile of the residual)",
-    "shape_residual_mm": "RMS distance of the centreline from that fitted theory fold",
-}
+#: per-frame columns of the fit (measurements.csv; documented in foldvision.columns)
+COLUMNS = tuple(c.name for c in C.SHAPE_FIT)
 
 
 def _num(v):
