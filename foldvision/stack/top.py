@@ -178,8 +178,14 @@ def _edge_line(Q: np.ndarray):
     u = Vt[0]
     t = (Q - m) @ u
     perp = (Q - m) @ np.array([-u[1], u[0]])
-    # neighbouring boundary points share pixels and blur: count one in three as independent
-    n_eff = max(len(Q) / 3.0, 3.0)
+    # neighbouring boundary points share pixels, blur and the plate's texture: the
+    # residuals along the edge are correlated. With their lag-1 autocorrelation rho (an
+    # AR(1) picture), N points count as N (1 - rho) / (1 + rho) independent ones (and
+    # never more than one in three)
+    order = np.argsort(t)
+    r = perp[order] - perp.mean()
+    rho = float(np.clip((r[:-1] @ r[1:]) / max(r @ r, 1e-12), 0.0, 0.98)) if len(r) > 3 else 0.0
+    n_eff = max(min(len(Q) * (1 - rho) / (1 + rho), len(Q) / 3.0), 3.0)
     sd = float(np.std(perp, ddof=2)) if len(Q) > 2 else float("nan")
     return m, u, sd / math.sqrt(max(float(t @ t) * n_eff / len(Q), 1e-12))
 
