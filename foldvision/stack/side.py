@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -56,6 +57,22 @@ FIBRE_BARRIER_PX = 4
 JOIN_FRACTION = 0.12
 METHOD = ("side view: holes closed by the sheet (one per U-turn); contacts by cubic onsets "
           "of the column moment heights")
+
+
+def _inflate(on, u: np.ndarray, v: np.ndarray):
+    """The onset fit with its u0 uncertainty widened for correlated residuals.
+
+    fit_onset's profile error takes the heights as independent; neighbouring columns share
+    the background's residual, the table's texture and the blur, so with the residuals'
+    lag-1 autocorrelation rho (AR(1)) the variance grows by (1 + rho) / (1 - rho).
+    """
+    if not np.isfinite(on.u0_err):
+        return on
+    order = np.argsort(u)
+    res = v[order] - on.height(u[order])
+    res = res - np.median(res)
+    rho = float(np.clip((res[:-1] @ res[1:]) / max(res @ res, 1e-12), 0.0, 0.95))
+    return replace(on, u0_err=float(on.u0_err * math.sqrt((1 + rho) / (1 - rho))))
 
 
 def _table_surface(gray: np.ndarray, strip: int = 8):
@@ -371,7 +388,8 @@ def _measure_uturn(idx, m, sig, u_img, v_img, thick, table, noise, others):
             ext_v = ext_v - (ext_v[0] - (float(np.median(hgt[-3:])) - flat))
         uu = np.concatenate([cols[ok], ext_u])
         vv = np.concatenate([hgt[ok] - flat, ext_v])
-        contacts.append(fit_onset(uu, vv, sgn))
+        on = fit_onset(uu, vv, sgn)
+        contacts.append(_inflate(on, uu, vv))
     lift, touch = contacts
     for which, on in (("lift-off", lift), ("touch-down", touch)):
         if not (np.isfinite(on.u0) and np.isfinite(on.u0_err)):
