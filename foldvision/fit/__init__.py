@@ -1,5 +1,8 @@
 """Fits of measurements against the theory: friction mu, the speed prefactor C, l_eg per scene.
 
+l_eg from the shape of fold frames at their measured gaps lives in :mod:`.shape_l_eg` (the
+pipeline's ``fit_l_eg`` stage writes its ``results.l_eg_fit``, which :mod:`.l_eg` reads).
+
 Each fit returns a :class:`FitResult` (estimate, confidence interval, how the interval was
 made, status/success/message, number of observations), never a bare number.
 """
