@@ -109,17 +109,20 @@ def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
     assert fits["C"]["estimate"] == pytest.approx(2.92, rel=1e-3)
     assert fits["exponent"]["ci"][0] < 0.5 < fits["exponent"]["ci"][1]
     failed = {s.name: s.reason for s in r.failed}
-    assert set(failed) == {"stack_x", "broken"}
-    assert "stack" in failed["stack_x"] and "camera" in failed["broken"]
+    # stack scenes are analyzed now: stack_x (an unreadable frame) runs, and counts nothing
+    assert set(failed) == {"broken"}
+    assert "camera" in failed["broken"]
     html = r.html.read_text()
     for name, why in failed.items():
         assert name in html and why.split(":")[0][:30] in html
     # the stack scene that could not be counted is still placed by its L / l_eg
     stacks = pd.read_csv(report / "figures" / "fig3cd_fold_counts.csv")
     assert stacks.loc[stacks.scene == "stack_x", "L_over_l"].item() == pytest.approx(600 / 27)
+    assert stacks.loc[stacks.scene == "stack_x", "status"].item() == "no_ok_frames"
+    assert np.isnan(stacks.loc[stacks.scene == "stack_x", "n_folds"].item())
     assert stacks.loc[stacks.scene == "stack_y", "n_folds"].item() == 3
     scenes_csv = pd.read_csv(report / "scenes.csv")
-    assert len(scenes_csv) == 8 and (scenes_csv.status == "failed").sum() == 2
+    assert len(scenes_csv) == 8 and (scenes_csv.status == "failed").sum() == 1
     comp = pd.read_csv(report / "comparisons.csv")
     mu_row = comp[(comp.quantity == "mu") & (comp.reference_is == "truth [meta]")]
     assert bool(mu_row.within.item()) and abs(mu_row.z.item()) < 1.96
