@@ -94,3 +94,26 @@ def test_plan_says_why(tmp_path):
     text = plan_scene(load_scene(path)).describe()
     assert "view = 'top'" in text and "a top view shows no U-turns" in text
     assert json.dumps(plan_scene(load_scene(path)).as_dict())
+
+
+def test_frames_that_disagree_are_an_outcome_not_a_silent_number(tmp_path):
+    from foldvision.pipeline.stack import fold_count_results
+
+    path = stack_top_scene(tmp_path / "top", folds=2, radius_mm=50.0, rotation_deg=0.0,
+                           l_eg_mm=8.0, imaging=Imaging(size=(300, 420), mm_per_px=0.5))
+    scene = load_scene(path)
+    plan = plan_scene(scene)
+    table = pd.DataFrame({"frame": [0, 1, 2, 3], "file": list("abcd"),
+                          "status": ["ok", "ok", "ok", "no_sheet"], "n_folds": [2, 3, 2, -1],
+                          "sector_angle_deg": [90.1, 45.0, 89.9, float("nan")],
+                          "sector_angle_err_deg": [0.1, 0.1, 0.1, float("nan")],
+                          "radius_mm": [50.0, 50.0, 50.0, float("nan")]})
+    fc = fold_count_results(table, C.empty_table(C.fold_length_columns(l_eg=True)), scene,
+                            plan, "test")
+    assert (fc["status"], fc["success"], fc["n_folds"]) == ("frames_disagree", False, 2)
+    assert "2 fold(s) in 2" in fc["message"] and "3 fold(s) in 1" in fc["message"]
+    assert fc["sector_angle_deg"] == pytest.approx(90.0)     # over the frames with the count
+    none = fold_count_results(table.assign(status="no_sheet"), C.empty_table([]), scene, plan,
+                              "test")
+    assert (none["status"], none["n_folds"]) == ("no_ok_frames", None)
+    assert "4 no_sheet" in none["message"]
