@@ -117,6 +117,10 @@ def fold_for_gap(delta: float) -> FoldSolution:
     sol = solve_fold(delta=delta)
     if not sol.success:
         raise ValueError(f"no fold at delta = {delta} l_eg: {sol.message}")
+    if sol.regime not in ("pulling", "fold"):
+        raise ValueError(f"delta = {delta} l_eg gives a {sol.regime!r} shape ({sol.message}); "
+                         f"the simulation starts from a loop with its end on the lower layer, "
+                         f"delta below delta_+ = 2.48")
     return sol
 
 

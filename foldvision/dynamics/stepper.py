@@ -28,13 +28,14 @@ Why this one:
   perfectly inelastic, which is what a sheet landing on a table does. The active set is
   found by iterating to a fixed point together with the Newton iterations.
 * Coulomb friction on every active node, regularised below a slip speed V_SLIP:
-  q = -mu p dx / max(|dx|, V_SLIP dt). Tried first: exact stick/slide modes. On a flat run
+  q = -mu p dx / sqrt(dx^2 + (V_SLIP dt)^2). Tried first: exact stick/slide modes. On a flat run
   of nodes the stick rows and the length rows fix the same coordinates (the friction
   distribution along a rigid run is indeterminate), the matrix is singular, and the modes
   of a run on the verge of sliding cycle without end. The regularised law has neither
   problem; it lets a stuck sheet creep at most at V_SLIP = 1e-4 sqrt(g l_eg). It is
-  Newton-linearised (semi-smooth) inside the same iterations; lagged coefficients
-  (iteratively reweighted) were tried and converged too slowly near the stick/slip edge.
+  Newton-linearised inside the same iterations; lagged coefficients (iteratively
+  reweighted) converged too slowly near the stick/slip edge, and a clipped-linear law made
+  Newton cycle at its kink.
   A step that does not settle is reported, not hidden.
 """
 from __future__ import annotations
@@ -51,6 +52,7 @@ BW = 10               # half bandwidth of the interleaved saddle-point matrix
 FREE, STICK, CREEP = 0, 1, 3     # no friction / held in place / Coulomb (regularised)
 V_SLIP = 1e-4         # slip speed (sqrt(g l_eg)) below which friction is the regularised stick
 FRICTION_TOL = 1e-3   # |q| within this fraction of mu m dt^2 of its Coulomb value
+NEWTON_FRICTION_ITERS = 8    # then lagged friction coefficients (see Stepper.step)
 EPS = 1e-14           # compliance of the length rows: a guard against redundant rows (see step)
 
 
@@ -80,7 +82,7 @@ class Stepper:
     """Steps one discrete sheet (masses, segment length) with time step dt."""
 
     def __init__(self, mass: np.ndarray, h: float, dt: float, *, mu: float,
-                 bending: str = "implicit", max_iter: int = 80, tol: float = 1e-10):
+                 bending: str = "implicit", max_iter: int = 300, tol: float = 1e-10):
         if bending not in ("implicit", "explicit"):
             raise ValueError(f"bending must be 'implicit' or 'explicit', got {bending!r}")
         self.m, self.h, self.dt, self.mu = mass, h, dt, float(mu)
@@ -175,16 +177,24 @@ class Stepper:
             creep = act & (state.mode == CREEP)
             ab[ix["c_y"]] = act                        # y+ = 0, or p = 0
             ab[ix["c_p"]] = ~act
-            # Coulomb law q = -mu p phi(dx), phi = clip(dx / (V_SLIP dt), -1, 1), Newton-
-            # linearised at the iterate (semi-smooth: phi' = 0 once sliding)
+            # Coulomb law q = -mu p phi(dx), phi = dx / sqrt(dx^2 + (V_SLIP dt)^2), Newton-
+            # linearised at the iterate (a clipped-linear phi has a kink at which Newton
+            # cycled; this one is smooth)
             dx_k = Xk[:, 0] - x[:, 0]
-            phi = np.clip(dx_k / vdt, -1.0, 1.0)
-            dphi = np.where(np.abs(dx_k) < vdt, 1.0 / vdt, 0.0)
+            root = np.sqrt(dx_k**2 + vdt**2)
+            phi = dx_k / root
+            dphi = vdt**2 / root**3
+            if it > NEWTON_FRICTION_ITERS:
+                # Newton on this steep law can cycle from far away; the lagged form
+                # q = -(mu p / root) dx (iteratively reweighted: a majorise-minimise
+                # step for the smoothed |dx|) converges from anywhere, linearly
+                phi, dphi = np.zeros_like(phi), 1.0 / root
             pk = np.maximum(p_lag, 0.0)
             ab[ix["f_x"]] = np.where(stick, 1.0, np.where(creep, mu * pk * dphi, 0.0))
             ab[ix["f_q"]] = np.where(stick, 0.0, 1.0)
             ab[ix["f_p"]] = np.where(creep, mu * phi, 0.0)
-            b[:, 3] = np.where(stick, x[:, 0], np.where(creep, mu * pk * dphi * Xk[:, 0], 0.0))
+            anchor = Xk[:, 0] if it <= NEWTON_FRICTION_ITERS else x[:, 0]
+            b[:, 3] = np.where(stick, x[:, 0], np.where(creep, mu * pk * dphi * anchor, 0.0))
             ek = np.diff(Xk, axis=0)                   # segment lengths, Newton-linearised
             for k in (0, 1):
                 ab[ix["g_i"][k]] = -ek[:, k] / h
@@ -196,12 +206,13 @@ class Stepper:
             p, q = sol[:, 2], sol[:, 3]
             # friction consistency: |q| against its Coulomb value at the new slip
             dxn = np.abs(Xk[:, 0] - x[:, 0])
-            q_want = mu * np.maximum(p, 0) * np.minimum(dxn / vdt, 1.0)
+            q_want = mu * np.maximum(p, 0) * dxn / np.sqrt(dxn**2 + vdt**2)
             fr_err = float(np.max(np.abs(np.abs(q) - q_want)[creep], initial=0.0)) / (
                 float(np.max(self.m)) * self.dt**2)
             p_lag = p.copy()
             err = float(np.max(np.abs(np.linalg.norm(np.diff(Xk, axis=0), axis=1) - h)) / h)
             changed = self._update_contacts(state, Xk, p)
+            self.trace = (err, fr_err, changed)
             if err < self.tol and not changed and fr_err <= FRICTION_TOL * mu:
                 return StepOutcome(Xk, np.column_stack([q, p]), it, err, True)
         return StepOutcome(Xk, np.column_stack([q, p]), self.max_iter, err, False)
