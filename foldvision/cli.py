@@ -47,6 +47,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from .bench.vision import main as bench_main
     elif args.what == "track":
         from .bench.track import main as bench_main
+    elif args.what == "dynamics":
+        from .bench.dynamics import main as bench_main
     else:  # pragma: no cover - argparse restricts the choices
         raise SystemExit(f"unknown benchmark {args.what!r}")
     bench_main(out)
@@ -140,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(func=_cmd_analyze)
 
     b = sub.add_parser("bench", help="error against run time benchmarks")
-    b.add_argument("what", choices=["theory", "vision", "track"], help="which benchmark")
+    b.add_argument("what", choices=["theory", "vision", "track", "dynamics"], help="which benchmark")
     b.add_argument("--out", default="bench_out", help="folder for the table and plot")
     b.set_defaults(func=_cmd_bench)
     return p
