@@ -20,3 +20,6 @@ foldvision synth stack_pet_075um_1fold  --kind stack --folds 1 --length-m 0.6 $P
 foldvision synth stack_crepe_top_3folds --kind stack --view top --radius-mm 130 --folds 3 --l-eg-mm 8.6 --size 480x640 --mm-per-px 0.5 --polarity bright --seed 63
 # a synthetic Peirce cantilever beside the real photograph: three overhangs of one strip
 foldvision synth cantilever_synthetic --kind cantilever --overhang-mm 40,60,80 --l-eg-mm 25 --areal-weight 1.2 --thickness-px 4 --mm-per-px 0.12 --size 720x1000 --clamp-angle-deg 5 --fibres 4 --seed 64
+# unfolding clips with the simulated mechanics (foldvision.dynamics): their C is the simulation's own
+foldvision synth unfold_sim_l08mm --kind unfold $VPS --h-um 240  --fps 1069 --motion simulated --frames 26 --size 192x320 --baseline-frac 0.9 --mm-per-px 0.14 --thickness-px 2.5 --noise-pct 0.3 --full-well 0 --seed 108
+foldvision synth unfold_sim_l22mm --kind unfold $VPS --h-um 1106 --fps 1069 --motion simulated --frames 32 --size 192x320 --baseline-frac 0.9 --mm-per-px 0.39 --noise-pct 0.3 --full-well 0 --seed 122

@@ -43,7 +43,8 @@ def test_sweep_regenerates_byte_for_byte(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
-@pytest.mark.parametrize("scene", [p for p in SYNTHETIC if p.name.startswith("unfold")],
+@pytest.mark.parametrize("scene", [p for p in SYNTHETIC if p.name.startswith("unfold")
+                                   and load_scene(p).meta.get("motion") == "prescribed"],
                          ids=lambda p: p.name)
 def test_clip_truth_is_the_closed_form_motion(scene):
     s = load_scene(scene)

@@ -1,14 +1,15 @@
 """Error of the peak tip speed against run time: foldvision.dynamics versus PyElastica
 (``foldvision bench dynamics``).
 
-The problem: the fold at delta = 1.0 l_eg (0.21 below the flip, so the run is short),
-released on a frictionless table (mu = 0: PyElastica's plane friction is an anisotropic
-snake-locomotion law, not Coulomb's, so only the frictionless problem is the same problem
-in both codes), lower layer 2 l_eg, run until the tip strikes the table. C = v* / sqrt(g l).
+The problem: the reference fold of :mod:`foldvision.dynamics.study` (0.005 l_eg below the
+flip gap, lower layer 2 l_eg) released on a frictionless table (mu = 0: PyElastica's plane
+friction is an anisotropic snake-locomotion law, not Coulomb's, so only the frictionless
+problem is the same problem in both codes), run until the tip strikes the table.
+C = v* / sqrt(g l_eg).
 
-Reference C: foldvision at 128 segments on the free part and dt = 1e-3 (its own convergence
-study puts that within ~2e-3 of the limit; the PyElastica rows converge towards the same
-number, which is the cross-check). Error = |C - C_ref|. Times are CPU seconds
+Reference C: foldvision at 128 segments on the free part and dt = 1e-3 (its convergence
+at mu = 0: 3.2749, 3.3320, 3.3595, 3.3553 at 16, 32, 64, 128 segments; the PyElastica rows
+converge towards the same number, which is the cross-check). Error = |C - C_ref|. Times are CPU seconds
 (``time.process_time``, one thread), PyElastica's numba compilation excluded (warmed up
 first). Ratio: for each PyElastica row, its time over the time of the cheapest foldvision
 row at least as accurate.
@@ -26,11 +27,13 @@ import pandas as pd
 
 from ..dynamics import simulate_unfolding
 from ..dynamics.rod import fold_for_gap, sheet_from_fold
+from ..dynamics.study import reference_delta
 from ..io.atomic import atomic_open, write_csv_atomic, write_json_atomic
 from . import _pyelastica
 
-PROBLEM = {"delta": 1.0, "mu": 0.0, "lower_length": 2.0}
-OURS = ((8, 2e-2), (12, 1e-2), (16, 1e-2), (24, 5e-3), (32, 4e-3), (48, 4e-3), (64, 2e-3))
+PROBLEM = {"delta": reference_delta(), "mu": 0.0, "lower_length": 2.0, "t_max": 40.0}
+OURS = ((16, 1e-2), (32, 1.6e-2), (32, 8e-3), (48, 8e-3), (64, 1.6e-2), (64, 8e-3), (96, 4e-3),
+        (64, 2e-3))
 REFERENCE = (128, 1e-3)
 #: (segments on the free part, rod radius); dt = 0.2 r^2 (see _pyelastica)
 PYELASTICA = ((16, 0.02), (32, 0.02), (32, 0.01), (64, 0.01))
@@ -47,7 +50,7 @@ def ours(n_free: int, dt: float) -> dict:
 def pyelastica(n_free: int, radius: float) -> dict:
     rod = sheet_from_fold(fold_for_gap(PROBLEM["delta"]), n_free=n_free,
                           lower_length=PROBLEM["lower_length"])
-    r = _pyelastica.simulate(rod.x0, radius=radius)
+    r = _pyelastica.simulate(rod.x0, radius=radius, t_max=PROBLEM["t_max"])
     return {"solver": "pyelastica", "n_free": n_free, "n_segments": rod.n_segments,
             "dt": r["dt"], "radius": radius, "status": r["status"], "C": r["C"],
             "peak_time": r.get("peak_time", np.nan), "impact_time": r.get("impact_time", np.nan),
@@ -55,17 +58,18 @@ def pyelastica(n_free: int, radius: float) -> dict:
 
 
 def ratios(table: pd.DataFrame) -> pd.DataFrame:
-    mine = table[table.solver == "foldvision"]
+    ok = table[table.status == 0]              # a run that never struck the table has no v*
+    mine = ok[ok.solver == "foldvision"]
     rows = []
-    for _, p in table[table.solver == "pyelastica"].iterrows():
+    for _, p in ok[ok.solver == "pyelastica"].iterrows():
         good = mine[mine.error <= p.error]
         best = good.loc[good.cpu_s.idxmin()] if len(good) else None
         rows.append({"pyelastica_n_free": p.n_free, "radius": p.radius, "error": p.error,
                      "pyelastica_cpu_s": p.cpu_s,
-                     "foldvision_n_free": None if best is None else best.n_free,
-                     "foldvision_dt": None if best is None else best.dt,
-                     "foldvision_cpu_s": None if best is None else best.cpu_s,
-                     "ratio": np.nan if best is None else p.cpu_s / best.cpu_s})
+                     "foldvision_n_free": None if best is None else best["n_free"],
+                     "foldvision_dt": None if best is None else best["dt"],
+                     "foldvision_cpu_s": None if best is None else best["cpu_s"],
+                     "ratio": np.nan if best is None else p.cpu_s / best["cpu_s"]})
     return pd.DataFrame(rows)
 
 

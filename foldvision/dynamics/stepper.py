@@ -43,7 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgbsv as _gbsv
 
 from .rod import bending_bands
 
@@ -75,7 +75,8 @@ class StepOutcome:
 
 
 def _band_index(rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return BW + rows - cols, cols
+    """Row in LAPACK gbsv's band storage (BW spare rows on top for the LU's fill-in)."""
+    return 2 * BW + rows - cols, cols
 
 
 class Stepper:
@@ -106,11 +107,21 @@ class Stepper:
             "g_i": [_band_index(NV * seg + 4, NV * seg + k) for k in (0, 1)],
             "g_i1": [_band_index(NV * seg + 4, NV * (seg + 1) + k) for k in (0, 1)],
         }
+        # the same entries as flat indices, in one array per phase: one assignment each
+        ncol = NV * n
+
+        def flat(*pairs):
+            return np.concatenate([r * ncol + c for r, c in pairs])
+
+        ix = self._ix
+        self._flat_step = flat(*ix["lam_i"], *ix["lam_i1"])
+        self._flat_iter = flat(ix["c_y"], ix["c_p"], ix["f_x"], ix["f_q"], ix["f_p"],
+                               *ix["g_i"], *ix["g_i1"])
 
     def _constant_part(self, c: float) -> np.ndarray:
         """Banded (c M + c a dt^2 K) on both coordinates, the impulses' -1, the last row."""
         n = self.n
-        ab = np.zeros((2 * BW + 1, NV * n))
+        ab = np.zeros((3 * BW + 1, NV * n))
         for d in range(3):
             band = c * self.alpha * self.dt**2 * self._Kb[d, : n - d]
             if d == 0:
@@ -159,9 +170,9 @@ class Stepper:
         n, h, mu, ix = self.n, self.h, self.mu, self._ix
         e_n = np.diff(x, axis=0) / h               # constraint directions at x (SHAKE)
         template = self._template[2.0 if first else 1.0].copy()
-        for k in (0, 1):                            # constraint forces -G(x)^T lam
-            template[ix["lam_i"][k]] = e_n[:, k]
-            template[ix["lam_i1"][k]] = -e_n[:, k]
+        # constraint forces -G(x)^T lam (lam_i, then lam_i1 entries, x then y)
+        template.reshape(-1)[self._flat_step] = np.concatenate(
+            [e_n[:, 0], e_n[:, 1], -e_n[:, 0], -e_n[:, 1]])
         Xk = x.copy() if guess is None else guess.copy()
         seg = self._seg
         b0 = np.zeros((n, NV))
@@ -175,8 +186,6 @@ class Stepper:
             act = state.active
             stick = act & (state.mode == STICK)
             creep = act & (state.mode == CREEP)
-            ab[ix["c_y"]] = act                        # y+ = 0, or p = 0
-            ab[ix["c_p"]] = ~act
             # Coulomb law q = -mu p phi(dx), phi = dx / sqrt(dx^2 + (V_SLIP dt)^2), Newton-
             # linearised at the iterate (a clipped-linear phi has a kink at which Newton
             # cycled; this one is smooth)
@@ -190,18 +199,21 @@ class Stepper:
                 # step for the smoothed |dx|) converges from anywhere, linearly
                 phi, dphi = np.zeros_like(phi), 1.0 / root
             pk = np.maximum(p_lag, 0.0)
-            ab[ix["f_x"]] = np.where(stick, 1.0, np.where(creep, mu * pk * dphi, 0.0))
-            ab[ix["f_q"]] = np.where(stick, 0.0, 1.0)
-            ab[ix["f_p"]] = np.where(creep, mu * phi, 0.0)
             anchor = Xk[:, 0] if it <= NEWTON_FRICTION_ITERS else x[:, 0]
             b[:, 3] = np.where(stick, x[:, 0], np.where(creep, mu * pk * dphi * anchor, 0.0))
             ek = np.diff(Xk, axis=0)                   # segment lengths, Newton-linearised
-            for k in (0, 1):
-                ab[ix["g_i"][k]] = -ek[:, k] / h
-                ab[ix["g_i1"][k]] = ek[:, k] / h
+            ab.reshape(-1)[self._flat_iter] = np.concatenate([
+                act, ~act,                             # y+ = 0, or p = 0
+                np.where(stick, 1.0, np.where(creep, mu * pk * dphi, 0.0)),   # x+ = x, q law
+                np.where(stick, 0.0, 1.0),
+                np.where(creep, mu * phi, 0.0),
+                -ek[:, 0] / h, -ek[:, 1] / h, ek[:, 0] / h, ek[:, 1] / h])
             b[seg, 4] = (np.sum(ek * ek, axis=1) + h * h) / (2 * h)
-            sol = solve_banded((BW, BW), ab, b.ravel(), overwrite_ab=True, overwrite_b=True,
-                               check_finite=False).reshape(n, NV)
+            # LAPACK directly: scipy's solve_banded wrapper costs as much as the solve here
+            _, _, sol, info = _gbsv(BW, BW, ab, b.ravel(), overwrite_ab=1, overwrite_b=1)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"singular saddle-point matrix (gbsv info {info})")
+            sol = sol.reshape(n, NV)
             Xk = sol[:, :2].copy()
             p, q = sol[:, 2], sol[:, 3]
             # friction consistency: |q| against its Coulomb value at the new slip

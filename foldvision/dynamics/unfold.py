@@ -83,8 +83,8 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
                        mu: float = 0.3, lower_length: float = 2.0, drag: float = 0.0,
                        bending: str = "implicit", t_max: float = 12.0,
                        hold_tip: bool = False, gravity: bool = True,
-                       record_every: float | None = None, rod: Rod | None = None
-                       ) -> UnfoldingResult:
+                       record_every: float | None = None, past_impact: float = 0.0,
+                       rod: Rod | None = None) -> UnfoldingResult:
     """Release the fold at gap ``delta`` (l_eg) and step until the tip strikes the table.
 
     Parameters (keyword-only): ``n_free`` segments on the free part; ``dt`` time step;
@@ -93,8 +93,11 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
     ``bending`` 'implicit' (midpoint, the default) or 'explicit' (Stormer-Verlet) for the
     stability study; ``hold_tip`` pins the end where the fold puts it (equilibrium checks:
     then the run lasts ``t_max``); ``gravity=False`` and a given ``rod`` are for the energy
-    tests; ``record_every`` keeps the whole sheet every so often (synthetic videos).
+    tests; ``record_every`` keeps the whole sheet every so often, and ``past_impact`` goes
+    on stepping that long after the impact (synthetic videos show the landing).
     """
+    if not (np.isfinite(past_impact) and past_impact >= 0):
+        raise ValueError(f"past_impact must be >= 0, got {past_impact!r}")
     for name, val in (("delta", delta), ("dt", dt), ("t_max", t_max), ("lower_length", lower_length)):
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be a positive finite number, got {val!r}")
@@ -129,7 +132,10 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
     frames = {}
     next_rec = 0.0
     impact_t, impact_x = float("nan"), float("nan")
+    k_impact, k_stop = None, n_max
     for k in range(n_max):
+        if k >= k_stop:
+            break
         if record_every is not None and k * dt >= next_rec - 1e-12:
             frames[round(k * dt, 12)] = x.copy()
             next_rec += record_every
@@ -160,7 +166,7 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
             status, message = 3, (f"the energy grew from {e0:.3g} to {e:.3g} by t = {(k + 1) * dt:.4f}: "
                                   f"the step is unstable")
             break
-        if hold_tip:
+        if hold_tip or k_impact is not None:
             continue
         if x[-1, 1] > 0.05:
             left_table = True
@@ -171,13 +177,16 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
             impact_t = (k + min(max(frac, 0.0), 1.0)) * dt
             impact_x = float(x[-1, 0])
             status, message = 0, f"the tip struck the table at t = {impact_t:.4f}, x = {impact_x:.4f}"
-            break
+            k_impact = k
+            k_stop = k + 1 + int(np.ceil(past_impact / dt - 1e-9))
     tip = np.array(tips)
     t = dt * np.arange(tip.shape[0])
+    if record_every is not None:
+        frames[round(float(t[-1]), 12)] = x.copy()      # the last state, always
     vel = np.diff(tip, axis=0) / dt
     t_half = t[:-1] + 0.5 * dt
     speed = np.hypot(vel[:, 0], vel[:, 1])
-    usable = speed[:-1] if status == 0 else speed   # the landing step's speed is the impact's
+    usable = speed[:k_impact] if k_impact is not None else speed   # not the landing step
     if usable.size >= 3:
         v_pk, t_pk = _peak(t_half[: usable.size], usable)
     else:

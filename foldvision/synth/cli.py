@@ -43,7 +43,11 @@ def add_parser(sub) -> None:
     f.add_argument("--frames", type=int, default=10, help="frames of a sweep or a clip")
     u = p.add_argument_group("unfold")
     u.add_argument("--fps", type=float, default=1069.0)
-    u.add_argument("--C", type=float, default=2.92, help="peak speed / sqrt(g l_eg)")
+    u.add_argument("--C", type=float, help="peak speed / sqrt(g l_eg) of the prescribed "
+                   "motion (default 2.92, the experiments')")
+    u.add_argument("--motion", choices=["prescribed", "simulated"], default="prescribed",
+                   help="prescribed kinematics with the chosen C, or the simulated mechanics "
+                        "(foldvision.dynamics; its C is its own)")
     u.add_argument("--jitter-s", type=float, default=0.0, help="timestamp jitter (writes timestamps.csv)")
     s = p.add_argument_group("stack and cantilever")
     s.add_argument("--folds", type=int, help="stack: fold count (side: U-turns; top: disc folds)")
@@ -126,7 +130,8 @@ def run(args: argparse.Namespace, argv: list[str] | None = None) -> int:
             raise ValueError("an unfolding clip needs --l-eg-mm (or the material) and --h-um")
         out = unfold_scene(args.out, l_eg_mm=l_eg, fps=args.fps, C=args.C, n_frames=args.frames,
                            thickness_mm=args.h_um * 1e-3, imaging=imaging, seed=args.seed,
-                           material=material, jitter_s=args.jitter_s, command=command)
+                           material=material, jitter_s=args.jitter_s, command=command,
+                           motion=args.motion)
     else:
         from . import stack_scenes
 

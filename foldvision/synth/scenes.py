@@ -18,7 +18,7 @@ from .. import __version__
 from ..theory.material import elastogravity_length
 from .fold_scenes import fold_for_gap, fold_layout, render_fold_frame, sweep_gaps
 from .imaging import Imaging
-from .motion import PrescribedUnfolding
+from .simulated_motion import frames_for, make_motion
 from .unfold_scenes import UnfoldFrames, clip_times
 from .writer import SceneWriter
 
@@ -111,13 +111,20 @@ def gap_sweep_scene(out, *, material: Material, mu: float, start: float = 2.3,
                       extra_meta={"sweep_mu": mu, "last_stable_delta_over_l": last})
 
 
-def unfold_scene(out, *, l_eg_mm: float, fps: float, C: float = 2.92, n_frames: int = 150,
-                 thickness_mm: float, imaging: Imaging = Imaging(), seed: int = 0,
-                 material: Material | None = None, jitter_s: float = 0.0,
-                 command: str | None = None) -> Path:
-    """A high-speed clip of a fold at the flip threshold letting go (prescribed motion)."""
-    motion = PrescribedUnfolding(l_eg_mm * 1e-3, C=C)
-    frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+def unfold_scene(out, *, l_eg_mm: float, fps: float, C: float | None = None,
+                 n_frames: int = 150, thickness_mm: float, imaging: Imaging = Imaging(),
+                 seed: int = 0, material: Material | None = None, jitter_s: float = 0.0,
+                 command: str | None = None, motion: str = "prescribed") -> Path:
+    """A high-speed clip of a fold at the flip threshold letting go.
+
+    ``motion``: ``"prescribed"`` (kinematics with the chosen C, default 2.92) or
+    ``"simulated"`` (:mod:`foldvision.synth.simulated_motion`, C is the simulation's own).
+    """
+    kind = motion
+    motion = make_motion(kind, l_eg_mm * 1e-3, C=C)
+    C = motion.C
+    extra = motion.meta() if kind == "simulated" else {}
+    frames = frames_for(kind)(motion, imaging, fps=fps, thickness_mm=thickness_mm)
     times = clip_times(motion, fps, n_frames)
     rng = np.random.default_rng(seed)
     sheet = material.sheet_table() if material is not None else {"l_eg_mm": float(l_eg_mm)}
@@ -127,9 +134,9 @@ def unfold_scene(out, *, l_eg_mm: float, fps: float, C: float = 2.92, n_frames: 
         stamps = times + rng.normal(0.0, jitter_s, times.size)
         camera["timestamps"] = "timestamps.csv"
     doc = {"kind": "unfold", "frames": "*.png", "camera": camera, "sheet": sheet,
-           "meta": _meta(command, seed, imaging, motion="prescribed", C=C,
+           "meta": _meta(command, seed, imaging, motion=kind, C=C,
                          peak_speed_m_s=motion.peak_speed, peak_time_s=motion.peak_time,
-                         impact_time_s=motion.duration, l_eg_mm=l_eg_mm)}
+                         impact_time_s=motion.duration, l_eg_mm=l_eg_mm, **extra)}
     w = SceneWriter(out, doc, comment="synthetic unfolding clip made by foldvision synth; truth in truth.csv",
                     expected_frames=len(times))
     try:
