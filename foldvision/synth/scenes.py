@@ -18,7 +18,7 @@ from .. import __version__
 from ..theory.material import elastogravity_length
 from .fold_scenes import fold_for_gap, fold_layout, render_fold_frame, sweep_gaps
 from .imaging import Imaging
-from .simulated_motion import frames_for, make_motion
+from .simulated_motion import SimulatedUnfoldFrames, make_motion
 from .unfold_scenes import UnfoldFrames, clip_times
 from .writer import SceneWriter
 
@@ -124,7 +124,9 @@ def unfold_scene(out, *, l_eg_mm: float, fps: float, C: float | None = None,
     motion = make_motion(kind, l_eg_mm * 1e-3, C=C)
     C = motion.C
     extra = motion.meta() if kind == "simulated" else {}
-    frames = frames_for(kind)(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+    # (the prescribed renderer is looked up here, by name, so that tests can substitute it)
+    renderer = UnfoldFrames if kind == "prescribed" else SimulatedUnfoldFrames
+    frames = renderer(motion, imaging, fps=fps, thickness_mm=thickness_mm)
     times = clip_times(motion, fps, n_frames)
     rng = np.random.default_rng(seed)
     sheet = material.sheet_table() if material is not None else {"l_eg_mm": float(l_eg_mm)}

@@ -159,11 +159,6 @@ class SimulatedUnfoldFrames(UnfoldFrames):
         return first[keep], second
 
 
-def frames_for(kind: str):
-    """The frame renderer for a motion kind."""
-    return SimulatedUnfoldFrames if kind == "simulated" else UnfoldFrames
-
-
 def make_motion(kind: str, l_eg_m: float, *, C: float | None = None):
     """``prescribed`` (C chosen, default 2.92) or ``simulated`` (C is the simulation's)."""
     from .motion import PrescribedUnfolding
