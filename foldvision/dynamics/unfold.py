@@ -7,9 +7,10 @@ trajectory, its speed, and the time and value of the peak. Everything is in unit
 and sqrt(l_eg / g), so ``peak_speed`` is the prefactor C of v* = C sqrt(g l_eg).
 
 Air drag (``drag``, off by default) is a normal pressure drag -c |v_n| v_n per unit length,
-with c = rho_air C_d l_eg / (2 rho h) in these units. It lowers C; for a 1 mm elastomer
-(l_eg ~ 2 cm) c ~ 0.02 and the effect is small, for a 40 um PET shim c ~ 0.8 and drag would
-dominate the motion, which no simulation without it can predict.
+with c = rho_air C_d l_eg / (2 rho h) in these units. It lowers C (measured, 64 segments:
+3.385 at c = 0, 3.336 at 0.013, 3.055 at 0.1, 2.277 at 0.5). The paper's 1.1 mm elastomer
+(l_eg = 2.2 cm) has c ~ 0.013, a 1.5% effect; a 40 um PET shim has c ~ 0.8, where drag
+dominates the motion and a simulation without it predicts nothing.
 """
 from __future__ import annotations
 
