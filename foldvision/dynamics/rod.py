@@ -73,21 +73,6 @@ def bending_energy(x: np.ndarray, h: float) -> float:
     return float(0.5 * np.sum(d2 * d2) / h**3)
 
 
-def bending_force(x: np.ndarray, h: float) -> np.ndarray:
-    """-dE_b/dx, (N + 1, 2)."""
-    d2 = (x[2:] - 2.0 * x[1:-1] + x[:-2]) / h**3
-    f = np.zeros_like(x)
-    f[:-2] -= d2
-    f[1:-1] += 2.0 * d2
-    f[2:] -= d2
-    return f
-
-
-def potential_energy(x: np.ndarray, h: float, mass: np.ndarray) -> float:
-    """Bending + gravity (g = 1, heights from the lower layer's centreline)."""
-    return bending_energy(x, h) + float(mass @ x[:, 1])
-
-
 def sheet_from_fold(fold: FoldSolution, *, n_free: int, lower_length: float = 2.0) -> Rod:
     """The fold as a discrete sheet: the lower layer flat on the table, then the free part.
 
