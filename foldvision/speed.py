@@ -29,7 +29,14 @@ their own, and frames more than ``max_gap`` positions apart start a new segment.
 
 The peak: the largest speed among frames in flight whose window is centred (the first and
 last m frames of a segment are fitted one-sided, with a larger bias and variance), refined
-by a quadratic through the speeds around it (vertex = ``t*``, ``v*``). Its confidence interval is a
+by a quadratic through the speeds within ``PEAK_BAND`` (4%) of it (vertex = ``t*``, ``v*``).
+A speed peak is flat (the prescribed unfolding's speed is within 1% of v* for +-17 frames at
+1397 fps), so where its time falls is set by the noise of the speeds over the whole band, and
+the band is a trade: on exact positions the vertex's bias is at most 0.05 frames with a 1% band
+and 0.21 frames with 4% (clips at 500 to 1397 fps, the peak in or near the ends of the clip),
+while on noisy positions a 4% band halves the root-mean-square error of t* (2.1 -> 1.1 frames
+for 0.034 px of noise, the peak 9 frames from the clip's start; 0.62 -> 0.35 with the peak 12
+frames in); ``tests/test_track.py`` checks the bias on exact positions. Its confidence interval is a
 bootstrap of the residuals of the positions about the fitted motion (resampled within each
 segment, inflated for the degrees of freedom the fit used), each replicate differentiated
 with the same weights; ``rng`` seeds it.
@@ -44,6 +51,8 @@ import numpy as np
 NAN = float("nan")
 #: the largest half-width of the window considered, frames
 MAX_HALF_WINDOW = 40
+#: the peak's vertex is fitted to the speeds within this fraction of the largest (docstring)
+PEAK_BAND = 0.04
 
 
 @dataclass(frozen=True)
@@ -366,13 +375,13 @@ def finite_difference(t, x, y, *, valid=None) -> Velocity:
                     noise=(NAN, NAN), method="central finite difference")
 
 
-def _peak_of(t, speed, flight, m: int, drop: float = 0.01, where=None):
+def _peak_of(t, speed, flight, m: int, drop: float = PEAK_BAND, where=None):
     """(t*, v*, position) of the largest speed in flight, refined by a quadratic through
     the speeds around it: the run of frames within ``drop`` (relative) of the largest, and
     at least m on each side. A speed peak is broad (its curvature is set by the whole
-    motion), so a few frames would leave its vertex to the noise; the run within 1% keeps
-    enough curvature and little of the peak's asymmetry. ``where`` restricts the frames the
-    largest speed is looked for among (not those the quadratic runs through)."""
+    motion), so a few frames would leave its vertex to the noise (module docstring for
+    the band). ``where`` restricts the frames the largest speed is looked for among (not
+    those the quadratic runs through)."""
     s = np.where(flight & np.isfinite(speed), speed, -np.inf)
     k = int(np.argmax(s if where is None else np.where(where, s, -np.inf)))
     if not np.isfinite(s[k]):
@@ -442,7 +451,8 @@ def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.9
                     v_star=v_star, t_star=t_star, index=k, bias_estimate=bias, level=level,
                     method=vel.method)
     return Peak(True, "ok", f"largest speed in flight, refined by a quadratic through the "
-                            f"speeds within 1% of it; {n_boot} residual-bootstrap replicates",
+                            f"speeds within {PEAK_BAND:.0%} of it; {n_boot} residual-bootstrap "
+                            f"replicates",
                 v_star=v_star, v_star_err=float(np.std(vs[good], ddof=1)),
                 v_star_ci=tuple(float(v) for v in np.percentile(vs[good], q)),
                 t_star=t_star, t_star_err=float(np.std(ts[good], ddof=1)),

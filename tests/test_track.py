@@ -1,11 +1,7 @@
 """Unfolding clips: the tip per frame, its speed and peak speed, the pipeline's unfold stage.
 
 One short clip is rendered once (module fixture) from the prescribed unfolding, whose tip
-position and velocity are exact at every frame's mid-exposure. It is rendered with the tip
-drawn as part of a long piece of sheet (:class:`foldvision.bench.track.LongTipFrames`): the
-stock renderer draws the last 0.4 px of the sheet as a separate stub, whose two blurred square
-caps add up to an end 0.2-0.3 px beyond the truth (see that module); these tests measure the
-tracker, not that.
+position and velocity are exact at every frame's mid-exposure.
 """
 import json
 import math
@@ -16,7 +12,6 @@ import pandas as pd
 import pytest
 
 from foldvision import columns as C
-from foldvision.bench.track import LongTipFrames
 from foldvision.io import Frame, open_frames
 from foldvision.kernels import Table
 from foldvision.pipeline import run_scene
@@ -36,10 +31,8 @@ IMAGING = Imaging(size=(240, 400), mm_per_px=L_EG_MM / 55, noise_pct=1.0, full_w
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
     out = tmp_path_factory.mktemp("unfold") / "clip"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(synth_scenes, "UnfoldFrames", LongTipFrames)
-        synth_scenes.unfold_scene(out, l_eg_mm=L_EG_MM, fps=FPS, n_frames=N, thickness_mm=0.5,
-                                  imaging=IMAGING, seed=3, jitter_s=1e-6)
+    synth_scenes.unfold_scene(out, l_eg_mm=L_EG_MM, fps=FPS, n_frames=N, thickness_mm=0.5,
+                              imaging=IMAGING, seed=3, jitter_s=1e-6)
     return out
 
 
@@ -271,3 +264,52 @@ def test_an_unfold_scene_without_fps_but_with_timestamps_is_timed(scene_copy, tm
     res = run_scene(scene_copy, tmp_path / "out", overlays=0,)
     assert res.summary["timing"]["nominal_fps"] is None
     assert math.isfinite(res.summary["results"]["peak_speed"]["v_star_m_s"])
+
+
+def test_peak_time_of_exact_positions_within_a_quarter_frame():
+    # the method's own bias (no noise): exact tip positions of the prescribed motion,
+    # the peak in the middle of a clip from release and 9 frames from a late clip's start
+    from foldvision.synth.motion import PrescribedUnfolding
+
+    for l_eg, fps, late in ((0.008, 1069.0, False), (0.022, 1397.0, False),
+                            (0.022, 1397.0, True), (0.008, 500.0, False)):
+        m = PrescribedUnfolding(l_eg)
+        if late:
+            t = m.duration + (10 - np.arange(70)[::-1]) / fps
+        else:
+            t = (np.arange(int(m.duration * fps) + 16) - 5) / fps
+        pos, _ = m.tip(t)
+        flight = t < m.duration
+        for window in (None, 4):               # the data's own choice (2 here), and a wider
+            vel = tip_velocity(t, pos[:, 0], pos[:, 1], valid=flight, window=window,
+                               outlier_sigma=None)
+            pk = peak_speed(vel, n_boot=20)
+            assert abs(pk.t_star - m.peak_time) * fps < 0.25, (l_eg, fps, late, window)
+            if window is None:   # v* low by the smoothing's bias only (0.42% at 500 fps)
+                assert -0.005 < pk.v_star / m.peak_speed - 1 < 0
+
+
+def test_regular_clock_takes_out_stamp_jitter_and_keeps_drops_and_uneven_clocks():
+    from foldvision.track.clock import regular_clock
+
+    rng = np.random.default_rng(4)
+    k = np.r_[0:30, 32:60]                                   # two frames dropped
+    true = 0.2 + k / 1397.0
+    fit = regular_clock(true + rng.normal(0, 2e-6, k.size), nominal_fps=1397.0)
+    assert fit.success and fit.status == "regular"
+    np.testing.assert_array_equal(fit.steps, k)
+    assert np.abs(fit.times - true).max() < 1.5e-6            # better than any one stamp
+    assert 1e-6 < fit.residual_rms_s < 3e-6
+    # a nominal rate 0.5% off: the steps still come from the stamps, the period is fitted
+    fit = regular_clock(true, nominal_fps=1390.0)
+    assert fit.status == "regular" and abs(1 / fit.period_s - 1397.0) < 1e-6
+    # frames that really are uneven (a webcam): the stamps are used as they are
+    uneven = np.cumsum(rng.uniform(0.025, 0.045, 40))
+    fit = regular_clock(uneven, nominal_fps=30.0)
+    assert not fit.success and fit.status == "irregular" and "uneven" in fit.message
+    np.testing.assert_array_equal(fit.times, uneven)
+    # too little to fit, and NaN (unknown) times left alone
+    assert regular_clock([0.0, np.nan, 0.1]).status == "too_few"
+    t = true.copy()
+    t[5] = np.nan
+    assert np.isnan(regular_clock(t).times[5])

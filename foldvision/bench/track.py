@@ -5,13 +5,7 @@ Accuracy is measured on clips rendered from the prescribed motion
 (:class:`~foldvision.synth.motion.PrescribedUnfolding`), whose tip position and velocity are
 known in closed form at every frame's mid-exposure:
 
-* the shipped ``sample_frames/unfold_*`` clips, as they are;
-* the same clips re-rendered with the tip drawn as part of a long piece of sheet
-  (:class:`LongTipFrames`). ``UnfoldFrames`` splits the sheet into two curves at its highest
-  point, and once the tip *is* the highest point the second curve is a 0.4 px stub whose two
-  square caps, each blurred by the PSF, add up to a step whose half-level lies 0.23 px
-  beyond the true end (for sigma = 0.7 px). That is a property of the renderer, not of a
-  sheet; the re-rendered clips measure the tracker without it;
+* the shipped ``sample_frames/unfold_*`` clips;
 * harder clips (:data:`CASES`): tilt and noise, a bright sheet, a 10 px band, a 1 px line,
   16-bit colour, loose fibres and dust, a clip from before release.
 
@@ -50,26 +44,9 @@ from ..synth.motion import PrescribedUnfolding
 from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
+from ..track.clock import regular_clock
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
-#: pieces of sheet shorter than this (px) at the tip are merged into the body when rendering
-MIN_TIP_PIECE_PX = 25.0
-
-
-class LongTipFrames(UnfoldFrames):
-    """``UnfoldFrames`` with the sheet split away from its tip (see the module docstring)."""
-
-    def _parts(self, t: float):
-        body, tip = super()._parts(t)
-        seg = np.hypot(*np.diff(tip, axis=0).T)
-        if seg.sum() >= MIN_TIP_PIECE_PX:
-            return body, tip
-        sheet = np.vstack([body, tip[1:]])
-        d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sheet, axis=0).T))])
-        k = int(np.searchsorted(d, d[-1] - MIN_TIP_PIECE_PX))
-        return sheet[: k + 1], sheet[k:]
-
-
 def _quiet_threads() -> None:
     # two processes on two cores: OpenCV's own thread pool in each would only contend
     cv2.setNumThreads(1)
@@ -87,18 +64,17 @@ def _render_one(args):
 
 
 def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: float,
-              imaging: Imaging, seed: int = 0, jitter_s: float = 0.0, long_tip: bool = True,
+              imaging: Imaging, seed: int = 0, jitter_s: float = 0.0,
               times=None, ext: str = "png", jobs: int = 1) -> Path:
     """A synthetic unfolding scene like :func:`~foldvision.synth.scenes.unfold_scene`.
 
-    ``long_tip`` renders with :class:`LongTipFrames`; ``times`` overrides the frame times
+    ``times`` overrides the frame times
     (s, mid-exposure); ``jobs`` renders (and encodes) in that many processes, each frame
     with its own seed, so the clip does not depend on ``jobs``. The folder appears whole.
     """
     out = Path(out)
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
-    cls = LongTipFrames if long_tip else UnfoldFrames
-    frames = cls(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+    frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm)
     times = clip_times(motion, fps, n_frames) if times is None else np.asarray(times, float)
     rng = np.random.default_rng(seed)
     stamps = times + (rng.normal(0.0, jitter_s, times.size) if jitter_s > 0 else 0.0)
@@ -109,7 +85,7 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
            "sheet": {"l_eg_mm": float(l_eg_mm)},
            "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
                     "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
-                    "impact_time_s": motion.duration, "long_tip": long_tip}}
+                    "impact_time_s": motion.duration}}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
@@ -144,13 +120,6 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
     return out
 
 
-def _sample_imaging(scene) -> Imaging:
-    m = scene.meta
-    keys = {k[len("imaging_"):]: v for k, v in m.items() if k.startswith("imaging_")}
-    keys["size"] = tuple(keys["size"])
-    return Imaging(**keys)
-
-
 def accuracy(folder: Path) -> dict:
     """Tip and speed errors of one clip against its truth.csv."""
     scene = load_scene(folder)
@@ -165,7 +134,8 @@ def accuracy(folder: Path) -> dict:
     ey = (df.y_px - truth.tip_y_px).to_numpy()
     e = np.hypot(ex, ey)
     mpp = scene.camera.mm_per_px
-    t = df.t_s.to_numpy(float)
+    # as the pipeline does: the velocity on the regular clock the stamps define
+    t = regular_clock(df.t_s.to_numpy(float), nominal_fps=scene.camera.fps).times
     x, y = df.x_px.to_numpy(float) * mpp, -df.y_px.to_numpy(float) * mpp
     vel = tip_velocity(t, x, y, valid=ok, contact=(df.search == "flat").to_numpy() & ok,
                        noise_floor=0.05 * mpp)
@@ -199,7 +169,7 @@ def accuracy(folder: Path) -> dict:
     }
 
 
-#: harder clips (all with the long tip): name -> (l_eg mm, fps, frames, thickness mm or None,
+#: harder clips: name -> (l_eg mm, fps, frames, thickness mm or None,
 #: imaging options); frames 0 = from 5 frames before release to 10 after impact
 CASES = {
     "l22_tilt2_noise2": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, tilt_deg=2.0,
@@ -232,25 +202,11 @@ def case_clip(out: Path, name: str) -> Path:
                      imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2)
 
 
-def accuracy_table(out: Path, *, rerender: bool = True, cases: bool = True) -> pd.DataFrame:
-    """The shipped clips; the same clips re-rendered with a long tip piece; the harder
-    :data:`CASES`."""
-    rows = []
-    for folder in sorted(ROOT.glob("unfold_*")):
-        rows.append({"render": "shipped", **accuracy(folder)})
-        if rerender:
-            scene = load_scene(folder)
-            m = scene.meta
-            n = len(pd.read_csv(folder / "truth.csv"))
-            clip = out / "clips" / f"{folder.name}_longtip"
-            if not (clip / "truth.csv").exists():
-                make_clip(clip, l_eg_mm=m["l_eg_mm"], fps=scene.camera.fps, n_frames=n,
-                          thickness_mm=scene.sheet.thickness_m * 1e3,
-                          imaging=_sample_imaging(scene), seed=m["seed"],
-                          jitter_s=2e-6 if scene.camera.timestamps else 0.0, jobs=2)
-            rows.append({"render": "long tip", **accuracy(clip)})
+def accuracy_table(out: Path, *, cases: bool = True) -> pd.DataFrame:
+    """The shipped clips, then the harder :data:`CASES` (rendered once into ``out``)."""
+    rows = [{"clip_set": "shipped", **accuracy(folder)} for folder in sorted(ROOT.glob("unfold_*"))]
     for name in CASES if cases else ():
-        rows.append({"render": "long tip", **accuracy(case_clip(out, name))})
+        rows.append({"clip_set": "case", **accuracy(case_clip(out, name))})
     return pd.DataFrame(rows)
 
 

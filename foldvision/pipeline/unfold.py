@@ -43,6 +43,7 @@ from ..speed import peak_speed, tip_velocity
 from ..theory.material import G
 from ..track import (MEASURED, TipResult, TipTracker, default_liftoff, estimate_liftoff,
                      find_unfold_table)
+from ..track.clock import regular_clock
 from .loop import FrameRecord, FrameSource, Progress
 from .plan import Plan, Stage, _kernel_name
 
@@ -312,12 +313,16 @@ def calibrate_stage(records: list[FrameRecord], table: Table | None, liftoff_col
     return out
 
 
-def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0):
+def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0,
+                        nominal_fps: float | None = None):
     """Stage: velocity and speed (m/s) from tip_x_mm, tip_y_mm and t_s. A measured frame
     whose time does not advance becomes ``duplicate_time``; one whose position lies far off
     the motion fitted through its neighbours becomes ``outlier`` (both keep their position
-    and have no velocity)."""
-    t = table["t_s"].to_numpy(float)
+    and have no velocity). The velocity is computed on the regular clock the stamps define
+    (:func:`~foldvision.track.clock.regular_clock`: their jitter is not the frames'), or on
+    the stamps themselves when they are too uneven for one. Returns (table, velocity, clock)."""
+    clock = regular_clock(table["t_s"].to_numpy(float), nominal_fps=nominal_fps)
+    t = clock.times
     measured = table["status"].isin(MEASURED).to_numpy() & np.isfinite(t)
     last, last_frame = -np.inf, None
     status, message = table["status"].copy(), table["message"].copy()
@@ -343,7 +348,7 @@ def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0):
     out["tip_vx_m_s"], out["tip_vy_m_s"] = vel.vx / 1e3, vel.vy / 1e3
     out["tip_vx_err_m_s"], out["tip_vy_err_m_s"] = vel.vx_err / 1e3, vel.vy_err / 1e3
     out["tip_speed_m_s"], out["tip_speed_err_m_s"] = vel.speed / 1e3, vel.speed_err / 1e3
-    return out.reindex(columns=table.columns), vel
+    return out.reindex(columns=table.columns), vel, clock
 
 
 def _num(v):
@@ -485,8 +490,10 @@ def unfold_stages(folder, scene: Scene, plan: Plan, kernel: Callable, frames: Fr
                                                                     if "_over_l" not in c])
     vel = peak = None
     if plan.runs("differentiate") and table is not None:
-        out, vel = differentiate_stage(out, noise_floor_mm=0.05 * mpp)
+        out, vel, clock = differentiate_stage(out, noise_floor_mm=0.05 * mpp,
+                                              nominal_fps=scene.camera.fps)
         results["speed"] = {"method": vel.method, "window_frames": 2 * vel.window + 1,
+                            "clock": clock.as_dict(),
                             "noise_mm": [_num(v) for v in vel.noise],
                             "segments": len(vel.segments), "impact_frames": _impacts(out)}
         if plan.runs("peak_speed"):

@@ -16,6 +16,9 @@ from .render import frame_truth, render_frame
 
 UNFOLD_TRUTH_COLUMNS = ("frame", "file", "t_s", "tip_x_mm", "tip_y_mm", "tip_vx_m_s",
                         "tip_vy_m_s", "tip_speed_m_s", "tip_x_px", "tip_y_px", "progress")
+#: the sheet is drawn as two curves, split at its highest point; the piece that ends at the
+#: tip is never shorter than this (px), see ``UnfoldFrames._parts``
+MIN_TIP_PIECE_PX = 25.0
 
 
 def clip_times(motion: PrescribedUnfolding, fps: float, n_frames: int, *,
@@ -64,7 +67,17 @@ class UnfoldFrames:
         flat = self._px(flat_x, np.zeros_like(flat_x))
         apex = int(np.argmax(shp["y"])) if shp["progress"] < 1 else free.shape[0] // 2
         apex = min(max(apex, 1), free.shape[0] - 2)
-        return np.vstack([flat, free[: apex + 1]]), free[apex:]
+        body, tip = np.vstack([flat, free[: apex + 1]]), free[apex:]
+        if np.hypot(*np.diff(tip, axis=0).T).sum() >= MIN_TIP_PIECE_PX:
+            return body, tip
+        # once the tip is itself the highest point, the piece beyond the apex is a stub of
+        # a fraction of a pixel: its two square caps, each blurred by the PSF, would add up
+        # to an end 0.2-0.3 px beyond the true one. The split moves back along the sheet
+        # so that the tip is always the end of a long piece.
+        sheet = np.vstack([body, tip[1:]])
+        d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sheet, axis=0).T))])
+        k = int(np.searchsorted(d, d[-1] - MIN_TIP_PIECE_PX))
+        return sheet[: k + 1], sheet[k:]
 
     def render(self, t: float, rng=None):
         """Frame at mid-exposure time t: (image, truth row, mid-exposure centreline)."""
