@@ -65,15 +65,17 @@ def _render_one(args):
 
 def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: float,
               imaging: Imaging, seed: int = 0, jitter_s: float = 0.0,
-              times=None, ext: str = "png", jobs: int = 1) -> Path:
+              times=None, ext: str = "png", jobs: int = 1,
+              motion: PrescribedUnfolding | None = None) -> Path:
     """A synthetic unfolding scene like :func:`~foldvision.synth.scenes.unfold_scene`.
 
-    ``times`` overrides the frame times
+    ``motion`` replaces ``PrescribedUnfolding(l_eg_mm)`` (a bouncing one, say); ``times``
+    overrides the frame times
     (s, mid-exposure); ``jobs`` renders (and encodes) in that many processes, each frame
     with its own seed, so the clip does not depend on ``jobs``. The folder appears whole.
     """
     out = Path(out)
-    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3) if motion is None else motion
     frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm)
     times = clip_times(motion, fps, n_frames) if times is None else np.asarray(times, float)
     rng = np.random.default_rng(seed)
@@ -85,7 +87,7 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
            "sheet": {"l_eg_mm": float(l_eg_mm)},
            "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
                     "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
-                    "impact_time_s": motion.duration}}
+                    "impact_time_s": motion.duration, "restitution": motion.restitution}}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
@@ -244,12 +246,13 @@ def _subclip(clip: Path, n: int) -> Path:
     return sub
 
 
-def _analyze(clip: Path, jobs: int) -> tuple[float, object]:
+def _analyze(clip: Path, jobs: int) -> tuple[float, object, float]:
+    """(wall s, result, CPU s of this process: all of it when jobs = 1)."""
     from ..pipeline import run_scene
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run_scene(clip, clip.parent / f"out_{clip.name}", jobs=jobs, overlays=0)
-    return time.perf_counter() - t0, res
+    return time.perf_counter() - t0, res, time.process_time() - c0
 
 
 def throughput(clip: Path, *, jobs: int = 2) -> dict:
@@ -262,23 +265,24 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
     # resident size of this process is a high-water mark, so growth would show
     _analyze(_subclip(clip, n_all // 4), 1)
     rss_q = _rss_mb()
-    wall_1, _ = _analyze(clip, 1)
+    wall_1, _, cpu_1 = _analyze(clip, 1)
     rss_all = _rss_mb()
-    wall, res = _analyze(clip, jobs)
+    load = os.getloadavg()[0]
+    wall, res, _ = _analyze(clip, jobs)
     frames = open_frames(clip, "*.png", fps=load_scene(clip).camera.fps)
     n = len(frames)
     # the tracker alone, one process, on frames decoded beforehand (100 at a time)
     table, _ = find_unfold_table([frames[i].image for i in (0, n // 2, n - 1)])
     tracker = TipTracker(table)
-    track_s = decode_s = 0.0
+    track_s = decode_s = 0.0       # CPU time of this process (one OpenCV thread)
     for a in range(0, n, 100):
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         imgs = [(f.image, f.timestamp_s, f.index) for f in frames[a:a + 100]]
-        decode_s += time.perf_counter() - t1
-        t1 = time.perf_counter()
+        decode_s += time.process_time() - t1
+        t1 = time.process_time()
         for img, ts, i in imgs:
             tracker.update(img, ts, index=i)
-        track_s += time.perf_counter() - t1
+        track_s += time.process_time() - t1
     truth = pd.read_csv(clip / "truth.csv")
     m = res.measurements
     ok = m.status.isin(MEASURED)
@@ -291,8 +295,10 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
             "analyze_ms_per_frame": 1e3 * wall / n,
             "analyze_track_s": res.summary["run"]["measure_s"],
             "analyze_wall_s_1_process": wall_1,
-            "track_only_ms_per_frame_1_core": 1e3 * track_s / n,
-            "decode_ms_per_frame_1_core": 1e3 * decode_s / n,
+            "analyze_cpu_ms_per_frame_1_process": 1e3 * cpu_1 / n,
+            "track_only_cpu_ms_per_frame": 1e3 * track_s / n,
+            "decode_cpu_ms_per_frame": 1e3 * decode_s / n,
+            "load_average_1min_before_2_process_run": load, "cpus": os.cpu_count(),
             "peak_rss_mb_1_process_quarter_then_all": [rss_q, rss_all],
             "tip_rms_px": float(np.sqrt(np.mean(e ** 2))), "ok": int(ok.sum()),
             "by_search": res.summary["results"]["tracking"]["by_search"],

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
 import os
 import pickle
 import time
@@ -154,6 +155,25 @@ class Progress:
                  elapsed / self.done * (self.total - self.done))
 
 
+def quiet_threads() -> None:
+    """Worker initializer: one OpenCV thread per process (the processes share the cores)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def worker_context(preload=("foldvision.pipeline.loop",)):
+    """Start worker processes from a fresh server process ("forkserver"; "spawn" where there
+    is none), never by forking this one: a fork taken while OpenCV's thread pool holds a lock
+    (it has run here: the table search, a first frame) copies the lock held, and the worker
+    hangs at its first OpenCV call."""
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(list(preload))   # imported once, in the server
+    return ctx
+
+
 def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable, kwargs: dict, *,
                    jobs: int = 1, progress: Callable[[int, int], None] | None = None,
                    expect: type = FoldFrameResult) -> list[FrameRecord]:
@@ -188,7 +208,8 @@ def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable,
     chunks = [_Chunk(source, tuple(range(a, min(a + size, n))), tuple(names[a:a + size]),
                      kernel, kwargs, expect) for a in range(0, n, size)]
     by_pos: dict[int, FrameRecord] = {}
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=worker_context(),
+                             initializer=quiet_threads) as pool:
         futures = {pool.submit(_run_chunk, c): c for c in chunks}
         for fut in as_completed(futures):
             chunk = futures[fut]

@@ -24,7 +24,6 @@ from __future__ import annotations
 import io
 import logging
 import math
-import multiprocessing
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -44,7 +43,7 @@ from ..theory.material import G
 from ..track import (MEASURED, TipResult, TipTracker, default_liftoff, estimate_liftoff,
                      find_unfold_table)
 from ..track.clock import regular_clock
-from .loop import FrameRecord, FrameSource, Progress
+from .loop import FrameRecord, FrameSource, Progress, worker_context
 from .plan import Plan, Stage, _kernel_name
 
 log = logging.getLogger(__name__)
@@ -251,14 +250,9 @@ def track_stage(frames: FrameSequence, source: FrameSource, locate: Callable, ta
                      locate, table, liftoff_col) for a in range(0, n, size)]
     by_pos: dict[int, FrameRecord] = {}
     failed = 0
-    # workers are started by a fresh server process, not forked from this one: a fork taken
-    # while OpenCV's thread pool is busy (it is, after the table search on full frames) can
-    # inherit a held lock and hang the worker at its first OpenCV call
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["foldvision.track", "foldvision.pipeline.unfold"])
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    # workers never forked from this process (loop.worker_context says why)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=worker_context(
+            ("foldvision.track", "foldvision.pipeline.unfold"))) as pool:
         futures = {pool.submit(_track_chunk, c): c for c in chunks}
         for fut in as_completed(futures):
             chunk = futures[fut]

@@ -14,7 +14,14 @@ chronophotograph.
 Time law. ``p = P(t / T)`` with ``P(tau) = (1 - cos(pi k tau)) / (1 - cos(pi k))``, k = 0.65:
 P'(0) = 0 (released from rest), P' peaks at tau = 1 / (2k) and the tip still strikes the
 table at speed (P'(1) = 0.89 of its peak), so the tip speed peaks shortly before impact, as
-the paper observes. After impact (t > T) the sheet lies flat and still.
+the paper observes. After impact (t > T) the sheet lies flat and still, unless it bounces.
+
+Bounce (``restitution`` e > 0): at impact the progress rate reverses to -e P'(1) / T and the
+sheet rises off the table, then falls back under a constant deceleration of the progress
+(chosen so that the first bounce lasts ``bounce_fraction`` T); each later bounce starts at e
+times the previous one's rate, until one lasts less than a thousandth of T. It is a
+restitution law on the progress, not contact mechanics: enough for a tip that strikes the
+table, leaves it and comes back, with its velocity in closed form throughout.
 
 Velocity. The tip is X(p) = b_- integral (cos, sin)((1 - p) theta_f) ds, so
 ``dX/dp = b_- integral theta_f (sin, -cos)((1 - p) theta_f) ds`` and V = dX/dp P'(t/T) / T:
@@ -60,6 +67,45 @@ class PrescribedUnfolding:
     l_eg_m: float
     C: float = 2.92
     g: float = G
+    restitution: float = 0.0
+    bounce_fraction: float = 0.15
+
+    def __post_init__(self):
+        if not 0.0 <= self.restitution < 1.0:
+            raise ValueError(f"restitution must be in [0, 1), got {self.restitution!r}")
+        if not self.bounce_fraction > 0.0:
+            raise ValueError(f"bounce_fraction must be > 0, got {self.bounce_fraction!r}")
+
+    def bounces(self) -> list[tuple[float, float]]:
+        """(start, end) times of the bounces after the first impact (s); [] without any."""
+        if self.restitution <= 0.0:
+            return []
+        T, out = self.duration, []
+        start, length = T, self.bounce_fraction * T
+        while length > 1e-3 * T:
+            out.append((start, start + length))
+            start, length = start + length, length * self.restitution
+        return out
+
+    def progress_at(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Progress p and its rate dp/dt (1/s) at times t (rest before release; flat, or
+        bouncing, after impact)."""
+        T = self.duration
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p, rate = progress(t / T), progress_rate(t / T) / T
+        # the bounce: p = 1 - r u + a u^2 / 2 on each (start, end), r the take-off rate
+        r = self.restitution * float(progress_rate(1.0)) / T
+        for i, (a, b) in enumerate(self.bounces()):
+            inside = (t > a) & (t < b)
+            if i:
+                r *= self.restitution
+            acc = 2.0 * r / (b - a)
+            u = t[inside] - a
+            p = np.where(inside, 0.0, p)
+            p[inside] = 1.0 - r * u + 0.5 * acc * u ** 2
+            rate = np.where(inside, 0.0, rate)
+            rate[inside] = -r + acc * u
+        return p, rate
 
     @cached_property
     def _fold(self):
@@ -98,7 +144,7 @@ class PrescribedUnfolding:
     def shape(self, t: float, n_points: int = 600) -> dict[str, np.ndarray]:
         """The free part at time t: s, x, y (m) at ``n_points`` equal arc-length steps."""
         th, b, grid = self._fold
-        p = float(progress(t / self.duration))
+        p = float(self.progress_at(t)[0][0])
         a = (1.0 - p) * th
         x, y = b * (grid.Q @ np.cos(a)), b * (grid.Q @ np.sin(a))
         s = np.linspace(0.0, 1.0, n_points)
@@ -112,10 +158,9 @@ class PrescribedUnfolding:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         pos = np.empty((t.size, 2))
         vel = np.empty((t.size, 2))
-        for i, ti in enumerate(t):
-            tau = ti / self.duration
-            p = float(progress(tau))
+        ps, rates = self.progress_at(t)
+        for i, (p, rate) in enumerate(zip(ps, rates)):
             a = (1.0 - p) * th
             pos[i] = self.l_eg_m * b * np.array([grid.w @ np.cos(a), grid.w @ np.sin(a)])
-            vel[i] = self._tip_derivative(p) * float(progress_rate(tau)) / self.duration
+            vel[i] = self._tip_derivative(float(p)) * float(rate)
         return pos, vel

@@ -51,10 +51,61 @@ def _local_candidate(image, table: Table, guess, d, radius: float, spread: float
     return (cand + np.array([box[0], box[1]], float), dd), box
 
 
+def _pixel_graph(ys, xs, shape):
+    """The 8-connected graph of a set of pixels, edges weighted by their length."""
+    m = xs.size
+    index = -np.ones(shape, np.int64)
+    index[ys, xs] = np.arange(m)
+    rows, cols, wts = [], [], []
+    H, W = shape
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        y2, x2 = ys + dy, xs + dx
+        inb = (y2 < H) & (x2 >= 0) & (x2 < W)
+        j = np.full(m, -1)
+        j[inb] = index[y2[inb], x2[inb]]
+        good = j >= 0
+        rows.append(np.flatnonzero(good))
+        cols.append(j[good])
+        wts.append(np.full(good.sum(), math.hypot(dy, dx)))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+    return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                      shape=(m, m)).tocsr()
+
+
+def _piece_beyond_edge(lab, stats, k: int, height, cut: float, margin: float, min_size: float):
+    """When the sheet from its foot runs out of the frame, the end may come back into it as
+    a piece of its own (the sheet's middle is out of the picture): the largest other piece
+    clear of the layer that enters from the frame's edge, and its point farthest along it
+    from that edge. None if there is none, or if its far end is at an edge too."""
+    H, W = lab.shape
+    border = np.zeros(lab.shape, bool)
+    border[:2, :], border[-2:, :], border[:, :2], border[:, -2:] = True, True, True, True
+    on_edge = np.unique(lab[border & (lab > 0)])
+    best, size = None, min_size
+    for q in on_edge:
+        if q == k or stats[q, cv2.CC_STAT_AREA] < size:
+            continue
+        best, size = int(q), stats[q, cv2.CC_STAT_AREA]
+    if best is None:
+        return None
+    ys, xs = np.nonzero(lab == best)
+    if height[ys, xs].min() <= cut:
+        return None                       # it reaches the layer: not a free end
+    graph = _pixel_graph(ys, xs, lab.shape)
+    src = np.flatnonzero(border[ys, xs])
+    dist = dijkstra(graph, indices=src, min_only=True)
+    dist[~np.isfinite(dist)] = -1
+    tip = int(np.argmax(dist))
+    if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
+        return None
+    return ys, xs, dist, tip
+
+
 def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     """The tip candidate from the whole frame: the free part's farthest point from its foot.
 
-    Returns ``(kind, xy, direction)`` with kind "air", "layer", "table" or "none".
+    Returns ``(kind, xy, direction)`` with kind "air", "layer", "table", "out" (the sheet
+    runs out of the frame, and no piece of it comes back in) or "none".
     """
     t, sg, _, _, _ = geometry(table)
     gray = to_gray_float(image)
@@ -91,23 +142,7 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     if score[k] < max(10.0, 3 * tb.thickness_px):
         return "none", None, None
     ys, xs = np.nonzero(lab == k)
-    m = xs.size
-    index = -np.ones(sig.shape, np.int64)
-    index[ys, xs] = np.arange(m)
-    rows, cols, wts = [], [], []
-    H, W = sig.shape
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        y2, x2 = ys + dy, xs + dx
-        inb = (y2 < H) & (x2 >= 0) & (x2 < W)
-        j = np.full(m, -1)
-        j[inb] = index[y2[inb], x2[inb]]
-        good = j >= 0
-        rows.append(np.flatnonzero(good))
-        cols.append(j[good])
-        wts.append(np.full(good.sum(), math.hypot(dy, dx)))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(m, m)).tocsr()
+    graph = _pixel_graph(ys, xs, sig.shape)
     hk = height[ys, xs]
     low = np.flatnonzero(hk <= hk.min() + 2.0)
     lift_small = (liftoff_col - o) / f
@@ -115,6 +150,17 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     dist = dijkstra(graph, indices=int(foot))
     dist[~np.isfinite(dist)] = -1
     tip = int(np.argmax(dist))
+    H, W = sig.shape
+    margin = geometry(tb)[4]
+    if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
+        # the sheet from the foot runs out of the frame: its end is out of the picture,
+        # unless it comes back in as a piece of its own
+        other = _piece_beyond_edge(lab, stats, k, height, cut, margin,
+                                   max(10.0, 3 * tb.thickness_px))
+        if other is None:
+            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None
+        ys, xs, dist, tip = other
+        hk = height[ys, xs]
     full = lambda q: f * np.asarray(q, float) + o          # noqa: E731
     cand = full([xs[tip], ys[tip]])
     last = dist > dist[tip] - max(3.0 * tb.thickness_px + 6.0, 8.0)
@@ -171,6 +217,16 @@ def _flat_candidate(image, table: Table, side: int, start_col: float | None):
     if end >= w - 3:
         return "out"
     return float(order[end])
+
+
+def _overlap_err(res: TipResult, clear: float) -> TipResult:
+    """An end lifted less than ``clear`` off the layer: its height is pulled towards the
+    layer, by up to a quarter of the missing clearance (measured: 0.45 px at 1.8 px of lift
+    with a 3.2 px clearance); the error across the table says so."""
+    floor = 0.25 * (clear - res.height_px)
+    ex, ey = res.err
+    return dataclasses.replace(res, err=(ex, float(math.hypot(ey, floor))),
+                               lateral_err=float(math.hypot(res.lateral_err, floor)))
 
 
 def _level_ok(res: TipResult, level, table: Table) -> bool:
@@ -239,16 +295,23 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
         res = refine_window(image, table, g, d, spread=spread, search="tracked")
         if on_table or table.height(g) < 1.0:
             # it lay on the table in the last frame (or its motion runs into the table now:
-            # it lands): it stays there unless it is clearly in the air (a bounce: a gap
-            # under its end), which the free fit must show
+            # it lands): it stays there unless the free fit finds its end off the layer (a
+            # bounce). Below ``clear`` the end's band and the layer's overlap and the free
+            # fit is pulled towards the layer (by up to 0.5 px, measured on a bouncing clip),
+            # but the flat model would put the end on the layer, off by the whole lift
             clear = 0.5 * table.thickness_px + 2.0 * table.blur_px + 1.0
-            if res.ok and res.search != "flat" and res.height_px >= clear and near(res):
+            lifted = res.ok and res.search != "flat" and res.height_px >= 1.0 and near(res)
+            if lifted and res.height_px >= clear:
                 return res
             fit, box = refine_flat(image, table, float(table.along(g)), fside, search="flat")
-            if fit.ok:
-                flat = finish(fit, box, table, search="flat")
-                if near(flat):
-                    return flat
+            flat = finish(fit, box, table, search="flat") if fit.ok else None
+            if lifted and (flat is None or abs(float(table.along(np.array(res.xy)))
+                                               - float(table.along(np.array(flat.xy))))
+                           < table.thickness_px + 2.0 * table.blur_px):
+                # the same end as along the table, a little off it
+                return _overlap_err(res, clear)
+            if flat is not None and near(flat):
+                return flat
         if res.ok and np.hypot(*(np.array(res.xy) - g)) < radius and _level_ok(res, level, table):
             return res
         if table.height(g) < geometry(table)[3] + table.thickness_px:
@@ -275,11 +338,11 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"{res.level:.3g}, not the sheet's {level:.3g}"))
         return res
     kind, cand, d = _full_candidate(image, table, liftoff_col, side)
+    if kind == "out":
+        return TipResult("tip_out_of_frame", f"the sheet runs out of the frame at "
+                         f"({cand[0]:.0f}, {cand[1]:.0f}); its end is not in the picture",
+                         search="full")
     if kind == "air":
-        if min(cand[0], cand[1], w - 1 - cand[0], h - 1 - cand[1]) < 2.5:
-            return TipResult("tip_out_of_frame", f"the sheet runs out of the frame at "
-                             f"({cand[0]:.0f}, {cand[1]:.0f}); its end is not in the picture",
-                             search="full")
         return refine_window(image, table, cand, d, spread=spread, search="full")
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "

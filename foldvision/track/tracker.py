@@ -44,6 +44,7 @@ class TipTracker:
         self._last_index = None
         self._on_table = False
         self._resting = None       # (where the end rests on the layer, direction, frames since)
+        self._out = 0              # consecutive frames with the tip out of the frame
 
     @property
     def level(self) -> float | None:
@@ -120,6 +121,11 @@ class TipTracker:
                         f"track lost ({why}); full-frame search: {full.message}"))
                 self._hist.clear()
                 self._miss.clear()
+        if res.ok and self._out and res.status == "ok":
+            res = dataclasses.replace(res, status="reacquired", message=(
+                f"back in the frame after {self._out} frame(s) out of it; found by a "
+                f"{'full-frame search' if res.search == 'full' else 'search near its exit'}"))
+        self._out = self._out + 1 if res.status == "tip_out_of_frame" else 0
         self._on_table = res.ok and res.search == "flat"
         if res.status == "tip_on_layer" and res.search == "full" and "rests_at" in res.extras:
             self._resting = (np.array(res.extras["rests_at"]), np.array(res.extras["direction"]),
