@@ -402,6 +402,28 @@ def _peak_of(t, speed, flight, m: int, drop: float = PEAK_BAND, where=None):
     return float(t[k]), float(speed[k]), k
 
 
+def _asymmetry_shift(t, speed, flight, m: int, t_star: float, drop: float = PEAK_BAND) -> float:
+    """How far the largest value of a cubic through the same band lies from the quadratic's
+    vertex (s): the size of what the quadratic's symmetry can get wrong about a skewed peak
+    (0 when a cubic cannot be fitted or has no maximum in the band)."""
+    s = np.where(flight & np.isfinite(speed), speed, -np.inf)
+    k = int(np.argmax(s))
+    if not np.isfinite(s[k]) or not np.isfinite(t_star):
+        return 0.0
+    floor = s[k] * (1.0 - drop)
+    lo = hi = k
+    while lo > 0 and np.isfinite(s[lo - 1]) and (s[lo - 1] >= floor or k - lo < m):
+        lo -= 1
+    while hi < t.size - 1 and np.isfinite(s[hi + 1]) and (s[hi + 1] >= floor or hi - k < m):
+        hi += 1
+    if hi - lo < 4:
+        return 0.0
+    tt = t[lo:hi + 1] - t[k]
+    c = np.polyfit(tt, speed[lo:hi + 1], 3)
+    u = np.linspace(tt[0], tt[-1], 801)
+    return float(t[k] + u[int(np.argmax(np.polyval(c, u)))] - t_star)
+
+
 def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.95) -> Peak:
     """v* and t* of a :func:`tip_velocity` result, with bootstrap intervals.
 
@@ -446,6 +468,15 @@ def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.9
         ts[b], vs[b], _ = _peak_of(vel.t, np.hypot(vx, vy), flight, m, where=where)
     q = [50 * (1 - level), 50 * (1 + level)]
     good = np.isfinite(vs)
+    # the bootstrap gives the spread of the estimates, not their bias: each interval is
+    # stretched towards where the known biases say the truth lies (v*: the smoothing's
+    # leading bias, estimated from local quartics; t*: the quadratic's blindness to a
+    # skewed peak, gauged by a cubic through the same band)
+    shift_t = _asymmetry_shift(vel.t, vel.speed, flight, m, t_star)
+
+    def stretch(ci, by):
+        lo, hi = ci
+        return (float(min(lo, lo + by)), float(max(hi, hi + by))) if np.isfinite(by) else ci
     if good.sum() < 10:
         return Peak(True, "no_interval", "too few segments to bootstrap; no interval",
                     v_star=v_star, t_star=t_star, index=k, bias_estimate=bias, level=level,
@@ -454,7 +485,7 @@ def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.9
                             f"speeds within {PEAK_BAND:.0%} of it; {n_boot} residual-bootstrap "
                             f"replicates",
                 v_star=v_star, v_star_err=float(np.std(vs[good], ddof=1)),
-                v_star_ci=tuple(float(v) for v in np.percentile(vs[good], q)),
+                v_star_ci=stretch(np.percentile(vs[good], q), -bias),
                 t_star=t_star, t_star_err=float(np.std(ts[good], ddof=1)),
-                t_star_ci=tuple(float(v) for v in np.percentile(ts[good], q)), index=k,
+                t_star_ci=stretch(np.percentile(ts[good], q), shift_t), index=k,
                 bias_estimate=bias, level=level, n_boot=n_boot, method=vel.method)

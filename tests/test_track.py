@@ -313,3 +313,25 @@ def test_regular_clock_takes_out_stamp_jitter_and_keeps_drops_and_uneven_clocks(
     t = true.copy()
     t[5] = np.nan
     assert np.isnan(regular_clock(t).times[5])
+
+
+def test_the_intervals_reach_the_truth_when_the_smoothing_biases_the_estimate():
+    # exact positions, a wide window imposed: the estimates are off by the smoothing's and
+    # the quadratic's biases alone, which a bootstrap of residuals cannot see
+    from foldvision.synth.motion import PrescribedUnfolding
+
+    m = PrescribedUnfolding(0.008)
+    fps = 500.0
+    t = np.arange(int(m.duration * fps)) / fps
+    pos, _ = m.tip(t)
+    rng = np.random.default_rng(2)
+    x, y = pos[:, 0] + rng.normal(0, 1e-7, t.size), pos[:, 1] + rng.normal(0, 1e-7, t.size)
+    pk = peak_speed(tip_velocity(t, x, y, window=6, outlier_sigma=None), n_boot=100)
+    bias = pk.v_star - m.peak_speed
+    assert bias < -0.02 * m.peak_speed                 # biased low by 3%: the premise
+    assert pk.v_star_ci[0] <= pk.v_star < pk.v_star_ci[1]
+    # the interval reaches up to the truth but for the bias's higher orders (the estimate
+    # is its leading term: 93% of it here)
+    assert m.peak_speed - pk.v_star_ci[1] < 0.1 * abs(bias)
+    assert pk.v_star_ci[1] - pk.v_star_ci[0] < 1.5 * abs(bias)
+    assert pk.t_star_ci[0] <= pk.t_star <= pk.t_star_ci[1]

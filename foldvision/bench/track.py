@@ -306,6 +306,63 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
             "t_star_err_frames": (pk["t_star_s"] - t_star) * fps}
 
 
+def fd_comparison(acc: pd.DataFrame) -> pd.DataFrame:
+    """The smoothing differentiator against the plain central finite difference, per clip:
+    the speed's RMS error over the frames in flight (% of v*), the error of v* (%) and of
+    its time (frames), and how many times smaller the smoothing's speed error is."""
+    out = pd.DataFrame({
+        "clip": acc["clip"], "tip_rms_px": acc["tip_rms_px"],
+        "speed_rms_pct_smooth": acc["speed_rms_pct"], "speed_rms_pct_fd": acc["fd_speed_rms_pct"],
+        "v_star_err_pct_smooth": acc["peak_err_pct"], "v_star_err_pct_fd": acc["fd_peak_err_pct"],
+        "t_star_err_frames_smooth": acc["peak_time_err_frames"],
+        "t_star_err_frames_fd": acc["fd_peak_time_err_frames"]})
+    out["speed_rms_ratio_fd_over_smooth"] = out.speed_rms_pct_fd / out.speed_rms_pct_smooth
+    return out
+
+
+def fd_noise_sweep(noises_px=(0.02, 0.05, 0.1, 0.2, 0.5), *, l_eg_mm: float = 22.0,
+                   fps: float = 1397.0, mm_per_px: float = 0.268, seeds: int = 20,
+                   clip_frames: int | None = None) -> pd.DataFrame:
+    """Both differentiators on the exact tip positions of a whole unfolding (release to
+    impact; or the flight within the last ``clip_frames`` frames of a clip ending 10 frames
+    after impact, as the shipped clips) with white noise of each size added (px, each
+    coordinate): speed RMS in flight (% of v*), v* error (%) and t* error (frames), as RMS
+    over ``seeds`` noise draws."""
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    t = np.arange(int(motion.duration * fps)) / fps
+    if clip_frames:
+        t = clip_times(motion, fps, clip_frames)
+        t = t[t < motion.duration]
+    pos, vel = motion.tip(t)
+    v_true = np.hypot(*vel.T) * 1e3
+    v_star, t_star = motion.peak_speed * 1e3, motion.peak_time
+    rows = []
+    for sigma in noises_px:
+        acc = {k: [] for k in ("s_rms", "f_rms", "s_pk", "f_pk", "s_t", "f_t")}
+        for seed in range(seeds):
+            rng = np.random.default_rng(seed)
+            x = pos[:, 0] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+            y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+            sm, fd = tip_velocity(t, x, y), finite_difference(t, x, y)
+            inner = slice(1, -1)
+            acc["s_rms"].append(np.sqrt(np.nanmean((sm.speed - v_true)[inner] ** 2)))
+            acc["f_rms"].append(np.sqrt(np.nanmean((fd.speed - v_true)[inner] ** 2)))
+            pk = peak_speed(sm, n_boot=0)
+            acc["s_pk"].append(pk.v_star - v_star)
+            acc["s_t"].append(pk.t_star - t_star)
+            k = int(np.nanargmax(fd.speed[inner])) + 1
+            acc["f_pk"].append(fd.speed[k] - v_star)
+            acc["f_t"].append(t[k] - t_star)
+        rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in acc.items()}
+        rows.append({"noise_px": sigma, "speed_rms_pct_smooth": 100 * rms["s_rms"] / v_star,
+                     "speed_rms_pct_fd": 100 * rms["f_rms"] / v_star,
+                     "v_star_err_pct_smooth": 100 * rms["s_pk"] / v_star,
+                     "v_star_err_pct_fd": 100 * rms["f_pk"] / v_star,
+                     "t_star_err_frames_smooth": rms["s_t"] * fps,
+                     "t_star_err_frames_fd": rms["f_t"] * fps})
+    return pd.DataFrame(rows)
+
+
 def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
     """``foldvision bench track``: the accuracy table (bench_track_accuracy.csv) and the
     throughput (bench_track_throughput.json) into ``out_dir``, where the rendered clips are
@@ -316,6 +373,22 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
     acc.to_csv(out / "bench_track_accuracy.csv", index=False)
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(acc.drop(columns=["peak_ci_pct"]).to_string(float_format=lambda v: f"{v:.3f}"))
+        fd = fd_comparison(acc)
+        fd.to_csv(out / "bench_track_fd.csv", index=False)
+        print("\nsmoothing differentiator (local quadratics, window from the data) against a "
+              "plain central finite difference,\non the same tracked positions: speed RMS in "
+              "flight and v* in % of the true v*, t* in frames")
+        print(fd.to_string(float_format=lambda v: f"{v:.3f}"))
+        sweep = fd_noise_sweep()
+        sweep.to_csv(out / "bench_track_fd_noise.csv", index=False)
+        print("\nthe same on exact positions of a whole unfolding (l_eg 22 mm, 1397 fps, "
+              "0.268 mm/px) with white noise added: RMS over 20 draws")
+        print(sweep.to_string(float_format=lambda v: f"{v:.3f}"))
+        late = fd_noise_sweep(clip_frames=70)
+        late.to_csv(out / "bench_track_fd_noise_70frames.csv", index=False)
+        print("\n... and on the flight within a 70-frame clip ending 10 frames after impact "
+              "(the shipped clips' layout: the peak 9 frames from the first)")
+        print(late.to_string(float_format=lambda v: f"{v:.3f}"))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)

@@ -64,7 +64,7 @@ def regular_clock(t, *, nominal_fps: float | None = None,
     >>> rng = np.random.default_rng(0)
     >>> k = np.r_[0:10, 11:20]                      # frame 10 was dropped
     >>> fit = regular_clock(0.5 + k / 1000.0 + rng.normal(0, 2e-6, k.size), nominal_fps=1000)
-    >>> fit.status, list(fit.steps[9:11]), bool(abs(fit.period_s - 1e-3) < 1e-6)
+    >>> fit.status, [int(k) for k in fit.steps[9:11]], bool(abs(fit.period_s - 1e-3) < 1e-6)
     ('regular', [9, 11], True)
     """
     t = np.asarray(t, float)

@@ -305,10 +305,14 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 return res
             fit, box = refine_flat(image, table, float(table.along(g)), fside, search="flat")
             flat = finish(fit, box, table, search="flat") if fit.ok else None
-            if lifted and (flat is None or abs(float(table.along(np.array(res.xy)))
-                                               - float(table.along(np.array(flat.xy))))
-                           < table.thickness_px + 2.0 * table.blur_px):
-                # the same end as along the table, a little off it
+            # taking off from the table (not landing on it: a frame that holds the last of
+            # the fall and the rest would read as lifted), and the same end as the one
+            # along the table, within a pixel and half the blur (a sheet lying on the
+            # table's edge can fool the free fit into a lift of a pixel: its end is then
+            # found 2 px away, measured on a 1 px line)
+            if on_table and lifted and (flat is None or abs(
+                    float(table.along(np.array(res.xy)))
+                    - float(table.along(np.array(flat.xy)))) < 1.0 + 0.5 * table.blur_px):
                 return _overlap_err(res, clear)
             if flat is not None and near(flat):
                 return flat
