@@ -78,6 +78,7 @@ class Velocity:
     weights: tuple = ()            # (positions, windows, slope weights, value weights)
     centred: np.ndarray = field(default_factory=lambda: np.empty(0, bool))  # full windows
     outliers: np.ndarray = field(default_factory=lambda: np.empty(0, bool))  # left out
+    rel_err: np.ndarray = field(default_factory=lambda: np.empty(0))  # error / typical, >= 1
 
     @property
     def speed(self) -> np.ndarray:
@@ -149,9 +150,11 @@ def windows(first: int, n: int, m: int) -> np.ndarray:
     return first + start[:, None] + np.arange(k)[None, :]
 
 
-def local_poly(t: np.ndarray, win: np.ndarray, centres: np.ndarray, order: int = 2):
+def local_poly(t: np.ndarray, win: np.ndarray, centres: np.ndarray, order: int = 2,
+               w: np.ndarray | None = None):
     """Least-squares weights of local polynomials in time, shape (n, order + 1, k):
-    ``W[i, q] @ x[win[i]]`` is the q-th Taylor coefficient about ``t[centres[i]]``.
+    ``W[i, q] @ x[win[i]]`` is the q-th Taylor coefficient about ``t[centres[i]]``;
+    ``w`` (shape of ``win``) weights each position of each fit (1 / its variance).
 
     >>> t = np.array([0.0, 0.9, 2.1, 3.0, 4.2]); win = np.arange(5)[None, :].repeat(5, 0)
     >>> W = local_poly(t, win, np.arange(5))
@@ -162,8 +165,9 @@ def local_poly(t: np.ndarray, win: np.ndarray, centres: np.ndarray, order: int =
     h = np.maximum(np.abs(dt).max(axis=1), 1e-300)        # scaled for conditioning
     p = order + 1
     V = (dt / h[:, None])[..., None] ** np.arange(p)[None, None, :]
-    A = np.einsum("nkp,nkq->npq", V, V)
-    W = np.linalg.solve(A, np.transpose(V, (0, 2, 1)))
+    Vw = V if w is None else V * w[..., None]
+    A = np.einsum("nkp,nkq->npq", Vw, V)
+    W = np.linalg.solve(A, np.transpose(Vw, (0, 2, 1)))
     return W / (h[:, None, None] ** np.arange(p)[None, :, None])
 
 
@@ -181,9 +185,10 @@ def _valid_positions(x, a: int, b: int) -> np.ndarray:
     return a + np.flatnonzero(np.isfinite(x[a:b]))
 
 
-def _fit(t, x, y, segs, m: int, order: int = 2):
+def _fit(t, x, y, segs, m: int, order: int = 2, rel=None):
     """Slopes and fitted values of local polynomials of half-width ``m`` in each segment,
-    each slope's sum of squared weights and its bias per unit third derivative."""
+    each slope's sum of squared weights (times each position's relative variance ``rel``
+    squared) and its bias per unit third derivative."""
     n = t.size
     out = {k: np.full(n, NAN) for k in ("vx", "vy", "xs", "ys", "l2", "b3")}
     out["centred"] = np.zeros(n, bool)
@@ -194,13 +199,14 @@ def _fit(t, x, y, segs, m: int, order: int = 2):
             continue
         out["centred"][pos[m:pos.size - m]] = True
         win = pos[windows(0, pos.size, m)]
-        W = local_poly(t, win, pos, order)
+        r = np.ones(win.shape) if rel is None else rel[win]
+        W = local_poly(t, win, pos, order, w=None if rel is None else 1.0 / r ** 2)
         L0, L1 = W[:, 0, :], W[:, 1, :]
         out["vx"][pos] = np.einsum("nk,nk->n", L1, x[win])
         out["vy"][pos] = np.einsum("nk,nk->n", L1, y[win])
         out["xs"][pos] = np.einsum("nk,nk->n", L0, x[win])
         out["ys"][pos] = np.einsum("nk,nk->n", L0, y[win])
-        out["l2"][pos] = np.sum(L1 ** 2, axis=1)
+        out["l2"][pos] = np.sum((L1 * r) ** 2, axis=1)
         out["b3"][pos] = np.einsum("nk,nk->n", L1, (t[win] - t[pos][:, None]) ** 3) / 6.0
         weights.append((pos, win, L1, L0))
     return out, weights
@@ -224,7 +230,7 @@ def _pilot(segs) -> int:
 
 
 def choose_window(t, x, y, segs, sx: float, sy: float, *, flight=None,
-                  max_half: int = MAX_HALF_WINDOW) -> tuple[int, dict]:
+                  max_half: int = MAX_HALF_WINDOW, rel=None) -> tuple[int, dict]:
     """The half-width m that minimises the estimated mean squared error of the velocity
     (variance from the noise plus the squared leading bias) over the frames in ``flight``;
     also returns that cost for every m tried."""
@@ -235,7 +241,7 @@ def choose_window(t, x, y, segs, sx: float, sy: float, *, flight=None,
     flight = np.ones(t.size, bool) if flight is None else np.asarray(flight, bool)
     best, costs = 2, {}
     for m in range(2, top + 1):
-        f, _ = _fit(t, x, y, segs, m)
+        f, _ = _fit(t, x, y, segs, m, rel=rel)
         use = flight & np.isfinite(f["l2"]) & np.isfinite(d3x) & np.isfinite(d3y)
         if not use.any():
             continue
@@ -249,15 +255,18 @@ def choose_window(t, x, y, segs, sx: float, sy: float, *, flight=None,
 
 # ------------------------------------------------------------------------------ the verbs
 
-def _leave_one_out(x, y, f, weights, sx: float, sy: float) -> np.ndarray:
+def _leave_one_out(x, y, f, weights, sx: float, sy: float, rel=None) -> np.ndarray:
     """Each position's distance from the motion fitted through its neighbours, in sigmas:
     the studentized residual r / sqrt(1 - h) of the local fit (h its leverage; the residual
     of a point left out, r / (1 - h), has variance sigma^2 / (1 - h)). The sigma of each
-    coordinate is the larger of the given one and the residuals' own robust scale."""
+    coordinate is the larger of the given one and the residuals' own robust scale; each
+    position's sigma is that times its relative error ``rel``."""
     rx, ry = np.full(x.size, NAN), np.full(x.size, NAN)
     for pos, win, _, L0 in weights:
         h = L0[win == pos[:, None]]
         k = 1.0 / np.sqrt(np.clip(1.0 - h, 1e-3, None))
+        if rel is not None:
+            k = k / rel[pos]
         rx[pos] = (x[pos] - f["xs"][pos]) * k
         ry[pos] = (y[pos] - f["ys"][pos]) * k
     with np.errstate(all="ignore"):
@@ -268,7 +277,8 @@ def _leave_one_out(x, y, f, weights, sx: float, sy: float) -> np.ndarray:
 
 def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None,
                  noise: tuple[float, float] | None = None, max_gap: int = 3,
-                 outlier_sigma: float | None = 6.0, noise_floor: float = 0.0) -> Velocity:
+                 outlier_sigma: float | None = 6.0, noise_floor: float = 0.0,
+                 err=None) -> Velocity:
     """Velocity of the tip from its positions: local quadratics on real times, the window
     chosen from the data (module docstring).
 
@@ -291,6 +301,11 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
         from the motion fitted through its neighbours is left out and the fit redone: one
         frame where a fibre or a speck fooled the tracker must not spike the speed. The
         positions left out are ``Velocity.outliers``. None keeps every position.
+    err : array, optional
+        Each position's own one-sigma error (the tracker's), same unit. Frames that claim a
+        larger error than the median one weigh less in every fit (1 / variance) and count
+        for more in the velocity's error; none weighs more than a typical frame (the noise
+        the data show is the floor). None weighs all alike.
 
     Examples
     --------
@@ -316,6 +331,12 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
             ok[i] = False
     x[~ok], y[~ok] = NAN, NAN
     contact = np.zeros(t.size, bool) if contact is None else (np.asarray(contact, bool) & ok)
+    rel = None
+    if err is not None:
+        e = np.asarray(err, float)
+        typical = np.nanmedian(e[ok]) if np.isfinite(e[ok]).any() else NAN
+        if np.isfinite(typical) and typical > 0:
+            rel = np.where(np.isfinite(e), np.maximum(e / typical, 1.0), 1.0)
     segs = segments(t, ok, contact, max_gap=max_gap)
     flying = [(a, b) for a, b in segs if not contact[a]] or segs
     if noise is None:
@@ -324,13 +345,13 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
     else:
         sx, sy = map(float, noise)
     m = int(window) if window is not None else \
-        choose_window(t, x, y, segs, sx, sy, flight=ok & ~contact)[0]
-    f, weights = _fit(t, x, y, segs, m)
+        choose_window(t, x, y, segs, sx, sy, flight=ok & ~contact, rel=rel)[0]
+    f, weights = _fit(t, x, y, segs, m, rel=rel)
     out = np.zeros(t.size, bool)
     if outlier_sigma:
         fx, fy = max(sx, noise_floor, 1e-300), max(sy, noise_floor, 1e-300)
         for _ in range(3):
-            z = _leave_one_out(x, y, f, weights, fx, fy)
+            z = _leave_one_out(x, y, f, weights, fx, fy, rel)
             bad = np.isfinite(z) & (z > outlier_sigma)
             if not bad.any():
                 break
@@ -341,7 +362,7 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
             ok &= ~worst
             contact &= ok
             segs = segments(t, ok, contact, max_gap=max_gap)
-            f, weights = _fit(t, x, y, segs, m)
+            f, weights = _fit(t, x, y, segs, m, rel=rel)
     bx = _third_derivative(t, x, segs, _pilot(segs)) * f["b3"]
     by = _third_derivative(t, y, segs, _pilot(segs)) * f["b3"]
     return Velocity(t=t, x=x, y=y, vx=f["vx"], vy=f["vy"], vx_err=sx * np.sqrt(f["l2"]),
@@ -350,7 +371,7 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
                     method=f"local quadratic in time (Savitzky-Golay on real times), "
                            f"{2 * m + 1} frames, window of least estimated error",
                     bias_x=bx, bias_y=by, weights=tuple(weights), centred=f["centred"],
-                    outliers=out)
+                    outliers=out, rel_err=np.ones(t.size) if rel is None else rel)
 
 
 def finite_difference(t, x, y, *, valid=None) -> Velocity:
@@ -449,20 +470,21 @@ def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.9
         # hat-matrix diagonal: how much of each residual the fit itself absorbed
         h = L0[win == pos[:, None]]
         inflate = 1.0 / np.sqrt(np.clip(1.0 - h, 1e-3, None))
-        pieces.append((pos, win, L1, (vel.x[pos] - vel.x_fit[pos]) * inflate,
-                       (vel.y[pos] - vel.y_fit[pos]) * inflate))
+        # residuals in units of each frame's own error, resampled, put back at that scale
+        r = vel.rel_err[pos] if vel.rel_err.size else np.ones(pos.size)
+        pieces.append((pos, win, L1, (vel.x[pos] - vel.x_fit[pos]) * inflate / r,
+                       (vel.y[pos] - vel.y_fit[pos]) * inflate / r, r))
     vs, ts = np.full(n_boot, NAN), np.full(n_boot, NAN)
     x0 = np.where(np.isfinite(vel.x_fit), vel.x_fit, 0.0)
     y0 = np.where(np.isfinite(vel.y_fit), vel.y_fit, 0.0)
     for b in range(n_boot if pieces else 0):
         xb, yb = x0.copy(), y0.copy()
         vx, vy = np.full(x0.size, NAN), np.full(x0.size, NAN)
-        for pos, win, L1, rx, ry in pieces:
+        for pos, win, L1, rx, ry, r in pieces:
             j = rng.integers(0, pos.size, pos.size)
-            rx_b, ry_b = rx[j] - rx.mean(), ry[j] - ry.mean()
-            xb[pos] += rx_b
-            yb[pos] += ry_b
-        for pos, win, L1, _, _ in pieces:
+            xb[pos] += (rx[j] - rx.mean()) * r
+            yb[pos] += (ry[j] - ry.mean()) * r
+        for pos, win, L1, *_ in pieces:
             vx[pos] = np.einsum("nk,nk->n", L1, xb[win])
             vy[pos] = np.einsum("nk,nk->n", L1, yb[win])
         ts[b], vs[b], _ = _peak_of(vel.t, np.hypot(vx, vy), flight, m, where=where)

@@ -249,6 +249,10 @@ def test_jittery_timestamps_and_a_dropped_frame(scene_copy, tmp_path):
     assert timing["dropped_frames"] == 1 and list(timing["gaps_after"]) == [16]
     assert "dropped" in timing["message"] and timing["max_jitter_s"] < 2e-5
     t = res.measurements
+    # the frame after the gap says so, and stays measured
+    assert t.status[17] in MEASURED and "1 frame(s) dropped before this one" in t.message[17]
+    assert not any("dropped" in str(m) for m in t.message.drop(17))
+    assert res.summary["results"]["speed"]["clock"]["status"] == "regular"
     assert len(t) == N - 1
     np.testing.assert_allclose(t.t_s, stamps.t_s, rtol=0, atol=1e-9)
     truth = pd.read_csv(scene_copy / "truth.csv").query("file != @drop").reset_index(drop=True)
@@ -335,3 +339,32 @@ def test_the_intervals_reach_the_truth_when_the_smoothing_biases_the_estimate():
     assert m.peak_speed - pk.v_star_ci[1] < 0.1 * abs(bias)
     assert pk.v_star_ci[1] - pk.v_star_ci[0] < 1.5 * abs(bias)
     assert pk.t_star_ci[0] <= pk.t_star <= pk.t_star_ci[1]
+
+
+def test_frames_that_claim_a_larger_error_weigh_less():
+    # a speck on the end moves a few frames by 1 px, and the tracker says those frames are
+    # uncertain (its fit's error): weighted by it, the speed does not follow them
+    rng = np.random.default_rng(5)
+    t = np.arange(80) / 1000.0
+    x, y = 3e4 * t ** 2, 500.0 * t
+    err = np.full(t.size, 0.03)
+    bad = np.array([20, 21, 40, 57])
+    err[bad] = 0.8
+    xm = x + rng.normal(0, 0.03, t.size)
+    ym = y + rng.normal(0, 0.03, t.size)
+    xm[bad] += 1.0 * rng.choice([-1, 1], bad.size)
+    ym[bad] -= 0.7
+    vx_true = 6e4 * t
+    plain = tip_velocity(t, xm, ym, outlier_sigma=None)
+    weighted = tip_velocity(t, xm, ym, outlier_sigma=None, err=err)
+    e_plain = np.sqrt(np.nanmean((plain.vx - vx_true) ** 2 + (plain.vy - 500.0) ** 2))
+    e_w = np.sqrt(np.nanmean((weighted.vx - vx_true) ** 2 + (weighted.vy - 500.0) ** 2))
+    assert e_w < e_plain / 3
+    # the claimed velocity errors stay the size of the errors made
+    pull = ((weighted.vx - vx_true) / weighted.vx_err)[5:-5]
+    assert 0.5 < np.sqrt(np.nanmean(pull ** 2)) < 2.0
+    # claimed errors below the typical one do not make a frame weigh more
+    err2 = err.copy()
+    err2[30] = 1e-6
+    again = tip_velocity(t, xm, ym, outlier_sigma=None, err=err2)
+    np.testing.assert_allclose(again.vx, weighted.vx)

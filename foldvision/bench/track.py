@@ -140,7 +140,8 @@ def accuracy(folder: Path) -> dict:
     t = regular_clock(df.t_s.to_numpy(float), nominal_fps=scene.camera.fps).times
     x, y = df.x_px.to_numpy(float) * mpp, -df.y_px.to_numpy(float) * mpp
     vel = tip_velocity(t, x, y, valid=ok, contact=(df.search == "flat").to_numpy() & ok,
-                       noise_floor=0.05 * mpp)
+                       noise_floor=0.05 * mpp,
+                       err=np.hypot(df.x_err_px, df.y_err_px).to_numpy() * mpp / np.sqrt(2))
     pk = peak_speed(vel, rng=np.random.default_rng(0))
     fd = finite_difference(t, x, y, valid=ok)
     v_true = truth.tip_speed_m_s.to_numpy() * 1e3       # mm/s

@@ -329,9 +329,19 @@ def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0,
             measured[i] = False
         else:
             last, last_frame = t[i], int(table["frame"].iloc[i])
+    if clock.success:
+        # a frame after a gap in the regular clock says how many frames the camera dropped
+        stamped = np.flatnonzero(np.isfinite(t))
+        for i, gap in zip(stamped[1:], np.diff(clock.steps)):
+            if gap > 1:
+                note = f"{gap - 1} frame(s) dropped before this one (the clock skips {gap} intervals)"
+                message.iloc[i] = f"{message.iloc[i]}; {note}" if message.iloc[i] else note
     contact = measured & (table["tip_search"] == "flat").to_numpy()
+    # the tracker's own error per frame weighs its position (a speck on the end: larger)
+    err = np.hypot(table["tip_x_err_mm"].to_numpy(float),
+                   table["tip_y_err_mm"].to_numpy(float)) / math.sqrt(2.0)
     vel = tip_velocity(t, table["tip_x_mm"].to_numpy(float), table["tip_y_mm"].to_numpy(float),
-                       valid=measured, contact=contact, noise_floor=noise_floor_mm)
+                       valid=measured, contact=contact, noise_floor=noise_floor_mm, err=err)
     for i in np.flatnonzero(vel.outliers):
         status.iloc[i] = "outlier"
         message.iloc[i] = (f"{table['file'].iloc[i]}: its tip lies more than 6 sigma off the "

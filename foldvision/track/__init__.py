@@ -22,6 +22,12 @@ resting on the lower layer (before release) cannot be told from the layer and is
 (``search = "flat"``), its height being that of the lower layer's centreline; a sheet that
 runs out of the frame has ``tip_out_of_frame``.
 
+A bouncing tip: once on the table, the end is kept on it unless the free fit finds it lifted
+by a pixel or more at the same place along the table (then it is measured in the air, with a
+larger error while its band still overlaps the layer's). A sheet running out of the frame's
+edge is ``tip_out_of_frame``, unless a piece of it comes back into the frame (its far end is
+then the tip); the first frame measured after frames out of the frame is ``reacquired``.
+
 Statuses: ``ok`` and ``reacquired`` carry a measurement (:data:`MEASURED`); ``tip_on_layer``,
 ``tip_out_of_frame``, ``no_sheet``, ``duplicate_frame`` (pixels identical to the previous
 frame: a camera that repeats frames) and the readers' own (``truncated``, ...) do not.
@@ -29,7 +35,8 @@ frame: a camera that repeats frames) and the readers' own (``truncated``, ...) d
 Modules: :mod:`.result` (what a frame gives), :mod:`.profile` (the end's intensity model and
 its fit), :mod:`.window` (the fit on a window, in the air or on the table), :mod:`.search`
 (:func:`locate_tip`), :mod:`.layer` (the clip's lower layer and lift-off), :mod:`.tracker`
-(:class:`TipTracker`, :func:`track_tip`).
+(:class:`TipTracker`, :func:`track_tip`), :mod:`.clock` (the regular clock behind per-frame
+timestamps, which the velocity is computed on).
 """
 from .layer import default_liftoff, estimate_liftoff, find_unfold_table, free_side
 from .result import ERR_FLOOR_PX, LEVEL_FACTOR, MEASURED, TipResult
