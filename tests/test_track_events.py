@@ -3,7 +3,7 @@ the table and bounces, it leaves the frame and comes back, the camera repeats or
 and its timestamps disagree with the rate it was set to. Each frame's status says what
 happened.
 
-Two clips (module fixtures, ~4 s each to render): the prescribed unfolding with a restitution
+Two clips (module fixtures, 1-2 s each to render): the prescribed unfolding with a restitution
 of 0.5 at 700 fps, from 10 frames before the first impact through a 17-frame bounce (11.6 px
 high), a second bounce of 9 frames (2.9 px) and the sheet coming to rest; and a whole
 unfolding from release at 250 fps.
@@ -34,7 +34,8 @@ def clip(tmp_path_factory):
     out = tmp_path_factory.mktemp("bounce") / "clip"
     times = MOTION.duration + (np.arange(N) - 10) / FPS
     return make_clip(out, l_eg_mm=L_EG_MM, fps=FPS, n_frames=N, thickness_mm=0.5,
-                     imaging=IMAGING, seed=7, times=times, motion=MOTION, jitter_s=1e-6)
+                     imaging=IMAGING, seed=7, times=times, motion=MOTION, jitter_s=1e-6,
+                     n_sub=6)          # 2.6 px of smear at impact: 0.4 px sub-steps
 
 
 @pytest.fixture
@@ -128,7 +129,8 @@ def from_release(tmp_path_factory):
     n = int(motion.duration * fps) + 6
     imaging = dataclasses.replace(IMAGING, exposure=0.15)
     return make_clip(out, l_eg_mm=L_EG_MM, fps=fps, n_frames=n, thickness_mm=0.5,
-                     imaging=imaging, seed=9, times=(np.arange(n) - 3) / fps, motion=motion)
+                     imaging=imaging, seed=9, times=(np.arange(n) - 3) / fps, motion=motion,
+                     n_sub=4)          # 2.5 px of smear: 0.6 px sub-steps
 
 
 def test_a_tip_that_leaves_the_frame_and_comes_back(from_release):

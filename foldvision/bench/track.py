@@ -66,17 +66,18 @@ def _render_one(args):
 def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: float,
               imaging: Imaging, seed: int = 0, jitter_s: float = 0.0,
               times=None, ext: str = "png", jobs: int = 1,
-              motion: PrescribedUnfolding | None = None) -> Path:
+              motion: PrescribedUnfolding | None = None, n_sub: int = 12) -> Path:
     """A synthetic unfolding scene like :func:`~foldvision.synth.scenes.unfold_scene`.
 
-    ``motion`` replaces ``PrescribedUnfolding(l_eg_mm)`` (a bouncing one, say); ``times``
+    ``motion`` replaces ``PrescribedUnfolding(l_eg_mm)`` (a bouncing one, say); ``n_sub`` is
+    the sub-exposures averaged per frame (fewer will do for a short smear); ``times``
     overrides the frame times
     (s, mid-exposure); ``jobs`` renders (and encodes) in that many processes, each frame
     with its own seed, so the clip does not depend on ``jobs``. The folder appears whole.
     """
     out = Path(out)
     motion = PrescribedUnfolding(l_eg_mm * 1e-3) if motion is None else motion
-    frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+    frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm, n_sub=n_sub)
     times = clip_times(motion, fps, n_frames) if times is None else np.asarray(times, float)
     rng = np.random.default_rng(seed)
     stamps = times + (rng.normal(0.0, jitter_s, times.size) if jitter_s > 0 else 0.0)
