@@ -365,6 +365,33 @@ def fd_noise_sweep(noises_px=(0.02, 0.05, 0.1, 0.2, 0.5), *, l_eg_mm: float = 22
     return pd.DataFrame(rows)
 
 
+def interval_coverage(noises_px=(0.03, 0.1), *, seeds: int = 40, n_boot: int = 200,
+                      l_eg_mm: float = 22.0, fps: float = 1397.0,
+                      mm_per_px: float = 0.268) -> pd.DataFrame:
+    """How often the 95% intervals of v* and t* hold the truth: exact positions of the
+    flight with white noise added, the whole unfolding and the 70-frame layout."""
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    rows = []
+    for layout in ("whole", "70 frames"):
+        t = np.arange(int(motion.duration * fps)) / fps if layout == "whole" else \
+            clip_times(motion, fps, 70)
+        t = t[t < motion.duration]
+        pos, _ = motion.tip(t)
+        for sigma in noises_px:
+            hit_v = hit_t = 0
+            for seed in range(seeds):
+                rng = np.random.default_rng(100 + seed)
+                x = pos[:, 0] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+                y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+                pk = peak_speed(tip_velocity(t, x, y), n_boot=n_boot, rng=seed)
+                hit_v += pk.v_star_ci[0] <= motion.peak_speed * 1e3 <= pk.v_star_ci[1]
+                hit_t += pk.t_star_ci[0] <= motion.peak_time <= pk.t_star_ci[1]
+            rows.append({"layout": layout, "noise_px": sigma, "draws": seeds,
+                         "v_star_ci_coverage": hit_v / seeds,
+                         "t_star_ci_coverage": hit_t / seeds})
+    return pd.DataFrame(rows)
+
+
 def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
     """``foldvision bench track``: the accuracy table (bench_track_accuracy.csv) and the
     throughput (bench_track_throughput.json) into ``out_dir``, where the rendered clips are
@@ -391,6 +418,11 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
         print("\n... and on the flight within a 70-frame clip ending 10 frames after impact "
               "(the shipped clips' layout: the peak 9 frames from the first)")
         print(late.to_string(float_format=lambda v: f"{v:.3f}"))
+        cov = interval_coverage()
+        cov.to_csv(out / "bench_track_interval_coverage.csv", index=False)
+        print("\nhow often the 95% intervals of v* and t* hold the truth (noise on exact "
+              "positions, l_eg 22 mm, 1397 fps)")
+        print(cov.to_string(float_format=lambda v: f"{v:.3f}"))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)
