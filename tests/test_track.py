@@ -368,3 +368,10 @@ def test_frames_that_claim_a_larger_error_weigh_less():
     err2[30] = 1e-6
     again = tip_velocity(t, xm, ym, outlier_sigma=None, err=err2)
     np.testing.assert_allclose(again.vx, weighted.vx)
+
+
+def test_worker_processes_are_not_forked_from_a_process_that_ran_opencv():
+    # a fork copies OpenCV's thread-pool locks as they are; workers come from a server
+    from foldvision.pipeline.loop import worker_context
+
+    assert worker_context().get_start_method() in ("forkserver", "spawn")

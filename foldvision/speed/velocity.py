@@ -335,7 +335,8 @@ def tip_velocity(t, x, y, *, valid=None, contact=None, window: int | None = None
     return Velocity(t=t, x=x, y=y, vx=f["vx"], vy=f["vy"], vx_err=sx * np.sqrt(f["l2"]),
                     vy_err=sy * np.sqrt(f["l2"]), x_fit=f["xs"], y_fit=f["ys"],
                     contact=contact, segments=tuple(segs), window=m, noise=(sx, sy),
-                    method=f"local quadratic in time (Savitzky-Golay on real times), "
+                    method=f"local quadratic in time (Savitzky-Golay on the frames' times"
+                           f"{', weighted by each position error' if rel is not None else ''}), "
                            f"{2 * m + 1} frames, window of least estimated error",
                     bias_x=bx, bias_y=by, weights=tuple(weights), centred=f["centred"],
                     outliers=out, rel_err=np.ones(t.size) if rel is None else rel)
