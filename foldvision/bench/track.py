@@ -174,7 +174,8 @@ def accuracy(folder: Path) -> dict:
 
 
 #: harder clips: name -> (l_eg mm, fps, frames, thickness mm or None,
-#: imaging options); frames 0 = from 5 frames before release to 10 after impact
+#: imaging options); frames 0 = from 5 frames before release to 10 after impact; -k = a
+#: bouncing sheet (restitution 0.5), k frames either side of the first impact
 CASES = {
     "l22_tilt2_noise2": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, tilt_deg=2.0,
                                                      noise_pct=2.0)),
@@ -187,6 +188,8 @@ CASES = {
                                                   channels=3)),
     "l22_fibres_dust": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, fibres=3, dust=4)),
     "l08_from_release_500fps": (8.0, 500, 0, 0.24, dict(mm_per_px=0.0976)),
+    # restitution 0.5: a bounce of 0.15 T (42 frames) and smaller ones, the peak inside
+    "l22_bounce": (22.0, 1397, -55, 1.106, dict(mm_per_px=0.268)),
 }
 _BASE = dict(size=(272, 432), baseline_frac=0.9, noise_pct=0.6, full_well=2e5)
 
@@ -197,13 +200,16 @@ def case_clip(out: Path, name: str) -> Path:
     clip = out / "clips" / name
     if (clip / "truth.csv").exists():
         return clip
-    times = None
+    times, m = None, PrescribedUnfolding(l_eg * 1e-3, restitution=0.5 if n < 0 else 0.0)
     if n == 0:
-        m = PrescribedUnfolding(l_eg * 1e-3)
         n = int(m.duration * fps) + 16
         times = (np.arange(n) - 5) / fps
+    elif n < 0:
+        times = m.duration + (np.arange(-2 * n) + n) / fps
+        n = -2 * n
     return make_clip(clip, l_eg_mm=l_eg, fps=fps, n_frames=n, thickness_mm=th or 1.0,
-                     imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2)
+                     imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2,
+                     motion=m)
 
 
 def accuracy_table(out: Path, *, cases: bool = True) -> pd.DataFrame:
