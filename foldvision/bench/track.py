@@ -5,13 +5,7 @@ Accuracy is measured on clips rendered from the prescribed motion
 (:class:`~foldvision.synth.motion.PrescribedUnfolding`), whose tip position and velocity are
 known in closed form at every frame's mid-exposure:
 
-* the shipped ``sample_frames/unfold_*`` clips, as they are;
-* the same clips re-rendered with the tip drawn as part of a long piece of sheet
-  (:class:`LongTipFrames`). ``UnfoldFrames`` splits the sheet into two curves at its highest
-  point, and once the tip *is* the highest point the second curve is a 0.4 px stub whose two
-  square caps, each blurred by the PSF, add up to a step whose half-level lies 0.23 px
-  beyond the true end (for sigma = 0.7 px). That is a property of the renderer, not of a
-  sheet; the re-rendered clips measure the tracker without it;
+* the shipped ``sample_frames/unfold_*`` clips;
 * harder clips (:data:`CASES`): tilt and noise, a bright sheet, a 10 px band, a 1 px line,
   16-bit colour, loose fibres and dust, a clip from before release.
 
@@ -50,26 +44,9 @@ from ..synth.motion import PrescribedUnfolding
 from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
+from ..track.clock import regular_clock
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
-#: pieces of sheet shorter than this (px) at the tip are merged into the body when rendering
-MIN_TIP_PIECE_PX = 25.0
-
-
-class LongTipFrames(UnfoldFrames):
-    """``UnfoldFrames`` with the sheet split away from its tip (see the module docstring)."""
-
-    def _parts(self, t: float):
-        body, tip = super()._parts(t)
-        seg = np.hypot(*np.diff(tip, axis=0).T)
-        if seg.sum() >= MIN_TIP_PIECE_PX:
-            return body, tip
-        sheet = np.vstack([body, tip[1:]])
-        d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sheet, axis=0).T))])
-        k = int(np.searchsorted(d, d[-1] - MIN_TIP_PIECE_PX))
-        return sheet[: k + 1], sheet[k:]
-
-
 def _quiet_threads() -> None:
     # two processes on two cores: OpenCV's own thread pool in each would only contend
     cv2.setNumThreads(1)
@@ -87,18 +64,20 @@ def _render_one(args):
 
 
 def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: float,
-              imaging: Imaging, seed: int = 0, jitter_s: float = 0.0, long_tip: bool = True,
-              times=None, ext: str = "png", jobs: int = 1) -> Path:
+              imaging: Imaging, seed: int = 0, jitter_s: float = 0.0,
+              times=None, ext: str = "png", jobs: int = 1,
+              motion: PrescribedUnfolding | None = None, n_sub: int = 12) -> Path:
     """A synthetic unfolding scene like :func:`~foldvision.synth.scenes.unfold_scene`.
 
-    ``long_tip`` renders with :class:`LongTipFrames`; ``times`` overrides the frame times
+    ``motion`` replaces ``PrescribedUnfolding(l_eg_mm)`` (a bouncing one, say); ``n_sub`` is
+    the sub-exposures averaged per frame (fewer will do for a short smear); ``times``
+    overrides the frame times
     (s, mid-exposure); ``jobs`` renders (and encodes) in that many processes, each frame
     with its own seed, so the clip does not depend on ``jobs``. The folder appears whole.
     """
     out = Path(out)
-    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
-    cls = LongTipFrames if long_tip else UnfoldFrames
-    frames = cls(motion, imaging, fps=fps, thickness_mm=thickness_mm)
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3) if motion is None else motion
+    frames = UnfoldFrames(motion, imaging, fps=fps, thickness_mm=thickness_mm, n_sub=n_sub)
     times = clip_times(motion, fps, n_frames) if times is None else np.asarray(times, float)
     rng = np.random.default_rng(seed)
     stamps = times + (rng.normal(0.0, jitter_s, times.size) if jitter_s > 0 else 0.0)
@@ -109,7 +88,7 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
            "sheet": {"l_eg_mm": float(l_eg_mm)},
            "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
                     "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
-                    "impact_time_s": motion.duration, "long_tip": long_tip}}
+                    "impact_time_s": motion.duration, "restitution": motion.restitution}}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
@@ -144,13 +123,6 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
     return out
 
 
-def _sample_imaging(scene) -> Imaging:
-    m = scene.meta
-    keys = {k[len("imaging_"):]: v for k, v in m.items() if k.startswith("imaging_")}
-    keys["size"] = tuple(keys["size"])
-    return Imaging(**keys)
-
-
 def accuracy(folder: Path) -> dict:
     """Tip and speed errors of one clip against its truth.csv."""
     scene = load_scene(folder)
@@ -165,10 +137,12 @@ def accuracy(folder: Path) -> dict:
     ey = (df.y_px - truth.tip_y_px).to_numpy()
     e = np.hypot(ex, ey)
     mpp = scene.camera.mm_per_px
-    t = df.t_s.to_numpy(float)
+    # as the pipeline does: the velocity on the regular clock the stamps define
+    t = regular_clock(df.t_s.to_numpy(float), nominal_fps=scene.camera.fps).times
     x, y = df.x_px.to_numpy(float) * mpp, -df.y_px.to_numpy(float) * mpp
     vel = tip_velocity(t, x, y, valid=ok, contact=(df.search == "flat").to_numpy() & ok,
-                       noise_floor=0.05 * mpp)
+                       noise_floor=0.05 * mpp,
+                       err=np.hypot(df.x_err_px, df.y_err_px).to_numpy() * mpp / np.sqrt(2))
     pk = peak_speed(vel, rng=np.random.default_rng(0))
     fd = finite_difference(t, x, y, valid=ok)
     v_true = truth.tip_speed_m_s.to_numpy() * 1e3       # mm/s
@@ -199,8 +173,9 @@ def accuracy(folder: Path) -> dict:
     }
 
 
-#: harder clips (all with the long tip): name -> (l_eg mm, fps, frames, thickness mm or None,
-#: imaging options); frames 0 = from 5 frames before release to 10 after impact
+#: harder clips: name -> (l_eg mm, fps, frames, thickness mm or None,
+#: imaging options); frames 0 = from 5 frames before release to 10 after impact; -k = a
+#: bouncing sheet (restitution 0.5), k frames either side of the first impact
 CASES = {
     "l22_tilt2_noise2": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, tilt_deg=2.0,
                                                      noise_pct=2.0)),
@@ -213,6 +188,8 @@ CASES = {
                                                   channels=3)),
     "l22_fibres_dust": (22.0, 1397, 70, 1.106, dict(mm_per_px=0.268, fibres=3, dust=4)),
     "l08_from_release_500fps": (8.0, 500, 0, 0.24, dict(mm_per_px=0.0976)),
+    # restitution 0.5: a bounce of 0.15 T (42 frames) and smaller ones, the peak inside
+    "l22_bounce": (22.0, 1397, -55, 1.106, dict(mm_per_px=0.268)),
 }
 _BASE = dict(size=(272, 432), baseline_frac=0.9, noise_pct=0.6, full_well=2e5)
 
@@ -223,34 +200,23 @@ def case_clip(out: Path, name: str) -> Path:
     clip = out / "clips" / name
     if (clip / "truth.csv").exists():
         return clip
-    times = None
+    times, m = None, PrescribedUnfolding(l_eg * 1e-3, restitution=0.5 if n < 0 else 0.0)
     if n == 0:
-        m = PrescribedUnfolding(l_eg * 1e-3)
         n = int(m.duration * fps) + 16
         times = (np.arange(n) - 5) / fps
+    elif n < 0:
+        times = m.duration + (np.arange(-2 * n) + n) / fps
+        n = -2 * n
     return make_clip(clip, l_eg_mm=l_eg, fps=fps, n_frames=n, thickness_mm=th or 1.0,
-                     imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2)
+                     imaging=Imaging(**{**_BASE, **kw}), seed=5, times=times, jobs=2,
+                     motion=m)
 
 
-def accuracy_table(out: Path, *, rerender: bool = True, cases: bool = True) -> pd.DataFrame:
-    """The shipped clips; the same clips re-rendered with a long tip piece; the harder
-    :data:`CASES`."""
-    rows = []
-    for folder in sorted(ROOT.glob("unfold_*")):
-        rows.append({"render": "shipped", **accuracy(folder)})
-        if rerender:
-            scene = load_scene(folder)
-            m = scene.meta
-            n = len(pd.read_csv(folder / "truth.csv"))
-            clip = out / "clips" / f"{folder.name}_longtip"
-            if not (clip / "truth.csv").exists():
-                make_clip(clip, l_eg_mm=m["l_eg_mm"], fps=scene.camera.fps, n_frames=n,
-                          thickness_mm=scene.sheet.thickness_m * 1e3,
-                          imaging=_sample_imaging(scene), seed=m["seed"],
-                          jitter_s=2e-6 if scene.camera.timestamps else 0.0, jobs=2)
-            rows.append({"render": "long tip", **accuracy(clip)})
+def accuracy_table(out: Path, *, cases: bool = True) -> pd.DataFrame:
+    """The shipped clips, then the harder :data:`CASES` (rendered once into ``out``)."""
+    rows = [{"clip_set": "shipped", **accuracy(folder)} for folder in sorted(ROOT.glob("unfold_*"))]
     for name in CASES if cases else ():
-        rows.append({"render": "long tip", **accuracy(case_clip(out, name))})
+        rows.append({"clip_set": "case", **accuracy(case_clip(out, name))})
     return pd.DataFrame(rows)
 
 
@@ -288,12 +254,13 @@ def _subclip(clip: Path, n: int) -> Path:
     return sub
 
 
-def _analyze(clip: Path, jobs: int) -> tuple[float, object]:
+def _analyze(clip: Path, jobs: int) -> tuple[float, object, float]:
+    """(wall s, result, CPU s of this process: all of it when jobs = 1)."""
     from ..pipeline import run_scene
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run_scene(clip, clip.parent / f"out_{clip.name}", jobs=jobs, overlays=0)
-    return time.perf_counter() - t0, res
+    return time.perf_counter() - t0, res, time.process_time() - c0
 
 
 def throughput(clip: Path, *, jobs: int = 2) -> dict:
@@ -306,23 +273,24 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
     # resident size of this process is a high-water mark, so growth would show
     _analyze(_subclip(clip, n_all // 4), 1)
     rss_q = _rss_mb()
-    wall_1, _ = _analyze(clip, 1)
+    wall_1, _, cpu_1 = _analyze(clip, 1)
     rss_all = _rss_mb()
-    wall, res = _analyze(clip, jobs)
+    load = os.getloadavg()[0]
+    wall, res, _ = _analyze(clip, jobs)
     frames = open_frames(clip, "*.png", fps=load_scene(clip).camera.fps)
     n = len(frames)
     # the tracker alone, one process, on frames decoded beforehand (100 at a time)
     table, _ = find_unfold_table([frames[i].image for i in (0, n // 2, n - 1)])
     tracker = TipTracker(table)
-    track_s = decode_s = 0.0
+    track_s = decode_s = 0.0       # CPU time of this process (one OpenCV thread)
     for a in range(0, n, 100):
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         imgs = [(f.image, f.timestamp_s, f.index) for f in frames[a:a + 100]]
-        decode_s += time.perf_counter() - t1
-        t1 = time.perf_counter()
+        decode_s += time.process_time() - t1
+        t1 = time.process_time()
         for img, ts, i in imgs:
             tracker.update(img, ts, index=i)
-        track_s += time.perf_counter() - t1
+        track_s += time.process_time() - t1
     truth = pd.read_csv(clip / "truth.csv")
     m = res.measurements
     ok = m.status.isin(MEASURED)
@@ -335,13 +303,99 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
             "analyze_ms_per_frame": 1e3 * wall / n,
             "analyze_track_s": res.summary["run"]["measure_s"],
             "analyze_wall_s_1_process": wall_1,
-            "track_only_ms_per_frame_1_core": 1e3 * track_s / n,
-            "decode_ms_per_frame_1_core": 1e3 * decode_s / n,
+            "analyze_cpu_ms_per_frame_1_process": 1e3 * cpu_1 / n,
+            "track_only_cpu_ms_per_frame": 1e3 * track_s / n,
+            "decode_cpu_ms_per_frame": 1e3 * decode_s / n,
+            "load_average_1min_before_2_process_run": load, "cpus": os.cpu_count(),
             "peak_rss_mb_1_process_quarter_then_all": [rss_q, rss_all],
             "tip_rms_px": float(np.sqrt(np.mean(e ** 2))), "ok": int(ok.sum()),
             "by_search": res.summary["results"]["tracking"]["by_search"],
             "v_star_err_pct": 100 * (pk["v_star_m_s"] / meta["peak_speed_m_s"] - 1),
             "t_star_err_frames": (pk["t_star_s"] - t_star) * fps}
+
+
+def fd_comparison(acc: pd.DataFrame) -> pd.DataFrame:
+    """The smoothing differentiator against the plain central finite difference, per clip:
+    the speed's RMS error over the frames in flight (% of v*), the error of v* (%) and of
+    its time (frames), and how many times smaller the smoothing's speed error is."""
+    out = pd.DataFrame({
+        "clip": acc["clip"], "tip_rms_px": acc["tip_rms_px"],
+        "speed_rms_pct_smooth": acc["speed_rms_pct"], "speed_rms_pct_fd": acc["fd_speed_rms_pct"],
+        "v_star_err_pct_smooth": acc["peak_err_pct"], "v_star_err_pct_fd": acc["fd_peak_err_pct"],
+        "t_star_err_frames_smooth": acc["peak_time_err_frames"],
+        "t_star_err_frames_fd": acc["fd_peak_time_err_frames"]})
+    out["speed_rms_ratio_fd_over_smooth"] = out.speed_rms_pct_fd / out.speed_rms_pct_smooth
+    return out
+
+
+def fd_noise_sweep(noises_px=(0.02, 0.05, 0.1, 0.2, 0.5), *, l_eg_mm: float = 22.0,
+                   fps: float = 1397.0, mm_per_px: float = 0.268, seeds: int = 20,
+                   clip_frames: int | None = None) -> pd.DataFrame:
+    """Both differentiators on the exact tip positions of a whole unfolding (release to
+    impact; or the flight within the last ``clip_frames`` frames of a clip ending 10 frames
+    after impact, as the shipped clips) with white noise of each size added (px, each
+    coordinate): speed RMS in flight (% of v*), v* error (%) and t* error (frames), as RMS
+    over ``seeds`` noise draws."""
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    t = np.arange(int(motion.duration * fps)) / fps
+    if clip_frames:
+        t = clip_times(motion, fps, clip_frames)
+        t = t[t < motion.duration]
+    pos, vel = motion.tip(t)
+    v_true = np.hypot(*vel.T) * 1e3
+    v_star, t_star = motion.peak_speed * 1e3, motion.peak_time
+    rows = []
+    for sigma in noises_px:
+        acc = {k: [] for k in ("s_rms", "f_rms", "s_pk", "f_pk", "s_t", "f_t")}
+        for seed in range(seeds):
+            rng = np.random.default_rng(seed)
+            x = pos[:, 0] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+            y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+            sm, fd = tip_velocity(t, x, y), finite_difference(t, x, y)
+            inner = slice(1, -1)
+            acc["s_rms"].append(np.sqrt(np.nanmean((sm.speed - v_true)[inner] ** 2)))
+            acc["f_rms"].append(np.sqrt(np.nanmean((fd.speed - v_true)[inner] ** 2)))
+            pk = peak_speed(sm, n_boot=0)
+            acc["s_pk"].append(pk.v_star - v_star)
+            acc["s_t"].append(pk.t_star - t_star)
+            k = int(np.nanargmax(fd.speed[inner])) + 1
+            acc["f_pk"].append(fd.speed[k] - v_star)
+            acc["f_t"].append(t[k] - t_star)
+        rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in acc.items()}
+        rows.append({"noise_px": sigma, "speed_rms_pct_smooth": 100 * rms["s_rms"] / v_star,
+                     "speed_rms_pct_fd": 100 * rms["f_rms"] / v_star,
+                     "v_star_err_pct_smooth": 100 * rms["s_pk"] / v_star,
+                     "v_star_err_pct_fd": 100 * rms["f_pk"] / v_star,
+                     "t_star_err_frames_smooth": rms["s_t"] * fps,
+                     "t_star_err_frames_fd": rms["f_t"] * fps})
+    return pd.DataFrame(rows)
+
+
+def interval_coverage(noises_px=(0.03, 0.1), *, seeds: int = 40, n_boot: int = 200,
+                      l_eg_mm: float = 22.0, fps: float = 1397.0,
+                      mm_per_px: float = 0.268) -> pd.DataFrame:
+    """How often the 95% intervals of v* and t* hold the truth: exact positions of the
+    flight with white noise added, the whole unfolding and the 70-frame layout."""
+    motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    rows = []
+    for layout in ("whole", "70 frames"):
+        t = np.arange(int(motion.duration * fps)) / fps if layout == "whole" else \
+            clip_times(motion, fps, 70)
+        t = t[t < motion.duration]
+        pos, _ = motion.tip(t)
+        for sigma in noises_px:
+            hit_v = hit_t = 0
+            for seed in range(seeds):
+                rng = np.random.default_rng(100 + seed)
+                x = pos[:, 0] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+                y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
+                pk = peak_speed(tip_velocity(t, x, y), n_boot=n_boot, rng=seed)
+                hit_v += pk.v_star_ci[0] <= motion.peak_speed * 1e3 <= pk.v_star_ci[1]
+                hit_t += pk.t_star_ci[0] <= motion.peak_time <= pk.t_star_ci[1]
+            rows.append({"layout": layout, "noise_px": sigma, "draws": seeds,
+                         "v_star_ci_coverage": hit_v / seeds,
+                         "t_star_ci_coverage": hit_t / seeds})
+    return pd.DataFrame(rows)
 
 
 def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
@@ -354,6 +408,27 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
     acc.to_csv(out / "bench_track_accuracy.csv", index=False)
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(acc.drop(columns=["peak_ci_pct"]).to_string(float_format=lambda v: f"{v:.3f}"))
+        fd = fd_comparison(acc)
+        fd.to_csv(out / "bench_track_fd.csv", index=False)
+        print("\nsmoothing differentiator (local quadratics, window from the data) against a "
+              "plain central finite difference,\non the same tracked positions: speed RMS in "
+              "flight and v* in % of the true v*, t* in frames")
+        print(fd.to_string(float_format=lambda v: f"{v:.3f}"))
+        sweep = fd_noise_sweep()
+        sweep.to_csv(out / "bench_track_fd_noise.csv", index=False)
+        print("\nthe same on exact positions of a whole unfolding (l_eg 22 mm, 1397 fps, "
+              "0.268 mm/px) with white noise added: RMS over 20 draws")
+        print(sweep.to_string(float_format=lambda v: f"{v:.3f}"))
+        late = fd_noise_sweep(clip_frames=70)
+        late.to_csv(out / "bench_track_fd_noise_70frames.csv", index=False)
+        print("\n... and on the flight within a 70-frame clip ending 10 frames after impact "
+              "(the shipped clips' layout: the peak 9 frames from the first)")
+        print(late.to_string(float_format=lambda v: f"{v:.3f}"))
+        cov = interval_coverage()
+        cov.to_csv(out / "bench_track_interval_coverage.csv", index=False)
+        print("\nhow often the 95% intervals of v* and t* hold the truth (noise on exact "
+              "positions, l_eg 22 mm, 1397 fps)")
+        print(cov.to_string(float_format=lambda v: f"{v:.3f}"))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)

@@ -24,7 +24,6 @@ from __future__ import annotations
 import io
 import logging
 import math
-import multiprocessing
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -43,7 +42,8 @@ from ..speed import peak_speed, tip_velocity
 from ..theory.material import G
 from ..track import (MEASURED, TipResult, TipTracker, default_liftoff, estimate_liftoff,
                      find_unfold_table)
-from .loop import FrameRecord, FrameSource, Progress
+from ..track.clock import regular_clock
+from .loop import FrameRecord, FrameSource, Progress, worker_context
 from .plan import Plan, Stage, _kernel_name
 
 log = logging.getLogger(__name__)
@@ -250,14 +250,9 @@ def track_stage(frames: FrameSequence, source: FrameSource, locate: Callable, ta
                      locate, table, liftoff_col) for a in range(0, n, size)]
     by_pos: dict[int, FrameRecord] = {}
     failed = 0
-    # workers are started by a fresh server process, not forked from this one: a fork taken
-    # while OpenCV's thread pool is busy (it is, after the table search on full frames) can
-    # inherit a held lock and hang the worker at its first OpenCV call
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["foldvision.track", "foldvision.pipeline.unfold"])
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    # workers never forked from this process (loop.worker_context says why)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=worker_context(
+            ("foldvision.track", "foldvision.pipeline.unfold"))) as pool:
         futures = {pool.submit(_track_chunk, c): c for c in chunks}
         for fut in as_completed(futures):
             chunk = futures[fut]
@@ -312,12 +307,16 @@ def calibrate_stage(records: list[FrameRecord], table: Table | None, liftoff_col
     return out
 
 
-def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0):
+def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0,
+                        nominal_fps: float | None = None):
     """Stage: velocity and speed (m/s) from tip_x_mm, tip_y_mm and t_s. A measured frame
     whose time does not advance becomes ``duplicate_time``; one whose position lies far off
     the motion fitted through its neighbours becomes ``outlier`` (both keep their position
-    and have no velocity)."""
-    t = table["t_s"].to_numpy(float)
+    and have no velocity). The velocity is computed on the regular clock the stamps define
+    (:func:`~foldvision.track.clock.regular_clock`: their jitter is not the frames'), or on
+    the stamps themselves when they are too uneven for one. Returns (table, velocity, clock)."""
+    clock = regular_clock(table["t_s"].to_numpy(float), nominal_fps=nominal_fps)
+    t = clock.times
     measured = table["status"].isin(MEASURED).to_numpy() & np.isfinite(t)
     last, last_frame = -np.inf, None
     status, message = table["status"].copy(), table["message"].copy()
@@ -330,9 +329,19 @@ def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0):
             measured[i] = False
         else:
             last, last_frame = t[i], int(table["frame"].iloc[i])
+    if clock.success:
+        # a frame after a gap in the regular clock says how many frames the camera dropped
+        stamped = np.flatnonzero(np.isfinite(t))
+        for i, gap in zip(stamped[1:], np.diff(clock.steps)):
+            if gap > 1:
+                note = f"{gap - 1} frame(s) dropped before this one (the clock skips {gap} intervals)"
+                message.iloc[i] = f"{message.iloc[i]}; {note}" if message.iloc[i] else note
     contact = measured & (table["tip_search"] == "flat").to_numpy()
+    # the tracker's own error per frame weighs its position (a speck on the end: larger)
+    err = np.hypot(table["tip_x_err_mm"].to_numpy(float),
+                   table["tip_y_err_mm"].to_numpy(float)) / math.sqrt(2.0)
     vel = tip_velocity(t, table["tip_x_mm"].to_numpy(float), table["tip_y_mm"].to_numpy(float),
-                       valid=measured, contact=contact, noise_floor=noise_floor_mm)
+                       valid=measured, contact=contact, noise_floor=noise_floor_mm, err=err)
     for i in np.flatnonzero(vel.outliers):
         status.iloc[i] = "outlier"
         message.iloc[i] = (f"{table['file'].iloc[i]}: its tip lies more than 6 sigma off the "
@@ -343,7 +352,7 @@ def differentiate_stage(table: pd.DataFrame, *, noise_floor_mm: float = 0.0):
     out["tip_vx_m_s"], out["tip_vy_m_s"] = vel.vx / 1e3, vel.vy / 1e3
     out["tip_vx_err_m_s"], out["tip_vy_err_m_s"] = vel.vx_err / 1e3, vel.vy_err / 1e3
     out["tip_speed_m_s"], out["tip_speed_err_m_s"] = vel.speed / 1e3, vel.speed_err / 1e3
-    return out.reindex(columns=table.columns), vel
+    return out.reindex(columns=table.columns), vel, clock
 
 
 def _num(v):
@@ -485,8 +494,10 @@ def unfold_stages(folder, scene: Scene, plan: Plan, kernel: Callable, frames: Fr
                                                                     if "_over_l" not in c])
     vel = peak = None
     if plan.runs("differentiate") and table is not None:
-        out, vel = differentiate_stage(out, noise_floor_mm=0.05 * mpp)
+        out, vel, clock = differentiate_stage(out, noise_floor_mm=0.05 * mpp,
+                                              nominal_fps=scene.camera.fps)
         results["speed"] = {"method": vel.method, "window_frames": 2 * vel.window + 1,
+                            "clock": clock.as_dict(),
                             "noise_mm": [_num(v) for v in vel.noise],
                             "segments": len(vel.segments), "impact_frames": _impacts(out)}
         if plan.runs("peak_speed"):
