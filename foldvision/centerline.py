@@ -26,6 +26,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .kernels import Table
+from .smoothing import smooth_curve
 
 
 @dataclass(frozen=True)
@@ -286,18 +287,26 @@ def trace_loop(gray: np.ndarray, table: Table) -> tuple[LoopTrace | None, str]:
     return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise), "ok"
 
 
-def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float = 1.0):
-    """Smoothing spline x(s), y(s) through ordered points; resampled every ``step`` px.
+def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float = 1.0,
+                      smoother: str = "whittaker"):
+    """Smooth x(s), y(s) through ordered points; resampled every ``step`` px and at the end.
 
     Returns (xy, s, theta, kappa) with theta the tangent angle in image axes (x right,
-    y down) and kappa its derivative; arc length from the spline, not the point count.
+    y down) and kappa its derivative; arc length from the smooth curve, not the point count.
+    ``smoother``: "whittaker" (banded penalised least squares, O(n), the default) or
+    "spline" (scipy's cubic smoothing spline with the same ``lam``; the same curve to a few
+    hundredths of a pixel, 10-20 times slower, kept for the benchmark's comparison).
     """
-    d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    keep = np.concatenate([[True], np.diff(d) > 1e-6])
-    xy, d = xy[keep], d[keep]
     # a fixed smoothing (bandwidth ~ lam^(1/4) px) instead of generalised cross-validation,
     # which costs seconds per frame and is no better for a smooth sheet
     lam = 6.0**4 if lam is None else lam
+    if smoother == "whittaker":
+        return smooth_curve(xy, lam=lam, step=step)
+    if smoother != "spline":
+        raise ValueError(f"smooth_centreline: smoother must be 'whittaker' or 'spline', got {smoother!r}")
+    d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    keep = np.concatenate([[True], np.diff(d) > 1e-6])
+    xy, d = xy[keep], d[keep]
     sx = make_smoothing_spline(d, xy[:, 0], lam=lam)
     sy = make_smoothing_spline(d, xy[:, 1], lam=lam)
     fine = np.linspace(0, d[-1], max(20, int(4 * d[-1])))
@@ -305,6 +314,8 @@ def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float =
     seg = np.hypot(*np.diff(pts, axis=0).T)
     s_f = np.concatenate([[0.0], np.cumsum(seg)])
     s_out = np.arange(0, s_f[-1], step)
+    if s_f[-1] - s_out[-1] > 1e-6 * step:
+        s_out = np.append(s_out, s_f[-1])
     u = np.interp(s_out, s_f, fine)
     out = np.stack([sx(u), sy(u)], 1)
     dx, dy = sx(u, 1), sy(u, 1)
