@@ -17,15 +17,14 @@ to the contact models of :mod:`foldvision.measure`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 from scipy.interpolate import make_smoothing_spline
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from .kernels import Table
+from .skeleton import skeleton_path, thin
 from .smoothing import smooth_curve
 
 
@@ -37,12 +36,19 @@ class LoopTrace:
     residual: np.ndarray    # the sheet signal image used (polarity-corrected, background removed)
     cut_height: float       # points below this height above the table line were not refined
     noise: float            # noise of the signal image (robust sigma)
+    origin: tuple = (0, 0)  # frame column, row of the residual's pixel (0, 0) (a crop)
 
 
-def sheet_signal(gray: np.ndarray, table: Table) -> tuple[np.ndarray, float]:
+def sheet_signal(gray: np.ndarray, table: Table, *,
+                 exclude: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Polarity-corrected sheet signal: the image minus its local background (a grey
-    closing or opening wider than the sheet removes the sheet and keeps the light)."""
-    k = int(2 * np.ceil(table.thickness_px + 4 * table.blur_px) + 5) | 1
+    closing or opening wider than the sheet removes the sheet and keeps the light).
+
+    The noise is a robust sigma of the signal on a sparse grid; ``exclude`` (a boolean
+    image, True on the sheet) keeps the sheet's own pixels out of it when the image is a
+    small region around the sheet, where they are no longer a negligible fraction.
+    """
+    k = _background_kernel(table)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     if table.polarity < 0:
         bg = cv2.morphologyEx(gray, cv2.MORPH_CLOSE, kernel)
@@ -51,96 +57,102 @@ def sheet_signal(gray: np.ndarray, table: Table) -> tuple[np.ndarray, float]:
         bg = cv2.morphologyEx(gray, cv2.MORPH_OPEN, kernel)
         sig = gray - bg
     sub = sig[::5, ::5]
+    if exclude is not None:
+        free = ~exclude[::5, ::5]
+        if free.sum() >= 50:
+            sub = sub[free]
     noise = 1.4826 * float(np.median(np.abs(sub - np.median(sub)))) + 1e-6
     return sig, noise
 
 
-# --- thinning (Zhang-Suen, vectorised with a neighbourhood code and lookup tables) ----------
-
-_W = np.array([[128, 1, 2], [64, 0, 4], [32, 16, 8]], np.float32)   # P9 P2 P3 / P8 . P4 / P7 P6 P5
-
-
-def _zs_tables() -> tuple[np.ndarray, np.ndarray]:
-    t1 = np.zeros(256, bool)
-    t2 = np.zeros(256, bool)
-    for code in range(256):
-        p = [(code >> i) & 1 for i in range(8)]        # P2..P9 in order
-        b = sum(p)
-        a = sum(p[i] == 0 and p[(i + 1) % 8] == 1 for i in range(8))
-        p2, p3, p4, p5, p6, p7, p8, p9 = p
-        if 2 <= b <= 6 and a == 1:
-            t1[code] = p2 * p4 * p6 == 0 and p4 * p6 * p8 == 0
-            t2[code] = p2 * p4 * p8 == 0 and p2 * p6 * p8 == 0
-    return t1, t2
+def _background_kernel(table: Table) -> int:
+    return int(2 * np.ceil(table.thickness_px + 4 * table.blur_px) + 5) | 1
 
 
-_T1, _T2 = _zs_tables()
+def _height_grid(table: Table, shape: tuple[int, int]) -> np.ndarray:
+    """Height above the table line of every pixel centre (float32, by broadcasting)."""
+    rows = np.arange(shape[0], dtype=np.float32)[:, None]
+    cols = np.arange(shape[1], dtype=np.float32)[None, :]
+    return ((np.float32(table.row0) + np.float32(table.slope) * cols - rows)
+            / np.float32(np.hypot(1.0, table.slope)))
 
 
-def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
-    """Zhang-Suen skeleton of a boolean mask."""
-    img = mask.astype(np.uint8).copy()
-    for _ in range(max_iter):
-        changed = False
-        for table in (_T1, _T2):
-            code = cv2.filter2D(img, cv2.CV_32F, _W, borderType=cv2.BORDER_CONSTANT).astype(np.int32)
-            kill = (img == 1) & table[code]
-            if kill.any():
-                img[kill] = 0
-                changed = True
-        if not changed:
-            break
-    return img.astype(bool)
+def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
+    """The loop's connected component in the thresholded signal: the one with most strong
+    pixels that reaches down to the layer. Returns (labels, index, stats) or a reason."""
+    t, sg = table.thickness_px, table.blur_px
+    cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
+    above = height > cut
+    vals = sig[above]
+    vals = vals[vals > 6 * noise]
+    if vals.size == 0:
+        return "no_sheet: nothing above the lower layer stands out of the noise"
+    peak = np.quantile(vals, 0.9)
+    hi = (sig > max(0.5 * peak, 6 * noise)) & above
+    lo = (sig > max(0.25 * peak, 3 * noise)) & above
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(lo.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return "no_sheet: no component above the lower layer"
+    strong = np.bincount(lab[hi], minlength=n)
+    strong[0] = 0
+    reach = np.zeros(n, bool)
+    reach[lab[lo & (height <= cut + 3 * sg + 3)]] = True
+    score = np.where(reach, strong, 0)
+    k = int(np.argmax(score))
+    if score[k] < 20:
+        return "no_sheet: no sheet-like component reaches the lower layer"
+    return lab, k, stats
 
 
-# --- the loop ----------------------------------------------------------------------------------
+def shifted_table(table: Table, x0: float, y0: float) -> Table:
+    """The same line in the coordinates of a crop whose pixel (0, 0) is (x0, y0)."""
+    return replace(table, row0=table.row0 + table.slope * x0 - y0)
 
-def _skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None:
-    """Longest geodesic path between skeleton end points, preferring ends near the layer.
 
-    ``feet_score`` is a per-pixel value (height above the table); candidate ends are the
-    skeleton's end points in the lowest band of heights.
+def scaled_table(table: Table, factor: int) -> Table:
+    """The same line in a frame shrunk by ``factor`` (area average: pixel i of the small
+    frame is the mean of pixels f i .. f i + f - 1, centred on f i + (f - 1) / 2). The box
+    average adds about f / sqrt(12) px of blur."""
+    c = 0.5 * (factor - 1)
+    return replace(table, row0=(table.row0 + table.slope * c - c) / factor,
+                   thickness_px=table.thickness_px / factor,
+                   blur_px=float(np.hypot(table.blur_px / factor, 1.0 / np.sqrt(12.0))))
+
+
+def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4):
+    """A region around the loop, found on the frame shrunk ``factor`` times.
+
+    Returns ((row slice, column slice), sheet mask of the crop) or None when the shrunk
+    frame shows no loop (the caller then works on the whole frame). The margin keeps the
+    crop's background filter and normal profiles identical to the whole frame's.
     """
-    ys, xs = np.nonzero(skel)
-    n = ys.size
-    if n < 10:
+    f = int(factor)
+    h, w = gray.shape
+    hs, ws = h // f, w // f
+    if hs < 16 or ws < 16:
         return None
-    index = -np.ones(skel.shape, np.int64)
-    index[ys, xs] = np.arange(n)
-    rows, cols, w = [], [], []
-    h, wd = skel.shape
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        y2, x2 = ys + dy, xs + dx
-        ok = (y2 >= 0) & (y2 < h) & (x2 >= 0) & (x2 < wd)
-        j = np.full(n, -1)
-        j[ok] = index[y2[ok], x2[ok]]
-        good = j >= 0
-        rows.append(np.arange(n)[good])
-        cols.append(j[good])
-        w.append(np.full(good.sum(), np.hypot(dy, dx)))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(n, n)).tocsr()
-    degree = np.diff(graph.indptr)
-    ends = np.flatnonzero(degree == 1)
-    if ends.size < 2:
-        ends = np.arange(n)
-    heights = feet_score[ys[ends], xs[ends]]
-    low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
-    cand = low if low.size >= 2 else ends
-    dist, pred = dijkstra(graph, indices=cand, return_predecessors=True)
-    sub = dist[:, cand]
-    sub[~np.isfinite(sub)] = -1
-    i, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
-    if sub[i, j] <= 0:
+    small = cv2.resize(gray[: hs * f, : ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
+    stab = scaled_table(table, f)
+    sig, noise = sheet_signal(small, stab)
+    picked = _loop_component(sig, noise, _height_grid(stab, small.shape), stab)
+    if isinstance(picked, str):
         return None
-    path = [cand[j]]
-    while path[-1] != cand[i]:
-        path.append(pred[i, path[-1]])
-        if path[-1] < 0:
-            return None
-    path = np.array(path[::-1])
-    return np.stack([xs[path], ys[path]], 1).astype(float)
+    lab, k, stats = picked
+    x0, y0, bw, bh = (int(v) for v in stats[k, :4])
+    t, sg = table.thickness_px, table.blur_px
+    m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
+    c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
+    # down to below the table line across the crop: the loop's feet and the cut line
+    table_rows = table.row0 + table.slope * np.array([c0, c1 - 1])
+    r0 = max(0, y0 * f - m)
+    r1 = min(h, max((y0 + bh) * f + m, int(np.ceil(table_rows.max() + t + m))))
+    # every component, grown by a small pixel, so that dust stays out of the noise too
+    mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8))
+    big = cv2.resize(mask, (ws * f, hs * f), interpolation=cv2.INTER_NEAREST).astype(bool)
+    crop = np.zeros((r1 - r0, c1 - c0), bool)
+    part = big[r0:r1, c0:c1]
+    crop[: part.shape[0], : part.shape[1]] = part
+    return (slice(r0, r1), slice(c0, c1)), crop
 
 
 def _resample(xy: np.ndarray, step: float) -> np.ndarray:
@@ -182,96 +194,118 @@ def _cut_end_kinks(xy: np.ndarray, chord: float, reach: float, max_turn_deg: flo
     if len(xy) < 4 * chord:
         return xy
     d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-
-    def turn_at(i, direction):
-        j = np.searchsorted(d, d[i] + direction * chord)
-        k = np.searchsorted(d, d[i] - direction * chord)
-        if not (0 <= j < len(xy) and 0 <= k < len(xy)):
-            return 0.0
-        a, b = xy[i] - xy[k], xy[j] - xy[i]
-        c = np.dot(a, b) / max(np.hypot(*a) * np.hypot(*b), 1e-12)
-        return np.degrees(np.arccos(np.clip(c, -1, 1)))
-
-    lo, hi = 0, len(xy)
-    for i in range(len(xy)):
-        if d[i] > reach:
-            break
-        if turn_at(i, +1) > max_turn_deg:
-            lo = i
-    for i in range(len(xy) - 1, -1, -1):
-        if d[-1] - d[i] > reach:
-            break
-        if turn_at(i, +1) > max_turn_deg:
-            hi = i + 1
+    i = np.arange(len(xy))
+    j = np.searchsorted(d, d + chord)
+    k = np.searchsorted(d, d - chord)
+    ok = (j < len(xy)) & (k >= 0)
+    j, k = np.clip(j, 0, len(xy) - 1), np.clip(k, 0, len(xy) - 1)
+    a, b = xy[i] - xy[k], xy[j] - xy[i]
+    cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.hypot(*a.T) * np.hypot(*b.T), 1e-12)
+    sharp = ok & (np.degrees(np.arccos(np.clip(cos, -1, 1))) > max_turn_deg)
+    head = np.flatnonzero(sharp & (d <= reach))
+    tail = np.flatnonzero(sharp & (d[-1] - d <= reach))
+    lo = int(head.max()) if head.size else 0
+    hi = int(tail.min()) + 1 if tail.size else len(xy)
     return xy[lo:hi]
 
 
 def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
-                         iterations: int = 3, window: int = 9) -> tuple[np.ndarray, np.ndarray]:
+                         iterations: int = 3, window: int = 9,
+                         ridge_sigma: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Move points to the centroid of the (clipped) signal along their normals.
 
+    The first move uses the whole window (it must capture the sheet from the skeleton's
+    pixel); with ``ridge_sigma`` the later ones weight the profile by a Gaussian of that
+    width centred on the current point, a mean-shift to the profile's mode: still exact
+    for a symmetric profile, but a sub-pixel ridge no longer averages the noise of a
+    window several times its width (measured: 0.5 px sheet at 2% noise, trace RMS 0.56 px
+    with the plain centroid). ``iterations=0`` leaves the points where they are and only
+    measures the mass.
     Returns the refined points and the signal mass under each profile (a point with no
     sheet under it has mass ~ 0 and is dropped by the caller).
     """
     offs = np.arange(-half_width, half_width + 1e-9, 0.5, dtype=np.float32)
     mass = np.zeros(len(xy))
-    for _ in range(iterations):
+    for it in range(max(iterations, 1)):
         nrm = _normals(xy, window)
         px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
         py = (xy[:, 1:2] + nrm[:, 1:2] * offs[None, :]).astype(np.float32)
         prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
         mass = prof.sum(axis=1)
-        shift = (prof @ offs) / np.maximum(mass, 1e-12)
-        xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
+        if it > 0 and ridge_sigma is not None:
+            wp = prof * np.exp(-0.5 * (offs / ridge_sigma) ** 2)[None, :]
+            shift = (wp @ offs) / np.maximum(wp.sum(axis=1), 1e-12)
+        else:
+            shift = (prof @ offs) / np.maximum(mass, 1e-12)
+        if it < iterations:
+            xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
     return xy, mass
 
 
-def trace_loop(gray: np.ndarray, table: Table) -> tuple[LoopTrace | None, str]:
-    """The loop's centreline above the lower layer, ordered, sub-pixel; or (None, reason)."""
-    sig, noise = sheet_signal(gray, table)
+def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
+               refine_iterations: int = 3, ridge: bool = True) -> tuple[LoopTrace | None, str]:
+    """The loop's centreline above the lower layer, ordered, sub-pixel; or (None, reason).
+
+    ``roi_factor`` > 1 finds the loop first on the frame shrunk that many times and works
+    at full resolution only in a region around it (1: the whole frame). If the loop runs
+    into the region's edge, or is not found there, the whole frame is traced instead, so
+    the region can cost time but never the result. ``refine_iterations``: moves to the
+    profile's centroid along the normals (0: the skeleton's pixel path, unrefined);
+    ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
+    the sheet's blurred profile (see :func:`refine_along_normals`).
+    """
     h, w = gray.shape
-    yy, xx = np.mgrid[0:h, 0:w]
-    height = table.height(np.stack([xx, yy], -1).astype(np.float32))
-    t, sg = table.thickness_px, table.blur_px
-    cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
-    above = height > cut
-    peak = np.quantile(sig[above][sig[above] > 6 * noise], 0.9) if np.any(sig[above] > 6 * noise) else 0
-    if peak <= 0:
-        return None, "no_sheet: nothing above the lower layer stands out of the noise"
-    hi = (sig > max(0.5 * peak, 6 * noise)) & above
-    lo = (sig > max(0.25 * peak, 3 * noise)) & above
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(lo.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return None, "no_sheet: no component above the lower layer"
-    strong = np.bincount(lab[hi], minlength=n)
-    strong[0] = 0
-    # the loop: the component with most strong pixels that reaches down to the layer
-    lowest = np.full(n, np.inf)
-    np.minimum.at(lowest, lab[above & lo], height[above & lo])
-    reach = lowest <= cut + 3 * sg + 3
-    score = np.where(reach, strong, 0)
-    k = int(np.argmax(score))
-    if score[k] < 20:
-        return None, "no_sheet: no sheet-like component reaches the lower layer"
-    x0, y0, bw, bh = stats[k, :4]
+    rs = None
+    if ridge:
+        rs = float(np.hypot(table.blur_px, table.thickness_px / np.sqrt(12.0)) + 0.5)
+    if roi_factor > 1:
+        found = sheet_roi(gray, table, factor=roi_factor)
+        if found is not None:
+            roi, exclude = found
+            trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
+            if trace is not None and not clipped:
+                return trace, msg
+    trace, msg, _ = _trace(gray, table, (slice(0, h), slice(0, w)), None, refine_iterations, rs)
+    return trace, msg
+
+
+def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
+    """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
+    (somewhere other than the frame's own edge)."""
+    rows, cols = roi
+    sub = gray[rows, cols]
+    x0, y0 = cols.start, rows.start
+    tab = shifted_table(table, x0, y0)
+    sig, noise = sheet_signal(sub, tab, exclude=exclude)
+    height = _height_grid(tab, sub.shape)
+    t, sg = tab.thickness_px, tab.blur_px
+    cut = t + 2.5 * sg + 1.0
+    picked = _loop_component(sig, noise, height, tab)
+    if isinstance(picked, str):
+        return None, picked, False
+    lab, k, stats = picked
+    bx, by, bw, bh = stats[k, :4]
+    fh, fw = gray.shape
+    clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
+               or (by + bh >= sub.shape[0] and rows.stop < fh))
     pad = 2
-    sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
-    comp = lab[sl] == k
-    skel = thin(comp)
-    path = _skeleton_path(skel, height[sl])
+    sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
+    skel = thin(lab[sl] == k)
+    path = skeleton_path(skel, height[sl])
     if path is None or len(path) < 10:
-        return None, "no_sheet: the loop's skeleton has no path between two feet"
+        return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
     path[:, 0] += sl[1].start
     path[:, 1] += sl[0].start
-    coarse = _trim_ends(_resample(path, 1.0), table, cut, trim=0.6 * t + 2 * sg + 2)
+    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=0.6 * t + 2 * sg + 2)
     if len(coarse) < 10:
-        return None, "no_sheet: the loop's path is too short once its ends are trimmed"
+        return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
-    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=int(max(7, 2 * t)))
+    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=int(max(7, 2 * t)),
+                                    iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
-    keep = (mass > 0.45 * np.median(mass)) & (table.height(xy) > cut)
+    keep = (mass > 0.45 * np.median(mass)) & (tab.height(xy) > cut)
     idx = np.flatnonzero(keep)
     if idx.size:
         breaks = np.flatnonzero(np.diff(idx) > 4)
@@ -283,8 +317,9 @@ def trace_loop(gray: np.ndarray, table: Table) -> tuple[LoopTrace | None, str]:
         keep &= mass > 0.45 * np.median(mass)
     xy = _cut_end_kinks(xy[keep], chord=max(5.0, 2.0 * t), reach=40.0 + 2 * t)
     if len(xy) < 10:
-        return None, "no_sheet: too few refined centreline points"
-    return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise), "ok"
+        return None, "no_sheet: too few refined centreline points", clipped
+    xy = xy + np.array([x0, y0], float)
+    return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise, origin=(x0, y0)), "ok", clipped
 
 
 def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float = 1.0,

@@ -1,0 +1,98 @@
+"""The order of a sheet's pixels: a Zhang-Suen skeleton of its mask and the longest
+foot-to-foot path through it.
+
+Only the order comes from here (which pixel follows which, where the feet are); positions
+are refined from the intensity profile in :mod:`foldvision.centerline`. Loose fibres and
+dust only ever make side branches or separate specks, never the longest path between two
+feet, which is why they do not become branches of the centreline.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+# Zhang-Suen, vectorised with a neighbourhood code and lookup tables
+_W = np.array([[128, 1, 2], [64, 0, 4], [32, 16, 8]], np.float32)   # P9 P2 P3 / P8 . P4 / P7 P6 P5
+
+
+def _zs_tables() -> tuple[np.ndarray, np.ndarray]:
+    t1 = np.zeros(256, bool)
+    t2 = np.zeros(256, bool)
+    for code in range(256):
+        p = [(code >> i) & 1 for i in range(8)]        # P2..P9 in order
+        b = sum(p)
+        a = sum(p[i] == 0 and p[(i + 1) % 8] == 1 for i in range(8))
+        p2, p3, p4, p5, p6, p7, p8, p9 = p
+        if 2 <= b <= 6 and a == 1:
+            t1[code] = p2 * p4 * p6 == 0 and p4 * p6 * p8 == 0
+            t2[code] = p2 * p4 * p8 == 0 and p2 * p6 * p8 == 0
+    return t1, t2
+
+
+_T1, _T2 = _zs_tables()
+
+
+def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
+    """Zhang-Suen skeleton of a boolean mask."""
+    img = mask.astype(np.uint8).copy()
+    for _ in range(max_iter):
+        changed = False
+        for table in (_T1, _T2):
+            code = cv2.filter2D(img, cv2.CV_32F, _W, borderType=cv2.BORDER_CONSTANT).astype(np.int32)
+            kill = (img == 1) & table[code]
+            if kill.any():
+                img[kill] = 0
+                changed = True
+        if not changed:
+            break
+    return img.astype(bool)
+
+
+def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None:
+    """Longest geodesic path between skeleton end points, preferring ends near the layer.
+
+    ``feet_score`` is a per-pixel value (height above the table); candidate ends are the
+    skeleton's end points in the lowest band of heights.
+    """
+    ys, xs = np.nonzero(skel)
+    n = ys.size
+    if n < 10:
+        return None
+    index = -np.ones(skel.shape, np.int64)
+    index[ys, xs] = np.arange(n)
+    rows, cols, w = [], [], []
+    h, wd = skel.shape
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        y2, x2 = ys + dy, xs + dx
+        ok = (y2 >= 0) & (y2 < h) & (x2 >= 0) & (x2 < wd)
+        j = np.full(n, -1)
+        j[ok] = index[y2[ok], x2[ok]]
+        good = j >= 0
+        rows.append(np.arange(n)[good])
+        cols.append(j[good])
+        w.append(np.full(good.sum(), np.hypot(dy, dx)))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                       shape=(n, n)).tocsr()
+    degree = np.diff(graph.indptr)
+    ends = np.flatnonzero(degree == 1)
+    if ends.size < 2:
+        ends = np.arange(n)
+    heights = feet_score[ys[ends], xs[ends]]
+    low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
+    cand = low if low.size >= 2 else ends
+    dist, pred = dijkstra(graph, indices=cand, return_predecessors=True)
+    sub = dist[:, cand]
+    sub[~np.isfinite(sub)] = -1
+    i, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
+    if sub[i, j] <= 0:
+        return None
+    path = [cand[j]]
+    while path[-1] != cand[i]:
+        path.append(pred[i, path[-1]])
+        if path[-1] < 0:
+            return None
+    path = np.array(path[::-1])
+    return np.stack([xs[path], ys[path]], 1).astype(float)
