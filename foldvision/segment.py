@@ -24,12 +24,15 @@ camera and table are fixed) and reuses it for every frame.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from scipy.special import ndtr
 
 from .kernels import Table
+from .skeleton import thin
+from .substrate import centre_scatter, fit_layer_line
 
 log = logging.getLogger(__name__)
 
@@ -169,25 +172,37 @@ def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 
     return a, b, res, w > 0
 
 
-def sheet_polarity_and_width(gray: np.ndarray, above_row) -> tuple[int, float]:
-    """Polarity (+1 brighter, -1 darker than the background) and a rough thickness (px) of
-    the sheet, from the part of the frame above the table where the sheet is an isolated
-    band: the sign of the large residuals from a background found by normalised
-    convolution with the table masked out (a plain blur would drag the table's level into
-    the background just above it), and twice the median distance-transform value along
-    the mask's ridge. Half resolution: only the sign and a rough width are needed."""
+@dataclass(frozen=True)
+class SheetAbove:
+    """What the part of the frame above the table says about the sheet (half resolution)."""
+
+    polarity: int          # +1 brighter, -1 darker than the background
+    width: float           # rough thickness, px: twice the median distance to the mask's edge
+    mass_per_px: float     # integrated signal across the loop per px of its length (grey x px)
+
+
+def sheet_above_table(gray: np.ndarray, above_row) -> SheetAbove:
+    """Polarity, a rough width and the cross-section signal of the sheet where it is an
+    isolated band, above the table.
+
+    The background comes from normalised convolution with the table masked out (a plain
+    blur would drag the table's level into the background just above it); the polarity is
+    the sign of the large residuals; the width twice the median distance-transform value
+    along the mask's ridge. The cross-section signal is the residual summed over the
+    loop's component (grown to take in the blurred flanks) over the length of its
+    skeleton: divided by the sheet's contrast it gives the thickness even where the sheet
+    is thinner than its blur and no profile width can (see :func:`find_table`).
+    """
     h, w = gray.shape
     f = 2
     small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
     rows = np.arange(small.shape[0])[:, None]
     above = np.asarray(above_row)[:: f][: small.shape[1]] / f
     region = rows < above[None, :]
-    m = region.astype(np.float32)
-    bg = cv2.GaussianBlur(small * m, (0, 0), 12.0) / np.maximum(cv2.GaussianBlur(m, (0, 0), 12.0), 1e-3)
-    res = small - bg
+    res = small - _masked_background(small, region)
     r = res[region]
     if r.size < 100:
-        return -1, 2.0
+        return SheetAbove(-1, 2.0, np.nan)
     sub = r[::7]
     mad = 1.4826 * np.median(np.abs(sub - np.median(sub))) + 1e-6
     strong = np.abs(r) > 5 * mad
@@ -195,18 +210,118 @@ def sheet_polarity_and_width(gray: np.ndarray, above_row) -> tuple[int, float]:
     res = np.where(region, polarity * res, 0.0)
     hits = res[res > 5 * mad]
     if hits.size < 10:
-        return polarity, 2.0
+        return SheetAbove(polarity, 2.0, np.nan)
     mask = (res > 0.5 * np.quantile(hits, 0.9)).astype(np.uint8)
     dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
     ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
-    return polarity, float(max(1.0, 2.0 * f * np.median(dt[ridge])))
+    width = float(max(1.0, 2.0 * f * np.median(dt[ridge])))
+    # the cross-section signal needs a background that the sheet itself did not raise, and
+    # rows clear of the table's blurred edge (the coarse line can be a pixel or two off)
+    free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
+    far = rows < above[None, :] - 4
+    res2 = np.where(far, polarity * (small - _masked_background(small, free)), 0.0)
+    return SheetAbove(polarity, width, _mass_per_length(res2, mask & far, far, f))
+
+
+def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Normalised convolution (Gaussian, 12 px) of ``img`` over the pixels ``valid``.
+    The background is smooth on that scale: blurred at a quarter of the resolution and
+    brought back up, 16 times cheaper than the same blur here."""
+    q = 4
+    qs = (max(1, img.shape[1] // q), max(1, img.shape[0] // q))
+    m = valid.astype(np.float32)
+    num = cv2.GaussianBlur(cv2.resize(img * m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
+    den = cv2.GaussianBlur(cv2.resize(m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
+    return cv2.resize(num / np.maximum(den, 1e-3), (img.shape[1], img.shape[0]),
+                      interpolation=cv2.INTER_LINEAR)
+
+
+def _mass_per_length(res, mask, region, f) -> float:
+    """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
+    its skeleton's length, in full-resolution units; NaN when there is no clear loop."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return np.nan
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x0, y0, bw, bh = stats[k, :4]
+    g = 4
+    sl = (slice(max(0, y0 - g), y0 + bh + g), slice(max(0, x0 - g), x0 + bw + g))
+    comp = (lab[sl] == k).astype(np.uint8)
+    grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
+    skel = thin(comp.astype(bool)).astype(np.uint8)
+    # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
+    # diagonal closes an L of two 4-links (the same step counted twice)
+    right = skel[:, :-1] & skel[:, 1:]
+    down = skel[:-1, :] & skel[1:, :]
+    d1 = skel[:-1, :-1] & skel[1:, 1:]
+    d2 = skel[:-1, 1:] & skel[1:, :-1]
+    corner1 = d1 & (skel[:-1, 1:] | skel[1:, :-1])
+    corner2 = d2 & (skel[:-1, :-1] | skel[1:, 1:])
+    length = (right.sum() + down.sum()
+              + np.sqrt(2.0) * ((d1 & ~corner1).sum() + (d2 & ~corner2).sum()))
+    if length < 20:
+        return np.nan
+    return float(f * np.sum(res[sl][grown]) / length)
+
+
+def _profiles(gray, cols, centre_rows, hw):
+    """Grey profiles down ``cols`` from ``hw`` px above to ``hw`` px below ``centre_rows``,
+    for the columns where that window lies inside the frame."""
+    h = gray.shape[0]
+    offs = np.arange(-hw, hw + 1, dtype=np.float32)
+    rr = centre_rows[:, None] + offs[None, :]
+    ok = (rr[:, 0] >= 0) & (rr[:, -1] <= h - 1)
+    c_ok, rr = cols[ok], rr[ok]
+    if c_ok.size == 0:
+        return ok, c_ok, rr, offs, np.zeros(rr.shape, np.float32)
+    Y = cv2.remap(gray, np.repeat(c_ok[:, None], rr.shape[1], 1).astype(np.float32),
+                  rr.astype(np.float32), cv2.INTER_LINEAR)
+    return ok, c_ok, rr, offs, Y
+
+
+def _per_column_pass(gray, cols, centre_rows, hw, polarity, width):
+    """Pass 1: a band-on-step fit in each column on its own (from two seeds), which finds
+    the polarity's band, a rough thickness and blur, and the stretch of the lower layer."""
+    ok_cols, c_ok, rr, offs, Y = _profiles(gray, cols, centre_rows, hw)
+    if ok_cols.sum() < 8:
+        return "no_table: the table line runs out of the frame"
+    # initial guess: levels from the window's ends; the band is the excursion beyond
+    # both levels (its sign, over all columns, is the polarity)
+    n4 = max(3, rr.shape[1] // 5)
+    B0 = np.median(Y[:, :n4], axis=1)
+    T0 = np.median(Y[:, -n4:], axis=1)
+    seeds = [_seed_extreme(Y, offs, B0, T0, n4, polarity),
+             _seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
+    fits = [_fit_columns(Y.astype(float), offs.astype(float)[None, :], sd) for sd in seeds]
+    better = fits[1][1] < fits[0][1]
+    p = np.where(better[:, None], fits[1][0], fits[0][0])
+    cost = np.where(better, fits[1][1], fits[0][1])
+    B, S, T, rt, rb, sg = p.T
+    noise = np.sqrt(cost / max(1, rr.shape[1] - 6))
+    # a band is an excursion beyond both neighbours in the sheet's direction; a bare
+    # table edge fits with S somewhere between B and T and is rejected here
+    band = ((rb - rt) > 0.2) & (polarity * (S - B) > 4 * noise) & (polarity * (S - T) > 2 * noise)
+    if band.sum() < 6:
+        return "no_table: no column shows the lower layer lying on the table"
+    # columns with something else in the window (the loop's feet, a fibre, dust) fit
+    # worse than the clean ones
+    band &= noise < 3.0 * np.median(noise[band])
+    if band.sum() < 6:
+        return "no_table: too few clean columns on the lower layer"
+    centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
+    a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
+    return (a, b, c_ok[band][inl], float(np.median((rb - rt)[band][inl])),
+            float(np.median(sg[band][inl])))
 
 
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
                half_window: int = 40) -> tuple[Table | None, str]:
     """The lower layer's centreline as a line, with thickness, blur and polarity.
 
-    Returns ``(Table, "ok")`` or ``(None, reason)``; never raises on a bad frame.
+    Coarse line (edge vote) -> per-column band fits (polarity's band, rough thickness,
+    the layer's stretch of columns) -> one joint fit of every column of that stretch
+    (:mod:`foldvision.substrate`: shared line, thickness and blur). Returns
+    ``(Table, "ok")`` or ``(None, reason)``; never raises on a bad frame.
     """
     h, w = gray.shape
     ang, r_mid, score = _coarse_line(gray, max_tilt_deg)
@@ -214,78 +329,65 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         return None, "no_table: no long near-horizontal edge in the frame"
     slope = np.tan(np.radians(ang))
     cm = 0.5 * (w - 1)
-    cols = np.arange(column_step // 2, w, column_step)
+    # pass 1 only has to find the layer's stretch and rough levels: 40 columns or more
+    step1 = int(max(4, min(2 * column_step, w // 40)))
+    cols = np.arange(step1 // 2, w, step1)
     line_rows = r_mid + slope * (np.arange(w) - cm)
-    polarity, width = sheet_polarity_and_width(gray, line_rows - 3)
-    # pass 1: a wide window finds the thickness; pass 2: a window fitted to it (less of the
-    # loop's feet and of the table's texture inside)
-    hw = int(max(half_window, 60))
-    keep_range = (-np.inf, np.inf)
-    for pass_ in range(2):
-        centre_rows = r_mid + slope * (cols - cm)
-        offs = np.arange(-hw, hw + 1, dtype=np.float32)
-        rr = centre_rows[:, None] + offs[None, :]
-        ok_cols = (rr[:, 0] >= 0) & (rr[:, -1] <= h - 1)
-        if ok_cols.sum() < 8:
-            return None, "no_table: the table line runs out of the frame"
-        c_ok, rr = cols[ok_cols], rr[ok_cols]
-        Y = cv2.remap(gray, np.repeat(c_ok[:, None], rr.shape[1], 1).astype(np.float32),
-                      rr.astype(np.float32), cv2.INTER_LINEAR)
-        # initial guess: levels from the window's ends; the band is the excursion beyond
-        # both levels (its sign, over all columns, is the polarity)
-        n4 = max(3, rr.shape[1] // 5)
-        B0 = np.median(Y[:, :n4], axis=1)
-        T0 = np.median(Y[:, -n4:], axis=1)
-        if pass_ == 0:
-            seeds = [_seed_extreme(Y, offs, B0, T0, n4, polarity),
-                     _seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
-        else:
-            # pass 2 starts from pass 1's fit (same columns, re-centred on the new line)
-            shift = (r_mid + slope * (c_ok - cm)) - prev_rows[ok_cols]
-            q = prev_p[ok_cols].copy()
-            q[np.isnan(q).any(1)] = _seed_extreme(Y, offs, B0, T0, n4, polarity)[np.isnan(q).any(1)]
-            q[:, 3] -= shift
-            q[:, 4] -= shift
-            seeds = [q]
-        fits = [_fit_columns(Y.astype(float), offs.astype(float)[None, :], s) for s in seeds]
-        p, cost = fits[0]
-        if len(fits) > 1:
-            better = fits[1][1] < fits[0][1]
-            p = np.where(better[:, None], fits[1][0], fits[0][0])
-            cost = np.where(better, fits[1][1], fits[0][1])
-        full_p = np.full((cols.size, 6), np.nan)
-        full_p[ok_cols] = p
-        B, S, T, rt, rb, sg = p.T
-        noise = np.sqrt(cost / max(1, rr.shape[1] - 6))
-        # a band is an excursion beyond both neighbours in the sheet's direction; a bare
-        # table edge fits with S somewhere between B and T and is rejected here
-        band = ((rb - rt) > 0.2) & (polarity * (S - B) > 4 * noise) & (polarity * (S - T) > 2 * noise)
-        if band.sum() < 6:
-            return None, "no_table: no column shows the lower layer lying on the table"
-        # columns with something else in the window (the loop's feet, a fibre, dust) fit
-        # worse than the clean ones: keep those within twice the median residual
-        band &= noise < 3.0 * np.median(noise[band])
-        band &= (c_ok >= keep_range[0]) & (c_ok <= keep_range[1])
-        if band.sum() < 6:
-            return None, "no_table: too few clean columns on the lower layer"
-        centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
-        a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
-        prev_rows = np.full(cols.size, np.nan)
-        prev_rows[ok_cols] = centre_rows[ok_cols]
-        prev_p = full_p
-        r_mid, slope = a + b * cm, b
-        # the lower layer is one stretch of columns (from an edge of the frame to the
-        # lift-off point): keep the longest run of good columns, bridging short gaps
-        good_cols = c_ok[band][inl]
-        keep_range = _longest_run(good_cols, max_gap=max(4 * column_step, 0.1 * w))
-        t_med = float(np.median((rb - rt)[band][inl]))
-        width = t_med
-        hw = int(np.ceil(t_med + 6 * np.median(sg[band][inl]) + 6))
-    cos_a = 1.0 / np.hypot(1.0, slope)
-    table = Table(row0=float(a), slope=float(b), thickness_px=t_med * cos_a,
-                  blur_px=float(np.median(sg[band][inl])) * cos_a, polarity=polarity,
-                  rms_px=float(np.sqrt(np.mean(res[inl] ** 2))),
-                  levels=(float(np.median(B[band][inl])), float(np.median(S[band][inl])),
-                          float(np.median(T[band][inl]))),
-                  layer_columns=(float(good_cols.min()), float(good_cols.max())))
+    sheet = sheet_above_table(gray, line_rows - 3)
+    polarity, width = sheet.polarity, sheet.width
+    first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
+                             polarity, width)
+    if isinstance(first, str):
+        return None, first
+    a, b, good_cols, t_med, s_med = first
+    r_mid, slope = a + b * cm, b
+    # the loop's cross-section once more, above the refined line (the coarse edge vote can
+    # be pixels off, and then the table's own edge is taken for the loop)
+    sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
+    # the lower layer is one stretch of columns (from an edge of the frame to the
+    # lift-off point): the longest run of good columns, bridging short gaps
+    run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
+    # joint fit over the run, every column_step, in a window fitted to the band (less of
+    # the loop's feet and of the table's texture inside)
+    hw = int(np.ceil(t_med + 6 * s_med + 6))
+    fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
+    fine = fine[(fine >= run[0] - column_step) & (fine <= run[1] + column_step)]
+    ok, c_ok, rr, offs, Y = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
+    if c_ok.size < 6:
+        return None, "no_table: too few columns on the lower layer inside the frame"
+    s_range = None
+    fit = fit_layer_line(Y.astype(float), rr.astype(float), c_ok, x_mid=cm, a0=r_mid, b0=slope,
+                         t0=t_med, s0=s_med, s_range=s_range)
+    # where the sheet's grey is that of the table, the layer's bottom edge is lost in the
+    # noise and only its top edge fixes the line, at any thickness (a 2.2 px dark sheet on a
+    # dark table, 5% noise: the line 6.5 px off). The loop above the table tells the
+    # thickness: its cross-section signal over its contrast, the larger of S - B and T - B
+    # in the sheet's direction (a hidden bottom edge means S = T; a band thinner than its
+    # blur can read any S, and one too faint is what the prior must not trust). Added as a
+    # prior 25% + 0.3 px wide, weighted like one pixel per column: where the layer's two
+    # edges show, the data override it.
+    if fit.success and np.isfinite(sheet.mass_per_px):
+        Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+        contrast = max(polarity * (Sm - Bm), polarity * (Tm - Bm))
+        if contrast > 0:
+            t_loop = sheet.mass_per_px / contrast
+            prior = (t_loop, 0.25 * t_loop + 0.3)
+            starts = [fit.thickness] + ([t_loop] if abs(t_loop - fit.thickness) > 0.3 * t_loop else [])
+            fits = [fit_layer_line(Y.astype(float), rr.astype(float), c_ok, x_mid=cm, a0=fit.a,
+                                   b0=fit.b, t0=t0, s0=fit.sigma, t_prior=prior,
+                                   s_range=s_range) for t0 in starts]
+            fits = [f for f in fits if f.success] or [fit]
+            fit = min(fits, key=lambda f: f.cost)
+            log.debug("layer thickness %.3f px (loop: %.3f px)", fit.thickness, t_loop)
+    if not fit.success:
+        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
+    Bv, Sv, Tv = fit.levels[fit.used].T
+    cos_a = 1.0 / np.hypot(1.0, fit.b)
+    used_cols = c_ok[fit.used]
+    table = Table(row0=float(fit.a - fit.b * cm), slope=float(fit.b),
+                  thickness_px=fit.thickness * cos_a, blur_px=fit.sigma * cos_a,
+                  polarity=polarity, rms_px=centre_scatter(Y[fit.used], rr[fit.used], fit,
+                                                           used_cols - cm),
+                  levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
+                  layer_columns=(float(used_cols.min()), float(used_cols.max())))
     return table, "ok"

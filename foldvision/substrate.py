@@ -1,0 +1,169 @@
+"""The lower layer's line from all columns at once (variable projection).
+
+One sheet, one camera: the lower layer's thickness t and its edges' blur sigma are the same
+in every column, and its centre lies on one straight line c(x) = a + b (x - x_mid). Only the
+grey levels (background B, sheet S, table T) change from column to column (illumination
+gradients, vignetting). The band-on-step profile
+
+    I(r) = B (1 - Phi_t) + S (Phi_t - Phi_b) + T Phi_b,   Phi_{t,b} = Phi((r - c -/+ t/2) / sigma)
+
+is linear in (B, S, T), so for given (a, b, t, sigma) each column's levels are a 3 x 3
+least-squares solve, and only four parameters are searched (Gauss-Newton with a
+Levenberg-Marquardt damping, forward-difference Jacobian of the projected residual).
+
+Why not a fit per column and a line through the per-column centres: when the sheet's grey
+is close to the table's (a dark sheet on a dark table), a single column cannot tell the
+layer's bottom edge from noise, t and S trade off, and the centres scatter by pixels (the
+line ended 4 px off at 5% noise on a 2.2 px sheet). Shared t and sigma tie every column's
+bottom edge to its visible top edge.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+
+@dataclass(frozen=True)
+class LayerFit:
+    """Result of :func:`fit_layer_line` (rows and columns in frame pixels)."""
+
+    success: bool
+    message: str
+    a: float                 # row of the layer's centre at column x_mid
+    b: float                 # slope d row / d column
+    thickness: float         # across the band, in the column direction (px)
+    sigma: float             # edge blur, in the column direction (px)
+    levels: np.ndarray       # (n_cols, 3) B, S, T per column
+    rms: np.ndarray          # (n_cols,) residual rms per column
+    used: np.ndarray         # (n_cols,) columns kept in the final fit
+    cost: float = np.inf     # final sum of squares over the used columns (with the prior)
+
+
+def _design(r: np.ndarray, centre: np.ndarray, t: float, s: float) -> np.ndarray:
+    """(n_cols, n_r, 3) basis of B, S, T for band centres ``centre`` (n_cols,)."""
+    pt = ndtr((r - (centre[:, None] - 0.5 * t)) / s)
+    pb = ndtr((r - (centre[:, None] + 0.5 * t)) / s)
+    return np.stack([1.0 - pt, pt - pb, pb], axis=-1)
+
+
+def _project(Y: np.ndarray, X: np.ndarray, s_range: tuple[float, float] | None = None):
+    """Per-column least-squares levels and residuals (ridge 1e-9 keeps a vanishing band
+    column solvable). With ``s_range`` the sheet's grey S is held inside it (re-solved for
+    B and T with S at the bound where the free solution leaves it)."""
+    Xt = X.transpose(0, 2, 1)
+    A = Xt @ X + 1e-9 * np.eye(3)
+    lv = np.linalg.solve(A, Xt @ Y[..., None])[..., 0]
+    if s_range is not None:
+        out = (lv[:, 1] < s_range[0]) | (lv[:, 1] > s_range[1])
+        if out.any():
+            s_fix = np.clip(lv[out, 1], *s_range)
+            Xo = X[out][:, :, [0, 2]]
+            Yo = Y[out] - s_fix[:, None] * X[out][:, :, 1]
+            Xot = Xo.transpose(0, 2, 1)
+            bt = np.linalg.solve(Xot @ Xo + 1e-9 * np.eye(2), Xot @ Yo[..., None])[..., 0]
+            lv[out] = np.stack([bt[:, 0], s_fix, bt[:, 1]], 1)
+    return lv, Y - (X @ lv[..., None])[..., 0]
+
+
+def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: float,
+                   a0: float, b0: float, t0: float, s0: float, iterations: int = 12,
+                   outlier_factor: float = 3.0,
+                   t_prior: tuple[float, float] | None = None,
+                   s_range: tuple[float, float] | None = None) -> LayerFit:
+    """Fit the band-on-step profile of every column jointly.
+
+    ``Y`` (n_cols, n_r) are grey profiles down the columns ``cols`` at absolute rows
+    ``rows`` (n_cols, n_r). Columns whose residual exceeds ``outlier_factor`` times the
+    median (a foot of the loop, a fibre, dust in the window) are dropped and the fit
+    repeated once. ``t_prior`` = (mean, sd) adds a Gaussian prior on the thickness,
+    weighted like one pixel per column, so it matters only where the data leave t loose.
+    ``s_range`` bounds the sheet's grey: a band at about twice its blur or thinner trades
+    thickness for contrast along a nearly flat valley, and without a bound it slides to a
+    grey no pixel of the frame has (measured: a 1.83 px layer read as 0.55 px at S = -0.48
+    on a 0..1 frame, its centre 0.16 px off; bounded, 0.01 px).
+    """
+    Y = np.asarray(Y, float)
+    rows = np.asarray(rows, float)
+    xc = np.asarray(cols, float) - x_mid
+    used = np.ones(len(xc), bool)
+    p = np.array([a0, b0, max(t0, 0.2), max(s0, 0.3)], float)
+
+    noise = [None]
+
+    def residual(q, m):
+        centre = q[0] + q[1] * xc[m]
+        X = _design(rows[m], centre, q[2], q[3])
+        lv, res = _project(Y[m], X, s_range)
+        if t_prior is not None:
+            if noise[0] is None:
+                noise[0] = float(np.sqrt(np.mean(res * res)))
+            # as heavy as one pixel per column: the prior must outweigh a shading under
+            # the table's edge (which a loose t would absorb), not the layer's own edges
+            prior = noise[0] * np.sqrt(m.sum()) * (q[2] - t_prior[0]) / t_prior[1]
+            res = np.concatenate([res.ravel(), [prior]])
+        return lv, res
+
+    message = "converged"
+    for round_ in range(2):
+        lam = 1e-3
+        lv, res = residual(p, used)
+        cost = float(np.sum(res * res))
+        steps = np.array([0.02, 2e-5, 0.02, 0.02])
+        for _ in range(iterations):
+            J = np.empty((res.size, 4))
+            for k in range(4):
+                q = p.copy()
+                q[k] += steps[k]
+                J[:, k] = (residual(q, used)[1] - res).ravel() / steps[k]
+            A = J.T @ J
+            g = J.T @ res.ravel()
+            improved = False
+            for _ in range(6):
+                dp = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
+                q = p + dp
+                q[2] = np.clip(q[2], 0.05, 200.0)
+                q[3] = np.clip(q[3], 0.3, 20.0)
+                lv_q, res_q = residual(q, used)
+                c_q = float(np.sum(res_q * res_q))
+                if c_q < cost:
+                    p, lv, res, lam, improved = q, lv_q, res_q, lam * 0.3, True
+                    done = cost - c_q < 1e-9 * max(cost, 1e-12)
+                    cost = c_q
+                    break
+                lam *= 10.0
+            if not improved or done:
+                break
+        else:
+            message = "iteration limit reached"
+        if round_ == 1:
+            break
+        n_r = Y.shape[1]
+        body = np.ravel(res)[: used.sum() * n_r].reshape(used.sum(), n_r)
+        rms_used = np.sqrt(np.mean(body * body, axis=1))
+        keep = rms_used <= outlier_factor * np.median(rms_used)
+        if keep.all() or keep.sum() < 6:
+            break
+        idx = np.flatnonzero(used)
+        used[idx[~keep]] = False
+    centre = p[0] + p[1] * xc
+    lv_all, res_all = _project(Y, _design(rows, centre, p[2], p[3]), s_range)
+    rms = np.sqrt(np.mean(res_all * res_all, axis=1))
+    ok = bool(np.all(np.isfinite(p)) and used.sum() >= 6)
+    return LayerFit(success=ok, message=message if ok else "too few columns or a non-finite fit",
+                    a=float(p[0]), b=float(p[1]), thickness=float(p[2]), sigma=float(p[3]),
+                    levels=lv_all, rms=rms, used=used, cost=cost)
+
+
+def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray) -> float:
+    """RMS of the per-column centre offsets from the fitted line: one Gauss-Newton step on
+    each column's centre alone (levels, thickness and blur held at the joint fit)."""
+    centre = fit.a + fit.b * np.asarray(xc, float)
+    X0 = _design(rows, centre, fit.thickness, fit.sigma)
+    lv, res = _project(Y, X0)
+    h = 0.01
+    X1 = _design(rows, centre + h, fit.thickness, fit.sigma)
+    d = (np.einsum("crk,ck->cr", X1, lv) - np.einsum("crk,ck->cr", X0, lv)) / h
+    shift = np.sum(d * res, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-12)
+    return float(np.sqrt(np.mean(shift**2)))
