@@ -53,21 +53,30 @@ def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
-                       l_eg_px: float | None = None, table: Table | None = None) -> FoldFrameResult:
-    """Measure one side-view fold frame (see the module docstring)."""
+                       l_eg_px: float | None = None, table: Table | None = None,
+                       roi_factor: int = 4, refine_iterations: int = 3, ridge: bool = True,
+                       smoother: str = "whittaker") -> FoldFrameResult:
+    """Measure one side-view fold frame (see the module docstring).
+
+    Centreline options (measured against each other by ``foldvision bench vision``):
+    ``roi_factor``, ``refine_iterations``, ``ridge`` go to
+    :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
+    :func:`~foldvision.centerline.smooth_centreline`.
+    """
+    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table)
+        return _measure(gray, frozenset(want), l_eg_px, table, opts, smoother)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, trace_opts, smoother) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
             return FoldFrameResult(status=msg.split(":")[0], message=msg)
-    trace, msg = trace_loop(gray, table)
+    trace, msg = trace_loop(gray, table, **trace_opts)
     if trace is None:
         return FoldFrameResult(status=msg.split(":")[0], message=msg, table=table)
     u, v = table.along(trace.xy), table.height(trace.xy)
@@ -141,7 +150,10 @@ def _measure(gray, want, l_eg_px, table) -> FoldFrameResult:
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
-    xy, s, theta, kappa = smooth_centreline(pts, lam=max(4.0, 2.0 * t) ** 4)
+    # the smoother's own bandwidth (6 px), not one growing with the thickness: (2 t)^4 cut
+    # the loop's corners on thick bands (40 px band: b 56% of l_eg short; 9 px: centreline
+    # RMS 0.18 -> 0.09 px; foldvision bench vision)
+    xy, s, theta, kappa = smooth_centreline(pts, smoother=smoother)
     uv_u, uv_v = table.along(xy), table.height(xy)
     b = float(s[-1])
     delta = abs(u_tip - on.u0)
