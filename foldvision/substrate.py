@@ -110,16 +110,15 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
         lam = 1e-3
         lv, res = residual(p, used)
         cost = float(np.sum(res * res))
-        steps = np.array([0.02, 2e-5, 0.02, 0.02])
         for _ in range(iterations):
-            J = np.empty((res.size, 4))
-            for k in range(4):
-                q = p.copy()
-                q[k] += steps[k]
-                J[:, k] = (residual(q, used)[1] - res).ravel() / steps[k]
+            J = _jacobian(Y[used], rows[used], xc[used], p, s_range)
+            if t_prior is not None:
+                prior_row = np.zeros((1, 4))
+                prior_row[0, 2] = noise[0] * np.sqrt(used.sum()) / t_prior[1]
+                J = np.vstack([J, prior_row])
             A = J.T @ J
-            g = J.T @ res.ravel()
-            improved = False
+            g = J.T @ np.ravel(res)
+            improved = done = False
             for _ in range(6):
                 dp = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
                 q = p + dp
@@ -128,9 +127,8 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
                 lv_q, res_q = residual(q, used)
                 c_q = float(np.sum(res_q * res_q))
                 if c_q < cost:
-                    p, lv, res, lam, improved = q, lv_q, res_q, lam * 0.3, True
-                    done = cost - c_q < 1e-9 * max(cost, 1e-12)
-                    cost = c_q
+                    done = cost - c_q < 1e-7 * max(cost, 1e-12)
+                    p, lv, res, lam, improved, cost = q, lv_q, res_q, lam * 0.3, True, c_q
                     break
                 lam *= 10.0
             if not improved or done:
@@ -154,6 +152,30 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
     return LayerFit(success=ok, message=message if ok else "too few columns or a non-finite fit",
                     a=float(p[0]), b=float(p[1]), thickness=float(p[2]), sigma=float(p[3]),
                     levels=lv_all, rms=rms, used=used, cost=cost)
+
+
+def _jacobian(Y, rows, xc, p, s_range) -> np.ndarray:
+    """Jacobian of the projected residual in (a, b, t, sigma), Kaufman's approximation:
+    the model's derivative at fixed levels, with its part inside each column's span of
+    (B, S, T) basis projected out (one analytic pass instead of four finite differences)."""
+    a, b, t, s = p
+    centre = a + b * xc
+    zt = (rows - (centre[:, None] - 0.5 * t)) / s
+    zb = (rows - (centre[:, None] + 0.5 * t)) / s
+    gt = np.exp(-0.5 * zt * zt) / (np.sqrt(2 * np.pi) * s)
+    gb = np.exp(-0.5 * zb * zb) / (np.sqrt(2 * np.pi) * s)
+    X = np.stack([1.0 - ndtr(zt), ndtr(zt) - ndtr(zb), ndtr(zb)], axis=-1)
+    lv, _ = _project(Y, X, s_range)
+    kt = (lv[:, 1] - lv[:, 0])[:, None]          # dI/dPhi_t = S - B
+    kb = (lv[:, 2] - lv[:, 1])[:, None]          # dI/dPhi_b = T - S
+    dc = -(kt * gt + kb * gb)                    # d model / d centre
+    dt = 0.5 * (kt * gt - kb * gb)
+    ds = -(kt * gt * zt + kb * gb * zb)
+    D = np.stack([dc, dc * xc[:, None], dt, ds], axis=-1)          # (n_cols, n_r, 4)
+    Xt = X.transpose(0, 2, 1)
+    proj = X @ np.linalg.solve(Xt @ X + 1e-9 * np.eye(3), Xt @ D)
+    # the residual is Y - model, so its Jacobian is minus the model's
+    return -(D - proj).reshape(-1, 4)
 
 
 def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray) -> float:
