@@ -32,7 +32,7 @@ from scipy.special import ndtr
 
 from .kernels import Table
 from .skeleton import thin
-from .substrate import centre_scatter, fit_layer_line
+from .substrate import centre_scatter, column_offsets, fit_layer_line
 
 log = logging.getLogger(__name__)
 
@@ -314,6 +314,64 @@ def _per_column_pass(gray, cols, centre_rows, hw, polarity, width):
             float(np.median(sg[band][inl])))
 
 
+def _thickness_prior(gray, fit, sheet, polarity):
+    """(mean, sd) of the layer's thickness from the loop above the table, or None.
+
+    Where the sheet's grey is that of the table, the layer's bottom edge is lost in the
+    noise and only its top edge fixes the line, at any thickness (a 2.2 px dark sheet on a
+    dark table, 5% noise: the line 6.5 px off). The loop tells the thickness: its
+    cross-section signal over its contrast S - B. A sheet's grey is one the camera recorded
+    somewhere: a fitted S outside the frame's range is the sub-blur trade of S against t,
+    and S = T is then the guess. 25% + 0.3 px wide.
+    """
+    if not np.isfinite(sheet.mass_per_px):
+        return None
+    Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+    lo, hi = np.percentile(gray[::4, ::4], [0.1, 99.9])
+    contrast = polarity * ((Sm if lo <= Sm <= hi else Tm) - Bm)
+    if not contrast > 0:
+        return None
+    t_loop = sheet.mass_per_px / contrast
+    return (float(t_loop), float(0.25 * t_loop + 0.3))
+
+
+def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
+    """The joint fit with the thickness prior, from the free fit's thickness and from the
+    prior's (the valley in t is long and nearly flat when the bottom edge hides). (Starts
+    with the band a thickness above and below were tried: where only the top edge shows,
+    the cost cannot tell them apart, and they picked the wrong side as often as not.)"""
+    t_starts = [fit.thickness] + ([prior[0]] if abs(prior[0] - fit.thickness) > 0.3 * prior[0] else [])
+    starts = [(fit.a, t0) for t0 in t_starts]
+    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
+                           t_prior=prior) for a0, t0 in starts]
+    fits = [f for f in fits if f.success] or [fit]
+    # a band of the background's grey on the table's edge fits as well as the sheet under
+    # it: the sheet is the band that stands out from the background (S clipped to the
+    # frame's greys, so that a sub-blur trade of S against t does not count)
+    lo, hi = np.percentile(Y, [0.1, 99.9])
+    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used, 1]), lo, hi)
+                                  - np.median(f.levels[f.used, 0])) for f in fits])
+    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * stand.max()]
+    best = min(fits, key=lambda f: f.cost)
+    log.debug("layer thickness %.3f px (loop: %.3f px)", best.thickness, prior[0])
+    return best
+
+
+def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
+    """Columns whose own centre agrees with the joint fit's line and whose profile fits as
+    well as the reference columns', then the longest run of them (short gaps bridged).
+    (Which side of the fold holds the layer is not decided here: a pass-1 run on the bare
+    table beside the fold stays there; see the module docstring.)"""
+    shift, rms = column_offsets(Y, rows, fit, cols - cm)
+    spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
+    tol = max(4 * spread, 0.15, 0.25 * fit.thickness)
+    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol)
+    if agree.sum() < 6:
+        return ref
+    lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
+    return agree & (cols >= lo) & (cols <= hi)
+
+
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
                half_window: int = 40) -> tuple[Table | None, str]:
     """The lower layer's centreline as a line, with thickness, blur and polarity.
@@ -347,38 +405,45 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     # the lower layer is one stretch of columns (from an edge of the frame to the
     # lift-off point): the longest run of good columns, bridging short gaps
     run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
-    # joint fit over the run, every column_step, in a window fitted to the band (less of
+    # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
     hw = int(np.ceil(t_med + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
-    fine = fine[(fine >= run[0] - column_step) & (fine <= run[1] + column_step)]
-    ok, c_ok, rr, offs, Y = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
-    if c_ok.size < 6:
+    ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
+    in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
+    if in_run.sum() < 6:
         return None, "no_table: too few columns on the lower layer inside the frame"
-    s_range = None
-    fit = fit_layer_line(Y.astype(float), rr.astype(float), c_ok, x_mid=cm, a0=r_mid, b0=slope,
-                         t0=t_med, s0=s_med, s_range=s_range)
-    # where the sheet's grey is that of the table, the layer's bottom edge is lost in the
-    # noise and only its top edge fixes the line, at any thickness (a 2.2 px dark sheet on a
-    # dark table, 5% noise: the line 6.5 px off). The loop above the table tells the
-    # thickness: its cross-section signal over its contrast, the larger of S - B and T - B
-    # in the sheet's direction (a hidden bottom edge means S = T; a band thinner than its
-    # blur can read any S, and one too faint is what the prior must not trust). Added as a
-    # prior 25% + 0.3 px wide, weighted like one pixel per column: where the layer's two
-    # edges show, the data override it.
-    if fit.success and np.isfinite(sheet.mass_per_px):
+    Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
+    fit = fit_layer_line(Y_all[in_run], rr_all[in_run], c_all[in_run], x_mid=cm, a0=r_mid,
+                         b0=slope, t0=t_med, s0=s_med)
+    prior = _thickness_prior(gray, fit, sheet, polarity) if fit.success else None
+    if prior is None and fit.success:
+        # no loop to measure: where the bottom edge hides, the per-column fits' median
+        # thickness is the only bound there is on the slide along t
         Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
-        contrast = max(polarity * (Sm - Bm), polarity * (Tm - Bm))
-        if contrast > 0:
-            t_loop = sheet.mass_per_px / contrast
-            prior = (t_loop, 0.25 * t_loop + 0.3)
-            starts = [fit.thickness] + ([t_loop] if abs(t_loop - fit.thickness) > 0.3 * t_loop else [])
-            fits = [fit_layer_line(Y.astype(float), rr.astype(float), c_ok, x_mid=cm, a0=fit.a,
-                                   b0=fit.b, t0=t0, s0=fit.sigma, t_prior=prior,
-                                   s_range=s_range) for t0 in starts]
-            fits = [f for f in fits if f.success] or [fit]
-            fit = min(fits, key=lambda f: f.cost)
-            log.debug("layer thickness %.3f px (loop: %.3f px)", fit.thickness, t_loop)
+        if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
+            prior = (t_med, 0.25 * t_med + 0.3)
+    if prior is not None:
+        fit = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
+                               polarity)
+    # the run from pass 1 can be short, or the bare table beside the fold: every column is
+    # checked against the joint fit, and the fit repeated on the longest run that agrees
+    # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
+    # or a speck fits badly)
+    sel = in_run
+    if fit.success:
+        ref = in_run.copy()
+        ref[in_run] = fit.used
+        sel = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w)
+        if sel.sum() >= 6 and not np.array_equal(sel, ref):
+            shift, _ = column_offsets(Y_all[sel], rr_all[sel], fit, c_all[sel] - cm)
+            fit2 = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm,
+                                  a0=fit.a + float(np.median(shift)), b0=fit.b,
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
+            fit = fit2 if fit2.success else fit
+        else:
+            sel = in_run
+    c_ok, rr, Y = c_all[sel], rr_all[sel], Y_all[sel]
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
     Bv, Sv, Tv = fit.levels[fit.used].T

@@ -68,7 +68,7 @@ def _project(Y: np.ndarray, X: np.ndarray, s_range: tuple[float, float] | None =
 
 
 def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: float,
-                   a0: float, b0: float, t0: float, s0: float, iterations: int = 12,
+                   a0: float, b0: float, t0: float, s0: float, iterations: int = 30,
                    outlier_factor: float = 3.0,
                    t_prior: tuple[float, float] | None = None,
                    s_range: tuple[float, float] | None = None) -> LayerFit:
@@ -78,7 +78,8 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
     ``rows`` (n_cols, n_r). Columns whose residual exceeds ``outlier_factor`` times the
     median (a foot of the loop, a fibre, dust in the window) are dropped and the fit
     repeated once. ``t_prior`` = (mean, sd) adds a Gaussian prior on the thickness,
-    weighted like one pixel per column, so it matters only where the data leave t loose.
+    weighted like one pixel per column: it decides t where the data leave it loose, and
+    pulls a well-measured t by (sd_data / sd_prior)^2 of the disagreement.
     ``s_range`` bounds the sheet's grey: a band at about twice its blur or thinner trades
     thickness for contrast along a nearly flat valley, and without a bound it slides to a
     grey no pixel of the frame has (measured: a 1.83 px layer read as 0.55 px at S = -0.48
@@ -178,14 +179,20 @@ def _jacobian(Y, rows, xc, p, s_range) -> np.ndarray:
     return -(D - proj).reshape(-1, 4)
 
 
-def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray) -> float:
-    """RMS of the per-column centre offsets from the fitted line: one Gauss-Newton step on
-    each column's centre alone (levels, thickness and blur held at the joint fit)."""
+def column_offsets(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray):
+    """Each column's centre offset from the fitted line (one Gauss-Newton step on that
+    column's centre alone, thickness and blur held at the joint fit) and its residual rms."""
     centre = fit.a + fit.b * np.asarray(xc, float)
     X0 = _design(rows, centre, fit.thickness, fit.sigma)
     lv, res = _project(Y, X0)
     h = 0.01
     X1 = _design(rows, centre + h, fit.thickness, fit.sigma)
-    d = (np.einsum("crk,ck->cr", X1, lv) - np.einsum("crk,ck->cr", X0, lv)) / h
+    d = ((X1 - X0) @ lv[..., None])[..., 0] / h
     shift = np.sum(d * res, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-12)
+    return shift, np.sqrt(np.mean(res * res, axis=1))
+
+
+def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray) -> float:
+    """RMS of the per-column centre offsets from the fitted line (:func:`column_offsets`)."""
+    shift, _ = column_offsets(Y, rows, fit, xc)
     return float(np.sqrt(np.mean(shift**2)))

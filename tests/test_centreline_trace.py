@@ -1,0 +1,199 @@
+"""The loop's centreline against rendered truth: a sub-pixel ridge, a 40 px band, fibres and
+dust, a tip nearly touching the lower layer; the region of interest changes nothing; the
+smoother is the cubic smoothing spline's discrete twin."""
+import numpy as np
+import pytest
+from scipy.interpolate import make_smoothing_spline
+from scipy.spatial import cKDTree
+
+from foldvision.centerline import smooth_centreline, trace_loop
+from foldvision.io import to_gray_float
+from foldvision.segment import find_table
+from foldvision.smoothing import smooth_curve, whittaker_smooth
+from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
+from foldvision.synth.imaging import Imaging
+
+L_EG, MPP = 37.1, 0.25          # l_eg = 148 px
+
+
+def _frame(t_px, *, polarity="dark", tilt=1.0, noise=2.0, psf=0.8, fibres=0, dust=2,
+           delta=1.7, size=(720, 1100), seed=5):
+    im = Imaging(size=size, mm_per_px=MPP, thickness_px=t_px, tilt_deg=tilt, polarity=polarity,
+                 noise_pct=noise, psf_sigma_px=psf, fibres=fibres, dust=dust, contrast=0.4,
+                 background=0.55 if polarity == "bright" else 0.78)
+    sol = fold_for_gap(delta, t_px * MPP / L_EG)
+    img, row, cl = render_fold_frame(sol, L_EG, im, thickness_mm=t_px * MPP, rng=seed)
+    truth = np.stack([cl["x_px"], cl["y_px"]], 1)
+    return to_gray_float(img), row, truth
+
+
+def _dense(truth):
+    seg = np.linspace(0.0, 1.0, 50)[:, None]
+    return (truth[:-1, None, :] * (1 - seg) + truth[1:, None, :] * seg).reshape(-1, 2)
+
+
+def _distances(truth, xy):
+    """Distance of each point to the true centreline and the true arc fraction there."""
+    dense = _dense(truth)
+    d, j = cKDTree(dense).query(xy)
+    return d, j / (len(dense) - 1)
+
+
+def _trace(g, **opts):
+    table, msg = find_table(g)
+    assert table is not None, msg
+    trace, msg = trace_loop(g, table, **opts)
+    assert trace is not None, msg
+    return table, trace
+
+
+def test_a_sheet_thinner_than_a_pixel_is_found_as_a_ridge():
+    # 0.5 px, blurred to 0.8 px: a ridge in the intensity, no binary mask has its width
+    g, row, truth = _frame(0.5, noise=2.0)
+    _, trace = _trace(g)
+    d, frac = _distances(truth, trace.xy)
+    assert np.sqrt(np.mean(d**2)) <= 0.25
+    assert frac.max() - frac.min() > 0.6            # most of the sheet between the feet
+    # the plain centroid over the whole profile window is what the ridge step replaced
+    _, plain = _trace(g, ridge=False)
+    d_plain, _ = _distances(truth, plain.xy)
+    assert np.sqrt(np.mean(d**2)) < 0.7 * np.sqrt(np.mean(d_plain**2))
+
+
+def test_a_forty_pixel_band_gives_its_medial_line():
+    g, row, truth = _frame(40.0, polarity="bright", tilt=1.0, noise=3.0, delta=1.9, size=(1024, 1280))
+    table, trace = _trace(g)
+    assert table.thickness_px == pytest.approx(40.0, abs=0.5)
+    d, frac = _distances(truth, trace.xy)
+    assert np.sqrt(np.mean(d**2)) <= 0.5
+    assert frac.max() - frac.min() > 0.4
+
+
+def test_fibres_and_dust_do_not_become_branches():
+    g, row, truth = _frame(2.2, fibres=8, dust=8, noise=3.0, seed=11)
+    _, trace = _trace(g)
+    d, frac = _distances(truth, trace.xy)
+    # a branch would follow a fibre (6 to 30 px long) off the sheet: every point stays
+    # within half the shortest fibre; a fibre's root may pull a few points by a pixel
+    assert d.max() < 3.0
+    assert np.mean(d > 0.5) < 0.03
+    assert np.sqrt(np.mean(d**2)) <= 0.25
+    # ... and the path runs one way along the sheet, never out along a fibre and back
+    assert np.all(np.diff(frac) * np.sign(frac[-1] - frac[0]) > -2e-3)
+
+
+def test_a_tip_nearly_touching_the_lower_layer_does_not_close_the_loop():
+    # just above delta_- (1.21 l_eg) the end comes down steeply a thickness above the layer:
+    # the masks of tip and layer touch, and a closed loop would have no two feet
+    g, row, truth = _frame(4.0, delta=1.23, psf=1.2, noise=2.0)
+    table, trace = _trace(g)
+    d, frac = _distances(truth, trace.xy)
+    assert np.sqrt(np.mean(d**2)) <= 0.5
+    ends = sorted([frac[0], frac[-1]])
+    assert ends[0] < 0.25 and ends[1] > 0.75          # one foot at each end of the sheet
+    assert np.all(np.diff(frac) * np.sign(frac[-1] - frac[0]) > -2e-3)
+    # both ends are near the layer, not somewhere up the loop
+    h = table.height(trace.xy)
+    assert h[0] < 0.3 * h.max() and h[-1] < 0.3 * h.max()
+
+
+def test_the_region_of_interest_changes_the_time_not_the_result():
+    g, row, truth = _frame(1.2, polarity="bright", tilt=-3.0, noise=3.0, size=(1024, 1280))
+    table, roi = _trace(g, roi_factor=4)
+    whole, msg = trace_loop(g, table, roi_factor=1)
+    assert whole is not None, msg
+    assert roi.origin != (0, 0) and whole.origin == (0, 0)    # the crop was used
+    assert roi.residual.size < 0.5 * whole.residual.size
+    d_roi, _ = _distances(truth, roi.xy)
+    d_whole, _ = _distances(truth, whole.xy)
+    assert abs(len(roi.xy) - len(whole.xy)) <= 0.02 * len(whole.xy)
+    assert np.sqrt(np.mean(d_roi**2)) == pytest.approx(np.sqrt(np.mean(d_whole**2)), abs=0.02)
+
+
+def test_a_frame_shifted_by_whole_pixels_gives_the_shifted_trace():
+    g, row, truth = _frame(2.2, noise=1.0)
+    table, trace = _trace(g)
+    # 13 columns right, 7 rows down, edges repeated into the gap; the same table line,
+    # moved (the line's own fit samples other columns of a shifted frame)
+    from foldvision.centerline import shifted_table
+
+    shifted = np.pad(g, ((7, 0), (13, 0)), mode="edge")[:-7, :-13]
+    tr2, msg = trace_loop(shifted, shifted_table(table, -13, -7))
+    assert tr2 is not None, msg
+    d, _ = cKDTree(tr2.xy - [13, 7]).query(trace.xy[20:-20])
+    assert np.median(d) < 0.05
+
+
+# --- the smoother --------------------------------------------------------------------------
+
+def _noisy_arc(rng, radius=60.0, noise=0.2):
+    s = np.arange(0, 1.5 * np.pi * radius, 1.0)
+    th = s / radius
+    xy = np.stack([radius * np.sin(th), radius * (1 - np.cos(th))], 1)
+    return xy + rng.normal(0, noise, xy.shape), s[-1]
+
+
+def test_whittaker_smoother_matches_the_cubic_smoothing_spline():
+    rng = np.random.default_rng(2)
+    x = np.arange(300.0)
+    y = np.sin(x / 25.0) + rng.normal(0, 0.05, x.size)
+    lam = 6.0**4
+    z = whittaker_smooth(y, lam=lam)
+    spline = make_smoothing_spline(x, y, lam=lam)(x)
+    assert np.max(np.abs(z - spline)[10:-10]) < 0.01 * np.ptp(y)
+    # and it smooths: far closer to the noiseless curve than the data
+    clean = np.sin(x / 25.0)
+    assert np.sqrt(np.mean((z - clean) ** 2)) < 0.4 * np.sqrt(np.mean((y - clean) ** 2))
+
+
+def test_smoothed_arc_has_the_true_length_and_curvature():
+    rng = np.random.default_rng(3)
+    xy, length = _noisy_arc(rng)
+    out, s, theta, kappa = smooth_curve(xy, lam=6.0**4)
+    # arc length from the smooth curve, to the curve's end (not the last whole step)
+    assert s[-1] == pytest.approx(length, abs=0.6)
+    assert np.allclose(np.diff(s)[:-1], 1.0)
+    r = np.hypot(out[:, 0], out[:, 1] - 60.0)
+    assert np.sqrt(np.mean((r - 60.0) ** 2)) < 0.1
+    assert np.median(kappa[20:-20]) * 60.0 == pytest.approx(1.0, abs=0.01)
+    # the same curve through the scipy spline, which it replaces
+    out2, s2, _, _ = smooth_centreline(xy, lam=6.0**4, smoother="spline")
+    assert s2[-1] == pytest.approx(s[-1], abs=0.05)
+
+
+def test_smoother_rejects_bad_input_by_name():
+    with pytest.raises(ValueError, match="smooth_curve"):
+        smooth_curve(np.zeros((3, 2)), lam=10.0)
+    with pytest.raises(ValueError, match="smoother"):
+        smooth_centreline(np.random.default_rng(0).normal(size=(50, 2)).cumsum(0), smoother="loess")
+
+
+def test_kernel_options_reach_the_stages_and_bad_ones_are_named():
+    from foldvision.measure import measure_fold_frame
+
+    g, row, truth = _frame(2.2, noise=1.0)
+    table, _ = find_table(g)
+    bad = measure_fold_frame(g, want={"H", "b"}, table=table, smoother="loess")
+    assert not bad.ok and "smoother" in bad.message
+    r = measure_fold_frame(g, want={"H", "b"}, table=table, roi_factor=1, refine_iterations=0)
+    assert r.ok, r.message
+
+
+def test_bench_summary_takes_medians_and_p90_of_absolute_errors():
+    import pandas as pd
+
+    from foldvision.bench.vision import summarise
+
+    df = pd.DataFrame({"options": ["a"] * 10, "status": ["ok"] * 9 + ["no_tip"],
+                       "thickness_px": [1.0] * 5 + [9.0] * 5,
+                       "trace_rms_px": np.linspace(0.1, 1.0, 10),
+                       "centreline_rms_px": np.linspace(0.1, 1.0, 10),
+                       "H_err_pct_l": [-1.0, 1.0] * 5, "b_err_pct_l": np.arange(-5.0, 5.0),
+                       "delta_err_pct_l": np.zeros(10), "area_err_pct": np.zeros(10),
+                       "kernel_cpu_ms": np.arange(10.0), "table_cpu_ms": np.full(10, 50.0)})
+    s = summarise(df).iloc[0]
+    assert s.frames == 10 and s.ok == 9
+    assert s.H_med_pct == 1.0                       # |error|, not the signed mean
+    assert s.b_med_pct == pytest.approx(np.median(np.abs(np.arange(-5.0, 5.0))))
+    assert s.kernel_cpu_ms_p90 == pytest.approx(np.quantile(np.arange(10.0), 0.9))
+    assert s.trace_rms_thin_p90_px == pytest.approx(np.quantile(np.linspace(0.1, 1.0, 10)[:5], 0.9))
