@@ -181,7 +181,7 @@ class SheetAbove:
     mass_per_px: float     # integrated signal across the loop per px of its length (grey x px)
 
 
-def sheet_above_table(gray: np.ndarray, above_row) -> SheetAbove:
+def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) -> SheetAbove:
     """Polarity, a rough width and the cross-section signal of the sheet where it is an
     isolated band, above the table.
 
@@ -215,6 +215,8 @@ def sheet_above_table(gray: np.ndarray, above_row) -> SheetAbove:
     dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
     ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
     width = float(max(1.0, 2.0 * f * np.median(dt[ridge])))
+    if not with_mass:
+        return SheetAbove(polarity, width, np.nan)
     # the cross-section signal needs a background that the sheet itself did not raise, and
     # rows clear of the table's blurred edge (the coarse line can be a pixel or two off)
     free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
@@ -391,7 +393,7 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     step1 = int(max(4, min(2 * column_step, w // 40)))
     cols = np.arange(step1 // 2, w, step1)
     line_rows = r_mid + slope * (np.arange(w) - cm)
-    sheet = sheet_above_table(gray, line_rows - 3)
+    sheet = sheet_above_table(gray, line_rows - 3, with_mass=False)
     polarity, width = sheet.polarity, sheet.width
     first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
                              polarity, width)
