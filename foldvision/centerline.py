@@ -270,6 +270,26 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     return trace, msg
 
 
+def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
+    """The skeleton's foot-to-foot path through a component (pixel coordinates of
+    ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 4``
+    times (its skeleton only orders the points; their positions come from the profiles),
+    which keeps Zhang-Suen's iteration count, one per pixel of half-width, small."""
+    k = int(max(1, t // 4))
+    if k > 1:
+        hs, ws = mask.shape[0] // k, mask.shape[1] // k
+        if min(hs, ws) < 8:
+            k = 1
+    if k == 1:
+        return skeleton_path(thin(mask), height)
+    small = cv2.resize(mask[: hs * k, : ws * k].astype(np.float32), (ws, hs),
+                       interpolation=cv2.INTER_AREA) > 0.5
+    path = skeleton_path(thin(small), height[k // 2:: k, k // 2:: k][:hs, :ws])
+    if path is None:
+        return None
+    return path * k + 0.5 * (k - 1)
+
+
 def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
     """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
     (somewhere other than the frame's own edge)."""
@@ -291,8 +311,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
                or (by + bh >= sub.shape[0] and rows.stop < fh))
     pad = 2
     sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-    skel = thin(lab[sl] == k)
-    path = skeleton_path(skel, height[sl])
+    path = _ordered_path(lab[sl] == k, height[sl], t)
     if path is None or len(path) < 10:
         return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
     path[:, 0] += sl[1].start

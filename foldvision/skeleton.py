@@ -8,14 +8,11 @@ feet, which is why they do not become branches of the centreline.
 """
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 # Zhang-Suen, vectorised with a neighbourhood code and lookup tables
-_W = np.array([[128, 1, 2], [64, 0, 4], [32, 16, 8]], np.float32)   # P9 P2 P3 / P8 . P4 / P7 P6 P5
-
 
 def _zs_tables() -> tuple[np.ndarray, np.ndarray]:
     t1 = np.zeros(256, bool)
@@ -34,20 +31,34 @@ def _zs_tables() -> tuple[np.ndarray, np.ndarray]:
 _T1, _T2 = _zs_tables()
 
 
+_NEIGHBOURS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))  # P2..P9
+
+
 def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
-    """Zhang-Suen skeleton of a boolean mask."""
-    img = mask.astype(np.uint8).copy()
+    """Zhang-Suen skeleton of a boolean mask.
+
+    Works on the list of set pixels only (each sub-iteration gathers their eight
+    neighbours from the flat padded image), so its cost follows the sheet's area, not its
+    bounding box's: a thin sheet's loop fills a few percent of its box.
+    """
+    img = np.pad(np.asarray(mask, bool).astype(np.uint8), 1)
+    w = img.shape[1]
+    flat = img.ravel()
+    offs = np.array([dy * w + dx for dy, dx in _NEIGHBOURS])
+    weights = (1 << np.arange(8)).astype(np.int32)
+    idx = np.flatnonzero(flat)
     for _ in range(max_iter):
         changed = False
         for table in (_T1, _T2):
-            code = cv2.filter2D(img, cv2.CV_32F, _W, borderType=cv2.BORDER_CONSTANT).astype(np.int32)
-            kill = (img == 1) & table[code]
+            code = flat[idx[:, None] + offs[None, :]].astype(np.int32) @ weights
+            kill = table[code]
             if kill.any():
-                img[kill] = 0
+                flat[idx[kill]] = 0          # all decided on the codes before any removal
+                idx = idx[~kill]
                 changed = True
         if not changed:
             break
-    return img.astype(bool)
+    return img[1:-1, 1:-1].astype(bool)
 
 
 def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None:

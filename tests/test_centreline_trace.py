@@ -197,3 +197,22 @@ def test_bench_summary_takes_medians_and_p90_of_absolute_errors():
     assert s.b_med_pct == pytest.approx(np.median(np.abs(np.arange(-5.0, 5.0))))
     assert s.kernel_cpu_ms_p90 == pytest.approx(np.quantile(np.arange(10.0), 0.9))
     assert s.trace_rms_thin_p90_px == pytest.approx(np.quantile(np.linspace(0.1, 1.0, 10)[:5], 0.9))
+
+
+def test_skeleton_is_one_pixel_wide_inside_the_mask_and_keeps_the_topology():
+    import cv2
+
+    from foldvision.skeleton import thin
+
+    mask = np.zeros((200, 300), np.uint8)
+    cv2.ellipse(mask, (150, 110), (90, 60), 15.0, 20, 300, 1, 9)    # an open arc, 9 px
+    cv2.line(mask, (40, 30), (120, 40), 1, 3)                         # a separate stroke
+    mask = mask.astype(bool)
+    skel = thin(mask)
+    assert skel.any() and not (skel & ~mask).any()
+    blocks = skel[:-1, :-1] & skel[1:, :-1] & skel[:-1, 1:] & skel[1:, 1:]
+    assert not blocks.any()                                   # never a 2x2 block
+    n_mask, _ = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    n_skel, _ = cv2.connectedComponents(skel.astype(np.uint8), connectivity=8)
+    assert n_skel == n_mask                                   # no stroke broken or lost
+    assert skel.sum() < 0.25 * mask.sum()
