@@ -49,7 +49,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from .bench.track import main as bench_main
     else:  # pragma: no cover - argparse restricts the choices
         raise SystemExit(f"unknown benchmark {args.what!r}")
-    bench_main(out)
+    if args.scenes:
+        if args.what != "vision":
+            raise ValueError("--scenes is an option of 'bench vision' only")
+        bench_main(out, scenes=args.scenes)
+    else:
+        bench_main(out)
     return 0
 
 
@@ -142,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="error against run time benchmarks")
     b.add_argument("what", choices=["theory", "vision", "track"], help="which benchmark")
     b.add_argument("--out", default="bench_out", help="folder for the table and plot")
+    b.add_argument("--scenes", nargs="+", type=Path, metavar="SCENE",
+                   help="vision: fold scenes with truth.csv to use instead of the rendered "
+                        "range cases (e.g. sample_frames/sweep_pet_*)")
     b.set_defaults(func=_cmd_bench)
     return p
 
