@@ -7,10 +7,18 @@ Order and position are found separately, because they need different things:
   path is the loop, so loose fibres and dust, which only ever make side branches or
   separate specks, never enter it;
 * position comes from the intensity profile across the sheet: each point moves to the
-  centroid of the background-subtracted profile along its normal. That centroid is exact
-  for any symmetric profile, from a sub-pixel ridge to a 40 px band, which is why no
-  binary skeleton or edge pair is used for it. Arc length then comes from a smoothing
-  spline through the refined points, never from counting pixels.
+  centroid of the background-subtracted profile along its normal, then (``ridge``) to the
+  mode of that profile under a Gaussian weight as wide as the blurred sheet. Both are
+  exact for any symmetric profile, from a sub-pixel ridge to a 40 px band, which is why
+  no binary skeleton or edge pair is used for it. Arc length then comes from a smoother
+  (Whittaker-Henderson, :mod:`foldvision.smoothing`) through the refined points, never
+  from counting pixels.
+
+Only a region around the loop is worked on at full resolution: the loop is found first on
+the frame shrunk 4 times, and the whole frame is used only if the loop reaches the
+region's edge. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
+RMS to the truth 0.04-0.31 px, 17 CPU ms a frame (the previous trace, whole frame and plain
+centroid: 0.06-0.76 px, 84 ms under the profiler against 26 now).
 
 Near the lower layer the sheet's profile merges with the layer's, so points there are left
 to the contact models of :mod:`foldvision.measure`.

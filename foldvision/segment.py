@@ -10,16 +10,24 @@ with the exact picture, a blurred band on a blurred step:
     I(r) = B + (S - B) Phi((r - r_t) / sigma) + (T - S) Phi((r - r_b) / sigma),
 
 (B background, S sheet, T table; r_t, r_b the band's top and bottom edges, the bottom one
-being the table's surface), batched Levenberg-Marquardt over all columns at once. The lower
-layer's centre in a column is (r_t + r_b) / 2; a robust straight-line fit through the centres
-of the columns where a band is present gives the substrate line and its tilt.
+being the table's surface). Pass 1 fits each sampled column on its own (batched
+Levenberg-Marquardt) to find the polarity's band, rough levels and the stretch of columns
+where the layer lies; then one joint fit of every column of that stretch shares the line,
+the thickness and the blur (:mod:`foldvision.substrate`), the columns are checked against
+it and the fit repeated on the longest run that agrees. Where the sheet's grey is the
+table's, the layer's bottom edge hides and its thickness comes from the loop above the
+table (its cross-section signal over its contrast), as a prior.
 
-Measured on 1280 x 1024 synthetic folds (0.8 to 40 px sheets, both polarities, tilts to
-5 deg, noise to 5%, fibres and dust): the line within 0.02 to 0.14 px of the truth at the
-frame's centre. The line's far ends extrapolate past the lower layer and can be 0.3 px off.
-A 0.5 px dark sheet at 5 deg tilt still locks onto the wrong band: a known failure, kept
-in view. Cost about 0.15 s a frame, so the pipeline finds the table once per scene (the
-camera and table are fixed) and reuses it for every frame.
+Measured (``foldvision bench vision``, 1280 x 1024 range frames, 0.5 to 40 px, both
+polarities, tilts to 5 deg, noise to 5%, blur to 1.5 px): the line at the frame's centre
+within 0.001 to 0.04 px of the truth (a line through per-column centres, before: 0.01 to
+4.2 px, the worst a 2.2 px dark sheet on a table of nearly its grey). Known failures,
+kept in view: which side of the fold holds the layer is taken from pass 1's run, and a
+run on the bare table beside a sub-pixel sheet can leave the line a thickness off (seen
+on a frame shifted by 32 columns, not on the bench's); the thinnest sheet's fit depends
+on pass 1's twenty iterations (ten put a 0.5 px layer 2.7 px off). Cost 70-200 CPU ms
+a frame (more than the per-column fit's 60-130), so the pipeline finds the table once
+per scene (the camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
