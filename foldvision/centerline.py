@@ -283,7 +283,7 @@ def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
     ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 4``
     times (its skeleton only orders the points; their positions come from the profiles),
     which keeps Zhang-Suen's iteration count, one per pixel of half-width, small."""
-    k = int(max(1, t // 4))
+    k = int(max(1, t // 8))
     if k > 1:
         hs, ws = mask.shape[0] // k, mask.shape[1] // k
         if min(hs, ws) < 8:
@@ -342,7 +342,9 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
         keep[:] = False
         keep[idx[starts[j]]: idx[ends[j]] + 1] = True
         keep &= mass > 0.45 * np.median(mass)
-    xy = _cut_end_kinks(xy[keep], chord=max(5.0, 2.0 * t), reach=40.0 + 2 * t)
+    # fibres are thin: their kinks are a few px long whatever the sheet (chords of 2 t on
+    # a 40 px band cut a third of its loop off as "kinks")
+    xy = _cut_end_kinks(xy[keep], chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
     if len(xy) < 10:
         return None, "no_sheet: too few refined centreline points", clipped
     xy = xy + np.array([x0, y0], float)

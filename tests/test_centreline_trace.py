@@ -66,7 +66,12 @@ def test_a_forty_pixel_band_gives_its_medial_line():
     assert table.thickness_px == pytest.approx(40.0, abs=0.5)
     d, frac = _distances(truth, trace.xy)
     assert np.sqrt(np.mean(d**2)) <= 0.5
-    assert frac.max() - frac.min() > 0.4
+    # from foot to foot: both ends within a thickness of the cut above the lower layer,
+    # most of the sheet between (kinks of a thin fibre's size only are cut at the ends, not
+    # the band's own curvature: chords of 2 t once cut 40% of this loop away)
+    assert frac.max() - frac.min() > 0.6
+    h = table.height(trace.xy)
+    assert max(h[0], h[-1]) < trace.cut_height + 40.0
 
 
 def test_fibres_and_dust_do_not_become_branches():
