@@ -19,7 +19,7 @@ mirror image of a lift-off, fitted the same way.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -102,6 +102,69 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
 
 
+def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float:
+    """The flat layer's thickness (px), from the template that fits columns ``u_cols`` best.
+
+    The substrate fit can return a thickness several times off for a sheet under a pixel
+    (3.25 px for a 0.8 px one on a sample sweep), and a band template of the wrong width
+    reads the layer's level a pixel off; each candidate width is fitted with its own best
+    shift and the total residual decides."""
+    t0 = table.thickness_px
+    cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
+    rss = [float(np.sum(layer_heights(gray, replace(table, thickness_px=float(tc)), u_cols,
+                                      step=0.1)[1] ** 2)) for tc in cands]
+    i = int(np.argmin(rss))
+    if 0 < i < len(cands) - 1:          # parabola in log thickness
+        y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
+        l0, l1, l2 = np.log(cands[i - 1: i + 2])
+        den = (l0 - l1) * (l0 - l2) * (l1 - l2)
+        a = (l2 * (y1 - y0) + l1 * (y0 - y2) + l0 * (y2 - y1)) / den
+        b = (l2**2 * (y0 - y1) + l1**2 * (y2 - y0) + l0**2 * (y1 - y2)) / den
+        if a > 0:
+            return float(np.exp(np.clip(-b / (2 * a), l0, l2)))
+    return float(cands[i])
+
+
+def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0,
+                  step: float = 0.05):
+    """Height of the flat layer's centreline above the table line at ``u_cols`` (px), with
+    the rms of each column's fit.
+
+    Where the sheet lies flat on the table, the layer and the table's edge under it move
+    together when the table line is off; :func:`column_heights` keeps the edge on the line
+    and, for a thin layer, trades the band against the edge (reading a line 1 px off as
+    2 px). Here the whole template (edge + band, with the substrate's levels) is shifted by
+    c, scanned over +-``reach`` px at ``step`` px and refined by a parabola. (Leaving the two
+    amplitudes free was tried: they trade off with c on a thin layer and read the line up
+    to 0.9 px off, where the tied template stays within ~0.12 px on the sample sweeps.)
+    """
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    lv = table.levels
+    B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
+    n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
+    tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
+    r = np.arange(-(t + 4 * s + reach + 3), t + 4 * s + reach + 3, 0.5)
+    base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)
+    px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
+    py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
+    Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+    cands = np.arange(-reach, reach + 1e-9, step)
+    rr = r[None, :] - cands[:, None]
+    tmpl = (T - B) * ndtr((-rr - 0.5 * t) / s) + (S - B) * _band(rr, 0.0, t, s)    # (n_c, n_r)
+    # basis [1, template]: residual via the centred template, one matmul for all columns
+    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
+    Yc = Y - Y.mean(axis=1, keepdims=True)
+    proj = (tc @ Yc.T) ** 2 / np.sum(tc * tc, axis=1)[:, None]                  # (n_c, n_cols)
+    rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
+    k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
+    idx = np.arange(len(u_cols))
+    y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
+    den = y0 - 2 * y1 + y2
+    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
+    c = cands[k] + step * np.clip(frac, -1, 1)
+    return c, np.sqrt(np.clip(y1, 0, None) / len(r))
+
+
 @dataclass(frozen=True)
 class OnsetFit:
     u0: float          # contact position along the table, px
@@ -168,15 +231,87 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     plateau = np.median(head)
     if not plateau > 0:
         return float("nan"), float("nan")
-    below = np.flatnonzero(aa < 0.5 * plateau)
+    # the first columns can miss a steeply landing sheet (above their height range): start
+    # where the band is first seen
+    seen = np.flatnonzero(aa >= 0.5 * plateau)
+    if seen.size == 0:
+        return float("nan"), float("nan")
+    below = np.flatnonzero((aa < 0.5 * plateau) & (np.arange(aa.size) > seen[0]))
     if below.size == 0:
         return float("nan"), float("nan")
     j = below[0]
-    if j == 0:
-        return float("nan"), float("nan")
     a0, a1 = aa[j - 1], aa[j]
     f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
     ut = uu[j - 1] + f * (uu[j] - uu[j - 1])
     noise = 1.4826 * np.median(np.abs(head - plateau))
     slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))
+
+
+@dataclass(frozen=True)
+class TipStep:
+    """The end of the upper band, from the step of its amplitude along the table."""
+
+    success: bool
+    message: str
+    u_end: float       # px along the table: the centreline's end
+    u_err: float       # one sigma, from the fit's profile
+    width: float       # the step's width (blur and the cap's projection), px
+    plateau: float     # the amplitude just before the end
+    floor: float       # the amplitude past it (the model's bias where no band is, ~0)
+
+
+def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: float, *,
+                 half_window: float, width: float | None = None,
+                 before: float | None = None) -> TipStep:
+    """Fit ``floor + (plateau - floor) * Phi((u_end - x) / w)``, x = direction * u, to the upper
+    band's amplitude within ``half_window`` of ``u_guess``.
+
+    A band's square end, blurred by the PSF and seen in columns, fades over its cap's
+    projection and the blur symmetrically about the centreline's end, so the step's middle
+    is the end whatever its width; a fixed fraction of a plateau read far from the end is not
+    (near a grazing end the upper band shares its columns with the layer and its fitted
+    amplitude sags, putting a half-plateau threshold a pixel or more short). The plateau and
+    floor are linear; u_end and w are scanned and the best refined by a parabola.
+
+    ``width`` fixes w (the blur); ``before`` limits the window on the sheet's side to that
+    many px before ``u_guess``, so that only the end's own fall is fitted.
+    """
+    x = direction * np.asarray(u, float)
+    a = np.asarray(amplitude, float)
+    xg = direction * u_guess
+    lo_side = half_window if before is None else before
+    sel = (x - xg >= -lo_side) & (x - xg <= half_window)
+    x, a = x[sel], a[sel]
+    if x.size < 8:
+        return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
+    ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * half_window, 0.1)
+    widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
+    E, W = np.meshgrid(ends, widths, indexing="ij")
+    phi = ndtr((E[..., None] - x) / W[..., None])                    # (n_e, n_w, n_x)
+    # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell
+    n = x.size
+    sp, spp = phi.sum(-1), (phi * phi).sum(-1)
+    sa, spa = a.sum(), (phi * a).sum(-1)
+    det = n * spp - sp * sp
+    det = np.where(np.abs(det) > 1e-12, det, np.nan)
+    step = (n * spa - sp * sa) / det
+    floor = (sa - step * sp) / n
+    rss = (a @ a) - floor * sa - step * spa            # |a|^2 - coef . X^T a
+    rss = np.where(np.isfinite(rss) & (step > 0), rss, np.inf)
+    i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    if not np.isfinite(rss[i, j]):
+        return TipStep(False, "no step in the upper band's amplitude", np.nan, np.nan, np.nan, np.nan, np.nan)
+    prof = rss[:, j]
+    ii = int(np.clip(i, 1, len(ends) - 2))
+    y0, y1, y2 = prof[ii - 1], prof[ii], prof[ii + 1]
+    den = y0 - 2 * y1 + y2
+    h = ends[1] - ends[0]
+    frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
+    e = ends[ii] + h * float(np.clip(frac, -1, 1))
+    s2 = rss[i, j] / max(n - 4, 1)
+    err = float(np.sqrt(2 * s2 * h * h / den)) if np.isfinite(den) and den > 0 else float("inf")
+    at_edge = i in (0, len(ends) - 1)
+    return TipStep(not at_edge, "ok" if not at_edge else "the step lies at the window's edge",
+                   float(direction * e), err, float(widths[j]), float(floor[i, j] + step[i, j]),
+                   float(floor[i, j]))

@@ -5,34 +5,37 @@ a :class:`~foldvision.kernels.FoldFrameResult` in pixels out, never an exception
 frame. Stages it skips when no requested output needs them: contacts (for H alone), the
 centreline's curvature.
 
-Each contact is located from the sheet near it (:mod:`foldvision.contacts`): the cubic
-onset at lift-off, the end of the upper band at the tip. The global fold solution is never
-fitted here, so the measured b and delta can be held against the theory without
-circularity (``DESIGN.md``).
+Each contact is located from the sheet near it, with only the mechanics that holds there
+(``DESIGN.md``, "Beware circularity"; the global fold solution is never fitted here):
 
-Status (work in progress). ``foldvision bench vision`` measures it against exact truth on
-42 frames: rendered cases from 0.5 to 40 px and the four sample sweeps. The figures are in
-the README:
+* lift-off (:mod:`foldvision.onset`): the local heavy elastica from a free contact (zero
+  curvature, gravity, an axial force), fitted to the refined trace and to column heights
+  where the gap under the sheet is resolved, on the flat layer's own line read next to the
+  contact (:func:`~foldvision.contacts.layer_heights`, with the layer's thickness);
+* tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
+  along the table, refitted on the end's own fall, on the layer's line under the loop.
 
-* H within 0.3% of l_eg on 1.2-2.4 px sheets and the 40 px band, and worse on the thinnest;
-* b and delta: median 2.4% and 2.7% of l_eg, 90th percentile 9.6% and 7.4% (target 1%);
-* about 0.12-0.23 s per frame;
-* the reported uncertainties are statistical only and smaller than these errors.
+Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
+layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
 
-The lift-off is the weak point. Even on exact data the quintic onset model is biased (2.1 px
-late with a 0.15 H window). The heights next to the contact read a few hundredths of a pixel
-off, and the flat cubic onset magnifies that. Next steps: a local heavy-elastica onset from
-the contact, and a per-scene table passed to every frame.
+Status. ``foldvision bench vision`` (42 frames with exact truth, 0.5-40 px), medians and
+90th percentiles in % of l_eg: b 0.44 / 0.92, delta 0.33 / 0.75, H 0.05 / 0.13; 37 frames
+ok. Short of the issue: single frames to 2% (b) where the layer's level next to a ~1 px
+sheet reads ~0.3 px off (blur and thickness trade off; the onset turns 1 px of level into
+~7 px of contact); the 0.5 px and 40 px range cases end with a status (no_tip,
+no_liftoff) instead of a number.
 """
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, locate_tip
+from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
+from .onset import fit_elastica_onset
 from .segment import find_table
 
 log = logging.getLogger(__name__)
@@ -52,26 +55,195 @@ def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.stack([u * tang[0] + v * nrm[0], table.row0 + u * tang[1] + v * nrm[1]], -1)
 
 
+LIFTOFF_METHODS = ("elastica", "quintic")
+#: what the contact_method column says for each lift-off method
+CONTACT_METHODS = {
+    "elastica": "lift-off: local heavy elastica from a free contact, on the layer's own line; "
+                "tip: middle of the upper band's amplitude step",
+    "quintic": "lift-off: flat-base quintic onset; tip: middle of the upper band's amplitude step",
+}
+
+
+def _liftoff_quintic(gray, table, u, v, direction, H_trace):
+    """The older cubic-onset fit: heights in columns around the foot, quintic from a flat base."""
+    up = 0.35 * H_trace
+    foot = u[0]
+    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
+    reach_in = float(u[max(run_l - 1, 0)])
+    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
+    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
+    ok = (ch.rms < 4 * np.median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
+    return fit_onset(ch.u[ok], ch.v[ok], direction)
+
+
+#: one-sigma error of the layer's level read next to the lift-off (the tied template of
+#: contacts.layer_heights against the truth on the sample sweeps: 0.05-0.14 px); the
+#: lift-off's systematic uncertainty is this times the fit's gain d u0 / d level
+LAYER_LEVEL_SIGMA_PX = 0.12
+#: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
+#: over the sample sweeps, where its statistical error is ~0.2 px)
+TIP_SYSTEMATIC_PX = 0.5
+TIP_ONE_SIDED = True
+
+#: one-sigma scatter of single heights (px): refined trace points across the sheet, and
+#: column fits (weights of the onset fit, against which its priors are weighed)
+TRACE_SIGMA_PX = 0.15
+COLUMN_SIGMA_PX = 0.2
+
+#: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
+#: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
+ELASTICA_THETA = 1.15
+SMOOTH_PX = 4.0
+
+
+
+
+def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px):
+    """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
+    cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
+    where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
+    band and the table edge trade off and read ~0.25 px low). The contact itself, where the
+    two merge, is extrapolated by the model: no height threshold is involved."""
+    cut, s = trace.cut_height, max(table.blur_px, 0.3)
+    # the trace from the lift-off foot up to ELASTICA_THETA
+    # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
+    # spike past any limit long before the sheet does
+    k = 4
+    pad_u = np.pad(u, k, mode="edge")
+    pad_v = np.pad(v, k, mode="edge")
+    ang = np.arctan2(pad_v[2 * k:] - pad_v[:-2 * k], direction * (pad_u[2 * k:] - pad_u[:-2 * k]))
+    steep = np.flatnonzero(ang > ELASTICA_THETA)
+    stop = int(steep[0]) if steep.size else len(u)
+    if stop < 8:
+        stop = min(len(u), 8)
+    tu, tv = u[:stop], v[:stop]
+    tw = np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA)) / TRACE_SIGMA_PX
+    lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9   # starting point only
+    # a first contact from the cubic start of the series, x^3 = 6 lambda^2 v
+    u0_guess = float(np.median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
+    # the flat layer just before the contact: its own level and slope, read from column
+    # heights. The global table line can be off here by a pixel or two (a short stretch of
+    # visible layer, extrapolated), and a cubic onset turns a height offset into a contact
+    # many pixels away; fitted only where the sheet surely lies flat, the baseline cannot
+    # trade off with the onset (a jointly fitted tilt does, and was measured worse)
+    flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
+                       direction * 1.0)
+    if flat_u.size >= 10:
+        table = replace(table, thickness_px=layer_thickness(gray, table, flat_u[::3]))
+    base = _layer_line(gray, table, flat_u, u0_guess)
+    if np.any(base != 0):
+        table = _shifted_table(table, base, u0_guess)
+        u, v = table.along(xy), table.height(xy)
+        tu, tv = u[:stop], v[:stop]
+    # column heights between the first guess and the trace's first point, where the gap
+    # under the sheet is resolved
+    v_lo = 2.0 * s + 1.0
+    uu, vv, ww = tu, tv, tw
+    v_hi = float(tv[0])          # the trace may start well above its cut (trimmed feet)
+    u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
+    if v_hi > v_lo + 0.5 and u_cols.size >= 3:
+        ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
+        good = (ch.rms < 4 * np.median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
+        uu = np.concatenate([ch.u[good], tu])
+        vv = np.concatenate([ch.v[good], tv])
+        ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw])
+    # the free loop's length, for gravity's share of the shape when l_eg is not given: the
+    # trace's arc length plus the stretches to either contact it does not reach
+    arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
+    b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
+    on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
+                            l_eg_px=l_eg_px, weights=ww, free_length=b_est)
+    return on, table
+
+
+def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
+    """Height of the flat layer's centreline above the table line along ``flat_u``: a robust
+    straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
+    if flat_u.size < 10:
+        return np.zeros(2)
+    y, rms = layer_heights(gray, table, flat_u)
+    x = flat_u - u_ref
+    keep = np.isfinite(y) & (rms < 4 * np.median(rms))
+    for _ in range(3):                 # clip fibres and specks lying on the layer
+        if keep.sum() < 10:
+            return np.zeros(2)
+        c = np.polyfit(x[keep], y[keep], 1)
+        r = y - np.polyval(c, x)
+        mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
+        keep &= np.abs(r) < 3 * mad
+    return c
+
+
+def _shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
+    """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
+    offset of the layer's height above the old line, against u - u_ref)."""
+    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
+                    np.array([base[1], base[1] + 100.0 * base[0]]))
+    slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
+    return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))
+
+
+def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
+    """Which tip-side column heights continue the trace's descent to the end.
+
+    A column can lock onto a fibre or a speck above the sheet, and one such height adds
+    tens of pixels to the arc length. The end descends monotonically onto the layer, so a
+    column is kept when it lies within a tolerance of a robust quadratic through the
+    trace's last points and the columns, and below every kept column before it."""
+    n = min(len(u), 25)
+    x = np.concatenate([u[-n:], ut]) - u[-1]
+    y = np.concatenate([v[-n:], vt])
+    keep = np.ones(x.size, bool)
+    tol = max(1.5, 0.5 * t)
+    for _ in range(3):
+        if keep.sum() < 5:
+            break
+        c = np.polyfit(x[keep], y[keep], 2)
+        keep = np.abs(y - np.polyval(c, x)) < max(tol, 3 * 1.4826 * np.median(np.abs(y - np.polyval(c, x))[keep]))
+    ok = keep[n:]
+    order = np.argsort(tip_dir * ut)
+    lowest = np.inf
+    for i in order:
+        if ok[i]:
+            if vt[i] > lowest + tol:
+                ok[i] = False
+            else:
+                lowest = min(lowest, vt[i])
+    return ok
+
+
+def _onset_extras(on) -> dict:
+    if hasattr(on, "lam"):
+        return {"lambda_px": on.lam, "kappa": on.kappa, "nu": on.nu, "rms_px": on.rms, "n": on.n}
+    return {"coef": on.coef.tolist()}
+
+
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
                        l_eg_px: float | None = None, table: Table | None = None,
-                       roi_factor: int = 4, refine_iterations: int = 3, ridge: bool = True,
+                       liftoff: str = "elastica", roi_factor: int = 4,
+                       refine_iterations: int = 3, ridge: bool = True,
                        smoother: str = "whittaker") -> FoldFrameResult:
     """Measure one side-view fold frame (see the module docstring).
 
+    ``liftoff``: "elastica" fits the local heavy elastica from a free contact
+    (:mod:`foldvision.onset`); "quintic" the older flat-base quintic onset in the
+    along-table coordinate (kept for comparison: biased by pixels on exact shapes).
     Centreline options (measured against each other by ``foldvision bench vision``):
     ``roi_factor``, ``refine_iterations``, ``ridge`` go to
     :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
     :func:`~foldvision.centerline.smooth_centreline`.
     """
+    if liftoff not in LIFTOFF_METHODS:
+        raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
     opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table, opts, smoother)
+        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table, trace_opts, smoother) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
@@ -93,41 +265,68 @@ def _measure(gray, want, l_eg_px, table, trace_opts, smoother) -> FoldFrameResul
     # from the trace's nearest extreme along the table
     ext = (float(u.min()), float(u.max()))
     reach = [min(abs(u[0] - e) for e in ext), min(abs(u[-1] - e) for e in ext)]
+    xy_path = trace.xy
     if reach[1] > reach[0]:          # the path ends at the lift-off: turn it round
-        u, v = u[::-1], v[::-1]
+        u, v, xy_path = u[::-1], v[::-1], xy_path[::-1]
     # the loop rises from the lift-off towards +u or -u
     # at lift-off the sheet heads away from its own end (theory: lift-off at 0, tip at -delta)
     direction = 1 if u[0] > u[-1] else -1
     up = 0.35 * H_trace
     t = table.thickness_px
-    # --- lift-off: heights in columns around the foot, cubic onset ----------------------
-    foot = u[0]
-    # the stretch of the path from the lift-off foot until it rises past 0.35 H
-    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
-    reach_in = float(u[max(run_l - 1, 0)])
-    # the trimmed trace can start well up the onset: reach far enough back for the flat layer
-    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
-    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
-    ok = ch.rms < 4 * np.median(ch.rms)
-    # heights just past the contact (under ~0.6 px) are where the band and the table edge
-    # are hardest to tell apart; the onset is fixed by the flat part and the rise above
-    # every column here holds the band (the flat layer, or the rising sheet); near the
-    # contact its amplitude is ill-determined (band and table edge nearly coincide), so it
-    # must not gate the height
-    vals = ch.v          # not clipped: the onset fit has its own offset for a biased baseline
-    ok &= vals < ONSET_WINDOW * H_trace
-    on = fit_onset(ch.u[ok], vals[ok], direction)
+    # --- lift-off -------------------------------------------------------------------------
+    if liftoff == "elastica":
+        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px)
+        if not on.success:
+            return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
+                                   table=table, H_px=H_trace)
+    else:
+        on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------
+    # with the layer's thickness as read by the lift-off (the substrate's can be far off
+    # under a few pixels, and a two-band model with the wrong one puts an "upper band"
+    # on every column of bare layer)
+    table = replace(table, thickness_px=lift_table.thickness_px)
+    t = table.thickness_px
     tip_dir = -direction
+    # and on the layer's own line under the loop and past the end: a tilt read a few
+    # hundredths off puts the line pixels off at the tip, and the two-band model then
+    # finds an "upper band" on bare layer
+    lift_u = float(table.along(_to_image(lift_table, np.array(on.u0), np.array(0.0))))
+    span = np.arange(lift_u + tip_dir * 15.0, u[-1] + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 3.0)
+    w_img = gray.shape[1]
+    xs = _to_image(table, span, np.zeros_like(span))[:, 0]
+    span = span[(xs > 2) & (xs < w_img - 3)]
+    line = _layer_line(gray, table, span, lift_u)
+    if np.any(line != 0):
+        table = _shifted_table(table, line, lift_u)
+        u, v = table.along(xy_path), table.height(xy_path)
+    # columns from the trace's last point (the trace covers the descent above its cut) to
+    # well past it (a flat end can reach far), heights up to the cut
     foot_t = u[-1]
-    run_t = int(np.argmax(v[::-1] >= up)) if np.any(v >= up) else len(v)
-    from_u = float(u[len(v) - max(run_t, 1)])
-    t_cols = np.arange(from_u, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
-    ct = column_heights(gray, table, t_cols, v_max=up + 6, with_lower_layer=True)
+    v_top = max(float(v[-1]), trace.cut_height) + 6.0
+    t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
+    ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
                                table=table, H_px=H_trace)
+    # the half-plateau crossing is a first guess; the end is the middle of the upper band's
+    # amplitude step, fitted about it. (The step of the summed signal over the bare layer
+    # past the end was tried: illumination and noise summed over a tall window put it up
+    # to 10 px off on the sample sweeps.)
+    half = 12.0 + 2.0 * t + 3.0 * table.blur_px
+    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    if step.success and TIP_ONE_SIDED:
+        # near a grazing end the upper band shares its columns with the layer and its
+        # amplitude sags before the end, which drags a symmetric step's middle short: refit
+        # the end's own fall, the blur-wide edge past it, with the blur's width
+        w = max(table.blur_px, 0.5)
+        step2 = fit_tip_step(ct.u, ct.amplitude, tip_dir, step.u_end, half_window=half,
+                             width=w, before=2.0 * w + 1.0)
+        if step2.success:
+            step = step2
+    if step.success:
+        u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]
@@ -142,21 +341,29 @@ def _measure(gray, want, l_eg_px, table, trace_opts, smoother) -> FoldFrameResul
             if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
                 touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
     # --- the centreline from contact to contact ----------------------------------------
-    lift_u = np.linspace(on.u0, u[0], max(3, int(abs(u[0] - on.u0))))
-    lift_v = on.height(lift_u)
+    # the onset model from the contact to the trace's first point, drawn on the layer's own
+    # line there (the lift-off's table), then read in the frame's table like the rest
+    u_first = float(lift_table.along(xy_path[0]))
+    lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
+    lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
+    lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
+    seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
-    # the smoother's own bandwidth (6 px), not one growing with the thickness: (2 t)^4 cut
-    # the loop's corners on thick bands (40 px band: b 56% of l_eg short; 9 px: centreline
-    # RMS 0.18 -> 0.09 px; foldvision bench vision)
-    xy, s, theta, kappa = smooth_centreline(pts, smoother=smoother)
+    # a fixed bandwidth, not one growing with the thickness: (2 t)^4 cut the loop's
+    # corners on thick bands (40 px band: b 56% of l_eg short; 9 px: centreline RMS 0.18
+    # -> 0.09 px; foldvision bench vision)
+    xy, s, theta, kappa = smooth_centreline(pts, lam=SMOOTH_PX**4, smoother=smoother)
     uv_u, uv_v = table.along(xy), table.height(xy)
-    b = float(s[-1])
-    delta = abs(u_tip - on.u0)
+    # the resampled spline stops up to one step short of its end: add the remainder, or b
+    # comes out in whole pixels, ~0.5 px short on average
+    b = float(s[-1] + np.hypot(*(pts[-1] - xy[-1])))
+    lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
+    delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
     # H from the traced loop's own top (a parabola through the highest refined points),
     # which never depends on the contact models
@@ -175,17 +382,20 @@ def _measure(gray, want, l_eg_px, table, trace_opts, smoother) -> FoldFrameResul
         k = np.nan
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
     cos_t = 1.0 / np.hypot(1.0, table.slope)
+    lift_err = on.u0_err
+    if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
+        lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
     return FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
-        b_px=b, b_err=float(np.hypot(on.u0_err, touch_err) + 0.1),
-        delta_px=delta, delta_err=float(np.hypot(on.u0_err, tip_err)),
-        area_px2=area, area_err=float(H * np.hypot(on.u0_err, tip_err)),
+        b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
+        delta_px=delta, delta_err=float(np.hypot(lift_err, tip_err)),
+        area_px2=area, area_err=float(H * np.hypot(lift_err, tip_err)),
         end_angle_deg=end_angle, dead_length_px=dead,
-        liftoff_xy=tuple(_to_image(table, np.array(on.u0), np.array(0.0))),
-        liftoff_err=on.u0_err,
+        liftoff_xy=tuple(lift_pt),
+        liftoff_err=lift_err,
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
-        contact_method="cubic-onset lift-off; end of the upper band at the tip",
-        extras={"onset_coef": on.coef.tolist(), "cos_tilt": cos_t, "direction": direction},
+        contact_method=CONTACT_METHODS[liftoff],
+        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
     )
