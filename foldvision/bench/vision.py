@@ -57,6 +57,7 @@ OPTION_SETS = {
     "scipy smoothing spline": {"smoother": "spline"},
     "before: whole frame, plain centroid, spline": {"roi_factor": 1, "ridge": False,
                                                     "smoother": "spline"},
+    "lift-off: quintic onset (contacts' older model)": {"liftoff": "quintic"},
 }
 
 WANT = frozenset({"H", "b", "delta", "area"})
@@ -115,7 +116,7 @@ def bench_frame(f: dict, table, opts: dict) -> dict:
     row = {"scene": f["scene"], "frame": f["frame"], "status": r.status,
            "thickness_px": float(t.thickness_px), "kernel_cpu_ms": kernel_ms}
     if f["centreline"] is not None:
-        trace_opts = {k: v for k, v in opts.items() if k != "smoother"}
+        trace_opts = {k: v for k, v in opts.items() if k in ("roi_factor", "refine_iterations", "ridge")}
         trace, _ = trace_loop(f["gray"], table, **trace_opts) if table is not None else (None, "")
         row["trace_rms_px"] = _rms_to(f["centreline"], None if trace is None else trace.xy)
         row["centreline_rms_px"] = _rms_to(f["centreline"], r.centerline) if r.ok else np.nan
@@ -157,8 +158,11 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
 
 #: functions whose cumulative CPU time makes the per-stage breakdown
 STAGES = {"trace_loop": "centreline: trace_loop", "smooth_centreline": "centreline: smoothing",
-          "column_heights": "contacts: column_heights", "fit_onset": "contacts: fit_onset",
-          "locate_tip": "contacts: locate_tip", "measure_fold_frame": "whole kernel"}
+          "_liftoff_elastica": "contacts: lift-off (elastica onset)",
+          "_liftoff_quintic": "contacts: lift-off (quintic onset)",
+          "column_heights": "contacts: column_heights (lift-off and tip)",
+          "fit_tip_step": "contacts: tip step", "locate_tip": "contacts: tip step",
+          "measure_fold_frame": "whole kernel"}
 
 
 def stage_breakdown(frames: list[dict], tables: list) -> pd.DataFrame:
