@@ -32,20 +32,16 @@ per scene (the camera and table are fixed) and reuses it for every frame.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.special import ndtr
 
+from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
-from .skeleton import thin
+from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
 log = logging.getLogger(__name__)
-
-SQRT2 = np.sqrt(2.0)
-
 
 def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, float]:
     """Angle and row (at the centre column) of the strongest long near-horizontal edge
@@ -80,82 +76,6 @@ def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, f
     return best[1], best[2], best[0]
 
 
-def _model(p: np.ndarray, r: np.ndarray):
-    """Band-on-step profile and its Jacobian; p is (n_cols, 6): B, S, T, r_t, r_b, sigma."""
-    B, S, T, rt, rb, sg = (p[:, i : i + 1] for i in range(6))
-    zt, zb = (r - rt) / sg, (r - rb) / sg
-    Pt, Pb = ndtr(zt), ndtr(zb)
-    gt, gb = np.exp(-0.5 * zt * zt) / (np.sqrt(2 * np.pi) * sg), np.exp(-0.5 * zb * zb) / (np.sqrt(2 * np.pi) * sg)
-    I = B + (S - B) * Pt + (T - S) * Pb
-    J = np.stack([1 - Pt, Pt - Pb, Pb, -(S - B) * gt, -(T - S) * gb,
-                  -(S - B) * gt * zt - (T - S) * gb * zb], axis=-1)
-    return I, J
-
-
-def _fit_columns(Y: np.ndarray, r: np.ndarray, p0: np.ndarray, iters: int = 20):
-    """Batched Levenberg-Marquardt of the band-on-step model, one column per row of Y."""
-    p = p0.copy()
-    lam = np.full(p.shape[0], 1e-2)
-    I, J = _model(p, r)
-    cost = np.sum((Y - I) ** 2, axis=1)
-    eye = np.eye(6)
-    for _ in range(iters):
-        res = Y - I
-        Jt = J.transpose(0, 2, 1)
-        A = Jt @ J
-        g = (Jt @ res[..., None])[..., 0]
-        diag = np.diagonal(A, axis1=1, axis2=2)
-        step = np.linalg.solve(A + lam[:, None, None] * (diag[:, :, None] * eye + 1e-12 * eye),
-                               g[..., None])[..., 0]
-        trial = p + step
-        trial[:, 5] = np.clip(trial[:, 5], 0.3, 20.0)
-        lo = np.minimum(trial[:, 3], trial[:, 4])
-        hi = np.maximum(trial[:, 3], trial[:, 4])
-        trial[:, 3], trial[:, 4] = lo, hi
-        It, Jn = _model(trial, r)
-        ct = np.sum((Y - It) ** 2, axis=1)
-        better = ct < cost
-        p[better], I[better], J[better], cost[better] = trial[better], It[better], Jn[better], ct[better]
-        lam = np.where(better, lam * 0.3, lam * 10.0)
-    return p, cost
-
-
-def _band_extent(dev: np.ndarray, k: np.ndarray, offs: np.ndarray):
-    """Top and bottom of the run around index k where dev exceeds half of dev[k]."""
-    idx = np.arange(dev.shape[1])[None, :]
-    peak = dev[np.arange(dev.shape[0]), k]
-    inside = dev > 0.5 * peak[:, None]
-    above = np.where(~inside & (idx < k[:, None]), idx, -1).max(1)
-    below = np.where(~inside & (idx > k[:, None]), idx, dev.shape[1]).min(1)
-    n = dev.shape[1] - 1
-    return offs[np.clip(above + 1, 0, n)] - 0.5, offs[np.clip(below - 1, 0, n)] + 0.5
-
-
-def _seed_extreme(Y, offs, B0, T0, n4, polarity):
-    """Seed: the band is the profile's extreme beyond both levels (a sheet darker than
-    both background and table, or brighter than both)."""
-    mid = Y[:, n4:-n4]
-    k = (np.argmin(mid, 1) if polarity < 0 else np.argmax(mid, 1)) + n4
-    S0 = Y[np.arange(Y.shape[0]), k]
-    ref = np.where(polarity < 0, np.minimum(B0, T0), np.maximum(B0, T0))
-    rt0, rb0 = _band_extent(polarity * (Y - ref[:, None]), k, offs)
-    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
-
-
-def _seed_step_excess(Y, offs, B0, T0, n4, polarity, width):
-    """Seed: the band is the excursion left after a sharp step at the half-level crossing
-    (a thin dark sheet on a darker table is no extreme of the profile, but is this)."""
-    idx = np.arange(Y.shape[1])[None, :]
-    cross = np.argmin(np.abs(Y - 0.5 * (B0 + T0)[:, None])[:, n4:-n4], axis=1) + n4
-    step = np.where(idx < cross[:, None], B0[:, None], T0[:, None])
-    dev = polarity * (Y - step)
-    near = np.abs(idx - cross[:, None]) <= width + 6
-    k = np.argmax(np.where(near, dev, -np.inf), axis=1)
-    S0 = np.where(k < cross, B0, T0) + polarity * dev[np.arange(Y.shape[0]), k]
-    rt0, rb0 = _band_extent(dev, k, offs)
-    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
-
-
 def _longest_run(cols: np.ndarray, max_gap: float) -> tuple[float, float]:
     """(first, last) of the longest run of sorted values whose steps are <= max_gap."""
     cols = np.sort(cols)
@@ -178,100 +98,6 @@ def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 
         u = res / (4.685 * s)
         w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
     return a, b, res, w > 0
-
-
-@dataclass(frozen=True)
-class SheetAbove:
-    """What the part of the frame above the table says about the sheet (half resolution)."""
-
-    polarity: int          # +1 brighter, -1 darker than the background
-    width: float           # rough thickness, px: twice the median distance to the mask's edge
-    mass_per_px: float     # integrated signal across the loop per px of its length (grey x px)
-
-
-def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) -> SheetAbove:
-    """Polarity, a rough width and the cross-section signal of the sheet where it is an
-    isolated band, above the table.
-
-    The background comes from normalised convolution with the table masked out (a plain
-    blur would drag the table's level into the background just above it); the polarity is
-    the sign of the large residuals; the width twice the median distance-transform value
-    along the mask's ridge. The cross-section signal is the residual summed over the
-    loop's component (grown to take in the blurred flanks) over the length of its
-    skeleton: divided by the sheet's contrast it gives the thickness even where the sheet
-    is thinner than its blur and no profile width can (see :func:`find_table`).
-    """
-    h, w = gray.shape
-    f = 2
-    small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
-    rows = np.arange(small.shape[0])[:, None]
-    above = np.asarray(above_row)[:: f][: small.shape[1]] / f
-    region = rows < above[None, :]
-    res = small - _masked_background(small, region)
-    r = res[region]
-    if r.size < 100:
-        return SheetAbove(-1, 2.0, np.nan)
-    sub = r[::7]
-    mad = 1.4826 * np.median(np.abs(sub - np.median(sub))) + 1e-6
-    strong = np.abs(r) > 5 * mad
-    polarity = 1 if np.sum(r[strong]) > 0 else -1
-    res = np.where(region, polarity * res, 0.0)
-    hits = res[res > 5 * mad]
-    if hits.size < 10:
-        return SheetAbove(polarity, 2.0, np.nan)
-    mask = (res > 0.5 * np.quantile(hits, 0.9)).astype(np.uint8)
-    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
-    ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
-    width = float(max(1.0, 2.0 * f * np.median(dt[ridge])))
-    if not with_mass:
-        return SheetAbove(polarity, width, np.nan)
-    # the cross-section signal needs a background that the sheet itself did not raise, and
-    # rows clear of the table's blurred edge (the coarse line can be a pixel or two off)
-    free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
-    far = rows < above[None, :] - 4
-    res2 = np.where(far, polarity * (small - _masked_background(small, free)), 0.0)
-    return SheetAbove(polarity, width, _mass_per_length(res2, mask & far, far, f))
-
-
-def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Normalised convolution (Gaussian, 12 px) of ``img`` over the pixels ``valid``.
-    The background is smooth on that scale: blurred at a quarter of the resolution and
-    brought back up, 16 times cheaper than the same blur here."""
-    q = 4
-    qs = (max(1, img.shape[1] // q), max(1, img.shape[0] // q))
-    m = valid.astype(np.float32)
-    num = cv2.GaussianBlur(cv2.resize(img * m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
-    den = cv2.GaussianBlur(cv2.resize(m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
-    return cv2.resize(num / np.maximum(den, 1e-3), (img.shape[1], img.shape[0]),
-                      interpolation=cv2.INTER_LINEAR)
-
-
-def _mass_per_length(res, mask, region, f) -> float:
-    """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
-    its skeleton's length, in full-resolution units; NaN when there is no clear loop."""
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n <= 1:
-        return np.nan
-    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    x0, y0, bw, bh = stats[k, :4]
-    g = 4
-    sl = (slice(max(0, y0 - g), y0 + bh + g), slice(max(0, x0 - g), x0 + bw + g))
-    comp = (lab[sl] == k).astype(np.uint8)
-    grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
-    skel = thin(comp.astype(bool)).astype(np.uint8)
-    # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
-    # diagonal closes an L of two 4-links (the same step counted twice)
-    right = skel[:, :-1] & skel[:, 1:]
-    down = skel[:-1, :] & skel[1:, :]
-    d1 = skel[:-1, :-1] & skel[1:, 1:]
-    d2 = skel[:-1, 1:] & skel[1:, :-1]
-    corner1 = d1 & (skel[:-1, 1:] | skel[1:, :-1])
-    corner2 = d2 & (skel[:-1, :-1] | skel[1:, 1:])
-    length = (right.sum() + down.sum()
-              + np.sqrt(2.0) * ((d1 & ~corner1).sum() + (d2 & ~corner2).sum()))
-    if length < 20:
-        return np.nan
-    return float(f * np.sum(res[sl][grown]) / length)
 
 
 def _profiles(gray, cols, centre_rows, hw):
@@ -300,9 +126,9 @@ def _per_column_pass(gray, cols, centre_rows, hw, polarity, width):
     n4 = max(3, rr.shape[1] // 5)
     B0 = np.median(Y[:, :n4], axis=1)
     T0 = np.median(Y[:, -n4:], axis=1)
-    seeds = [_seed_extreme(Y, offs, B0, T0, n4, polarity),
-             _seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
-    fits = [_fit_columns(Y.astype(float), offs.astype(float)[None, :], sd) for sd in seeds]
+    seeds = [seed_extreme(Y, offs, B0, T0, n4, polarity),
+             seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
+    fits = [fit_columns(Y.astype(float), offs.astype(float)[None, :], sd) for sd in seeds]
     better = fits[1][1] < fits[0][1]
     p = np.where(better[:, None], fits[1][0], fits[0][0])
     cost = np.where(better, fits[1][1], fits[0][1])

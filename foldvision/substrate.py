@@ -109,7 +109,7 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
     message = "converged"
     for round_ in range(2):
         lam = 1e-3
-        lv, res = residual(p, used)
+        _, res = residual(p, used)
         cost = float(np.sum(res * res))
         for _ in range(iterations):
             J = _jacobian(Y[used], rows[used], xc[used], p, s_range)
@@ -125,11 +125,11 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
                 q = p + dp
                 q[2] = np.clip(q[2], 0.05, 200.0)
                 q[3] = np.clip(q[3], 0.3, 20.0)
-                lv_q, res_q = residual(q, used)
+                _, res_q = residual(q, used)
                 c_q = float(np.sum(res_q * res_q))
                 if c_q < cost:
                     done = cost - c_q < 1e-7 * max(cost, 1e-12)
-                    p, lv, res, lam, improved, cost = q, lv_q, res_q, lam * 0.3, True, c_q
+                    p, res, lam, improved, cost = q, res_q, lam * 0.3, True, c_q
                     break
                 lam *= 10.0
             if not improved or done:

@@ -1,0 +1,106 @@
+"""What the part of the frame above the table says about the sheet: its polarity, a rough
+width, and its cross-section signal (used by :func:`foldvision.segment.find_table`).
+Half resolution: only signs, a rough width and an integral are needed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .skeleton import thin
+
+
+@dataclass(frozen=True)
+class SheetAbove:
+    """What the part of the frame above the table says about the sheet (half resolution)."""
+
+    polarity: int          # +1 brighter, -1 darker than the background
+    width: float           # rough thickness, px: twice the median distance to the mask's edge
+    mass_per_px: float     # integrated signal across the loop per px of its length (grey x px)
+
+
+def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) -> SheetAbove:
+    """Polarity, a rough width and the cross-section signal of the sheet where it is an
+    isolated band, above the table.
+
+    The background comes from normalised convolution with the table masked out (a plain
+    blur would drag the table's level into the background just above it); the polarity is
+    the sign of the large residuals; the width twice the median distance-transform value
+    along the mask's ridge. The cross-section signal is the residual summed over the
+    loop's component (grown to take in the blurred flanks) over the length of its
+    skeleton: divided by the sheet's contrast it gives the thickness even where the sheet
+    is thinner than its blur and no profile width can (see :func:`find_table`).
+    """
+    h, w = gray.shape
+    f = 2
+    small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
+    rows = np.arange(small.shape[0])[:, None]
+    above = np.asarray(above_row)[:: f][: small.shape[1]] / f
+    region = rows < above[None, :]
+    res = small - _masked_background(small, region)
+    r = res[region]
+    if r.size < 100:
+        return SheetAbove(-1, 2.0, np.nan)
+    sub = r[::7]
+    mad = 1.4826 * np.median(np.abs(sub - np.median(sub))) + 1e-6
+    strong = np.abs(r) > 5 * mad
+    polarity = 1 if np.sum(r[strong]) > 0 else -1
+    res = np.where(region, polarity * res, 0.0)
+    hits = res[res > 5 * mad]
+    if hits.size < 10:
+        return SheetAbove(polarity, 2.0, np.nan)
+    mask = (res > 0.5 * np.quantile(hits, 0.9)).astype(np.uint8)
+    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
+    ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
+    width = float(max(1.0, 2.0 * f * np.median(dt[ridge])))
+    if not with_mass:
+        return SheetAbove(polarity, width, np.nan)
+    # the cross-section signal needs a background that the sheet itself did not raise, and
+    # rows clear of the table's blurred edge (the coarse line can be a pixel or two off)
+    free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
+    far = rows < above[None, :] - 4
+    res2 = np.where(far, polarity * (small - _masked_background(small, free)), 0.0)
+    return SheetAbove(polarity, width, _mass_per_length(res2, mask & far, far, f))
+
+
+def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Normalised convolution (Gaussian, 12 px) of ``img`` over the pixels ``valid``.
+    The background is smooth on that scale: blurred at a quarter of the resolution and
+    brought back up, 16 times cheaper than the same blur here."""
+    q = 4
+    qs = (max(1, img.shape[1] // q), max(1, img.shape[0] // q))
+    m = valid.astype(np.float32)
+    num = cv2.GaussianBlur(cv2.resize(img * m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
+    den = cv2.GaussianBlur(cv2.resize(m, qs, interpolation=cv2.INTER_AREA), (0, 0), 12.0 / q)
+    return cv2.resize(num / np.maximum(den, 1e-3), (img.shape[1], img.shape[0]),
+                      interpolation=cv2.INTER_LINEAR)
+
+
+def _mass_per_length(res, mask, region, f) -> float:
+    """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
+    its skeleton's length, in full-resolution units; NaN when there is no clear loop."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return np.nan
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x0, y0, bw, bh = stats[k, :4]
+    g = 4
+    sl = (slice(max(0, y0 - g), y0 + bh + g), slice(max(0, x0 - g), x0 + bw + g))
+    comp = (lab[sl] == k).astype(np.uint8)
+    grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
+    skel = thin(comp.astype(bool)).astype(np.uint8)
+    # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
+    # diagonal closes an L of two 4-links (the same step counted twice)
+    right = skel[:, :-1] & skel[:, 1:]
+    down = skel[:-1, :] & skel[1:, :]
+    d1 = skel[:-1, :-1] & skel[1:, 1:]
+    d2 = skel[:-1, 1:] & skel[1:, :-1]
+    corner1 = d1 & (skel[:-1, 1:] | skel[1:, :-1])
+    corner2 = d2 & (skel[:-1, :-1] | skel[1:, 1:])
+    length = (right.sum() + down.sum()
+              + np.sqrt(2.0) * ((d1 & ~corner1).sum() + (d2 & ~corner2).sum()))
+    if length < 20:
+        return np.nan
+    return float(f * np.sum(res[sl][grown]) / length)
