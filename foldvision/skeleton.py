@@ -71,7 +71,7 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None
     n = ys.size
     if n < 10:
         return None
-    index = -np.ones(skel.shape, np.int64)
+    index = np.full(skel.shape, -1, np.int32)
     index[ys, xs] = np.arange(n)
     rows, cols, w = [], [], []
     h, wd = skel.shape
@@ -90,7 +90,10 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None
     degree = np.diff(graph.indptr)
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
-        ends = np.arange(n)
+        # no two ends (the mask closed into a ring): the lowest pixels stand in for feet,
+        # at most 50 of them (every pixel as a source costs n^2)
+        order = np.argsort(feet_score[ys, xs])
+        ends = np.sort(order[: min(n, 50)])
     heights = feet_score[ys[ends], xs[ends]]
     low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
     cand = low if low.size >= 2 else ends
@@ -100,10 +103,13 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None
     i, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
     if sub[i, j] <= 0:
         return None
-    path = [cand[j]]
-    while path[-1] != cand[i]:
-        path.append(pred[i, path[-1]])
-        if path[-1] < 0:
+    back = pred[i].tolist()          # walked in Python on a list: numpy scalars are slow
+    start, node = int(cand[i]), int(cand[j])
+    path = [node]
+    while node != start:
+        node = back[node]
+        if node < 0:
             return None
+        path.append(node)
     path = np.array(path[::-1])
     return np.stack([xs[path], ys[path]], 1).astype(float)

@@ -221,3 +221,26 @@ def test_skeleton_is_one_pixel_wide_inside_the_mask_and_keeps_the_topology():
     n_skel, _ = cv2.connectedComponents(skel.astype(np.uint8), connectivity=8)
     assert n_skel == n_mask                                   # no stroke broken or lost
     assert skel.sum() < 0.25 * mask.sum()
+
+
+def test_a_ring_opens_at_its_lowest_point_instead_of_failing():
+    # if the tip's and the layer's masks merge, the thinned loop is a ring with no ends:
+    # the path must still run foot to foot, the long way round, from its lowest pixels
+    import cv2
+
+    from foldvision.skeleton import skeleton_path, thin
+
+    mask = np.zeros((160, 240), np.uint8)
+    cv2.ellipse(mask, (120, 80), (90, 60), 0.0, 0, 360, 1, 5)
+    skel = thin(mask.astype(bool))
+    height = np.broadcast_to((160.0 - np.arange(160))[:, None], skel.shape)   # up is +
+    path = skeleton_path(skel, height)
+    assert path is not None
+    ends_h = 160.0 - path[[0, -1], 1]
+    hs = height[skel]
+    assert np.all(ends_h < hs.min() + 0.15 * np.ptp(hs))     # skeleton_path's feet band
+    # opened at the bottom, and run the long way round: 90% of the ring's skeleton (and of
+    # Ramanujan's perimeter of the ellipse)
+    assert len(path) > 0.9 * skel.sum()
+    length = np.sum(np.hypot(*np.diff(path, axis=0).T))
+    assert length > 0.9 * np.pi * (3 * (90 + 60) - np.sqrt((3 * 90 + 60) * (90 + 3 * 60)))
