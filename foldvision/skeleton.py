@@ -61,7 +61,7 @@ def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
     return img[1:-1, 1:-1].astype(bool)
 
 
-def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None:
+def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = False) -> np.ndarray | None:
     """Longest geodesic path between skeleton end points, preferring ends near the layer.
 
     ``feet_score`` is a per-pixel value (height above the table); candidate ends are the
@@ -90,10 +90,16 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray) -> np.ndarray | None
     degree = np.diff(graph.indptr)
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
-        # no two ends (the mask closed into a ring): the lowest pixels stand in for feet,
-        # at most 50 of them (every pixel as a source costs n^2)
-        order = np.argsort(feet_score[ys, xs])
-        ends = np.sort(order[: min(n, 50)])
+        # no two ends: the mask closed into a ring (a tip whose mask merged with the layer's
+        # or the rising sheet's). Shortest paths between points of a ring take its short
+        # arc, so the ring is cut open at its lowest pixel, where it closed, and the path
+        # runs the long way round between the two new ends
+        if _opened:
+            return None
+        k = int(np.argmin(feet_score[ys, xs]))
+        cut = skel.copy()
+        cut[max(0, ys[k] - 1): ys[k] + 2, max(0, xs[k] - 1): xs[k] + 2] = False
+        return skeleton_path(cut, feet_score, _opened=True)
     heights = feet_score[ys[ends], xs[ends]]
     low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
     cand = low if low.size >= 2 else ends

@@ -239,8 +239,8 @@ def test_a_ring_opens_at_its_lowest_point_instead_of_failing():
     ends_h = 160.0 - path[[0, -1], 1]
     hs = height[skel]
     assert np.all(ends_h < hs.min() + 0.15 * np.ptp(hs))     # skeleton_path's feet band
-    # opened at the bottom, and run the long way round: 90% of the ring's skeleton (and of
-    # Ramanujan's perimeter of the ellipse)
-    assert len(path) > 0.9 * skel.sum()
+    # opened at the bottom, and run the long way round: 90% of Ramanujan's perimeter of
+    # the ellipse
+    assert np.hypot(*(path[0] - path[-1])) < 5.0
     length = np.sum(np.hypot(*np.diff(path, axis=0).T))
     assert length > 0.9 * np.pi * (3 * (90 + 60) - np.sqrt((3 * 90 + 60) * (90 + 3 * 60)))
