@@ -251,7 +251,7 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         return None, "no_table: too few columns on the lower layer inside the frame"
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
     fit = fit_layer_line(Y_all[in_run], rr_all[in_run], c_all[in_run], x_mid=cm, a0=r_mid,
-                         b0=slope, t0=t_med, s0=s_med)
+                         b0=slope, t0=t_med, s0=s_med, iterations=12)
     prior = _thickness_prior(gray, fit, sheet, polarity) if fit.success else None
     if prior is None and fit.success:
         # no loop to measure: where the bottom edge hides, the per-column fits' median
