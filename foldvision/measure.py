@@ -220,28 +220,35 @@ def _onset_extras(on) -> dict:
 
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
                        l_eg_px: float | None = None, table: Table | None = None,
-                       liftoff: str = "elastica") -> FoldFrameResult:
+                       liftoff: str = "elastica", roi_factor: int = 4,
+                       refine_iterations: int = 3, ridge: bool = True,
+                       smoother: str = "whittaker") -> FoldFrameResult:
     """Measure one side-view fold frame (see the module docstring).
 
     ``liftoff``: "elastica" fits the local heavy elastica from a free contact
     (:mod:`foldvision.onset`); "quintic" the older flat-base quintic onset in the
     along-table coordinate (kept for comparison: biased by pixels on exact shapes).
+    Centreline options (measured against each other by ``foldvision bench vision``):
+    ``roi_factor``, ``refine_iterations``, ``ridge`` go to
+    :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
+    :func:`~foldvision.centerline.smooth_centreline`.
     """
     if liftoff not in LIFTOFF_METHODS:
         raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
+    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table, liftoff)
+        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
             return FoldFrameResult(status=msg.split(":")[0], message=msg)
-    trace, msg = trace_loop(gray, table)
+    trace, msg = trace_loop(gray, table, **trace_opts)
     if trace is None:
         return FoldFrameResult(status=msg.split(":")[0], message=msg, table=table)
     u, v = table.along(trace.xy), table.height(trace.xy)
@@ -347,7 +354,10 @@ def _measure(gray, want, l_eg_px, table, liftoff) -> FoldFrameResult:
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
-    xy, s, theta, kappa = smooth_centreline(pts, lam=max(SMOOTH_PX, 2.0 * t) ** 4)
+    # a fixed bandwidth, not one growing with the thickness: (2 t)^4 cut the loop's
+    # corners on thick bands (40 px band: b 56% of l_eg short; 9 px: centreline RMS 0.18
+    # -> 0.09 px; foldvision bench vision)
+    xy, s, theta, kappa = smooth_centreline(pts, lam=SMOOTH_PX**4, smoother=smoother)
     uv_u, uv_v = table.along(xy), table.height(xy)
     # the resampled spline stops up to one step short of its end: add the remainder, or b
     # comes out in whole pixels, ~0.5 px short on average

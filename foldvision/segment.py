@@ -10,16 +10,24 @@ with the exact picture, a blurred band on a blurred step:
     I(r) = B + (S - B) Phi((r - r_t) / sigma) + (T - S) Phi((r - r_b) / sigma),
 
 (B background, S sheet, T table; r_t, r_b the band's top and bottom edges, the bottom one
-being the table's surface), batched Levenberg-Marquardt over all columns at once. The lower
-layer's centre in a column is (r_t + r_b) / 2; a robust straight-line fit through the centres
-of the columns where a band is present gives the substrate line and its tilt.
+being the table's surface). Pass 1 fits each sampled column on its own (batched
+Levenberg-Marquardt) to find the polarity's band, rough levels and the stretch of columns
+where the layer lies; then one joint fit of every column of that stretch shares the line,
+the thickness and the blur (:mod:`foldvision.substrate`), the columns are checked against
+it and the fit repeated on the longest run that agrees. Where the sheet's grey is the
+table's, the layer's bottom edge hides and its thickness comes from the loop above the
+table (its cross-section signal over its contrast), as a prior.
 
-Measured on 1280 x 1024 synthetic folds (0.8 to 40 px sheets, both polarities, tilts to
-5 deg, noise to 5%, fibres and dust): the line within 0.02 to 0.14 px of the truth at the
-frame's centre. The line's far ends extrapolate past the lower layer and can be 0.3 px off.
-A 0.5 px dark sheet at 5 deg tilt still locks onto the wrong band: a known failure, kept
-in view. Cost about 0.15 s a frame, so the pipeline finds the table once per scene (the
-camera and table are fixed) and reuses it for every frame.
+Measured (``foldvision bench vision``, 1280 x 1024 range frames, 0.5 to 40 px, both
+polarities, tilts to 5 deg, noise to 5%, blur to 1.5 px): the line at the frame's centre
+within 0.001 to 0.04 px of the truth (a line through per-column centres, before: 0.01 to
+4.2 px, the worst a 2.2 px dark sheet on a table of nearly its grey). Known failures,
+kept in view: which side of the fold holds the layer is taken from pass 1's run, and a
+run on the bare table beside a sub-pixel sheet can leave the line a thickness off (seen
+on a frame shifted by 32 columns, not on the bench's); the thinnest sheet's fit depends
+on pass 1's twenty iterations (ten put a 0.5 px layer 2.7 px off). Cost 70-200 CPU ms
+a frame (more than the per-column fit's 60-130), so the pipeline finds the table once
+per scene (the camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
@@ -27,14 +35,13 @@ import logging
 
 import cv2
 import numpy as np
-from scipy.special import ndtr
 
+from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
+from .sheet_above import sheet_above_table
+from .substrate import centre_scatter, column_offsets, fit_layer_line
 
 log = logging.getLogger(__name__)
-
-SQRT2 = np.sqrt(2.0)
-
 
 def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, float]:
     """Angle and row (at the centre column) of the strongest long near-horizontal edge
@@ -69,82 +76,6 @@ def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, f
     return best[1], best[2], best[0]
 
 
-def _model(p: np.ndarray, r: np.ndarray):
-    """Band-on-step profile and its Jacobian; p is (n_cols, 6): B, S, T, r_t, r_b, sigma."""
-    B, S, T, rt, rb, sg = (p[:, i : i + 1] for i in range(6))
-    zt, zb = (r - rt) / sg, (r - rb) / sg
-    Pt, Pb = ndtr(zt), ndtr(zb)
-    gt, gb = np.exp(-0.5 * zt * zt) / (np.sqrt(2 * np.pi) * sg), np.exp(-0.5 * zb * zb) / (np.sqrt(2 * np.pi) * sg)
-    I = B + (S - B) * Pt + (T - S) * Pb
-    J = np.stack([1 - Pt, Pt - Pb, Pb, -(S - B) * gt, -(T - S) * gb,
-                  -(S - B) * gt * zt - (T - S) * gb * zb], axis=-1)
-    return I, J
-
-
-def _fit_columns(Y: np.ndarray, r: np.ndarray, p0: np.ndarray, iters: int = 20):
-    """Batched Levenberg-Marquardt of the band-on-step model, one column per row of Y."""
-    p = p0.copy()
-    lam = np.full(p.shape[0], 1e-2)
-    I, J = _model(p, r)
-    cost = np.sum((Y - I) ** 2, axis=1)
-    eye = np.eye(6)
-    for _ in range(iters):
-        res = Y - I
-        Jt = J.transpose(0, 2, 1)
-        A = Jt @ J
-        g = (Jt @ res[..., None])[..., 0]
-        diag = np.diagonal(A, axis1=1, axis2=2)
-        step = np.linalg.solve(A + lam[:, None, None] * (diag[:, :, None] * eye + 1e-12 * eye),
-                               g[..., None])[..., 0]
-        trial = p + step
-        trial[:, 5] = np.clip(trial[:, 5], 0.3, 20.0)
-        lo = np.minimum(trial[:, 3], trial[:, 4])
-        hi = np.maximum(trial[:, 3], trial[:, 4])
-        trial[:, 3], trial[:, 4] = lo, hi
-        It, Jn = _model(trial, r)
-        ct = np.sum((Y - It) ** 2, axis=1)
-        better = ct < cost
-        p[better], I[better], J[better], cost[better] = trial[better], It[better], Jn[better], ct[better]
-        lam = np.where(better, lam * 0.3, lam * 10.0)
-    return p, cost
-
-
-def _band_extent(dev: np.ndarray, k: np.ndarray, offs: np.ndarray):
-    """Top and bottom of the run around index k where dev exceeds half of dev[k]."""
-    idx = np.arange(dev.shape[1])[None, :]
-    peak = dev[np.arange(dev.shape[0]), k]
-    inside = dev > 0.5 * peak[:, None]
-    above = np.where(~inside & (idx < k[:, None]), idx, -1).max(1)
-    below = np.where(~inside & (idx > k[:, None]), idx, dev.shape[1]).min(1)
-    n = dev.shape[1] - 1
-    return offs[np.clip(above + 1, 0, n)] - 0.5, offs[np.clip(below - 1, 0, n)] + 0.5
-
-
-def _seed_extreme(Y, offs, B0, T0, n4, polarity):
-    """Seed: the band is the profile's extreme beyond both levels (a sheet darker than
-    both background and table, or brighter than both)."""
-    mid = Y[:, n4:-n4]
-    k = (np.argmin(mid, 1) if polarity < 0 else np.argmax(mid, 1)) + n4
-    S0 = Y[np.arange(Y.shape[0]), k]
-    ref = np.where(polarity < 0, np.minimum(B0, T0), np.maximum(B0, T0))
-    rt0, rb0 = _band_extent(polarity * (Y - ref[:, None]), k, offs)
-    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
-
-
-def _seed_step_excess(Y, offs, B0, T0, n4, polarity, width):
-    """Seed: the band is the excursion left after a sharp step at the half-level crossing
-    (a thin dark sheet on a darker table is no extreme of the profile, but is this)."""
-    idx = np.arange(Y.shape[1])[None, :]
-    cross = np.argmin(np.abs(Y - 0.5 * (B0 + T0)[:, None])[:, n4:-n4], axis=1) + n4
-    step = np.where(idx < cross[:, None], B0[:, None], T0[:, None])
-    dev = polarity * (Y - step)
-    near = np.abs(idx - cross[:, None]) <= width + 6
-    k = np.argmax(np.where(near, dev, -np.inf), axis=1)
-    S0 = np.where(k < cross, B0, T0) + polarity * dev[np.arange(Y.shape[0]), k]
-    rt0, rb0 = _band_extent(dev, k, offs)
-    return np.stack([B0, S0, T0, rt0, rb0, np.full_like(B0, 0.8)], 1)
-
-
 def _longest_run(cols: np.ndarray, max_gap: float) -> tuple[float, float]:
     """(first, last) of the longest run of sorted values whose steps are <= max_gap."""
     cols = np.sort(cols)
@@ -169,44 +100,122 @@ def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 
     return a, b, res, w > 0
 
 
-def sheet_polarity_and_width(gray: np.ndarray, above_row) -> tuple[int, float]:
-    """Polarity (+1 brighter, -1 darker than the background) and a rough thickness (px) of
-    the sheet, from the part of the frame above the table where the sheet is an isolated
-    band: the sign of the large residuals from a background found by normalised
-    convolution with the table masked out (a plain blur would drag the table's level into
-    the background just above it), and twice the median distance-transform value along
-    the mask's ridge. Half resolution: only the sign and a rough width are needed."""
-    h, w = gray.shape
-    f = 2
-    small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
-    rows = np.arange(small.shape[0])[:, None]
-    above = np.asarray(above_row)[:: f][: small.shape[1]] / f
-    region = rows < above[None, :]
-    m = region.astype(np.float32)
-    bg = cv2.GaussianBlur(small * m, (0, 0), 12.0) / np.maximum(cv2.GaussianBlur(m, (0, 0), 12.0), 1e-3)
-    res = small - bg
-    r = res[region]
-    if r.size < 100:
-        return -1, 2.0
-    sub = r[::7]
-    mad = 1.4826 * np.median(np.abs(sub - np.median(sub))) + 1e-6
-    strong = np.abs(r) > 5 * mad
-    polarity = 1 if np.sum(r[strong]) > 0 else -1
-    res = np.where(region, polarity * res, 0.0)
-    hits = res[res > 5 * mad]
-    if hits.size < 10:
-        return polarity, 2.0
-    mask = (res > 0.5 * np.quantile(hits, 0.9)).astype(np.uint8)
-    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
-    ridge = (dt >= cv2.dilate(dt, np.ones((3, 3), np.uint8))) & (dt > 0)
-    return polarity, float(max(1.0, 2.0 * f * np.median(dt[ridge])))
+def _profiles(gray, cols, centre_rows, hw):
+    """Grey profiles down ``cols`` from ``hw`` px above to ``hw`` px below ``centre_rows``,
+    for the columns where that window lies inside the frame."""
+    h = gray.shape[0]
+    offs = np.arange(-hw, hw + 1, dtype=np.float32)
+    rr = centre_rows[:, None] + offs[None, :]
+    ok = (rr[:, 0] >= 0) & (rr[:, -1] <= h - 1)
+    c_ok, rr = cols[ok], rr[ok]
+    if c_ok.size == 0:
+        return ok, c_ok, rr, offs, np.zeros(rr.shape, np.float32)
+    Y = cv2.remap(gray, np.repeat(c_ok[:, None], rr.shape[1], 1).astype(np.float32),
+                  rr.astype(np.float32), cv2.INTER_LINEAR)
+    return ok, c_ok, rr, offs, Y
+
+
+def _per_column_pass(gray, cols, centre_rows, hw, polarity, width):
+    """Pass 1: a band-on-step fit in each column on its own (from two seeds), which finds
+    the polarity's band, a rough thickness and blur, and the stretch of the lower layer."""
+    ok_cols, c_ok, rr, offs, Y = _profiles(gray, cols, centre_rows, hw)
+    if ok_cols.sum() < 8:
+        return "no_table: the table line runs out of the frame"
+    # initial guess: levels from the window's ends; the band is the excursion beyond
+    # both levels (its sign, over all columns, is the polarity)
+    n4 = max(3, rr.shape[1] // 5)
+    B0 = np.median(Y[:, :n4], axis=1)
+    T0 = np.median(Y[:, -n4:], axis=1)
+    seeds = [seed_extreme(Y, offs, B0, T0, n4, polarity),
+             seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
+    fits = [fit_columns(Y.astype(float), offs.astype(float)[None, :], sd) for sd in seeds]
+    better = fits[1][1] < fits[0][1]
+    p = np.where(better[:, None], fits[1][0], fits[0][0])
+    cost = np.where(better, fits[1][1], fits[0][1])
+    B, S, T, rt, rb, sg = p.T
+    noise = np.sqrt(cost / max(1, rr.shape[1] - 6))
+    # a band is an excursion beyond both neighbours in the sheet's direction; a bare
+    # table edge fits with S somewhere between B and T and is rejected here
+    band = ((rb - rt) > 0.2) & (polarity * (S - B) > 4 * noise) & (polarity * (S - T) > 2 * noise)
+    if band.sum() < 6:
+        return "no_table: no column shows the lower layer lying on the table"
+    # columns with something else in the window (the loop's feet, a fibre, dust) fit
+    # worse than the clean ones
+    band &= noise < 3.0 * np.median(noise[band])
+    if band.sum() < 6:
+        return "no_table: too few clean columns on the lower layer"
+    centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
+    a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
+    return (a, b, c_ok[band][inl], float(np.median((rb - rt)[band][inl])),
+            float(np.median(sg[band][inl])))
+
+
+def _thickness_prior(gray, fit, sheet, polarity):
+    """(mean, sd) of the layer's thickness from the loop above the table, or None.
+
+    Where the sheet's grey is that of the table, the layer's bottom edge is lost in the
+    noise and only its top edge fixes the line, at any thickness (a 2.2 px dark sheet on a
+    dark table, 5% noise: the line 6.5 px off). The loop tells the thickness: its
+    cross-section signal over its contrast S - B. A sheet's grey is one the camera recorded
+    somewhere: a fitted S outside the frame's range is the sub-blur trade of S against t,
+    and S = T is then the guess. 25% + 0.3 px wide.
+    """
+    if not np.isfinite(sheet.mass_per_px):
+        return None
+    Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+    lo, hi = np.percentile(gray[::4, ::4], [0.1, 99.9])
+    contrast = polarity * ((Sm if lo <= Sm <= hi else Tm) - Bm)
+    if not contrast > 0:
+        return None
+    t_loop = sheet.mass_per_px / contrast
+    return (float(t_loop), float(0.25 * t_loop + 0.3))
+
+
+def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
+    """The joint fit with the thickness prior, from the free fit's thickness and from the
+    prior's (the valley in t is long and nearly flat when the bottom edge hides). (Starts
+    with the band a thickness above and below were tried: where only the top edge shows,
+    the cost cannot tell them apart, and they picked the wrong side as often as not.)"""
+    t_starts = [fit.thickness] + ([prior[0]] if abs(prior[0] - fit.thickness) > 0.3 * prior[0] else [])
+    starts = [(fit.a, t0) for t0 in t_starts]
+    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
+                           t_prior=prior) for a0, t0 in starts]
+    fits = [f for f in fits if f.success] or [fit]
+    # a band of the background's grey on the table's edge fits as well as the sheet under
+    # it: the sheet is the band that stands out from the background (S clipped to the
+    # frame's greys, so that a sub-blur trade of S against t does not count)
+    lo, hi = np.percentile(Y, [0.1, 99.9])
+    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used, 1]), lo, hi)
+                                  - np.median(f.levels[f.used, 0])) for f in fits])
+    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * stand.max()]
+    best = min(fits, key=lambda f: f.cost)
+    log.debug("layer thickness %.3f px (loop: %.3f px)", best.thickness, prior[0])
+    return best
+
+
+def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
+    """Columns whose own centre agrees with the joint fit's line and whose profile fits as
+    well as the reference columns', then the longest run of them (short gaps bridged).
+    (Which side of the fold holds the layer is not decided here: a pass-1 run on the bare
+    table beside the fold stays there; see the module docstring.)"""
+    shift, rms = column_offsets(Y, rows, fit, cols - cm)
+    spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
+    tol = max(4 * spread, 0.15, 0.25 * fit.thickness)
+    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol)
+    if agree.sum() < 6:
+        return ref
+    lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
+    return agree & (cols >= lo) & (cols <= hi)
 
 
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
                half_window: int = 40) -> tuple[Table | None, str]:
     """The lower layer's centreline as a line, with thickness, blur and polarity.
 
-    Returns ``(Table, "ok")`` or ``(None, reason)``; never raises on a bad frame.
+    Coarse line (edge vote) -> per-column band fits (polarity's band, rough thickness,
+    the layer's stretch of columns) -> one joint fit of every column of that stretch
+    (:mod:`foldvision.substrate`: shared line, thickness and blur). Returns
+    ``(Table, "ok")`` or ``(None, reason)``; never raises on a bad frame.
     """
     h, w = gray.shape
     ang, r_mid, score = _coarse_line(gray, max_tilt_deg)
@@ -214,78 +223,72 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         return None, "no_table: no long near-horizontal edge in the frame"
     slope = np.tan(np.radians(ang))
     cm = 0.5 * (w - 1)
-    cols = np.arange(column_step // 2, w, column_step)
+    # pass 1 only has to find the layer's stretch and rough levels: 40 columns or more
+    step1 = int(max(4, min(2 * column_step, w // 40)))
+    cols = np.arange(step1 // 2, w, step1)
     line_rows = r_mid + slope * (np.arange(w) - cm)
-    polarity, width = sheet_polarity_and_width(gray, line_rows - 3)
-    # pass 1: a wide window finds the thickness; pass 2: a window fitted to it (less of the
-    # loop's feet and of the table's texture inside)
-    hw = int(max(half_window, 60))
-    keep_range = (-np.inf, np.inf)
-    for pass_ in range(2):
-        centre_rows = r_mid + slope * (cols - cm)
-        offs = np.arange(-hw, hw + 1, dtype=np.float32)
-        rr = centre_rows[:, None] + offs[None, :]
-        ok_cols = (rr[:, 0] >= 0) & (rr[:, -1] <= h - 1)
-        if ok_cols.sum() < 8:
-            return None, "no_table: the table line runs out of the frame"
-        c_ok, rr = cols[ok_cols], rr[ok_cols]
-        Y = cv2.remap(gray, np.repeat(c_ok[:, None], rr.shape[1], 1).astype(np.float32),
-                      rr.astype(np.float32), cv2.INTER_LINEAR)
-        # initial guess: levels from the window's ends; the band is the excursion beyond
-        # both levels (its sign, over all columns, is the polarity)
-        n4 = max(3, rr.shape[1] // 5)
-        B0 = np.median(Y[:, :n4], axis=1)
-        T0 = np.median(Y[:, -n4:], axis=1)
-        if pass_ == 0:
-            seeds = [_seed_extreme(Y, offs, B0, T0, n4, polarity),
-                     _seed_step_excess(Y, offs, B0, T0, n4, polarity, width)]
+    sheet = sheet_above_table(gray, line_rows - 3, with_mass=False)
+    polarity, width = sheet.polarity, sheet.width
+    first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
+                             polarity, width)
+    if isinstance(first, str):
+        return None, first
+    a, b, good_cols, t_med, s_med = first
+    r_mid, slope = a + b * cm, b
+    # the loop's cross-section once more, above the refined line (the coarse edge vote can
+    # be pixels off, and then the table's own edge is taken for the loop)
+    sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
+    # the lower layer is one stretch of columns (from an edge of the frame to the
+    # lift-off point): the longest run of good columns, bridging short gaps
+    run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
+    # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
+    # the loop's feet and of the table's texture inside)
+    hw = int(np.ceil(t_med + 6 * s_med + 6))
+    fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
+    ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
+    in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
+    if in_run.sum() < 6:
+        return None, "no_table: too few columns on the lower layer inside the frame"
+    Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
+    fit = fit_layer_line(Y_all[in_run], rr_all[in_run], c_all[in_run], x_mid=cm, a0=r_mid,
+                         b0=slope, t0=t_med, s0=s_med, iterations=12)
+    prior = _thickness_prior(gray, fit, sheet, polarity) if fit.success else None
+    if prior is None and fit.success:
+        # no loop to measure: where the bottom edge hides, the per-column fits' median
+        # thickness is the only bound there is on the slide along t
+        Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+        if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
+            prior = (t_med, 0.25 * t_med + 0.3)
+    if prior is not None:
+        fit = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
+                               polarity)
+    # the run from pass 1 can be short, or the bare table beside the fold: every column is
+    # checked against the joint fit, and the fit repeated on the longest run that agrees
+    # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
+    # or a speck fits badly)
+    sel = in_run
+    if fit.success:
+        ref = in_run.copy()
+        ref[in_run] = fit.used
+        sel = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w)
+        if sel.sum() >= 6 and not np.array_equal(sel, ref):
+            shift, _ = column_offsets(Y_all[sel], rr_all[sel], fit, c_all[sel] - cm)
+            fit2 = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm,
+                                  a0=fit.a + float(np.median(shift)), b0=fit.b,
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
+            fit = fit2 if fit2.success else fit
         else:
-            # pass 2 starts from pass 1's fit (same columns, re-centred on the new line)
-            shift = (r_mid + slope * (c_ok - cm)) - prev_rows[ok_cols]
-            q = prev_p[ok_cols].copy()
-            q[np.isnan(q).any(1)] = _seed_extreme(Y, offs, B0, T0, n4, polarity)[np.isnan(q).any(1)]
-            q[:, 3] -= shift
-            q[:, 4] -= shift
-            seeds = [q]
-        fits = [_fit_columns(Y.astype(float), offs.astype(float)[None, :], s) for s in seeds]
-        p, cost = fits[0]
-        if len(fits) > 1:
-            better = fits[1][1] < fits[0][1]
-            p = np.where(better[:, None], fits[1][0], fits[0][0])
-            cost = np.where(better, fits[1][1], fits[0][1])
-        full_p = np.full((cols.size, 6), np.nan)
-        full_p[ok_cols] = p
-        B, S, T, rt, rb, sg = p.T
-        noise = np.sqrt(cost / max(1, rr.shape[1] - 6))
-        # a band is an excursion beyond both neighbours in the sheet's direction; a bare
-        # table edge fits with S somewhere between B and T and is rejected here
-        band = ((rb - rt) > 0.2) & (polarity * (S - B) > 4 * noise) & (polarity * (S - T) > 2 * noise)
-        if band.sum() < 6:
-            return None, "no_table: no column shows the lower layer lying on the table"
-        # columns with something else in the window (the loop's feet, a fibre, dust) fit
-        # worse than the clean ones: keep those within twice the median residual
-        band &= noise < 3.0 * np.median(noise[band])
-        band &= (c_ok >= keep_range[0]) & (c_ok <= keep_range[1])
-        if band.sum() < 6:
-            return None, "no_table: too few clean columns on the lower layer"
-        centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
-        a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
-        prev_rows = np.full(cols.size, np.nan)
-        prev_rows[ok_cols] = centre_rows[ok_cols]
-        prev_p = full_p
-        r_mid, slope = a + b * cm, b
-        # the lower layer is one stretch of columns (from an edge of the frame to the
-        # lift-off point): keep the longest run of good columns, bridging short gaps
-        good_cols = c_ok[band][inl]
-        keep_range = _longest_run(good_cols, max_gap=max(4 * column_step, 0.1 * w))
-        t_med = float(np.median((rb - rt)[band][inl]))
-        width = t_med
-        hw = int(np.ceil(t_med + 6 * np.median(sg[band][inl]) + 6))
-    cos_a = 1.0 / np.hypot(1.0, slope)
-    table = Table(row0=float(a), slope=float(b), thickness_px=t_med * cos_a,
-                  blur_px=float(np.median(sg[band][inl])) * cos_a, polarity=polarity,
-                  rms_px=float(np.sqrt(np.mean(res[inl] ** 2))),
-                  levels=(float(np.median(B[band][inl])), float(np.median(S[band][inl])),
-                          float(np.median(T[band][inl]))),
-                  layer_columns=(float(good_cols.min()), float(good_cols.max())))
+            sel = in_run
+    c_ok, rr, Y = c_all[sel], rr_all[sel], Y_all[sel]
+    if not fit.success:
+        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
+    Bv, Sv, Tv = fit.levels[fit.used].T
+    cos_a = 1.0 / np.hypot(1.0, fit.b)
+    used_cols = c_ok[fit.used]
+    table = Table(row0=float(fit.a - fit.b * cm), slope=float(fit.b),
+                  thickness_px=fit.thickness * cos_a, blur_px=fit.sigma * cos_a,
+                  polarity=polarity, rms_px=centre_scatter(Y[fit.used], rr[fit.used], fit,
+                                                           used_cols - cm),
+                  levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
+                  layer_columns=(float(used_cols.min()), float(used_cols.max())))
     return table, "ok"
