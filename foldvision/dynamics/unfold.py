@@ -80,6 +80,19 @@ def energy_of(x_a: np.ndarray, x_b: np.ndarray, dt: float, mass: np.ndarray, h: 
     return float(0.5 * mass @ np.sum(v * v, axis=1) + bending_energy(xm, h) + mass @ xm[:, 1])
 
 
+#: steps whose energies are evaluated together (a few numpy calls per block, not per step)
+ENERGY_BLOCK = 32
+
+
+def energies_of(xs: np.ndarray, dt: float, mass: np.ndarray, h: float) -> np.ndarray:
+    """:func:`energy_of` at every half step of the states xs (k + 1, n, 2), vectorised."""
+    v = (xs[1:] - xs[:-1]) / dt
+    xm = 0.5 * (xs[1:] + xs[:-1])
+    d2 = xm[:, 2:] - 2.0 * xm[:, 1:-1] + xm[:, :-2]
+    return (0.5 * np.sum(v * v, axis=2) @ mass + 0.5 * np.sum(d2 * d2, axis=(1, 2)) / h**3
+            + xm[:, :, 1] @ mass)
+
+
 def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-3,
                        mu: float = 0.3, lower_length: float = 2.0, drag: float = 0.0,
                        bending: str = "implicit", t_max: float = 12.0,
@@ -129,7 +142,8 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
     status, message = 1, f"t_max = {t_max} reached before the tip struck the table"
     max_err, min_y = 0.0, float(np.min(rod.x0[:, 1]))
     left_table = False
-    e0 = None
+    block = [rod.x0]          # states since the last energy evaluation (see ENERGY_BLOCK)
+    bad_step = None           # first step whose energy grew past the bound
     frames = {}
     next_rec = 0.0
     impact_t, impact_x = float("nan"), float("nan")
@@ -157,16 +171,12 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
         if hold_tip:
             reactions.append(out.impulse[-1] / dt**2)
         max_err = max(max_err, out.constraint_error)
-        min_y = min(min_y, float(np.min(x[:, 1])))
         tips.append(x[-1].copy())
-        e = energy_of(x_prev, x, dt, m, h) - (0.0 if gravity else 0.0)
-        energies.append(e)
-        if e0 is None:
-            e0 = e
-        if not np.isfinite(e) or abs(e - e0) > 10.0 * (1.0 + abs(e0)):
-            status, message = 3, (f"the energy grew from {e0:.3g} to {e:.3g} by t = {(k + 1) * dt:.4f}: "
-                                  f"the step is unstable")
-            break
+        block.append(x)
+        if len(block) > ENERGY_BLOCK:
+            bad_step, min_y, block = _energy_block(block, energies, min_y, dt, m, h)
+            if bad_step is not None:
+                break
         if hold_tip or k_impact is not None:
             continue
         if x[-1, 1] > 0.05:
@@ -180,9 +190,20 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
             status, message = 0, f"the tip struck the table at t = {impact_t:.4f}, x = {impact_x:.4f}"
             k_impact = k
             k_stop = k + 1 + int(np.ceil(past_impact / dt - 1e-9))
+    if bad_step is None and len(block) > 1:
+        bad_step, min_y, block = _energy_block(block, energies, min_y, dt, m, h)
+    if bad_step is not None:
+        # the run as it stood at the first step whose energy grew: what came after is void
+        e0, e = energies[0], energies[bad_step]
+        status, message = 3, (f"the energy grew from {e0:.3g} to {e:.3g} by t = "
+                              f"{(bad_step + 1) * dt:.4f}: the step is unstable")
+        del energies[bad_step + 1:], tips[bad_step + 2:], reactions[bad_step + 1:]
+        if k_impact is not None and k_impact >= bad_step:
+            k_impact, impact_t, impact_x = None, float("nan"), float("nan")
+        frames = {tt: xx for tt, xx in frames.items() if tt <= bad_step * dt + 1e-12}
     tip = np.array(tips)
     t = dt * np.arange(tip.shape[0])
-    if record_every is not None:
+    if record_every is not None and bad_step is None:
         frames[round(float(t[-1]), 12)] = x.copy()      # the last state, always
     vel = np.diff(tip, axis=0) / dt
     t_half = t[:-1] + 0.5 * dt
@@ -202,6 +223,20 @@ def simulate_unfolding(*, delta: float = 1.20, n_free: int = 64, dt: float = 2e-
         min_height=min_y, n_segments=n - 1, dt=dt, method=f"midpoint-SHAKE/{bending}",
         mu=float(mu), delta=float(delta), cpu_time=time.process_time() - c0,
         tip_reaction=np.array(reactions) if hold_tip else None, frames=frames)
+
+
+def _energy_block(block, energies, min_y, dt, mass, h):
+    """Energies of the steps in ``block`` appended to ``energies``; the first step (index
+    into energies) whose energy left the bound (None if none), the lowest height so far,
+    and the new block (its last state)."""
+    xs = np.array(block)
+    es = energies_of(xs, dt, mass, h)
+    start = len(energies)
+    energies.extend(es.tolist())
+    e0 = energies[0]
+    bad = np.flatnonzero(~np.isfinite(es) | (np.abs(es - e0) > 10.0 * (1.0 + abs(e0))))
+    min_y = min(min_y, float(xs[1:, :, 1].min()))
+    return (start + int(bad[0]) if bad.size else None), min_y, [block[-1]]
 
 
 def _drag_force(x: np.ndarray, v: np.ndarray, h: float, c: float) -> np.ndarray:
