@@ -10,9 +10,16 @@ C = v* / sqrt(g l_eg).
 Reference C: foldvision at 128 segments on the free part and dt = 1e-3 (its convergence
 at mu = 0: 3.2749, 3.3320, 3.3595, 3.3553 at 16, 32, 64, 128 segments; the PyElastica rows
 converge towards the same number, which is the cross-check). Error = |C - C_ref|. Times are CPU seconds
-(``time.process_time``, one thread), PyElastica's numba compilation excluded (warmed up
-first). Ratio: for each PyElastica row, its time over the time of the cheapest foldvision
-row at least as accurate.
+(``time.process_time``, one thread) of the time stepping alone for both codes: the initial
+sheet (the theory's fold, one BVP solve, the same for both) is built outside the timing,
+and PyElastica's numba compilation is excluded (warmed up first).
+
+Ratio at equal accuracy, for each PyElastica row (error e): foldvision's time at error e
+read off its error-time curve, that is the lower envelope (Pareto front) of its rows,
+interpolated linearly in log(error)-log(time) between the two front rows that bracket e
+(``ratio``); and, more conservative, the time of the cheapest foldvision row at least as
+accurate (``ratio_cheapest``). An e above foldvision's cheapest row takes that row's time
+(a lower bound on the ratio); an e below its most accurate row gives no ratio.
 
 PyElastica is an optional extra (``pip install 'foldvision[bench]'``); without it the
 benchmark prints so and reports foldvision's rows only.
@@ -32,8 +39,8 @@ from ..io.atomic import atomic_open, write_csv_atomic, write_json_atomic
 from . import _pyelastica
 
 PROBLEM = {"delta": reference_delta(), "mu": 0.0, "lower_length": 2.0, "t_max": 40.0}
-OURS = ((16, 1e-2), (32, 1.6e-2), (32, 8e-3), (48, 8e-3), (64, 1.6e-2), (64, 8e-3), (96, 4e-3),
-        (64, 2e-3))
+OURS = ((16, 1e-2), (32, 1.6e-2), (32, 8e-3), (48, 1.2e-2), (48, 8e-3), (64, 1.6e-2),
+        (64, 1.2e-2), (64, 8e-3), (96, 8e-3), (96, 4e-3), (64, 2e-3))
 REFERENCE = (128, 1e-3)
 #: (segments on the free part, rod radius); dt = 0.2 r^2 (see _pyelastica)
 PYELASTICA = ((16, 0.02), (32, 0.02), (32, 0.01), (64, 0.01))
@@ -41,7 +48,9 @@ TARGET_RATIO = 20.0
 
 
 def ours(n_free: int, dt: float) -> dict:
-    r = simulate_unfolding(n_free=n_free, dt=dt, **PROBLEM)
+    rod = sheet_from_fold(fold_for_gap(PROBLEM["delta"]), n_free=n_free,
+                          lower_length=PROBLEM["lower_length"])
+    r = simulate_unfolding(n_free=n_free, dt=dt, rod=rod, **PROBLEM)
     return {"solver": "foldvision", "n_free": n_free, "n_segments": r.n_segments, "dt": dt,
             "radius": 0.0, "status": r.status, "C": r.peak_speed, "peak_time": r.peak_time,
             "impact_time": r.impact_time, "cpu_s": r.cpu_time}
@@ -57,19 +66,41 @@ def pyelastica(n_free: int, radius: float) -> dict:
             "cpu_s": r["cpu_s"]}
 
 
+def pareto_front(cpu_s, error) -> tuple[np.ndarray, np.ndarray]:
+    """The runs no other run beats in both time and error, by increasing time."""
+    order = np.lexsort((np.asarray(error, float), np.asarray(cpu_s, float)))
+    t, e = np.asarray(cpu_s, float)[order], np.asarray(error, float)[order]
+    keep = e < np.minimum.accumulate(np.concatenate([[np.inf], e[:-1]]))
+    return t[keep], e[keep]
+
+
+def time_at_error(front_t: np.ndarray, front_e: np.ndarray, error: float) -> float:
+    """Time to reach ``error`` on the front, log-log interpolated (see the module)."""
+    if not front_t.size or error < front_e[-1]:
+        return float("nan")                     # more accurate than any run: no claim
+    if error >= front_e[0]:
+        return float(front_t[0])                # the cheapest run is already that accurate
+    k = int(np.flatnonzero(front_e > error)[-1])    # front_e[k] > error >= front_e[k + 1]
+    le, lt = np.log(front_e[k: k + 2]), np.log(front_t[k: k + 2])
+    return float(np.exp(lt[0] + (np.log(error) - le[0]) * (lt[1] - lt[0]) / (le[1] - le[0])))
+
+
 def ratios(table: pd.DataFrame) -> pd.DataFrame:
     ok = table[table.status == 0]              # a run that never struck the table has no v*
     mine = ok[ok.solver == "foldvision"]
+    front = pareto_front(mine.cpu_s, mine.error)
     rows = []
     for _, p in ok[ok.solver == "pyelastica"].iterrows():
         good = mine[mine.error <= p.error]
         best = good.loc[good.cpu_s.idxmin()] if len(good) else None
+        t_at = time_at_error(*front, p.error)
         rows.append({"pyelastica_n_free": p.n_free, "radius": p.radius, "error": p.error,
-                     "pyelastica_cpu_s": p.cpu_s,
+                     "pyelastica_cpu_s": p.cpu_s, "foldvision_cpu_s_at_error": t_at,
+                     "ratio": p.cpu_s / t_at,
                      "foldvision_n_free": None if best is None else best["n_free"],
                      "foldvision_dt": None if best is None else best["dt"],
                      "foldvision_cpu_s": None if best is None else best["cpu_s"],
-                     "ratio": np.nan if best is None else p.cpu_s / best["cpu_s"]})
+                     "ratio_cheapest": np.nan if best is None else p.cpu_s / best["cpu_s"]})
     return pd.DataFrame(rows)
 
 
@@ -100,8 +131,9 @@ def main(out_dir) -> int:
             print(rt.to_string(index=False))
             summary["ratios"] = rt.to_dict(orient="records")
             best = rt.loc[rt.error.idxmin()]
-            print(f"at PyElastica's best accuracy (|dC| = {best.error:.2e}): "
-                  f"{best.ratio:.0f}x faster (target >= {TARGET_RATIO:.0f}x)")
+            print(f"at PyElastica's best accuracy (|dC| = {best.error:.2e}): foldvision "
+                  f"{best.ratio:.1f}x faster on its error-time curve, {best.ratio_cheapest:.1f}x "
+                  f"against its cheapest run as accurate (target >= {TARGET_RATIO:.0f}x)")
     write_json_atomic(out / "dynamics_bench.json", summary)
     _plot(table, out / "dynamics_bench.png")
     return 0

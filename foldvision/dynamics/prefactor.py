@@ -1,7 +1,9 @@
 """The predicted speed prefactor C = v* / sqrt(g l_eg), recorded from the convergence study.
 
 Recorded, not recomputed, so that a report can print it in no time. Where it comes from:
-``python -m foldvision.dynamics.study --part convergence`` (CPU ~100 s). The reference
+``python -m foldvision.dynamics.study --part convergence`` (CPU ~37 s; rerun after the
+stepper's contact impulses were eliminated from its banded system: every row below
+reproduced to the digits shown, the first version took ~100 s). The reference
 problem: the fold 0.005 l_eg below the flip gap (closer changes C by < 1e-4: the motion
 follows the flip's unstable manifold), Coulomb friction mu = 0.3 on the table and the lower
 layer, 2 l_eg of lower layer behind the lift-off point, no air drag.
