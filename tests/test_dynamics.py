@@ -65,6 +65,13 @@ def test_explicit_scheme_blows_up_past_its_limit_and_the_implicit_one_does_not()
     above = simulate_unfolding(rod=rod, dt=1.3 * lim, t_max=4.0, gravity=False,
                                bending="explicit")
     assert not above.success and above.status in (2, 3)
+    # the run stops at the first bad step: one energy per step taken, the last one the bad
+    # one (energies are evaluated in blocks; what was stepped past it is discarded)
+    assert above.energy.size == above.tip.shape[0] - 1 == above.t_half.size
+    if above.status == 3:
+        e0 = above.energy[0]
+        assert not np.isfinite(above.energy[-1]) or abs(above.energy[-1] - e0) > 10 * (1 + abs(e0))
+        assert np.all(np.abs(above.energy[:-1] - e0) <= 10 * (1 + abs(e0)))
     for factor in (1.3, 4.0):
         imp = simulate_unfolding(rod=rod, dt=factor * lim, t_max=4.0, gravity=False)
         assert imp.status == 1

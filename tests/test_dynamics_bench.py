@@ -5,7 +5,8 @@ import pytest
 
 from foldvision.bench.dynamics import pareto_front, ratios, time_at_error
 from foldvision.dynamics import simulate_unfolding
-from foldvision.dynamics.rod import Rod, lumped_masses
+from foldvision.dynamics.unfold import _energy_block, energies_of
+from foldvision.dynamics.rod import Rod, bending_energy, lumped_masses
 from foldvision.dynamics.stepper import CREEP, ContactState, Stepper
 
 
@@ -56,3 +57,29 @@ def test_sheet_resting_on_the_table_carries_its_weight_node_by_node():
     assert np.max(np.abs(out.impulse[:, 0])) < 1e-9 * np.max(m) * dt**2   # no pull: no friction
     r = simulate_unfolding(rod=Rod(x0=x, h=h, mass=m, n_lower=n), dt=dt, t_max=0.1, mu=0.3)
     assert r.status == 1 and np.all(np.abs(r.tip - x[-1]) < 1e-12) and r.min_height == 0.0
+
+
+def test_block_energies_are_the_kinetic_bending_and_gravity_energies_step_by_step():
+    rng = np.random.default_rng(7)
+    n, h, dt = 9, 0.2, 1e-2
+    xs = rng.normal(size=(4, n, 2))
+    m = lumped_masses(n, h)
+    es = energies_of(xs, dt, m, h)
+    for k in range(3):
+        v = (xs[k + 1] - xs[k]) / dt
+        xm = 0.5 * (xs[k + 1] + xs[k])
+        want = 0.5 * m @ np.sum(v * v, axis=1) + bending_energy(xm, h) + m @ xm[:, 1]
+        assert es[k] == pytest.approx(want, rel=1e-12)
+
+
+def test_energy_block_names_the_first_step_past_the_bound():
+    n, h, dt = 5, 0.2, 1e-2
+    m = lumped_masses(n, h)
+    still = np.column_stack([h * np.arange(n), np.ones(n)])
+    states = [still] * 4 + [still + [0.0, 100.0], still + [0.0, 1e4]]   # a jump, then worse
+    energies = []
+    bad, min_y, block = _energy_block(states, energies, 1.0, dt, m, h)
+    assert bad == 3 and len(energies) == 5           # the step into the jumped state
+    assert min_y == 1.0 and len(block) == 1 and block[0] is states[-1]
+    bad, _, _ = _energy_block([still, still], [], 1.0, dt, m, h)
+    assert bad is None

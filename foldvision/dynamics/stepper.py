@@ -107,7 +107,7 @@ class Stepper:
 
         self._at = at
         d = np.arange(-2, 3)
-        xr, yr = NV * j, NV * j + 1
+        xr = NV * j                           # the x rows
         # a node's momentum row, by coordinate: its 5 bending neighbours and its 2 segments
         self._mom = {k: np.column_stack([at(NV * j[:, None] + k, NV * (j[:, None] + d) + k),
                                          at(NV * j + k, NV * j + 2)[:, None],

@@ -10,7 +10,6 @@ import argparse
 import json
 import os
 
-import numpy as np
 
 from ..theory import flip
 from .unfold import simulate_unfolding

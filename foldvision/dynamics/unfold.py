@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rod import Rod, bending_energy, fold_for_gap, sheet_from_fold
+from .rod import Rod, fold_for_gap, sheet_from_fold
 from .stepper import CREEP, FREE, STICK, ContactState, Stepper
 
 
@@ -73,19 +73,13 @@ def _peak(t_half: np.ndarray, speed: np.ndarray) -> tuple[float, float]:
     return float(speed[k]), float(t_half[k])
 
 
-def energy_of(x_a: np.ndarray, x_b: np.ndarray, dt: float, mass: np.ndarray, h: float) -> float:
-    """|v|^2_M / 2 + U at the half step between x_a and x_b (the scheme's own energy)."""
-    v = (x_b - x_a) / dt
-    xm = 0.5 * (x_a + x_b)
-    return float(0.5 * mass @ np.sum(v * v, axis=1) + bending_energy(xm, h) + mass @ xm[:, 1])
-
-
 #: steps whose energies are evaluated together (a few numpy calls per block, not per step)
 ENERGY_BLOCK = 32
 
 
 def energies_of(xs: np.ndarray, dt: float, mass: np.ndarray, h: float) -> np.ndarray:
-    """:func:`energy_of` at every half step of the states xs (k + 1, n, 2), vectorised."""
+    """|v|^2_M / 2 + U at every half step of the states xs (k + 1, n, 2): the scheme's own
+    energy, with U the bending energy (rod.bending_energy) and gravity at the half step."""
     v = (xs[1:] - xs[:-1]) / dt
     xm = 0.5 * (xs[1:] + xs[:-1])
     d2 = xm[:, 2:] - 2.0 * xm[:, 1:-1] + xm[:, :-2]
