@@ -32,6 +32,29 @@ def _band(r, c, t, s):
     return ndtr((r - c + 0.5 * t) / s) - ndtr((r - c - 0.5 * t) / s)
 
 
+def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
+    """``profile(r[None, :] - cands[:, None])`` for uniform grids ``r`` and ``cands``.
+
+    Every difference r_i - c_j lies on one grid of step gcd(dr, dc) when the two steps are
+    commensurate (0.5 and 0.2 or 0.05 px here), so the profile is evaluated once on that
+    1-D grid and gathered: n_r + n_c error-function calls per scan instead of n_r * n_c.
+    Falls back to the direct evaluation otherwise."""
+    diff = r[None, :] - cands[:, None]
+    if len(r) < 2 or len(cands) < 2:
+        return profile(diff)
+    dr, dc = r[1] - r[0], cands[1] - cands[0]
+    for k in range(1, 11):
+        g = dc / k
+        m = dr / g
+        if abs(m - round(m)) < 1e-9:
+            lo = r[0] - cands[-1]
+            idx = np.rint((diff - lo) / g).astype(np.intp)
+            if np.abs(lo + g * idx - diff).max() < 1e-9:
+                return profile(lo + g * np.arange(idx.max() + 1))[idx]
+            break
+    return profile(diff)
+
+
 @dataclass(frozen=True)
 class ColumnHeights:
     u: np.ndarray          # position along the table, px
@@ -74,15 +97,19 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     else:
         cols = [np.ones_like(r)] if tie else [np.ones_like(r), edge]
     fixed = np.stack(cols, 1)
-    # every candidate c has one basis for all columns: with X = QR the residual is
-    # |Y|^2 - |Q^T Y|^2, so all candidates and columns come from one batched QR and one
-    # matmul; coefficients are solved only at each column's best candidate
-    bands = _band(r[None, :], cands[:, None], t, s)                          # (n_c, n_r)
+    # the fixed columns are the same for every candidate c: project them out of the data
+    # and of each candidate's band once (Gram-Schmidt), and the residual of the full fit is
+    # |Y_p|^2 - (L_p . Y_p)^2 / |L_p|^2, one matmul for all candidates and columns
+    # (a batched QR per candidate gave the same numbers at several times the cost)
+    bands = _shifted(lambda d: _band(d, 0.0, t, s), r, cands)                # (n_c, n_r)
     last = ((T - B) * edge[None, :] + (S - B) * bands) if tie else bands
-    X = np.concatenate([np.broadcast_to(fixed, (len(cands),) + fixed.shape), last[:, :, None]], axis=2)
-    Q, R = np.linalg.qr(X)                                                   # (n_c, n_r, k)
-    QtY = np.matmul(Q.transpose(0, 2, 1), Y.T[None, :, :])                   # (n_c, k, n_cols)
-    rss_all = np.sum(Y * Y, axis=1)[None, :] - np.sum(QtY * QtY, axis=1)     # (n_c, n_cols)
+    Qf, Rf = np.linalg.qr(fixed)                                             # (n_r, k_f)
+    Yp = Y.T - Qf @ (Qf.T @ Y.T)                                             # (n_r, n_cols)
+    Lp = last - (last @ Qf) @ Qf.T                                           # (n_c, n_r)
+    ll = np.sum(Lp * Lp, axis=1)
+    ll = np.where(ll > 1e-12 * max(float(ll.max()), 1e-300), ll, np.inf)     # degenerate: no fit
+    LY = Lp @ Yp                                                             # (n_c, n_cols)
+    rss_all = np.sum(Yp * Yp, axis=0)[None, :] - LY * LY / ll[:, None]
     k = np.argmin(rss_all, axis=0)
     kk = np.clip(k, 1, len(cands) - 2)
     y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
@@ -92,7 +119,10 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
     contrast = (S - B) if known else 1.0
     idx = np.arange(len(u_cols))
-    coef = np.linalg.solve(R[k], QtY[k, :, idx][..., None])[..., 0]       # (n_cols, k)
+    a_last = LY[k, idx] / ll[k]                                              # (n_cols,)
+    rest = Y.T - last[k].T * a_last[None, :]                                 # (n_r, n_cols)
+    coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                              # (n_cols, k_f)
+    coef = np.concatenate([coef_f, a_last[:, None]], axis=1)
     amp = (coef[:, -1] * (S - B) if tie else coef[:, -1]) / contrast
     rms = np.sqrt(np.clip(rss_all[k, idx], 0, None) / len(r))
     if with_lower_layer:
@@ -108,11 +138,17 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     The substrate fit can return a thickness several times off for a sheet under a pixel
     (3.25 px for a 0.8 px one on a sample sweep), and a band template of the wrong width
     reads the layer's level a pixel off; each candidate width is fitted with its own best
-    shift and the total residual decides."""
+    shift and the total residual decides. All candidates see the same profiles (one
+    window, as wide as the widest candidate needs), so their residuals compare like for
+    like and the image is sampled once."""
     t0 = table.thickness_px
     cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
-    rss = [float(np.sum(layer_heights(gray, replace(table, thickness_px=float(tc)), u_cols,
-                                      step=0.1)[1] ** 2)) for tc in cands]
+    s = max(table.blur_px, 0.3)
+    reach = 4.0
+    rss = []
+    for tc in cands:
+        r, Y = _layer_profiles(gray, table, u_cols, float(tc) + 4 * s + reach + 3)
+        rss.append(float(np.sum(_layer_scan(r, Y, replace(table, thickness_px=float(tc)), reach, 0.1)[1] ** 2)))
     i = int(np.argmin(rss))
     if 0 < i < len(cands) - 1:          # parabola in log thickness
         y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
@@ -139,25 +175,37 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
     to 0.9 px off, where the tied template stays within ~0.12 px on the sample sweeps.)
     """
     t, s = table.thickness_px, max(table.blur_px, 0.3)
-    lv = table.levels
-    B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
+    r, Y = _layer_profiles(gray, table, u_cols, t + 4 * s + reach + 3)
+    c, rms = _layer_scan(r, Y, table, reach, step)
+    return c, rms
+
+
+def _layer_profiles(gray, table, u_cols, half):
+    """Grey profiles across the table line at ``u_cols``, from -``half`` to ``half`` px."""
     n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
     tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
-    r = np.arange(-(t + 4 * s + reach + 3), t + 4 * s + reach + 3, 0.5)
+    r = np.arange(-half, half, 0.5)
     base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)
     px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
     py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
-    Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+    return r, cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+
+
+def _layer_scan(r, Y, table, reach, step):
+    """layer_heights on sampled profiles ``Y`` (n_cols, n_r) at heights ``r``."""
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    lv = table.levels
+    B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
     cands = np.arange(-reach, reach + 1e-9, step)
-    rr = r[None, :] - cands[:, None]
-    tmpl = (T - B) * ndtr((-rr - 0.5 * t) / s) + (S - B) * _band(rr, 0.0, t, s)    # (n_c, n_r)
+    tmpl = _shifted(lambda d: (T - B) * ndtr((-d - 0.5 * t) / s) + (S - B) * _band(d, 0.0, t, s),
+                    r, cands)                                                   # (n_c, n_r)
     # basis [1, template]: residual via the centred template, one matmul for all columns
     tc = tmpl - tmpl.mean(axis=1, keepdims=True)
     Yc = Y - Y.mean(axis=1, keepdims=True)
     proj = (tc @ Yc.T) ** 2 / np.sum(tc * tc, axis=1)[:, None]                  # (n_c, n_cols)
     rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
     k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
-    idx = np.arange(len(u_cols))
+    idx = np.arange(Y.shape[0])
     y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
