@@ -95,14 +95,49 @@ def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.nda
     """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
     bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
     grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
-    F = _stacked()
+    c, a, b = _cell(kappa, nu)                                # (2, 2, 3, n_sigma)
+    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
+    return out[0], out[1], out[2]
+
+
+def _cell(kappa: float, nu: float):
+    """The (kappa, nu) cell of the tables and the bilinear weights within it."""
     fk = min(max((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0.0), len(_KAPPA) - 1.000001)
     fn = min(max((nu - _NU[0]) / (_NU[1] - _NU[0]), 0.0), len(_NU) - 1.000001)
     i, j = int(fk), int(fn)
-    a, b = fk - i, fn - j
-    c = F[i:i + 2, j:j + 2]                                   # (2, 2, 3, n_sigma)
-    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
-    return out[0], out[1], out[2]
+    return _stacked()[i:i + 2, j:j + 2], fk - i, fn - j
+
+
+def _height_slope_partials(x, lam, kappa, nu):
+    """Height (px), its slope in x, and its derivatives in kappa and nu at fixed x, in one
+    pass over the tables: the Jacobian's columns without the two extra table evaluations
+    of forward differences.
+
+    Moving a parameter moves the curve's nodes (dX, dY per unit parameter, exact for the
+    bilinear interpolant); at a fixed abscissa the height changes by dY - (dY/dX) dX."""
+    c, a, b = _cell(kappa, nu)
+    xs, ys, ms = (((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0]
+                  + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1])
+    dk = ((1 - b) * (c[1, 0] - c[0, 0]) + b * (c[1, 1] - c[0, 1])) / (_KAPPA[1] - _KAPPA[0])
+    dn = ((1 - a) * (c[0, 1] - c[0, 0]) + a * (c[1, 1] - c[1, 0])) / (_NU[1] - _NU[0])
+    x = np.asarray(x, float)
+    q = np.clip(x, 0, None) / lam
+    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    h = xs[i + 1] - xs[i]
+    t = (q - xs[i]) / h
+    t2, t3 = t * t, t * t * t
+    y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
+         + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
+    dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
+          + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    past = x > 0
+
+    def at_fixed_x(d):               # d = (dX, dY) per unit parameter at the nodes
+        dX = (1 - t) * d[0][i] + t * d[0][i + 1]
+        dY = (1 - t) * d[1][i] + t * d[1][i + 1]
+        return np.where(past, lam * (dY - dy * dX), 0.0)
+
+    return (np.where(past, lam * y, 0.0), np.where(past, dy, 0.0), at_fixed_x(dk), at_fixed_x(dn))
 
 
 def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
@@ -196,14 +231,11 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         return np.append(r, extra) if extra else r
 
     def jac(p):
-        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu by forward
-        # differences on the tabulated family (the model is smooth in both at 1e-3)
+        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu from the
+        # tables' node displacements (:func:`_height_slope_partials`)
         u0, lam, kappa, nu, off = unpack(p)
         x = direction * (u - u0)
-        vm, slope = _height_and_slope(x, lam, kappa, nu)
-        dk, dn = 1e-3, 1e-3
-        dv_dk = (onset_height(x, lam, kappa + dk, nu) - vm) / dk
-        dv_dn = (onset_height(x, lam, kappa, nu + dn) - vm) / dn
+        vm, slope, dv_dk, dv_dn = _height_slope_partials(x, lam, kappa, nu)
         dv_dl = (vm - x * slope) / lam
         if l_eg_px is not None:
             dv_dl = dv_dl + dv_dk * 3 * lam**2 / l_eg_px**3
