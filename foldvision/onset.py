@@ -55,32 +55,48 @@ def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     k, nu = np.meshgrid(_KAPPA, _NU, indexing="ij")
     k, nu = k.ravel(), nu.ravel()
     n = int(round(_SIGMA_MAX / _H)) + 1
-
-    def rhs(sig, st):
-        th, w = st[0], st[1]
-        return np.stack([w, (1.0 - k * sig) * np.cos(th) + nu * np.sin(th), np.cos(th), np.sin(th)])
-
-    st = np.zeros((4, k.size))
-    out = np.empty((n, 4, k.size))
-    out[0] = st
-    for i in range(1, n):               # classical RK4, fixed step (error ~1e-10 at h = 0.01)
-        s = (i - 1) * _H
-        k1 = rhs(s, st)
-        k2 = rhs(s + 0.5 * _H, st + 0.5 * _H * k1)
-        k3 = rhs(s + 0.5 * _H, st + 0.5 * _H * k2)
-        k4 = rhs(s + _H, st + _H * k3)
-        st = st + _H / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[i] = st
-    th, X, Y = out[:, 0], out[:, 2], out[:, 3]
-    for j in range(k.size):             # straight continuation past THETA_MAX
-        bad = np.flatnonzero(np.abs(th[:, j]) > THETA_MAX)
-        if bad.size:
-            i0 = bad[0]
-            ds = (np.arange(n) - i0 + 1)[i0:] * _H
-            c, sn = np.cos(th[i0 - 1, j]), np.sin(th[i0 - 1, j])
-            X[i0:, j] = X[i0 - 1, j] + ds * c
-            Y[i0:, j] = Y[i0 - 1, j] + ds * sn
-            th[i0:, j] = th[i0 - 1, j]
+    # classical RK4, fixed step (error ~1e-10 at h = 0.01) on (theta, theta', X, Y): each
+    # stage's cos and sin serve both theta'' and (X', Y'), computed once (this table is the
+    # first frame's one-off cost)
+    th, w = np.zeros(k.size), np.zeros(k.size)
+    X, Y = np.zeros((n, k.size)), np.zeros((n, k.size))
+    TH = np.zeros((n, k.size))
+    h = _H
+    for i in range(1, n):
+        s0 = (i - 1) * h
+        c1, s1 = np.cos(th), np.sin(th)
+        a1 = (1.0 - k * s0) * c1 + nu * s1
+        t2 = th + 0.5 * h * w
+        w2 = w + 0.5 * h * a1
+        c2, s2 = np.cos(t2), np.sin(t2)
+        a2 = (1.0 - k * (s0 + 0.5 * h)) * c2 + nu * s2
+        t3 = th + 0.5 * h * w2
+        w3 = w + 0.5 * h * a2
+        c3, s3 = np.cos(t3), np.sin(t3)
+        a3 = (1.0 - k * (s0 + 0.5 * h)) * c3 + nu * s3
+        t4 = th + h * w3
+        w4 = w + h * a3
+        c4, s4 = np.cos(t4), np.sin(t4)
+        a4 = (1.0 - k * (s0 + h)) * c4 + nu * s4
+        th = th + h / 6.0 * (w + 2 * w2 + 2 * w3 + w4)
+        w = w + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        X[i] = X[i - 1] + h / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
+        Y[i] = Y[i - 1] + h / 6.0 * (s1 + 2 * s2 + 2 * s3 + s4)
+        TH[i] = th
+    th = TH
+    # straight continuation past THETA_MAX, all members at once
+    bad = np.abs(th) > THETA_MAX
+    has = bad.any(axis=0)
+    i0 = np.where(has, np.argmax(bad, axis=0), n)                 # first node past the angle
+    rows = np.arange(n)[:, None]
+    past = rows >= i0[None, :]
+    last = np.clip(i0 - 1, 0, n - 1)
+    cols = np.arange(k.size)
+    ds = (rows - i0[None, :] + 1) * _H
+    th_l = th[last, cols]
+    X = np.where(past, X[last, cols] + ds * np.cos(th_l), X)
+    Y = np.where(past, Y[last, cols] + ds * np.sin(th_l), Y)
+    th = np.where(past, th_l, th)
     shape = (len(_KAPPA), len(_NU), n)
     return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
 
