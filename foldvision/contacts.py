@@ -42,15 +42,15 @@ def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
     diff = r[None, :] - cands[:, None]
     if len(r) < 2 or len(cands) < 2:
         return profile(diff)
-    dr, dc = r[1] - r[0], cands[1] - cands[0]
+    dr, dc = abs(r[1] - r[0]), abs(cands[1] - cands[0])
     for k in range(1, 11):
         g = dc / k
-        m = dr / g
+        m = dr / g if g > 0 else 0.5
         if abs(m - round(m)) < 1e-9:
-            lo = r[0] - cands[-1]
+            lo = float(diff.min())
             idx = np.rint((diff - lo) / g).astype(np.intp)
-            if np.abs(lo + g * idx - diff).max() < 1e-9:
-                return profile(lo + g * np.arange(idx.max() + 1))[idx]
+            if np.abs(lo + g * idx - diff).max() < 1e-9:      # both grids really uniform
+                return profile(lo + g * np.arange(idx.max() + 1))[..., idx]
             break
     return profile(diff)
 
@@ -335,8 +335,10 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
         return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
     ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * half_window, 0.1)
     widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
-    E, W = np.meshgrid(ends, widths, indexing="ij")
-    phi = ndtr((E[..., None] - x) / W[..., None])                    # (n_e, n_w, n_x)
+    # ndtr((e - x) / w) for every end, width and column (n_e, n_w, n_x); on uniform column
+    # and end grids it is gathered from one 1-D evaluation per width
+    phi = _shifted(lambda d: ndtr(d[None] / widths.reshape((-1,) + (1,) * np.ndim(d))),
+                   ends, x).transpose(2, 0, 1)
     # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell
     n = x.size
     sp, spp = phi.sum(-1), (phi * phi).sum(-1)
