@@ -39,20 +39,21 @@ def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
     commensurate (0.5 and 0.2 or 0.05 px here), so the profile is evaluated once on that
     1-D grid and gathered: n_r + n_c error-function calls per scan instead of n_r * n_c.
     Falls back to the direct evaluation otherwise."""
-    diff = r[None, :] - cands[:, None]
-    if len(r) < 2 or len(cands) < 2:
-        return profile(diff)
-    dr, dc = abs(r[1] - r[0]), abs(cands[1] - cands[0])
-    for k in range(1, 11):
-        g = dc / k
-        m = dr / g if g > 0 else 0.5
-        if abs(m - round(m)) < 1e-9:
-            lo = float(diff.min())
-            idx = np.rint((diff - lo) / g).astype(np.intp)
-            if np.abs(lo + g * idx - diff).max() < 1e-9:      # both grids really uniform
-                return profile(lo + g * np.arange(idx.max() + 1))[..., idx]
-            break
-    return profile(diff)
+    r, cands = np.asarray(r, float), np.asarray(cands, float)
+    if len(r) >= 2 and len(cands) >= 2:
+        dr, dc = r[1] - r[0], cands[1] - cands[0]
+        uniform = (np.allclose(np.diff(r), dr, rtol=0, atol=1e-9)
+                   and np.allclose(np.diff(cands), dc, rtol=0, atol=1e-9))
+        for k in range(1, 11 if uniform and dc != 0 else 1):
+            g = abs(dc) / k
+            mr, mc = dr / g, dc / g
+            if abs(mr - round(mr)) < 1e-9:
+                # r_i - c_j = r_0 - c_0 + g (i mr - j mc): integer offsets on one grid
+                steps = np.subtract.outer(-round(mc) * np.arange(len(cands)), -round(mr) * np.arange(len(r)))
+                lo = int(steps.min())
+                grid = (r[0] - cands[0]) + g * np.arange(lo, int(steps.max()) + 1)
+                return profile(grid)[..., steps - lo]
+    return profile(r[None, :] - cands[:, None])
 
 
 @dataclass(frozen=True)
