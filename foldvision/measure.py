@@ -98,7 +98,7 @@ SMOOTH_PX = 4.0
 
 
 
-def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px):
+def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm"):
     """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
     cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
     where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
@@ -152,7 +152,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
     on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
-                            l_eg_px=l_eg_px, weights=ww, free_length=b_est)
+                            l_eg_px=l_eg_px, weights=ww, free_length=b_est, solver=solver)
     return on, table
 
 
@@ -222,7 +222,7 @@ def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
                        l_eg_px: float | None = None, table: Table | None = None,
                        liftoff: str = "elastica", roi_factor: int = 4,
                        refine_iterations: int = 3, ridge: bool = True,
-                       smoother: str = "whittaker") -> FoldFrameResult:
+                       smoother: str = "whittaker", onset_solver: str = "lm") -> FoldFrameResult:
     """Measure one side-view fold frame (see the module docstring).
 
     ``liftoff``: "elastica" fits the local heavy elastica from a free contact
@@ -231,19 +231,20 @@ def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
     Centreline options (measured against each other by ``foldvision bench vision``):
     ``roi_factor``, ``refine_iterations``, ``ridge`` go to
     :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
-    :func:`~foldvision.centerline.smooth_centreline`.
+    :func:`~foldvision.centerline.smooth_centreline`. ``onset_solver`` goes to
+    :func:`~foldvision.onset.fit_elastica_onset` ("lm" or scipy's "trf").
     """
     if liftoff not in LIFTOFF_METHODS:
         raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
     opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother)
+        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother, onset_solver)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_solver) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
@@ -275,7 +276,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldF
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px)
+        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
+                                           onset_solver)
         if not on.success:
             return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
                                    table=table, H_px=H_trace)

@@ -30,6 +30,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import least_squares
 
+from .fit.small_lm import small_lm
+
 #: tables of the local family: sigma step, range, and the (kappa, nu) grid
 _H = 0.01
 _SIGMA_MAX = 3.0
@@ -41,6 +43,8 @@ _NU = np.linspace(-0.6, 0.6, 25)
 #: small reaction) while -N_0 carries the weight of the whole loop: |nu| < 0.03 over the
 #: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint.
 NU_SIGMA = 0.05
+#: least-squares solvers of the onset fit (see fit_elastica_onset)
+ONSET_SOLVERS = ("lm", "trf")
 #: beyond this tangent angle the along-table coordinate stops being a good abscissa
 THETA_MAX = 1.3
 
@@ -213,7 +217,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
                        u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                        free_offset: bool = False, weights: np.ndarray | None = None,
                        nu_sigma: float | None = NU_SIGMA,
-                       free_length: float | None = None) -> ElasticaOnset:
+                       free_length: float | None = None, solver: str = "lm") -> ElasticaOnset:
     """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
     positions ``u`` along the table; the sheet rises towards ``direction * u``.
 
@@ -224,7 +228,11 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``free_length``
     (px, the loop's length from this contact to the far end) constrains a fitted kappa by
     the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
+    ``solver``: "lm", a small bounded Levenberg-Marquardt (:mod:`foldvision.fit.small_lm`,
+    the default: same fits, a fraction of the time), or "trf", scipy's least_squares.
     """
+    if solver not in ONSET_SOLVERS:
+        raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
     u, v = np.asarray(u, float), np.asarray(v, float)
     w = np.ones_like(v) if weights is None else np.asarray(weights, float)
     npar = 3 + (l_eg_px is None) + free_offset
@@ -275,10 +283,12 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
     hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    x_scale = [1.0, lam_guess, 0.1] + ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else [])
     try:
-        res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
-                            ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else []),
-                            max_nfev=200)
+        if solver == "lm":
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
+        else:
+            res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
     except ValueError as exc:
         return _failed(1, f"onset fit failed: {exc}", direction)
     u0, lam, kappa, nu, off = unpack(res.x)

@@ -58,6 +58,7 @@ OPTION_SETS = {
     "before: whole frame, plain centroid, spline": {"roi_factor": 1, "ridge": False,
                                                     "smoother": "spline"},
     "lift-off: quintic onset (contacts' older model)": {"liftoff": "quintic"},
+    "onset fit: scipy least_squares (trf)": {"onset_solver": "trf"},
 }
 
 WANT = frozenset({"H", "b", "delta", "area"})

@@ -1,0 +1,121 @@
+"""A bounded Levenberg-Marquardt for small, well-started least-squares problems.
+
+The onset fit of :mod:`foldvision.onset` has 3-5 parameters, a few hundred residuals, an
+analytic Jacobian and a start within a few percent of the answer: it converges in 4-7
+steps. ``scipy.optimize.least_squares`` (trust-region reflective, needed for its bounds)
+spends most of its time there on per-iteration bookkeeping, several times the cost of
+the model. This solver takes the same steps a textbook LM takes (Marquardt's scaled
+damping, steps projected onto the box), and reports like scipy: ``x``, ``fun``, ``jac``,
+``success``, ``status``, ``message``, ``nfev``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SmallLMResult:
+    x: np.ndarray
+    fun: np.ndarray
+    jac: np.ndarray
+    cost: float            # 0.5 |fun|^2, as scipy's
+    success: bool
+    status: int            # 1 gradient small, 2 step small, 3 cost change (actual or possible) small;
+                           # 0 max_nfev; -1 no step lowers the cost
+    message: str
+    nfev: int
+
+
+def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: int = 200,
+             ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8) -> SmallLMResult:
+    """Minimise 0.5 |fun(x)|^2 within ``bounds`` from ``x0``.
+
+    ``x_scale`` (the parameters' characteristic sizes) sets the damping's and the step
+    test's metric, as in scipy. Tolerances mean what scipy's mean: stop when the cost falls
+    by less than ``ftol`` relatively, the step is below ``xtol`` relative to x, or the
+    scaled gradient's largest component is below ``gtol``; and (the usual end for these
+    fits) when even an undamped step could lower the cost by less than ``ftol`` of it.
+    """
+    lo = np.broadcast_to(np.asarray(bounds[0], float), np.shape(x0)).copy()
+    hi = np.broadcast_to(np.asarray(bounds[1], float), np.shape(x0)).copy()
+    x = np.clip(np.asarray(x0, float), lo, hi)
+    scale = np.ones_like(x) if x_scale is None else np.asarray(x_scale, float)
+    r = np.asarray(fun(x), float)
+    nfev = 1
+    if not np.all(np.isfinite(r)):
+        raise ValueError("residuals are not finite at the initial point")
+    cost = 0.5 * float(r @ r)
+    J = np.asarray(jac(x), float)
+    mu = 1e-3
+    status, message = 0, "the maximum number of function evaluations is exceeded"
+    while nfev < max_nfev:
+        Js = J * scale                                   # columns in the scaled variables
+        g = Js.T @ r
+        # projected gradient: components pushing out of the box at an active bound vanish
+        free = ~(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
+        if np.max(np.abs(g[free]), initial=0.0) < gtol * max(1.0, 2 * cost):
+            status, message = 1, "the gradient is small"
+            break
+        A = Js.T @ Js
+        d = np.maximum(np.diag(A), 1e-12)
+        # the most an undamped (Gauss-Newton) step could still gain: below ftol of the cost
+        # the parameters sit within ~sqrt(ftol) of their own standard errors of the minimum
+        try:
+            gn_gain = 0.5 * float(g[free] @ np.linalg.solve(A[np.ix_(free, free)], g[free]))
+        except np.linalg.LinAlgError:
+            gn_gain = np.inf
+        if 0 <= gn_gain <= ftol * cost:
+            status, message = 3, "an undamped step would lower the cost by less than ftol"
+            break
+        accepted = converged = False
+        while nfev < max_nfev:
+            # parameters held at a bound by the gradient stay there (an active set); the
+            # step is solved for the others
+            step = np.zeros_like(g)
+            try:
+                Af = A[np.ix_(free, free)] + mu * np.diag(d[free])
+                step[free] = -np.linalg.solve(Af, g[free])
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            x_new = np.clip(x + step * scale, lo, hi)
+            sp = (x_new - x) / scale                       # the projected step, scaled
+            # the reduction the linear model predicts for it (MINPACK's test: when it and the
+            # actual one are below ftol the minimum is reached to the data's precision)
+            pred = -float(g @ sp + 0.5 * sp @ (A @ sp))
+            if np.linalg.norm(sp) < xtol * (xtol + np.linalg.norm(x / scale)):
+                converged = True
+                break
+            if pred <= 0:                 # the box cut the step into one that cannot help
+                mu *= 4.0
+                if mu > 1e12:
+                    break
+                continue
+            r_new = np.asarray(fun(x_new), float)
+            nfev += 1
+            cost_new = 0.5 * float(r_new @ r_new) if np.all(np.isfinite(r_new)) else np.inf
+            if cost_new < cost:
+                accepted = True
+                break
+            mu *= 4.0
+            if mu > 1e12:
+                break
+        if converged:
+            status, message = 2, "the step is smaller than xtol"
+            break
+        if not accepted:
+            status = -1 if nfev < max_nfev else 0
+            message = ("no step lowers the cost" if status == -1 else message)
+            break
+        dcost, rho = cost - cost_new, (cost - cost_new) / max(pred, 1e-300)
+        x, r, cost = x_new, r_new, cost_new
+        J = np.asarray(jac(x), float)
+        # a step the linear model predicted well: trust it more (Nielsen's update, gently)
+        mu = max(mu * (max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3) if rho > 0 else 2.0), 1e-12)
+        if dcost < ftol * cost and pred < ftol * cost:
+            status, message = 3, "the cost changed by less than ftol"
+            break
+    return SmallLMResult(x=x, fun=r, jac=J, cost=cost, success=status > 0, status=status,
+                         message=message, nfev=nfev)
