@@ -127,12 +127,14 @@ def scaled_table(table: Table, factor: int) -> Table:
                    blur_px=float(np.hypot(table.blur_px / factor, 1.0 / np.sqrt(12.0))))
 
 
-def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4):
+def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: bool = False):
     """A region around the loop, found on the frame shrunk ``factor`` times.
 
     Returns ((row slice, column slice), sheet mask of the crop) or None when the shrunk
     frame shows no loop (the caller then works on the whole frame). The margin keeps the
     crop's background filter and normal profiles identical to the whole frame's.
+    ``with_path`` adds a third value: the shrunk loop's skeleton path, foot to foot, in
+    full-frame pixels (None if it has none), for the point order only.
     """
     f = int(factor)
     h, w = gray.shape
@@ -160,7 +162,15 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4):
     crop = np.zeros((r1 - r0, c1 - c0), bool)
     part = big[r0:r1, c0:c1]
     crop[: part.shape[0], : part.shape[1]] = part
-    return (slice(r0, r1), slice(c0, c1)), crop
+    if not with_path:
+        return (slice(r0, r1), slice(c0, c1)), crop
+    pad = 2
+    sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
+    path = skeleton_path(thin(lab[sl] == k), _height_grid(stab, small.shape)[sl])
+    if path is not None:
+        # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
+        path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
+    return (slice(r0, r1), slice(c0, c1)), crop, path
 
 
 def _resample(xy: np.ndarray, step: float) -> np.ndarray:
@@ -252,7 +262,8 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
 
 
 def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
-               refine_iterations: int = 3, ridge: bool = True) -> tuple[LoopTrace | None, str]:
+               refine_iterations: int = 3, ridge: bool = True,
+               coarse_order: bool = False) -> tuple[LoopTrace | None, str]:
     """The loop's centreline above the lower layer, ordered, sub-pixel; or (None, reason).
 
     ``roi_factor`` > 1 finds the loop first on the frame shrunk that many times and works
@@ -261,16 +272,27 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     the region can cost time but never the result. ``refine_iterations``: moves to the
     profile's centroid along the normals (0: the skeleton's pixel path, unrefined);
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
-    the sheet's blurred profile (see :func:`refine_along_normals`).
+    the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
+    points' order comes from the skeleton of the shrunk frame that found the region (the
+    first refinement pulls each point onto the sheet from up to half a window away); if
+    that trace fails, the full-resolution skeleton is tried. Off by default: measured by
+    ``foldvision bench vision`` it saves ~5 of the trace's ~19 CPU ms but the shrunk
+    skeleton's feet stop short on thin sheets (trace RMS p90 0.285 -> 0.324 px on thin
+    sheets, one 0.8 px frame lost to no_liftoff, b p90 2.0 -> 2.3% of l_eg).
     """
     h, w = gray.shape
     rs = None
     if ridge:
         rs = float(np.hypot(table.blur_px, table.thickness_px / np.sqrt(12.0)) + 0.5)
     if roi_factor > 1:
-        found = sheet_roi(gray, table, factor=roi_factor)
+        found = sheet_roi(gray, table, factor=roi_factor, with_path=True)
         if found is not None:
-            roi, exclude = found
+            roi, exclude, coarse = found
+            if (coarse_order and coarse is not None and refine_iterations >= 1
+                    and roi_factor <= _max_coarse_step(table)):
+                trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse)
+                if trace is not None:
+                    return trace, msg
             trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
             if trace is not None and not clipped:
                 return trace, msg
@@ -298,9 +320,18 @@ def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
     return path * k + 0.5 * (k - 1)
 
 
-def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
+def _max_coarse_step(table: Table) -> float:
+    """The coarsest shrink factor whose skeleton still orders the points: its pixels must
+    lie within the first refinement's half window (0.5 t + 3 blur + 2 px) of the sheet;
+    a shrunk pixel's centre is up to half a factor off, plus as much again of skeleton
+    wander across the shrunk band."""
+    return 0.5 * table.thickness_px + 3.0 * table.blur_px + 2.0
+
+
+def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
     """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
-    (somewhere other than the frame's own edge)."""
+    (somewhere other than the frame's own edge). ``order``: the points' order as a path in
+    frame pixels (the shrunk frame's skeleton) instead of this crop's own skeleton."""
     rows, cols = roi
     sub = gray[rows, cols]
     x0, y0 = cols.start, rows.start
@@ -309,21 +340,26 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma):
     height = _height_grid(tab, sub.shape)
     t, sg = tab.thickness_px, tab.blur_px
     cut = t + 2.5 * sg + 1.0
-    picked = _loop_component(sig, noise, height, tab)
-    if isinstance(picked, str):
-        return None, picked, False
-    lab, k, stats = picked
-    bx, by, bw, bh = stats[k, :4]
-    fh, fw = gray.shape
-    clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
-               or (by + bh >= sub.shape[0] and rows.stop < fh))
-    pad = 2
-    sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-    path = _ordered_path(lab[sl] == k, height[sl], t)
-    if path is None or len(path) < 10:
-        return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
-    path[:, 0] += sl[1].start
-    path[:, 1] += sl[0].start
+    if order is not None:
+        path, clipped = np.asarray(order, float) - np.array([x0, y0], float), False
+        if len(path) < 3:
+            return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", False
+    else:
+        picked = _loop_component(sig, noise, height, tab)
+        if isinstance(picked, str):
+            return None, picked, False
+        lab, k, stats = picked
+        bx, by, bw, bh = stats[k, :4]
+        fh, fw = gray.shape
+        clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
+                   or (by + bh >= sub.shape[0] and rows.stop < fh))
+        pad = 2
+        sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
+        path = _ordered_path(lab[sl] == k, height[sl], t)
+        if path is None or len(path) < 10:
+            return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
+        path[:, 0] += sl[1].start
+        path[:, 1] += sl[0].start
     coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=0.6 * t + 2 * sg + 2)
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped

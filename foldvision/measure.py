@@ -221,7 +221,7 @@ def _onset_extras(on) -> dict:
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
                        l_eg_px: float | None = None, table: Table | None = None,
                        liftoff: str = "elastica", roi_factor: int = 4,
-                       refine_iterations: int = 3, ridge: bool = True,
+                       refine_iterations: int = 3, ridge: bool = True, coarse_order: bool = False,
                        smoother: str = "whittaker", onset_solver: str = "lm") -> FoldFrameResult:
     """Measure one side-view fold frame (see the module docstring).
 
@@ -229,14 +229,15 @@ def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
     (:mod:`foldvision.onset`); "quintic" the older flat-base quintic onset in the
     along-table coordinate (kept for comparison: biased by pixels on exact shapes).
     Centreline options (measured against each other by ``foldvision bench vision``):
-    ``roi_factor``, ``refine_iterations``, ``ridge`` go to
+    ``roi_factor``, ``refine_iterations``, ``ridge``, ``coarse_order`` go to
     :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
     :func:`~foldvision.centerline.smooth_centreline`. ``onset_solver`` goes to
     :func:`~foldvision.onset.fit_elastica_onset` ("lm" or scipy's "trf").
     """
     if liftoff not in LIFTOFF_METHODS:
         raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
-    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
+    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge,
+            "coarse_order": coarse_order}
     try:
         return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother, onset_solver)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going

@@ -244,3 +244,17 @@ def test_a_ring_opens_at_its_lowest_point_instead_of_failing():
     assert np.hypot(*(path[0] - path[-1])) < 5.0
     length = np.sum(np.hypot(*np.diff(path, axis=0).T))
     assert length > 0.9 * np.pi * (3 * (90 + 60) - np.sqrt((3 * 90 + 60) * (90 + 3 * 60)))
+
+
+def test_the_shrunk_frames_order_gives_the_same_curve():
+    # coarse_order takes the points' order from the 4x skeleton; the normal refinement at
+    # full resolution must then land on the same curve (away from the trimmed feet)
+    g, row, truth = _frame(2.2, noise=1.0)
+    table, full = _trace(g)
+    co, msg = trace_loop(g, table, coarse_order=True)
+    assert co is not None, msg
+    seg = np.linspace(0, 1, 20)[:, None]
+    dense = (full.xy[:-1, None] * (1 - seg) + full.xy[1:, None] * seg).reshape(-1, 2)
+    d, _ = cKDTree(dense).query(co.xy[20:-20])
+    assert np.max(d) < 0.05
+    assert abs(len(co.xy) - len(full.xy)) <= 0.05 * len(full.xy)

@@ -59,6 +59,7 @@ OPTION_SETS = {
                                                     "smoother": "spline"},
     "lift-off: quintic onset (contacts' older model)": {"liftoff": "quintic"},
     "onset fit: scipy least_squares (trf)": {"onset_solver": "trf"},
+    "trace order from the 4x skeleton": {"coarse_order": True},
 }
 
 WANT = frozenset({"H", "b", "delta", "area"})
@@ -117,7 +118,7 @@ def bench_frame(f: dict, table, opts: dict) -> dict:
     row = {"scene": f["scene"], "frame": f["frame"], "status": r.status,
            "thickness_px": float(t.thickness_px), "kernel_cpu_ms": kernel_ms}
     if f["centreline"] is not None:
-        trace_opts = {k: v for k, v in opts.items() if k in ("roi_factor", "refine_iterations", "ridge")}
+        trace_opts = {k: v for k, v in opts.items() if k in ("roi_factor", "refine_iterations", "ridge", "coarse_order")}
         trace, _ = trace_loop(f["gray"], table, **trace_opts) if table is not None else (None, "")
         row["trace_rms_px"] = _rms_to(f["centreline"], None if trace is None else trace.xy)
         row["centreline_rms_px"] = _rms_to(f["centreline"], r.centerline) if r.ok else np.nan
