@@ -133,6 +133,20 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
 
 
+def with_thickness(table: Table, thickness_px: float) -> Table:
+    """The substrate with the layer's thickness re-read as ``thickness_px``.
+
+    A band thinner than the blur is unresolved: its fit measures only the integrated
+    contrast (S - B) t, and trades t against S freely (a 0.8 px sheet read as 0.05 px at
+    20 times its contrast). Under such a fit the integral is kept and the sheet's level
+    follows the new thickness; above the blur the level was measured and stays."""
+    B, S, T = table.levels
+    t0 = table.thickness_px
+    if all(np.isfinite(table.levels)) and 0 < t0 < table.blur_px and thickness_px > 0:
+        S = B + (S - B) * t0 / thickness_px
+    return replace(table, thickness_px=float(thickness_px), levels=(B, S, T))
+
+
 def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float:
     """The flat layer's thickness (px), from the template that fits columns ``u_cols`` best.
 
@@ -143,13 +157,15 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     window, as wide as the widest candidate needs), so their residuals compare like for
     like and the image is sampled once."""
     t0 = table.thickness_px
-    cands = np.unique(np.clip(np.concatenate([t0 * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
     s = max(table.blur_px, 0.3)
+    # an unresolved band's thickness says little (see with_thickness): scan from the blur
+    base = max(t0, 0.5 * s)
+    cands = np.unique(np.clip(np.concatenate([base * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
     reach = 4.0
     rss = []
     for tc in cands:
         r, Y = _layer_profiles(gray, table, u_cols, float(tc) + 4 * s + reach + 3)
-        rss.append(float(np.sum(_layer_scan(r, Y, replace(table, thickness_px=float(tc)), reach, 0.1)[1] ** 2)))
+        rss.append(float(np.sum(_layer_scan(r, Y, with_thickness(table, float(tc)), reach, 0.1)[1] ** 2)))
     i = int(np.argmin(rss))
     if 0 < i < len(cands) - 1:          # parabola in log thickness
         y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]

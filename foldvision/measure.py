@@ -33,7 +33,8 @@ from dataclasses import replace
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip
+from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
+                       with_thickness)
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -129,7 +130,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
     if flat_u.size >= 10:
-        table = replace(table, thickness_px=layer_thickness(gray, table, flat_u[::3]))
+        table = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
     base = _layer_line(gray, table, flat_u, u0_guess)
     if np.any(base != 0):
         table = _shifted_table(table, base, u0_guess)
@@ -288,7 +289,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # with the layer's thickness as read by the lift-off (the substrate's can be far off
     # under a few pixels, and a two-band model with the wrong one puts an "upper band"
     # on every column of bare layer)
-    table = replace(table, thickness_px=lift_table.thickness_px)
+    table = replace(table, thickness_px=lift_table.thickness_px, levels=lift_table.levels)
     t = table.thickness_px
     tip_dir = -direction
     # and on the layer's own line under the loop and past the end: a tilt read a few

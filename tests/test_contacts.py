@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness
+from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, with_thickness
+from foldvision.kernels import Table
 from foldvision.io import to_gray_float
 from foldvision.measure import measure_fold_frame
 from foldvision.segment import find_table
@@ -142,3 +143,18 @@ def test_tip_step_without_a_step_is_a_status():
     assert not r.success and np.isnan(r.u_end) or r.u_err > 1.0
     r = fit_tip_step(u[:5], np.ones(5), 1, 2.0, half_window=20.0)
     assert not r.success and "too few" in r.message
+
+
+def test_a_sub_blur_layer_keeps_its_integrated_contrast_when_its_thickness_is_reread():
+    # below the blur a band's fit measures (S - B) t only: a 0.8 px sheet fitted as 0.05 px
+    # at 16 times its contrast. Re-read as 0.8 px, its level must come back to the truth.
+    B, contrast, T = 0.55, 0.32, 0.42
+    unresolved = Table(row0=500.0, slope=0.0, thickness_px=0.05, blur_px=1.4, polarity=1, rms_px=0.1,
+                       levels=(B, B + contrast * 0.8 / 0.05, T))
+    t = with_thickness(unresolved, 0.8)
+    assert t.thickness_px == 0.8
+    assert t.levels[0] == B and t.levels[2] == T
+    assert t.levels[1] - B == pytest.approx(contrast, rel=1e-12)
+    # a band thicker than the blur had its level measured: only the thickness changes
+    resolved = replace(unresolved, thickness_px=4.0, levels=(B, B + contrast, T))
+    assert with_thickness(resolved, 4.4).levels == resolved.levels
