@@ -281,8 +281,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
                                            onset_solver)
         if not on.success:
-            return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
-                                   table=table, H_px=H_trace)
+            # say how much of the rise was visible: a band a sizeable fraction of H thick
+            # hides the onset (heights below its thickness merge with the layer's band)
+            return FoldFrameResult(status="no_liftoff", table=table, H_px=H_trace,
+                                   message=f"lift-off: {on.message} (the trace starts {float(v[0]):.1f} px "
+                                           f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
+                                           f"{table.thickness_px:.1f} px thick sheet)")
     else:
         on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------

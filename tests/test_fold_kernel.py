@@ -56,3 +56,19 @@ def test_frame_without_a_sheet_is_a_status_not_an_exception():
     r = measure_fold_frame(blank, want={"H", "b"})
     assert not r.ok and r.status in ("no_table", "no_sheet")
     assert np.isnan(r.H_px)
+
+
+def test_a_band_a_third_of_the_loop_high_ends_no_liftoff_and_says_why():
+    # a 40 px band on a 185 px l_eg (the bench's range end): heights below its thickness
+    # merge with the layer's band, so the onset is unseen; the kernel must say so, not
+    # return a contact extrapolated from the loop's upper third
+    t_px, mpp, l_eg = 40.0, 0.2, 37.1
+    im = Imaging(size=(600, 900), mm_per_px=mpp, thickness_px=t_px, polarity="bright",
+                 tilt_deg=1.0, noise_pct=3.0, psf_sigma_px=0.8, background=0.55, contrast=0.4)
+    img, row, _ = render_fold_frame(fold_for_gap(1.7, t_px * mpp / l_eg), l_eg, im,
+                                    thickness_mm=t_px * mpp, rng=3)
+    r = measure_fold_frame(to_gray_float(img), want={"b", "delta"})
+    assert r.status == "no_liftoff" and not r.ok
+    assert "px thick sheet" in r.message and "of H" in r.message
+    assert np.isnan(r.b_px) and np.isnan(r.delta_px)
+    assert r.H_px == pytest.approx(row["H_mm"] / mpp, rel=0.02)    # what was seen is kept
