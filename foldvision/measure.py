@@ -162,7 +162,7 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
     straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
     if flat_u.size < 10:
         return np.zeros(2)
-    y, rms = layer_heights(gray, table, flat_u)
+    y, rms = layer_heights(gray, table, flat_u, step=0.1)
     x = flat_u - u_ref
     keep = np.isfinite(y) & (rms < 4 * np.median(rms))
     for _ in range(3):                 # clip fibres and specks lying on the layer
