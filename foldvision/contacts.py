@@ -42,8 +42,9 @@ def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
     r, cands = np.asarray(r, float), np.asarray(cands, float)
     if len(r) >= 2 and len(cands) >= 2:
         dr, dc = r[1] - r[0], cands[1] - cands[0]
-        uniform = (np.allclose(np.diff(r), dr, rtol=0, atol=1e-9)
-                   and np.allclose(np.diff(cands), dc, rtol=0, atol=1e-9))
+        # (np.allclose costs more than the whole gather on these sizes)
+        uniform = (float(np.abs(np.diff(r) - dr).max()) < 1e-9
+                   and float(np.abs(np.diff(cands) - dc).max()) < 1e-9)
         for k in range(1, 11 if uniform and dc != 0 else 1):
             g = abs(dc) / k
             mr, mc = dr / g, dc / g
