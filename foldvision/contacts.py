@@ -166,8 +166,7 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     rss = []
     for tc in cands:
         r, Y = _layer_profiles(gray, table, u_cols, float(tc) + 4 * s + reach + 3)
-        rss.append(float(np.sum(_layer_scan(r, Y, with_thickness(table, float(tc)), reach, 0.2,
-                                            refined=True)[1] ** 2)))
+        rss.append(float(np.sum(_layer_scan(r, Y, with_thickness(table, float(tc)), reach, 0.1)[1] ** 2)))
     i = int(np.argmin(rss))
     if 0 < i < len(cands) - 1:          # parabola in log thickness
         y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
@@ -210,10 +209,8 @@ def _layer_profiles(gray, table, u_cols, half):
     return r, cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 
-def _layer_scan(r, Y, table, reach, step, refined=False):
-    """layer_heights on sampled profiles ``Y`` (n_cols, n_r) at heights ``r``; ``refined``:
-    the rms at the parabola's minimum rather than at the best grid shift (so that a
-    coarser scan still compares templates by their best fit)."""
+def _layer_scan(r, Y, table, reach, step):
+    """layer_heights on sampled profiles ``Y`` (n_cols, n_r) at heights ``r``."""
     t, s = table.thickness_px, max(table.blur_px, 0.3)
     lv = table.levels
     B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
@@ -231,8 +228,6 @@ def _layer_scan(r, Y, table, reach, step, refined=False):
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
     c = cands[k] + step * np.clip(frac, -1, 1)
-    if refined:
-        y1 = np.where(den > 0, y1 - 0.125 * (y0 - y2) ** 2 / np.where(den > 0, den, 1), y1)
     return c, np.sqrt(np.clip(y1, 0, None) / len(r))
 
 
