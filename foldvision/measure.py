@@ -18,12 +18,14 @@ Each contact is located from the sheet near it, with only the mechanics that hol
 Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
 layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
 
-Status. ``foldvision bench vision`` (42 frames with exact truth, 0.5-40 px), medians and
-90th percentiles in % of l_eg: b 0.44 / 0.92, delta 0.33 / 0.75, H 0.05 / 0.13; 37 frames
-ok. Short of the issue: single frames to 2% (b) where the layer's level next to a ~1 px
-sheet reads ~0.3 px off (blur and thickness trade off; the onset turns 1 px of level into
-~7 px of contact); the 0.5 px and 40 px range cases end with a status (no_tip,
-no_liftoff) instead of a number.
+Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
+and 90th percentiles in % of l_eg: b 0.40 / 2.0, delta 0.57 / 2.6, H 0.07 / 0.21; 12 of
+13 frames ok, ~37 CPU ms a frame. Sample sweeps (32 frames): all ok, b p90 0.66%, delta
+p90 0.72%. Short of the issue: single frames to 2-3% (b, delta) next to ~1 px sheets,
+where the layer's level reads a few tenths of a pixel off (blur and thickness trade off;
+the onset turns 1 px of level into ~7 px of contact), with an uncertainty that does not
+cover it on the 0.8 px frame; the 40 px range band ends no_liftoff (its onset is hidden
+under its own thickness: the trace starts at a third of H).
 """
 from __future__ import annotations
 
