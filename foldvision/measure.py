@@ -18,12 +18,14 @@ Each contact is located from the sheet near it, with only the mechanics that hol
 Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
 layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
 
-Status. ``foldvision bench vision`` (42 frames with exact truth, 0.5-40 px), medians and
-90th percentiles in % of l_eg: b 0.44 / 0.92, delta 0.33 / 0.75, H 0.05 / 0.13; 37 frames
-ok. Short of the issue: single frames to 2% (b) where the layer's level next to a ~1 px
-sheet reads ~0.3 px off (blur and thickness trade off; the onset turns 1 px of level into
-~7 px of contact); the 0.5 px and 40 px range cases end with a status (no_tip,
-no_liftoff) instead of a number.
+Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
+and 90th percentiles in % of l_eg: b 0.40 / 2.0, delta 0.57 / 2.6, H 0.07 / 0.21; 12 of
+13 frames ok, ~37 CPU ms a frame. Sample sweeps (32 frames): all ok, b p90 0.66%, delta
+p90 0.72%. Short of the issue: single frames to 2-3% (b, delta) next to ~1 px sheets,
+where the layer's level reads a few tenths of a pixel off (blur and thickness trade off;
+the onset turns 1 px of level into ~7 px of contact), with an uncertainty that does not
+cover it on the 0.8 px frame; the 40 px range band ends no_liftoff (its onset is hidden
+under its own thickness: the trace starts at a third of H).
 """
 from __future__ import annotations
 
@@ -33,7 +35,8 @@ from dataclasses import replace
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip
+from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
+                       with_thickness)
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -98,7 +101,7 @@ SMOOTH_PX = 4.0
 
 
 
-def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px):
+def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm"):
     """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
     cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
     where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
@@ -129,7 +132,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
     if flat_u.size >= 10:
-        table = replace(table, thickness_px=layer_thickness(gray, table, flat_u[::3]))
+        table = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
     base = _layer_line(gray, table, flat_u, u0_guess)
     if np.any(base != 0):
         table = _shifted_table(table, base, u0_guess)
@@ -152,7 +155,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px)
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
     on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
-                            l_eg_px=l_eg_px, weights=ww, free_length=b_est)
+                            l_eg_px=l_eg_px, weights=ww, free_length=b_est, solver=solver)
     return on, table
 
 
@@ -161,7 +164,7 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
     straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
     if flat_u.size < 10:
         return np.zeros(2)
-    y, rms = layer_heights(gray, table, flat_u)
+    y, rms = layer_heights(gray, table, flat_u, step=0.1)
     x = flat_u - u_ref
     keep = np.isfinite(y) & (rms < 4 * np.median(rms))
     for _ in range(3):                 # clip fibres and specks lying on the layer
@@ -221,29 +224,31 @@ def _onset_extras(on) -> dict:
 def measure_fold_frame(gray: np.ndarray, *, want=frozenset({"H", "b", "delta"}),
                        l_eg_px: float | None = None, table: Table | None = None,
                        liftoff: str = "elastica", roi_factor: int = 4,
-                       refine_iterations: int = 3, ridge: bool = True,
-                       smoother: str = "whittaker") -> FoldFrameResult:
+                       refine_iterations: int = 3, ridge: bool = True, coarse_order: bool = False,
+                       smoother: str = "whittaker", onset_solver: str = "lm") -> FoldFrameResult:
     """Measure one side-view fold frame (see the module docstring).
 
     ``liftoff``: "elastica" fits the local heavy elastica from a free contact
     (:mod:`foldvision.onset`); "quintic" the older flat-base quintic onset in the
     along-table coordinate (kept for comparison: biased by pixels on exact shapes).
     Centreline options (measured against each other by ``foldvision bench vision``):
-    ``roi_factor``, ``refine_iterations``, ``ridge`` go to
+    ``roi_factor``, ``refine_iterations``, ``ridge``, ``coarse_order`` go to
     :func:`~foldvision.centerline.trace_loop`, ``smoother`` to
-    :func:`~foldvision.centerline.smooth_centreline`.
+    :func:`~foldvision.centerline.smooth_centreline`. ``onset_solver`` goes to
+    :func:`~foldvision.onset.fit_elastica_onset` ("lm" or scipy's "trf").
     """
     if liftoff not in LIFTOFF_METHODS:
         raise ValueError(f"liftoff must be one of {LIFTOFF_METHODS}, got {liftoff!r}")
-    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge}
+    opts = {"roi_factor": roi_factor, "refine_iterations": refine_iterations, "ridge": ridge,
+            "coarse_order": coarse_order}
     try:
-        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother)
+        return _measure(gray, frozenset(want), l_eg_px, table, liftoff, opts, smoother, onset_solver)
     except Exception as exc:  # a kernel never raises on a frame; the pipeline keeps going
         log.exception("fold kernel failed")
         return FoldFrameResult(status="kernel_error", message=f"{type(exc).__name__}: {exc}")
 
 
-def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldFrameResult:
+def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_solver) -> FoldFrameResult:
     if table is None:
         table, msg = find_table(gray)
         if table is None:
@@ -275,17 +280,22 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother) -> FoldF
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px)
+        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
+                                           onset_solver)
         if not on.success:
-            return FoldFrameResult(status="no_liftoff", message=f"lift-off: {on.message}",
-                                   table=table, H_px=H_trace)
+            # say how much of the rise was visible: a band a sizeable fraction of H thick
+            # hides the onset (heights below its thickness merge with the layer's band)
+            return FoldFrameResult(status="no_liftoff", table=table, H_px=H_trace,
+                                   message=f"lift-off: {on.message} (the trace starts {float(v[0]):.1f} px "
+                                           f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
+                                           f"{table.thickness_px:.1f} px thick sheet)")
     else:
         on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
     # --- tip: the upper band over the lower layer ----------------------------------------
     # with the layer's thickness as read by the lift-off (the substrate's can be far off
     # under a few pixels, and a two-band model with the wrong one puts an "upper band"
     # on every column of bare layer)
-    table = replace(table, thickness_px=lift_table.thickness_px)
+    table = replace(table, thickness_px=lift_table.thickness_px, levels=lift_table.levels)
     t = table.thickness_px
     tip_dir = -direction
     # and on the layer's own line under the loop and past the end: a tilt read a few

@@ -30,6 +30,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import least_squares
 
+from .fit.small_lm import small_lm
+
 #: tables of the local family: sigma step, range, and the (kappa, nu) grid
 _H = 0.01
 _SIGMA_MAX = 3.0
@@ -41,6 +43,8 @@ _NU = np.linspace(-0.6, 0.6, 25)
 #: small reaction) while -N_0 carries the weight of the whole loop: |nu| < 0.03 over the
 #: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint.
 NU_SIGMA = 0.05
+#: least-squares solvers of the onset fit (see fit_elastica_onset)
+ONSET_SOLVERS = ("lm", "trf")
 #: beyond this tangent angle the along-table coordinate stops being a good abscissa
 THETA_MAX = 1.3
 
@@ -55,32 +59,48 @@ def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     k, nu = np.meshgrid(_KAPPA, _NU, indexing="ij")
     k, nu = k.ravel(), nu.ravel()
     n = int(round(_SIGMA_MAX / _H)) + 1
-
-    def rhs(sig, st):
-        th, w = st[0], st[1]
-        return np.stack([w, (1.0 - k * sig) * np.cos(th) + nu * np.sin(th), np.cos(th), np.sin(th)])
-
-    st = np.zeros((4, k.size))
-    out = np.empty((n, 4, k.size))
-    out[0] = st
-    for i in range(1, n):               # classical RK4, fixed step (error ~1e-10 at h = 0.01)
-        s = (i - 1) * _H
-        k1 = rhs(s, st)
-        k2 = rhs(s + 0.5 * _H, st + 0.5 * _H * k1)
-        k3 = rhs(s + 0.5 * _H, st + 0.5 * _H * k2)
-        k4 = rhs(s + _H, st + _H * k3)
-        st = st + _H / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[i] = st
-    th, X, Y = out[:, 0], out[:, 2], out[:, 3]
-    for j in range(k.size):             # straight continuation past THETA_MAX
-        bad = np.flatnonzero(np.abs(th[:, j]) > THETA_MAX)
-        if bad.size:
-            i0 = bad[0]
-            ds = (np.arange(n) - i0 + 1)[i0:] * _H
-            c, sn = np.cos(th[i0 - 1, j]), np.sin(th[i0 - 1, j])
-            X[i0:, j] = X[i0 - 1, j] + ds * c
-            Y[i0:, j] = Y[i0 - 1, j] + ds * sn
-            th[i0:, j] = th[i0 - 1, j]
+    # classical RK4, fixed step (error ~1e-10 at h = 0.01) on (theta, theta', X, Y): each
+    # stage's cos and sin serve both theta'' and (X', Y'), computed once (this table is the
+    # first frame's one-off cost)
+    th, w = np.zeros(k.size), np.zeros(k.size)
+    X, Y = np.zeros((n, k.size)), np.zeros((n, k.size))
+    TH = np.zeros((n, k.size))
+    h = _H
+    for i in range(1, n):
+        s0 = (i - 1) * h
+        c1, s1 = np.cos(th), np.sin(th)
+        a1 = (1.0 - k * s0) * c1 + nu * s1
+        t2 = th + 0.5 * h * w
+        w2 = w + 0.5 * h * a1
+        c2, s2 = np.cos(t2), np.sin(t2)
+        a2 = (1.0 - k * (s0 + 0.5 * h)) * c2 + nu * s2
+        t3 = th + 0.5 * h * w2
+        w3 = w + 0.5 * h * a2
+        c3, s3 = np.cos(t3), np.sin(t3)
+        a3 = (1.0 - k * (s0 + 0.5 * h)) * c3 + nu * s3
+        t4 = th + h * w3
+        w4 = w + h * a3
+        c4, s4 = np.cos(t4), np.sin(t4)
+        a4 = (1.0 - k * (s0 + h)) * c4 + nu * s4
+        th = th + h / 6.0 * (w + 2 * w2 + 2 * w3 + w4)
+        w = w + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        X[i] = X[i - 1] + h / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4)
+        Y[i] = Y[i - 1] + h / 6.0 * (s1 + 2 * s2 + 2 * s3 + s4)
+        TH[i] = th
+    th = TH
+    # straight continuation past THETA_MAX, all members at once
+    bad = np.abs(th) > THETA_MAX
+    has = bad.any(axis=0)
+    i0 = np.where(has, np.argmax(bad, axis=0), n)                 # first node past the angle
+    rows = np.arange(n)[:, None]
+    past = rows >= i0[None, :]
+    last = np.clip(i0 - 1, 0, n - 1)
+    cols = np.arange(k.size)
+    ds = (rows - i0[None, :] + 1) * _H
+    th_l = th[last, cols]
+    X = np.where(past, X[last, cols] + ds * np.cos(th_l), X)
+    Y = np.where(past, Y[last, cols] + ds * np.sin(th_l), Y)
+    th = np.where(past, th_l, th)
     shape = (len(_KAPPA), len(_NU), n)
     return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
 
@@ -95,14 +115,49 @@ def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.nda
     """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
     bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
     grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
-    F = _stacked()
+    c, a, b = _cell(kappa, nu)                                # (2, 2, 3, n_sigma)
+    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
+    return out[0], out[1], out[2]
+
+
+def _cell(kappa: float, nu: float):
+    """The (kappa, nu) cell of the tables and the bilinear weights within it."""
     fk = min(max((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0.0), len(_KAPPA) - 1.000001)
     fn = min(max((nu - _NU[0]) / (_NU[1] - _NU[0]), 0.0), len(_NU) - 1.000001)
     i, j = int(fk), int(fn)
-    a, b = fk - i, fn - j
-    c = F[i:i + 2, j:j + 2]                                   # (2, 2, 3, n_sigma)
-    out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
-    return out[0], out[1], out[2]
+    return _stacked()[i:i + 2, j:j + 2], fk - i, fn - j
+
+
+def _height_slope_partials(x, lam, kappa, nu):
+    """Height (px), its slope in x, and its derivatives in kappa and nu at fixed x, in one
+    pass over the tables: the Jacobian's columns without the two extra table evaluations
+    of forward differences.
+
+    Moving a parameter moves the curve's nodes (dX, dY per unit parameter, exact for the
+    bilinear interpolant); at a fixed abscissa the height changes by dY - (dY/dX) dX."""
+    c, a, b = _cell(kappa, nu)
+    xs, ys, ms = (((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0]
+                  + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1])
+    dk = ((1 - b) * (c[1, 0] - c[0, 0]) + b * (c[1, 1] - c[0, 1])) / (_KAPPA[1] - _KAPPA[0])
+    dn = ((1 - a) * (c[0, 1] - c[0, 0]) + a * (c[1, 1] - c[1, 0])) / (_NU[1] - _NU[0])
+    x = np.asarray(x, float)
+    q = np.clip(x, 0, None) / lam
+    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    h = xs[i + 1] - xs[i]
+    t = (q - xs[i]) / h
+    t2, t3 = t * t, t * t * t
+    y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
+         + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
+    dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
+          + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    past = x > 0
+
+    def at_fixed_x(d):               # d = (dX, dY) per unit parameter at the nodes
+        dX = (1 - t) * d[0][i] + t * d[0][i + 1]
+        dY = (1 - t) * d[1][i] + t * d[1][i + 1]
+        return np.where(past, lam * (dY - dy * dX), 0.0)
+
+    return (np.where(past, lam * y, 0.0), np.where(past, dy, 0.0), at_fixed_x(dk), at_fixed_x(dn))
 
 
 def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
@@ -162,7 +217,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
                        u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                        free_offset: bool = False, weights: np.ndarray | None = None,
                        nu_sigma: float | None = NU_SIGMA,
-                       free_length: float | None = None) -> ElasticaOnset:
+                       free_length: float | None = None, solver: str = "lm") -> ElasticaOnset:
     """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
     positions ``u`` along the table; the sheet rises towards ``direction * u``.
 
@@ -173,7 +228,11 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     width of a Gaussian prior on nu (None: unconstrained), see NU_SIGMA. ``free_length``
     (px, the loop's length from this contact to the far end) constrains a fitted kappa by
     the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
+    ``solver``: "lm", a small bounded Levenberg-Marquardt (:mod:`foldvision.fit.small_lm`,
+    the default: same fits, a fraction of the time), or "trf", scipy's least_squares.
     """
+    if solver not in ONSET_SOLVERS:
+        raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
     u, v = np.asarray(u, float), np.asarray(v, float)
     w = np.ones_like(v) if weights is None else np.asarray(weights, float)
     npar = 3 + (l_eg_px is None) + free_offset
@@ -196,14 +255,11 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         return np.append(r, extra) if extra else r
 
     def jac(p):
-        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu by forward
-        # differences on the tabulated family (the model is smooth in both at 1e-3)
+        # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu from the
+        # tables' node displacements (:func:`_height_slope_partials`)
         u0, lam, kappa, nu, off = unpack(p)
         x = direction * (u - u0)
-        vm, slope = _height_and_slope(x, lam, kappa, nu)
-        dk, dn = 1e-3, 1e-3
-        dv_dk = (onset_height(x, lam, kappa + dk, nu) - vm) / dk
-        dv_dn = (onset_height(x, lam, kappa, nu + dn) - vm) / dn
+        vm, slope, dv_dk, dv_dn = _height_slope_partials(x, lam, kappa, nu)
         dv_dl = (vm - x * slope) / lam
         if l_eg_px is not None:
             dv_dl = dv_dl + dv_dk * 3 * lam**2 / l_eg_px**3
@@ -227,10 +283,12 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
     hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    x_scale = [1.0, lam_guess, 0.1] + ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else [])
     try:
-        res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=[1.0, lam_guess, 0.1] +
-                            ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else []),
-                            max_nfev=200)
+        if solver == "lm":
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
+        else:
+            res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
     except ValueError as exc:
         return _failed(1, f"onset fit failed: {exc}", direction)
     u0, lam, kappa, nu, off = unpack(res.x)
