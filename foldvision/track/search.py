@@ -14,6 +14,7 @@ from ..io import to_gray_float
 from ..kernels import Table
 from .layer import default_liftoff, free_side
 from .result import LEVEL_FACTOR, TipResult
+from .profile import sample_strip
 from .window import (crop_gray, finish, geometry, height_grid, pca_direction, refine_flat,
                      refine_window, window_signal)
 
@@ -101,11 +102,56 @@ def _piece_beyond_edge(lab, stats, k: int, height, cut: float, margin: float, mi
     return ys, xs, dist, tip
 
 
+#: the weak threshold of the full search, as a fraction of the strong pixels' level
+WEAK_FRACTION = 0.2
+
+
+def _smear_across(pts: np.ndarray, d: np.ndarray, f: int, tb: Table) -> float:
+    """Width of the last stretch across its tangent beyond the sheet's blurred thickness
+    (px of the full frame: a moving sheet is swept across itself during the exposure), and
+    the stretch's length along it (px of the image searched)."""
+    if len(pts) < 6:
+        return 0.0, np.inf
+    n = np.array([-d[1], d[0]])
+    q = lambda a: float(np.quantile(a, 0.95) - np.quantile(a, 0.05)) + 1.0   # noqa: E731
+    width, length = q((pts - pts.mean(axis=0)) @ n), q((pts - pts.mean(axis=0)) @ d)
+    return f * max(0.0, width - tb.thickness_px - 2.0 * tb.blur_px), length
+
+
+def _end_direction(xs, ys, dist, tip: int, f: int, tb: Table, side: int):
+    """The outward tangent at the end of a piece (pixels ``xs, ys``, ``dist`` their path
+    length from the foot, ``tip`` the farthest) and its smear across it (px of the frame)."""
+    toward = np.array([xs[tip], ys[tip]], float)
+    stretch = max(3.0 * tb.thickness_px + 6.0, 8.0)
+    for _ in range(3):
+        pts = np.stack([xs, ys], 1)[dist > dist[tip] - stretch].astype(float)
+        d = pca_direction(pts, toward - pts.mean(axis=0))
+        if d is None:
+            return np.array([float(side), 0.0]), 0.0
+        smear, length = _smear_across(pts, d, f, tb)
+        # a stretch not much longer than the smear is as wide as it is long: its principal
+        # axis may be the motion's, not the sheet's. Longer, the sheet's length wins
+        width = smear / f + tb.thickness_px + 2.0 * tb.blur_px
+        if length > 2.0 * width:
+            break
+        stretch = 2.0 * max(stretch, width)
+    # a smear that reaches past the end's corner (the end moving across the sheet) can make
+    # a corner of the swept band the farthest point, the band's edge its "end": the sheet
+    # further back says which way it runs (its end is straight, carrying no moment)
+    far = np.stack([xs, ys], 1)[dist > dist[tip] - 4.0 * stretch].astype(float)
+    d_long = pca_direction(far, toward - far.mean(axis=0))
+    if d_long is not None and float(d @ d_long) < math.cos(math.radians(45.0)):
+        d = d_long
+        smear, _ = _smear_across(pts, d, f, tb)
+    return d, smear
+
+
 def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     """The tip candidate from the whole frame: the free part's farthest point from its foot.
 
-    Returns ``(kind, xy, direction)`` with kind "air", "layer", "table", "out" (the sheet
-    runs out of the frame, and no piece of it comes back in) or "none".
+    Returns ``(kind, xy, direction, smear)`` with kind "air", "layer", "table", "out" (the
+    sheet runs out of the frame, and no piece of it comes back in) or "none", and ``smear``
+    the width the last stretch has beyond the sheet's own (px): its motion blur across it.
     """
     t, sg, _, _, _ = geometry(table)
     gray = to_gray_float(image)
@@ -126,12 +172,12 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     above = height > cut
     strong = above & (sig > 6 * noise)
     if strong.sum() < 10:
-        return "none", None, None
+        return "none", None, None, 0.0
     peak = float(np.quantile(sig[strong], 0.9))
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     n, lab, stats, _ = cv2.connectedComponentsWithStats(hi.astype(np.uint8), connectivity=8)
     if n <= 1:
-        return "none", None, None
+        return "none", None, None, 0.0
     lowest = np.full(n, np.inf)
     np.minimum.at(lowest, lab[hi], height[hi])
     size = stats[:, cv2.CC_STAT_AREA].astype(float)
@@ -140,8 +186,16 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     score = np.where(touches, size, 0.0)
     k = int(np.argmax(score))
     if score[k] < max(10.0, 3 * tb.thickness_px):
-        return "none", None, None
-    ys, xs = np.nonzero(lab == k)
+        return "none", None, None, 0.0
+    # hysteresis: the piece grown through the weaker signal connected to it. A sheet
+    # smeared across itself during the exposure (its end moves fastest) keeps its mass per
+    # length but spreads it: at 8 px of smear the end's peak signal is half the still
+    # sheet's, and the strong threshold alone stops 10-35 px short of the end
+    weak = above & (sig > max(WEAK_FRACTION * peak, 6 * noise))
+    _, lab_weak = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    mine = np.unique(lab_weak[lab == k])
+    grown = np.isin(lab_weak, mine[mine > 0]) | (lab == k)
+    ys, xs = np.nonzero(grown)
     graph = _pixel_graph(ys, xs, sig.shape)
     hk = height[ys, xs]
     low = np.flatnonzero(hk <= hk.min() + 2.0)
@@ -158,23 +212,19 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
         other = _piece_beyond_edge(lab, stats, k, height, cut, margin,
                                    max(10.0, 3 * tb.thickness_px))
         if other is None:
-            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None
+            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None, 0.0
         ys, xs, dist, tip = other
         hk = height[ys, xs]
     full = lambda q: f * np.asarray(q, float) + o          # noqa: E731
     cand = full([xs[tip], ys[tip]])
-    last = dist > dist[tip] - max(3.0 * tb.thickness_px + 6.0, 8.0)
-    pts = np.stack([xs[last], ys[last]], 1).astype(float)
-    d = pca_direction(pts, np.array([xs[tip], ys[tip]], float) - pts.mean(axis=0))
-    if d is None:
-        d = np.array([float(side), 0.0])
+    d, smear = _end_direction(xs, ys, dist, tip, f, tb, side)
     if hk[tip] <= cut + 2.0:
         # the end comes down to the layer or the table: on the layer side of the lift-off it
         # rests on the lower layer (before release); beyond it, it has landed on the table
         if (cand[0] - liftoff_col) * side < 0:
-            return "layer", cand, d
-        return "table", cand, d
-    return "air", cand, d
+            return "layer", cand, d, smear
+        return "table", cand, d, smear
+    return "air", cand, d, smear
 
 
 def _flat_candidate(image, table: Table, side: int, start_col: float | None):
@@ -217,6 +267,53 @@ def _flat_candidate(image, table: Table, side: int, start_col: float | None):
     if end >= w - 3:
         return "out"
     return float(order[end])
+
+
+#: a full search's end is not trusted when the sheet's signal goes on past it carrying
+#: this fraction of the end's own mass per length
+BEYOND_FRACTION = 0.15
+
+
+def _sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
+    """Mass per length of signal just past a fitted end, as a fraction of the end's own.
+
+    At a true end it is noise (about 0). Where a fast end is smeared over more than the
+    weak threshold can follow (16 px at a full-interval exposure), the fit finds a step
+    part way along the sheet, where the smear starts to thin it, and the faint rest of
+    the sheet lies beyond it: the signal there does not vanish.
+    """
+    t, sg, _, _, reach = geometry(table)
+    d = np.asarray(res.direction, float)
+    start = 3.0 * max(res.edge_px, sg) + 1.5
+    length = max(2.0 * t + 6.0, 10.0)
+    hv = 0.5 * t + 2.0 * sg + 0.5 * spread + 1.0
+    half = start + length + hv + reach + 2
+    x, y = res.xy
+    crop, box = crop_gray(image, (x - half, y - half, x + half + 1, y + half + 1))
+    sig, noise = window_signal(crop, table, spread)
+    u = np.arange(start, start + length + 1e-9, 0.5)
+    v = np.arange(-hv, hv + 1e-9, 0.5)
+    S = sample_strip(sig, np.array([x - box[0], y - box[1]]), d, u, v)
+    if np.isnan(S).mean() > 0.5 or not res.level > 0:
+        return 0.0
+    # the background filter leaves a bias of order the noise: the window's median is it
+    excess = float(np.nanmean(S)) - float(np.median(sig))
+    # below five sigma of the strip's mean it is noise whatever its fraction
+    n_px = max(1.0, np.isfinite(S).sum() * 0.25)
+    if excess < 5.0 * noise / np.sqrt(n_px):
+        return 0.0
+    return excess * 2.0 * hv / float(res.level)
+
+
+def _untrusted(res: TipResult, beyond: float) -> TipResult:
+    """A full search's end with the sheet going on past it: its position kept, flagged, its
+    error the stretch it may be short by."""
+    t_err = max(res.err) + 2.0 * res.edge_px + 10.0
+    return dataclasses.replace(
+        res, status="tip_uncertain", err=(t_err, t_err), along_err=t_err,
+        message=(f"end found at ({res.xy[0]:.0f}, {res.xy[1]:.0f}) by a full-frame search, but "
+                 f"the sheet's signal goes on past it ({100 * beyond:.0f}% of the end's mass "
+                 f"per length): a smeared end too faint to follow; not measured"))
 
 
 def _overlap_err(res: TipResult, clear: float) -> TipResult:
@@ -341,13 +438,19 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has a signal level "
                 f"{res.level:.3g}, not the sheet's {level:.3g}"))
         return res
-    kind, cand, d = _full_candidate(image, table, liftoff_col, side)
+    kind, cand, d, smear = _full_candidate(image, table, liftoff_col, side)
+    spread = max(spread, smear)
     if kind == "out":
         return TipResult("tip_out_of_frame", f"the sheet runs out of the frame at "
                          f"({cand[0]:.0f}, {cand[1]:.0f}); its end is not in the picture",
                          search="full")
     if kind == "air":
-        return refine_window(image, table, cand, d, spread=spread, search="full")
+        res = refine_window(image, table, cand, d, spread=spread, search="full")
+        if res.ok and res.search == "full":
+            beyond = _sheet_beyond(image, table, res, spread)
+            if beyond > BEYOND_FRACTION:
+                return _untrusted(res, beyond)
+        return res
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "
                          f"({cand[0]:.0f}, {cand[1]:.0f}) and cannot be told from it",
