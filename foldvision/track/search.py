@@ -397,7 +397,10 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
             # fit is pulled towards the layer (by up to 0.5 px, measured on a bouncing clip),
             # but the flat model would put the end on the layer, off by the whole lift
             clear = 0.5 * table.thickness_px + 2.0 * table.blur_px + 1.0
-            lifted = res.ok and res.search != "flat" and res.height_px >= 1.0 and near(res)
+            # (with the sheet's own signal level: a noise "step" in the empty air above a
+            # sheet at rest would otherwise pass for a bounce)
+            lifted = res.ok and res.search != "flat" and res.height_px >= 1.0 and near(res) \
+                and _level_ok(res, level, table)
             if lifted and res.height_px >= clear:
                 return res
             fit, box = refine_flat(image, table, float(table.along(g)), fside, search="flat")
