@@ -149,9 +149,11 @@ def _end_direction(xs, ys, dist, tip: int, f: int, tb: Table, side: int):
 def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     """The tip candidate from the whole frame: the free part's farthest point from its foot.
 
-    Returns ``(kind, xy, direction, smear)`` with kind "air", "layer", "table", "out" (the
+    Returns ``(kind, xy, direction, smear, alt)`` with kind "air", "layer", "table", "out" (the
     sheet runs out of the frame, and no piece of it comes back in) or "none", and ``smear``
-    the width the last stretch has beyond the sheet's own (px): its motion blur across it.
+    the width the last stretch has beyond the sheet's own (px): its motion blur across it;
+    ``alt`` is the strong piece's own ``(xy, direction, smear)`` when the weak signal took
+    the end well past it (None otherwise).
     """
     t, sg, _, _, _ = geometry(table)
     gray = to_gray_float(image)
@@ -172,12 +174,12 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     above = height > cut
     strong = above & (sig > 6 * noise)
     if strong.sum() < 10:
-        return "none", None, None, 0.0
+        return "none", None, None, 0.0, None
     peak = float(np.quantile(sig[strong], 0.9))
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     n, lab, stats, _ = cv2.connectedComponentsWithStats(hi.astype(np.uint8), connectivity=8)
     if n <= 1:
-        return "none", None, None, 0.0
+        return "none", None, None, 0.0, None
     lowest = np.full(n, np.inf)
     np.minimum.at(lowest, lab[hi], height[hi])
     size = stats[:, cv2.CC_STAT_AREA].astype(float)
@@ -186,7 +188,7 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     score = np.where(touches, size, 0.0)
     k = int(np.argmax(score))
     if score[k] < max(10.0, 3 * tb.thickness_px):
-        return "none", None, None, 0.0
+        return "none", None, None, 0.0, None
     # hysteresis: the piece grown through the weaker signal connected to it. A sheet
     # smeared across itself during the exposure (its end moves fastest) keeps its mass per
     # length but spreads it: at 8 px of smear the end's peak signal is half the still
@@ -196,6 +198,7 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
     mine = np.unique(lab_weak[lab == k])
     grown = np.isin(lab_weak, mine[mine > 0]) | (lab == k)
     ys, xs = np.nonzero(grown)
+    strong_px = lab[ys, xs] == k
     graph = _pixel_graph(ys, xs, sig.shape)
     hk = height[ys, xs]
     low = np.flatnonzero(hk <= hk.min() + 2.0)
@@ -212,19 +215,31 @@ def _full_candidate(image, table: Table, liftoff_col: float, side: int):
         other = _piece_beyond_edge(lab, stats, k, height, cut, margin,
                                    max(10.0, 3 * tb.thickness_px))
         if other is None:
-            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None, 0.0
+            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None, 0.0, None
         ys, xs, dist, tip = other
         hk = height[ys, xs]
+        strong_px = np.ones(xs.size, bool)
     full = lambda q: f * np.asarray(q, float) + o          # noqa: E731
     cand = full([xs[tip], ys[tip]])
     d, smear = _end_direction(xs, ys, dist, tip, f, tb, side)
+    alt = None
+    if not strong_px[tip]:
+        # the weak signal carried the end past the strong piece's: a smeared end, or a
+        # loose fibre or a speck touching the sheet. The strong piece's own end is kept
+        # for the fit to choose between them (on their signal levels)
+        xs_s, ys_s, dist_s = xs[strong_px], ys[strong_px], dist[strong_px]
+        tip_s = int(np.argmax(dist_s))
+        if np.hypot(xs_s[tip_s] - xs[tip], ys_s[tip_s] - ys[tip]) * f > \
+                tb.thickness_px * f + 3.0:
+            alt = (full([xs_s[tip_s], ys_s[tip_s]]),
+                   *_end_direction(xs_s, ys_s, dist_s, tip_s, f, tb, side))
     if hk[tip] <= cut + 2.0:
         # the end comes down to the layer or the table: on the layer side of the lift-off it
         # rests on the lower layer (before release); beyond it, it has landed on the table
         if (cand[0] - liftoff_col) * side < 0:
-            return "layer", cand, d, smear
-        return "table", cand, d, smear
-    return "air", cand, d, smear
+            return "layer", cand, d, smear, None
+        return "table", cand, d, smear, None
+    return "air", cand, d, smear, alt
 
 
 def _flat_candidate(image, table: Table, side: int, start_col: float | None):
@@ -303,6 +318,23 @@ def _sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
     if excess < 5.0 * noise / np.sqrt(n_px):
         return 0.0
     return excess * 2.0 * hv / float(res.level)
+
+
+#: an end reached through the weak signal must carry this fraction of the mass per length
+#: the strong piece's end does: a smeared end keeps the sheet's (spread wider), a loose fibre
+#: or a speck has a fraction of it
+WEAK_LEVEL_FRACTION = 0.5
+
+
+def _weak_or_strong(image, table: Table, res: TipResult, alt, spread: float) -> TipResult:
+    """The end through the weak signal (``res``) or the strong piece's own (``alt``)."""
+    xy, d, smear = alt
+    strong = refine_window(image, table, xy, d, spread=max(spread, smear), search="full")
+    if not strong.ok:
+        return res
+    if not res.ok or not res.level > WEAK_LEVEL_FRACTION * strong.level:
+        return strong
+    return res
 
 
 def _untrusted(res: TipResult, beyond: float) -> TipResult:
@@ -441,14 +473,16 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has a signal level "
                 f"{res.level:.3g}, not the sheet's {level:.3g}"))
         return res
-    kind, cand, d, smear = _full_candidate(image, table, liftoff_col, side)
-    spread = max(spread, smear)
+    kind, cand, d, smear, alt = _full_candidate(image, table, liftoff_col, side)
+    base_spread, spread = spread, max(spread, smear)
     if kind == "out":
         return TipResult("tip_out_of_frame", f"the sheet runs out of the frame at "
                          f"({cand[0]:.0f}, {cand[1]:.0f}); its end is not in the picture",
                          search="full")
     if kind == "air":
         res = refine_window(image, table, cand, d, spread=spread, search="full")
+        if alt is not None:
+            res = _weak_or_strong(image, table, res, alt, base_spread)
         if res.ok and res.search == "full":
             beyond = _sheet_beyond(image, table, res, spread)
             if beyond > BEYOND_FRACTION:
