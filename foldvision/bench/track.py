@@ -88,7 +88,8 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
            "sheet": {"l_eg_mm": float(l_eg_mm)},
            "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
                     "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
-                    "impact_time_s": motion.duration, "restitution": motion.restitution}}
+                    "impact_time_s": motion.duration, "restitution": motion.restitution,
+                    "exposure": imaging.exposure}}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
@@ -155,6 +156,7 @@ def accuracy(folder: Path) -> dict:
     t_star = scene.meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(t[0])
     fps = scene.camera.fps
     fd_peak = int(np.nanargmax(np.where(fly, fd.speed, -np.inf)))
+    cold = cold_search(frames, truth)
     return {
         "clip": folder.name, "frames": len(df), "measured": int(ok.sum()),
         "tip_rms_px": float(np.sqrt(np.mean(e[ok] ** 2))), "tip_max_px": float(e[ok].max()),
@@ -170,7 +172,33 @@ def accuracy(folder: Path) -> dict:
         "fd_peak_time_err_frames": float((t[fd_peak] - t_star) * fps),
         "window_frames": int(2 * vel.window + 1), "outliers": int(vel.outliers.sum()),
         "track_ms_per_frame": 1e3 * track_s / len(df),
+        # the tip's largest travel during one exposure (px; NaN for clips made before the
+        # exposure was recorded)
+        "smear_max_px": float(np.max(v_true) / mpp / fps * scene.meta.get("exposure", np.nan)),
+        **cold,
     }
+
+
+def cold_search(frames, truth: pd.DataFrame) -> dict:
+    """Every frame searched without a prediction (as the first frame, or one after the
+    track is lost): the RMS error of the ends it reports measured, how many of those are
+    more than 1 px off (a wrong end passed as measured), how many it flags uncertain."""
+    from ..track import find_unfold_table, locate_tip
+
+    n = len(frames)
+    picks = [frames[int(i)].image for i in np.unique(np.linspace(0, n - 1, min(n, 5)).round())]
+    table, _ = find_unfold_table(picks)
+    e, uncertain = [], 0
+    for f in frames:
+        r = locate_tip(f.image, table)
+        uncertain += r.status == "tip_uncertain"
+        if r.ok:
+            row = truth.iloc[f.index]
+            e.append(float(np.hypot(r.xy[0] - row.tip_x_px, r.xy[1] - row.tip_y_px)))
+    e = np.asarray(e)
+    return {"cold_measured": int(e.size),
+            "cold_rms_px": float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan"),
+            "cold_wrong_ok": int((e > 1.0).sum()), "cold_uncertain": int(uncertain)}
 
 
 #: harder clips: name -> (l_eg mm, fps, frames, thickness mm or None,
@@ -190,6 +218,9 @@ CASES = {
     "l08_from_release_500fps": (8.0, 500, 0, 0.24, dict(mm_per_px=0.0976)),
     # restitution 0.5: a bounce of 0.15 T (42 frames) and smaller ones, the peak inside
     "l22_bounce": (22.0, 1397, -55, 1.106, dict(mm_per_px=0.268)),
+    # 300 fps with a half-interval shutter: the tip smeared over up to 8 px (across the
+    # sheet at the top of its sweep), release to rest
+    "l22_blur8px_300fps": (22.0, 300, 0, 1.106, dict(mm_per_px=0.268, exposure=0.5)),
 }
 _BASE = dict(size=(272, 432), baseline_frac=0.9, noise_pct=0.6, full_well=2e5)
 
