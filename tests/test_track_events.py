@@ -22,6 +22,7 @@ from foldvision.scene import load_scene
 from foldvision.synth.imaging import Imaging
 from foldvision.synth.motion import PrescribedUnfolding
 from foldvision.track import MEASURED, find_unfold_table, track_tip
+from foldvision.track.window import geometry
 
 L_EG_MM, FPS, N = 15.0, 700.0, 46
 IMAGING = Imaging(size=(240, 400), mm_per_px=L_EG_MM / 55, noise_pct=1.0, full_well=2e4,
@@ -97,6 +98,21 @@ def test_a_tip_that_strikes_the_table_and_bounces(clip):
     assert np.sqrt(np.mean(pull[low] ** 2) / 2) < 3.0
 
 
+def test_a_landing_frame_says_so_and_its_error_covers_the_lift(clip):
+    # the first frame found lying on the table after frames in the air: the tip landed
+    # during the interval and may still have been up to the clearance above the line at
+    # mid-exposure; the flat model puts it on the line
+    truth = pd.read_csv(clip / "truth.csv")
+    df = track_tip(_frames(clip))
+    flat = (df.search == "flat").to_numpy() & df.status.isin(MEASURED).to_numpy()
+    landed = flat & ~np.r_[True, flat[:-1]]
+    assert landed.sum() >= 2                       # the impact and the end of the bounce
+    assert all("landed" in m for m in df.message[landed])
+    assert not any("landed" in m for m in df.message[flat & ~landed])
+    dy = (df.y_px - truth.tip_y_px).to_numpy()
+    assert (np.abs(dy[landed]) < 3 * df.y_err_px.to_numpy()[landed]).all()
+
+
 def test_the_pipeline_splits_the_speed_at_each_impact(clip, tmp_path):
     res = run_scene(clip, tmp_path / "out", overlays=0)
     m = res.measurements
@@ -160,7 +176,13 @@ def test_a_tip_that_leaves_the_frame_and_comes_back(from_release):
     clear = (y > 10) & moving
     assert all(s in MEASURED for s in st[clear]), st[clear]
     e = np.hypot(df.x_px - truth.tip_x_px, df.y_px + top - truth.tip_y_px).to_numpy()
-    assert np.nanmax(e[clear]) < 0.4
+    # within the background filter's reach of the layer (the first frames off it) the end
+    # is pulled by up to half a pixel, and its error says so; above, 0.4 px at most
+    _, _, _, cut, reach = geometry(table)
+    above = clear & (_height_px(truth) > cut + reach)
+    assert above.sum() > 20 and np.nanmax(e[above]) < 0.4
+    err = np.hypot(df.x_err_px, df.y_err_px).to_numpy()
+    assert (e[clear & ~above] < 3 * err[clear & ~above]).all()
     # the same clip uncut: the tip is measured throughout its flight
     whole = track_tip(frames)
     assert whole.status[clear | (out & moving)].isin(MEASURED).all()

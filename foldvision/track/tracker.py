@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,24 @@ from .search import locate_tip
 
 #: frames an end resting on the layer is only checked where it rests, before a full search
 RECHECK_RESTING = 10
+
+
+def landing_err(res: TipResult, table: Table) -> TipResult:
+    """A tip in the air in the last frame and found lying on the table in this one: it
+    landed during the interval, and the flat model puts it on the table's line, where the
+    mid-exposure tip may still have been anything up to the clearance above it (below
+    that, the free fit cannot tell it from the layer; measured: 1.6 px at a landing, 300
+    fps, reported with the line's 0.26 px). Its height error becomes that of a height
+    spread evenly over the clearance, and the message says so."""
+    clear = 0.5 * table.thickness_px + 2.0 * table.blur_px + 1.0
+    floor = clear / math.sqrt(12.0)
+    ex, ey = res.err
+    return dataclasses.replace(
+        res, err=(ex, float(math.hypot(ey, floor))),
+        lateral_err=float(math.hypot(res.lateral_err, floor)),
+        message=(res.message + "; " if res.message else "") + (
+            f"landed during this interval: height from the table's line, the mid-exposure "
+            f"tip up to {clear:.1f} px above it"))
 
 
 class TipTracker:
@@ -125,6 +144,8 @@ class TipTracker:
             res = dataclasses.replace(res, status="reacquired", message=(
                 f"back in the frame after {self._out} frame(s) out of it; found by a "
                 f"{'full-frame search' if res.search == 'full' else 'search near its exit'}"))
+        if res.ok and res.search == "flat" and not self._on_table and self._hist:
+            res = landing_err(res, self.table)
         self._out = self._out + 1 if res.status == "tip_out_of_frame" else 0
         self._on_table = res.ok and res.search == "flat"
         if res.status == "tip_on_layer" and res.search == "full" and "rests_at" in res.extras:
