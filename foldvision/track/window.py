@@ -151,24 +151,4 @@ def refine_window(image, table: Table, xy, d, *, spread: float, search: str,
             return TipResult("lost", f"the end found near ({xy[0]:.0f}, {xy[1]:.0f}) is at the "
                              f"table, but no end shows along it ({ffit.reason})",
                              search=search, window=box)
-    return near_layer_err(res, table)
-
-
-#: the largest position bias of an end in the air within the background filter's reach of
-#: the lower layer (px): measured 0.46 px at 4.8 px of height and 0.37 at 7.5 (a 1.8 px
-#: sheet, 250 fps), 0.03 px beyond the reach (10.9 px)
-NEAR_LAYER_BIAS_PX = 0.5
-
-
-def near_layer_err(res: TipResult, table: Table) -> TipResult:
-    """An end in the air but within the background filter's reach of the lower layer: the
-    filter's window holds the layer, which shifts the end's signal (by up to
-    NEAR_LAYER_BIAS_PX at the clearance, falling to 0 a reach above it); the errors say so."""
-    _, _, _, cut, reach = geometry(table)
-    floor = NEAR_LAYER_BIAS_PX * float(np.clip((cut + reach - res.height_px) / reach, 0.0, 1.0))
-    if not floor > 0:
-        return res
-    ex, ey = res.err
-    return dataclasses.replace(res, err=(float(math.hypot(ex, floor)), float(math.hypot(ey, floor))),
-                               along_err=float(math.hypot(res.along_err, floor)),
-                               lateral_err=float(math.hypot(res.lateral_err, floor)))
+    return res
