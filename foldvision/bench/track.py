@@ -45,6 +45,7 @@ from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
 from ..track.clock import regular_clock
+from .track_study import cold_search, peak_time_study
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
 def _quiet_threads() -> None:
@@ -88,7 +89,8 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
            "sheet": {"l_eg_mm": float(l_eg_mm)},
            "meta": {"generator": "foldvision.bench.track", "seed": seed, "C": motion.C,
                     "peak_speed_m_s": motion.peak_speed, "peak_time_s": motion.peak_time,
-                    "impact_time_s": motion.duration, "restitution": motion.restitution}}
+                    "impact_time_s": motion.duration, "restitution": motion.restitution,
+                    "exposure": imaging.exposure}}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
@@ -155,6 +157,7 @@ def accuracy(folder: Path) -> dict:
     t_star = scene.meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(t[0])
     fps = scene.camera.fps
     fd_peak = int(np.nanargmax(np.where(fly, fd.speed, -np.inf)))
+    cold = cold_search(frames, truth)
     return {
         "clip": folder.name, "frames": len(df), "measured": int(ok.sum()),
         "tip_rms_px": float(np.sqrt(np.mean(e[ok] ** 2))), "tip_max_px": float(e[ok].max()),
@@ -170,6 +173,10 @@ def accuracy(folder: Path) -> dict:
         "fd_peak_time_err_frames": float((t[fd_peak] - t_star) * fps),
         "window_frames": int(2 * vel.window + 1), "outliers": int(vel.outliers.sum()),
         "track_ms_per_frame": 1e3 * track_s / len(df),
+        # the tip's largest travel during one exposure (px; NaN for clips made before the
+        # exposure was recorded)
+        "smear_max_px": float(np.max(v_true) / mpp / fps * scene.meta.get("exposure", np.nan)),
+        **cold,
     }
 
 
@@ -190,6 +197,9 @@ CASES = {
     "l08_from_release_500fps": (8.0, 500, 0, 0.24, dict(mm_per_px=0.0976)),
     # restitution 0.5: a bounce of 0.15 T (42 frames) and smaller ones, the peak inside
     "l22_bounce": (22.0, 1397, -55, 1.106, dict(mm_per_px=0.268)),
+    # 300 fps with a half-interval shutter: the tip smeared over up to 8 px (across the
+    # sheet at the top of its sweep), release to rest
+    "l22_blur8px_300fps": (22.0, 300, 0, 1.106, dict(mm_per_px=0.268, exposure=0.5)),
 }
 _BASE = dict(size=(272, 432), baseline_frac=0.9, noise_pct=0.6, full_well=2e5)
 
@@ -429,6 +439,13 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
         print("\nhow often the 95% intervals of v* and t* hold the truth (noise on exact "
               "positions, l_eg 22 mm, 1397 fps)")
         print(cov.to_string(float_format=lambda v: f"{v:.3f}"))
+        study = peak_time_study()
+        study.to_csv(out / "bench_track_peak_time_study.csv", index=False)
+        print("\nother estimators of t* on the same kind of positions (20 draws): RMS error "
+              "and bias, frames")
+        print(study.pivot_table(index=["layout", "noise_px"], columns="method",
+                                values=["t_star_rms_frames", "t_star_bias_frames"])
+              .to_string(float_format=lambda v: f"{v:.2f}"))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)

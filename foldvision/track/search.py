@@ -6,15 +6,13 @@ import math
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
-from ..centerline import sheet_signal
 from ..io import to_gray_float
 from ..kernels import Table
+from .full_search import BEYOND_FRACTION, full_candidate, sheet_beyond, untrusted, weak_or_strong
 from .layer import default_liftoff, free_side
 from .result import LEVEL_FACTOR, TipResult
-from .window import (crop_gray, finish, geometry, height_grid, pca_direction, refine_flat,
+from .window import (crop_gray, finish, geometry, pca_direction, refine_flat,
                      refine_window, window_signal)
 
 
@@ -49,132 +47,6 @@ def _local_candidate(image, table: Table, guess, d, radius: float, spread: float
     dd = pca_direction(P[rr < max(2.5 * t, 8.0)], d)
     dd = d if dd is None else dd
     return (cand + np.array([box[0], box[1]], float), dd), box
-
-
-def _pixel_graph(ys, xs, shape):
-    """The 8-connected graph of a set of pixels, edges weighted by their length."""
-    m = xs.size
-    index = -np.ones(shape, np.int64)
-    index[ys, xs] = np.arange(m)
-    rows, cols, wts = [], [], []
-    H, W = shape
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        y2, x2 = ys + dy, xs + dx
-        inb = (y2 < H) & (x2 >= 0) & (x2 < W)
-        j = np.full(m, -1)
-        j[inb] = index[y2[inb], x2[inb]]
-        good = j >= 0
-        rows.append(np.flatnonzero(good))
-        cols.append(j[good])
-        wts.append(np.full(good.sum(), math.hypot(dy, dx)))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
-    return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                      shape=(m, m)).tocsr()
-
-
-def _piece_beyond_edge(lab, stats, k: int, height, cut: float, margin: float, min_size: float):
-    """When the sheet from its foot runs out of the frame, the end may come back into it as
-    a piece of its own (the sheet's middle is out of the picture): the largest other piece
-    clear of the layer that enters from the frame's edge, and its point farthest along it
-    from that edge. None if there is none, or if its far end is at an edge too."""
-    H, W = lab.shape
-    border = np.zeros(lab.shape, bool)
-    border[:2, :], border[-2:, :], border[:, :2], border[:, -2:] = True, True, True, True
-    on_edge = np.unique(lab[border & (lab > 0)])
-    best, size = None, min_size
-    for q in on_edge:
-        if q == k or stats[q, cv2.CC_STAT_AREA] < size:
-            continue
-        best, size = int(q), stats[q, cv2.CC_STAT_AREA]
-    if best is None:
-        return None
-    ys, xs = np.nonzero(lab == best)
-    if height[ys, xs].min() <= cut:
-        return None                       # it reaches the layer: not a free end
-    graph = _pixel_graph(ys, xs, lab.shape)
-    src = np.flatnonzero(border[ys, xs])
-    dist = dijkstra(graph, indices=src, min_only=True)
-    dist[~np.isfinite(dist)] = -1
-    tip = int(np.argmax(dist))
-    if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
-        return None
-    return ys, xs, dist, tip
-
-
-def _full_candidate(image, table: Table, liftoff_col: float, side: int):
-    """The tip candidate from the whole frame: the free part's farthest point from its foot.
-
-    Returns ``(kind, xy, direction)`` with kind "air", "layer", "table", "out" (the sheet
-    runs out of the frame, and no piece of it comes back in) or "none".
-    """
-    t, sg, _, _, _ = geometry(table)
-    gray = to_gray_float(image)
-    f = 2 if t >= 4.0 else 1
-    if f > 1:
-        h, w = gray.shape
-        gray = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
-        # pixel centre (i, j) of the half-size image is (f j + (f-1)/2, f i + (f-1)/2)
-        o = (f - 1) / 2.0
-        tb = dataclasses.replace(table, row0=(table.row0 + table.slope * o - o) / f,
-                                 thickness_px=table.thickness_px / f,
-                                 blur_px=max(table.blur_px / f, 0.5))
-    else:
-        o, tb = 0.0, table
-    sig, noise = sheet_signal(gray, tb)
-    height = height_grid(tb, sig.shape)
-    cut = tb.thickness_px + 2.5 * tb.blur_px + 1.0
-    above = height > cut
-    strong = above & (sig > 6 * noise)
-    if strong.sum() < 10:
-        return "none", None, None
-    peak = float(np.quantile(sig[strong], 0.9))
-    hi = (sig > max(0.5 * peak, 6 * noise)) & above
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(hi.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return "none", None, None
-    lowest = np.full(n, np.inf)
-    np.minimum.at(lowest, lab[hi], height[hi])
-    size = stats[:, cv2.CC_STAT_AREA].astype(float)
-    size[0] = 0
-    touches = lowest <= cut + 3 * tb.blur_px + 3
-    score = np.where(touches, size, 0.0)
-    k = int(np.argmax(score))
-    if score[k] < max(10.0, 3 * tb.thickness_px):
-        return "none", None, None
-    ys, xs = np.nonzero(lab == k)
-    graph = _pixel_graph(ys, xs, sig.shape)
-    hk = height[ys, xs]
-    low = np.flatnonzero(hk <= hk.min() + 2.0)
-    lift_small = (liftoff_col - o) / f
-    foot = low[np.argmin(np.abs(xs[low] - lift_small))]
-    dist = dijkstra(graph, indices=int(foot))
-    dist[~np.isfinite(dist)] = -1
-    tip = int(np.argmax(dist))
-    H, W = sig.shape
-    margin = geometry(tb)[4]
-    if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
-        # the sheet from the foot runs out of the frame: its end is out of the picture,
-        # unless it comes back in as a piece of its own
-        other = _piece_beyond_edge(lab, stats, k, height, cut, margin,
-                                   max(10.0, 3 * tb.thickness_px))
-        if other is None:
-            return "out", f * np.array([xs[tip], ys[tip]], float) + o, None
-        ys, xs, dist, tip = other
-        hk = height[ys, xs]
-    full = lambda q: f * np.asarray(q, float) + o          # noqa: E731
-    cand = full([xs[tip], ys[tip]])
-    last = dist > dist[tip] - max(3.0 * tb.thickness_px + 6.0, 8.0)
-    pts = np.stack([xs[last], ys[last]], 1).astype(float)
-    d = pca_direction(pts, np.array([xs[tip], ys[tip]], float) - pts.mean(axis=0))
-    if d is None:
-        d = np.array([float(side), 0.0])
-    if hk[tip] <= cut + 2.0:
-        # the end comes down to the layer or the table: on the layer side of the lift-off it
-        # rests on the lower layer (before release); beyond it, it has landed on the table
-        if (cand[0] - liftoff_col) * side < 0:
-            return "layer", cand, d
-        return "table", cand, d
-    return "air", cand, d
 
 
 def _flat_candidate(image, table: Table, side: int, start_col: float | None):
@@ -300,7 +172,10 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
             # fit is pulled towards the layer (by up to 0.5 px, measured on a bouncing clip),
             # but the flat model would put the end on the layer, off by the whole lift
             clear = 0.5 * table.thickness_px + 2.0 * table.blur_px + 1.0
-            lifted = res.ok and res.search != "flat" and res.height_px >= 1.0 and near(res)
+            # (with the sheet's own signal level: a noise "step" in the empty air above a
+            # sheet at rest would otherwise pass for a bounce)
+            lifted = res.ok and res.search != "flat" and res.height_px >= 1.0 and near(res) \
+                and _level_ok(res, level, table)
             if lifted and res.height_px >= clear:
                 return res
             fit, box = refine_flat(image, table, float(table.along(g)), fside, search="flat")
@@ -341,13 +216,21 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has a signal level "
                 f"{res.level:.3g}, not the sheet's {level:.3g}"))
         return res
-    kind, cand, d = _full_candidate(image, table, liftoff_col, side)
+    kind, cand, d, smear, alt = full_candidate(image, table, liftoff_col, side)
+    base_spread, spread = spread, max(spread, smear)
     if kind == "out":
         return TipResult("tip_out_of_frame", f"the sheet runs out of the frame at "
                          f"({cand[0]:.0f}, {cand[1]:.0f}); its end is not in the picture",
                          search="full")
     if kind == "air":
-        return refine_window(image, table, cand, d, spread=spread, search="full")
+        res = refine_window(image, table, cand, d, spread=spread, search="full")
+        if alt is not None:
+            res = weak_or_strong(image, table, res, alt, base_spread)
+        if res.ok and res.search == "full":
+            beyond = sheet_beyond(image, table, res, spread)
+            if beyond > BEYOND_FRACTION:
+                return untrusted(res, beyond)
+        return res
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "
                          f"({cand[0]:.0f}, {cand[1]:.0f}) and cannot be told from it",
