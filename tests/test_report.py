@@ -18,6 +18,7 @@ from foldvision.report.gather import FINGERPRINT, SceneRef
 from foldvision.theory import solve_fold
 
 MU = 0.30
+SIM_C = 3.39
 
 
 def _scene(folder: Path, kind: str, sheet: dict, meta: dict | None = None, extra="") -> Path:
@@ -41,32 +42,46 @@ def _analysis(out: Path, ref_folder: Path, summary: dict, table: pd.DataFrame | 
     write_json_atomic(out / FINGERPRINT, fingerprint(ref_folder))
 
 
-def _sweep(root, report, name, l_mm, h_m, err=0.002):
+def _sweep(root, report, name, l_mm, h_m, err=0.002, centerlines=False):
+    """A sweep's analysis, frames drawn from the theory. ``centerlines``: also write them
+    (with 0.01 mm of noise) and an optical line width of 0.5 mm in thickness_mm, far above
+    the stated thickness, so the report's shape check of l_eg has something to fit."""
     e = h_m * 1e3 / l_mm
     gap = float(threshold_gap(MU, e))
     folder = _scene(root / name, "fold", {"l_eg_mm": l_mm, "thickness_m": h_m},
                     {"sweep_mu": MU, "last_stable_delta_over_l": gap})
-    rows = []
+    rows, lines = [], []
+    rng = np.random.default_rng(7)
     for i, d in enumerate((2.0, gap)):
         f = solve_fold(delta=d, end_height=e)
         rows.append({"frame": i, "file": f"f{i}.png", "status": "ok", "message": "ok",
                      "delta_mm": d * l_mm, "delta_err_mm": err * l_mm, "H_mm": f.H * l_mm,
-                     "H_err_mm": 0.01 * l_mm, "b_mm": f.b * l_mm, "b_err_mm": 0.01 * l_mm})
+                     "H_err_mm": 0.01 * l_mm, "b_mm": f.b * l_mm, "b_err_mm": 0.01 * l_mm,
+                     "thickness_mm": 0.5})
+        shape = f.sample(300)
+        lines.append(pd.DataFrame({"frame": i, "s_mm": shape["s"] * l_mm,
+                                   "x_mm": shape["x"] * l_mm + rng.normal(0, 0.01, 300),
+                                   "y_mm": shape["y"] * l_mm + rng.normal(0, 0.01, 300)}))
     summary = {"scene": {"kind": "fold", "sheet": {"l_eg_mm": l_mm, "thickness_m": h_m,
                                                    "l_eg_source": "given"},
                          "meta": {"sweep_mu": MU, "last_stable_delta_over_l": gap}},
                "frames": {"total": 2, "ok": 2},
-               "results": {"last_stable": {"status": "ok", "delta_mm": gap * l_mm,
+               "results": {"calibration": {"mm_per_px": 0.1},
+                           "last_stable": {"status": "ok", "delta_mm": gap * l_mm,
                                            "delta_err_mm": err * l_mm, "n_frames_in_sweep": 2,
                                            "followed_by": None, "ended_by": None}}}
-    _analysis(report / "scenes" / name, folder, summary, pd.DataFrame(rows))
+    out = report / "scenes" / name
+    _analysis(out, folder, summary, pd.DataFrame(rows))
+    if centerlines:
+        pd.concat(lines).to_csv(out / "centerlines.csv", index=False)
 
 
-def _clip(root, report, name, l_mm, C=2.92, rel=5e-4):
+def _clip(root, report, name, l_mm, C=2.92, rel=5e-4, motion="prescribed"):
     v = C * math.sqrt(G * l_mm * 1e-3)
-    folder = _scene(root / name, "unfold", {"l_eg_mm": l_mm}, {"C": C, "peak_speed_m_s": v})
+    meta = {"C": C, "peak_speed_m_s": v, "motion": motion}
+    folder = _scene(root / name, "unfold", {"l_eg_mm": l_mm}, meta)
     summary = {"scene": {"kind": "unfold", "sheet": {"l_eg_mm": l_mm, "l_eg_source": "given"},
-                         "meta": {"C": C, "peak_speed_m_s": v}},
+                         "meta": meta},
                "frames": {"total": 3, "ok": 3},
                "results": {"peak_speed": {"status": "ok", "success": True, "v_star_m_s": v,
                                           "v_star_err_m_s": rel * v}}}
@@ -78,10 +93,13 @@ def built(tmp_path_factory):
     """One report over two sweeps, three clips, a stack scene and a broken scene.toml."""
     tmp = tmp_path_factory.mktemp("report")
     root, report = tmp / "scenes_in", tmp / "report"
-    _sweep(root, report, "sweep_a", 30.0, 40e-6)
+    _sweep(root, report, "sweep_a", 30.0, 40e-6, centerlines=True)
     _sweep(root, report, "sweep_b", 60.0, 120e-6)
     for name, l in (("clip_a", 8.0), ("clip_b", 22.0), ("clip_c", 34.0)):
         _clip(root, report, name, l)
+    # a second family: clips of a simulated motion, with a C of their own (never pooled)
+    for name, l in (("sim_a", 8.0), ("sim_b", 22.0)):
+        _clip(root, report, name, l, C=SIM_C, motion="simulated")
     _scene(root / "stack_x", "stack", {"l_eg_mm": 27.0, "length_m": 0.6}, {"fold_count": 2},
            extra='[stack]\nview = "side"')
     (root / "broken").mkdir()
@@ -105,9 +123,14 @@ def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
     assert fits["mu"]["status"] == "ok"
     assert fits["mu"]["ci"][0] < MU < fits["mu"]["ci"][1]
     assert fits["mu"]["estimate"] == pytest.approx(MU, abs=1e-3)
-    assert fits["C"]["ci"][0] < 2.92 < fits["C"]["ci"][1]
-    assert fits["C"]["estimate"] == pytest.approx(2.92, rel=1e-3)
-    assert fits["exponent"]["ci"][0] < 0.5 < fits["exponent"]["ci"][1]
+    # each family of clips gets its own C; a pooled fit would sit between the two
+    for key, C in (("C[prescribed]", 2.92), ("C[simulated]", SIM_C)):
+        assert fits[key]["ci"][0] < C < fits[key]["ci"][1]
+        assert fits[key]["estimate"] == pytest.approx(C, rel=1e-3)
+    assert fits["C[prescribed]"]["n"] == 3 and fits["C[simulated]"]["n"] == 2
+    assert "C" not in fits
+    for key in ("exponent[prescribed]", "exponent[simulated]"):
+        assert fits[key]["ci"][0] < 0.5 < fits[key]["ci"][1]
     failed = {s.name: s.reason for s in r.failed}
     # stack scenes are analyzed now: stack_x (an unreadable frame) runs, and counts nothing
     assert set(failed) == {"broken"}
@@ -122,7 +145,7 @@ def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
     assert np.isnan(stacks.loc[stacks.scene == "stack_x", "n_folds"].item())
     assert stacks.loc[stacks.scene == "stack_y", "n_folds"].item() == 3
     scenes_csv = pd.read_csv(report / "scenes.csv")
-    assert len(scenes_csv) == 8 and (scenes_csv.status == "failed").sum() == 1
+    assert len(scenes_csv) == 10 and (scenes_csv.status == "failed").sum() == 1
     comp = pd.read_csv(report / "comparisons.csv")
     mu_row = comp[(comp.quantity == "mu") & (comp.reference_is == "truth [meta]")]
     assert bool(mu_row.within.item()) and abs(mu_row.z.item()) < 1.96
@@ -208,11 +231,41 @@ def test_bench_tables_are_checked(tmp_path):
     good = tmp_path / "b.csv"
     pd.DataFrame({"method": ["spectral"], "label": ["n=32"], "time_s": [0.01],
                   "max_rel_err": [1e-9]}).to_csv(good, index=False)
-    assert read_bench([good]).source.tolist() == ["b.csv"]
+    got = read_bench([good])
+    assert got.source.tolist() == ["b.csv"] and got.error.tolist() == [1e-9]
     bad = tmp_path / "bad.csv"
     pd.DataFrame({"method": ["x"]}).to_csv(bad, index=False)
     with pytest.raises(ValueError, match="bad.csv.*time_s"):
         read_bench([bad])
+    (tmp_path / "empty_dir").mkdir()
+    with pytest.raises(ValueError, match="empty_dir: no benchmark table"):
+        read_bench([tmp_path / "empty_dir"])
+
+
+def test_the_benches_own_tables_are_read(tmp_path):
+    """bench vision / dynamics / track write tables of their own; a folder holds them."""
+    d = tmp_path / "bench"
+    d.mkdir()
+    pd.DataFrame({"options": ["default", "roi 8"], "kernel_cpu_ms_med": [45.0, 44.0],
+                  "b_p90_pct": [2.0, 2.1], "delta_p90_pct": [1.2, 1.3]}).to_csv(
+        d / "bench_vision.csv", index=False)
+    pd.DataFrame({"solver": ["foldvision", "foldvision", "foldvision"], "n_free": [16, 32, 64],
+                  "dt": [1e-2, 8e-3, 2e-3], "status": [0, 0, 1], "C": [3.3, 3.33, math.nan],
+                  "error": [0.05, 0.02, math.nan], "cpu_s": [0.5, 1.5, 9.0]}).to_csv(
+        d / "dynamics_bench.csv", index=False)
+    pd.DataFrame({"clip_set": ["shipped"], "clip": ["unfold_l08mm"], "peak_err_pct": [-0.11],
+                  "track_ms_per_frame": [40.0]}).to_csv(d / "bench_track_accuracy.csv",
+                                                        index=False)
+    got = read_bench([d])
+    assert set(got.panel) == {"fold kernel (bench vision)", "unfolding simulation (bench dynamics)",
+                              "tip tracker (bench track)"}
+    vision = got[got.panel.str.startswith("fold kernel")]
+    # b and delta of each option set, at its CPU time per frame
+    assert sorted(vision.error) == [1.2, 1.3, 2.0, 2.1] and set(vision.time_s) == {0.045, 0.044}
+    dyn = got[got.panel.str.startswith("unfolding")]
+    assert dyn.label.tolist() == ["n=16, dt=0.01", "n=32, dt=0.008"]   # a failed run has no C
+    track = got[got.panel.str.startswith("tip tracker")]
+    assert track.error.item() == pytest.approx(0.11) and track.time_is.item() == "wall time"
 
 
 def test_a_scene_whose_analysis_crashes_is_failed_not_fatal(tmp_path, monkeypatch):
@@ -258,5 +311,40 @@ def test_simulated_prefactor_is_shown_when_the_dynamics_module_has_it(built, mon
     monkeypatch.setitem(sys.modules, "foldvision.dynamics", fake)
     data = collect(built[2].data.scenes)
     assert data.dynamics == {"C": 2.7, "C_err": 0.05}
-    row = comparisons(data).query("reference_is == 'simulated dynamics'")
-    assert row.reference.item() == 2.7 and not bool(row.within.item())
+    rows = comparisons(data).query("reference_is == 'simulated dynamics (predicted_prefactor)'")
+    assert set(rows.reference) == {2.7} and len(rows) == 2       # beside each family's C
+    assert not rows.within.any()
+    html = build_report([built[0]], built[1], bench=False).html.read_text()
+    assert "Simulated dynamics (predicted_prefactor) C = 2.7000" in html
+
+
+def test_shape_check_of_a_given_l_eg_uses_the_stated_thickness(built):
+    """sweep_a's centrelines are theory folds of l_eg = 30 mm with the stated 40 um end
+    height; its thickness_mm column (0.5 mm, an optical width) must not raise the end."""
+    root, report, r = built
+    m = r.data.measured_l_eg["sweep_a"]
+    assert m.source == "fold shape" and m.success
+    assert m.ci_mm[0] <= 30.0 <= m.ci_mm[1] and m.l_eg_mm == pytest.approx(30.0, rel=2e-3)
+    assert r.data.l_eg["sweep_a"].l_eg_mm == 30.0          # still scaled by the given value
+    assert "sweep_b" not in r.data.measured_l_eg           # no centrelines: no check
+    comp = pd.read_csv(report / "comparisons.csv")
+    row = comp[(comp.scene == "sweep_a") & (comp.quantity == "l_eg [mm] from shapes")]
+    assert bool(row.within.item())
+    # the check is kept beside the analysis, keyed by its tables: a re-run reuses it
+    from foldvision.report.shape_check import CACHE, shape_check
+
+    cached = json.loads((report / "scenes" / "sweep_a" / CACHE).read_text())
+    assert cached["l_eg_fit"]["l_eg_mm"] == m.l_eg_mm
+    s = next(s for s in r.data.scenes if s.name == "sweep_a")
+    assert shape_check(s) == m
+
+
+def test_z_of_solver_noise_is_written_as_zero(built):
+    """Frames drawn from the theory agree with it to the solver's tolerance; their z is that
+    noise (~1e-10) and is written rounded, so that a re-run writes the same bytes."""
+    comp = pd.read_csv(built[1] / "comparisons.csv")
+    hb = comp[comp.quantity.str.startswith(("H / l_eg", "b / l_eg"))]
+    assert len(hb) == 4 and (hb.z == 0.0).all()
+    from foldvision.report.compare import _z
+
+    assert _z(1.0 + 3e-12, 1.0, 1e-2) == 0.0 and _z(1.0, 1.02, 1e-2) == -2.0

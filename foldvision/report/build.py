@@ -98,7 +98,7 @@ def _write_figures(data: ReportData, fig_dir: Path, bench_df) -> dict[str, bytes
         pd.DataFrame([F.theory_points()]))
     axes, theory = F.fold_counts(data.stacks)
     put("fig3cd_fold_counts", axes, data.stacks, theory)
-    ax, theory = F.peak_speed(data.clips, data.fits["C"], data.dynamics)
+    ax, theory = F.peak_speed(data.clips, data.speed_groups(), data.dynamics)
     put("fig4b_peak_speed", ax, data.clips, theory)
     if bench_df is not None and len(bench_df):
         put("bench_error_vs_time", F.bench(bench_df), bench_df)
@@ -106,15 +106,25 @@ def _write_figures(data: ReportData, fig_dir: Path, bench_df) -> dict[str, bytes
 
 
 def _bench(bench):
-    from .bench import inline_theory_bench, read_bench
+    """(table, note): the given bench tables, with the inline theory run unless one is given."""
+    from .bench import THEORY_PANEL, inline_theory_bench, read_bench
 
     if bench is False:
         return None, "benchmarks skipped (--no-bench)"
-    if bench:
-        return read_bench(bench), f"read from {', '.join(str(b) for b in bench)}"
-    return inline_theory_bench(), ("inline: the spectral part of `foldvision bench theory`, "
-                                   "CPU time (pass bench CSVs with --bench for solve_bvp and "
-                                   "the image stages)")
+    given = read_bench(bench) if bench else None
+    notes = []
+    if given is not None:
+        notes.append("read from " + ", ".join(str(b) for b in bench))
+    if given is None or not (given.panel == THEORY_PANEL).any():
+        inline = inline_theory_bench()
+        given = inline if given is None else pd.concat([inline, given], ignore_index=True)
+        notes.append("fold thresholds: inline, the spectral part of `foldvision bench theory`, "
+                     "CPU time")
+    if bench is None:
+        notes.append("pass bench CSVs or their folder with --bench (`foldvision bench vision "
+                     "--out D`, then --bench D) for the fold kernel, the tracker and the "
+                     "unfolding simulation")
+    return given, "; ".join(notes)
 
 
 def build_report(paths, out, *, force: bool = False, jobs: int = 1, overlays: int = 4,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import pandas as pd
 
@@ -16,8 +16,12 @@ from ..fit import (FitResult, SpeedObservation, SweepEnd, fit_mu, fit_speed_expo
                    fit_speed_prefactor, l_eg_from_summary)
 from ..fit.l_eg import LEgEstimate, measured_l_eg
 from .gather import AnalyzedScene
+from .shape_check import needs_check, shape_check
 
 log = logging.getLogger(__name__)
+
+#: the motion of a clip whose scene.toml names none ([meta] motion): real footage
+FILMED = "filmed"
 
 #: how a sweep whose last frame is stable and followed by nothing ended (see fit.mu)
 SWEEP_END_CHOICES = {"slip": "slipped", "stable": "not_slipped"}
@@ -35,6 +39,13 @@ class ReportData:
     fits: dict[str, FitResult]
     dynamics: dict | None
     notes: list[str] = field(default_factory=list)
+
+    def speed_groups(self) -> list[tuple[str | None, FitResult, FitResult]]:
+        """(motion, C fit, exponent fit) for each motion; one (None, C, exponent) if no clips."""
+        if "C" in self.fits:
+            return [(None, self.fits["C"], self.fits["exponent"])]
+        return [(m, self.fits[f"C[{m}]"], self.fits[f"exponent[{m}]"])
+                for m in motions(self.clips)]
 
 
 def _num(v) -> float:
@@ -85,7 +96,10 @@ def fold_rows(s: AnalyzedScene, l_mm: float) -> pd.DataFrame:
         row["H_theory_over_l"] = th.H if ok else math.nan
         row["b_theory_over_l"] = th.b if ok else math.nan
         for q in ("H", "b"):
-            row[f"{q}_z"] = (row[f"{q}_over_l"] - row[f"{q}_theory_over_l"]) / row[f"{q}_err_over_l"]
+            # rounded as compare rounds z: at full precision a z of solver noise (a frame
+            # drawn from the theory) would not be written the same twice
+            z = (row[f"{q}_over_l"] - row[f"{q}_theory_over_l"]) / row[f"{q}_err_over_l"]
+            row[f"{q}_z"] = round(z, 4) + 0.0 if math.isfinite(z) else math.nan
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -129,7 +143,8 @@ def clip_row(s: AnalyzedScene, l: LEgEstimate) -> dict | None:
     bias = abs(_num(ps.get("v_star_bias_estimate_m_s")))
     sv = math.hypot(stat, bias if math.isfinite(bias) else 0.0)
     meta = _meta(s)
-    return {"scene": s.name, "l_eg_mm": l.l_eg_mm, "l_eg_err_mm": l.err_mm or 0.0,
+    return {"scene": s.name, "motion": str(meta.get("motion") or FILMED),
+            "l_eg_mm": l.l_eg_mm, "l_eg_err_mm": l.err_mm or 0.0,
             "v_m_s": v, "v_err_m_s": sv, "v_stat_err_m_s": stat,
             "v_bias_estimate_m_s": bias, "C": v / math.sqrt(9.81 * l.l_eg_mm * 1e-3),
             "truth_v_m_s": _num(meta.get("peak_speed_m_s")), "truth_C": _num(meta.get("C"))}
@@ -174,6 +189,39 @@ def _dynamics() -> dict | None:
     return got
 
 
+def motions(clips: pd.DataFrame) -> list[str]:
+    """The clips' motions, prescribed first, then simulated, then any other, then filmed."""
+    order = {"prescribed": 0, "simulated": 1, FILMED: 3}
+    got = set(clips.motion) if len(clips) else set()
+    return sorted(got, key=lambda m: (order.get(m, 2), m))
+
+
+def speed_fits(clips: pd.DataFrame) -> dict[str, FitResult]:
+    """C and the exponent for each motion apart (``"C[prescribed]"``, ...): clips made by
+    different motions (a prescribed one, a simulation, real footage) have different C and
+    are never pooled. No clips at all still gives ``"C"`` and ``"exponent"`` as no_data."""
+    if not len(clips):
+        return {"C": fit_speed_prefactor([]), "exponent": fit_speed_exponent([])}
+    fits = {}
+    for motion in motions(clips):
+        group = clips[clips.motion == motion]
+
+        def obs(err_column):
+            return [SpeedObservation(r.v_m_s, getattr(r, err_column), r.l_eg_mm * 1e-3,
+                                     r.l_eg_err_mm * 1e-3, label=r.scene)
+                    for r in group.itertuples()]
+        tag = f"{motion} clips"
+        c = fit_speed_prefactor(obs("v_err_m_s"))
+        stat_only = fit_speed_prefactor(obs("v_stat_err_m_s"))
+        c.details["statistical_errors_only"] = stat_only.as_dict()
+        c.details["motion"] = motion
+        p = fit_speed_exponent(obs("v_err_m_s"))
+        fits[f"C[{motion}]"] = replace(c, name=f"C ({tag})")
+        fits[f"exponent[{motion}]"] = replace(p, name=f"exponent ({tag})",
+                                              details={**p.details, "motion": motion})
+    return fits
+
+
 def collect(scenes: list[AnalyzedScene], *, sweep_end: str = "slip") -> ReportData:
     """Tables and fits for the report; failed scenes stay in ``scenes`` (and stacks)."""
     if sweep_end not in SWEEP_END_CHOICES:
@@ -188,6 +236,8 @@ def collect(scenes: list[AnalyzedScene], *, sweep_end: str = "slip") -> ReportDa
         l = l_eg_from_summary(s.summary, s.name)
         l_eg[s.name] = l
         m = measured_l_eg(s.summary, s.name)
+        if needs_check(s, l.source):
+            m = shape_check(s) or m
         if m is not None:
             measured[s.name] = m
         if s.kind == "stack":
@@ -222,13 +272,7 @@ def collect(scenes: list[AnalyzedScene], *, sweep_end: str = "slip") -> ReportDa
         clips = clips[~bad].reset_index(drop=True)
     ends = [SweepEnd(r.delta_over_l, r.delta_err_over_l, r.end_height_over_l, r.ended,
                      label=r.scene) for r in sweeps.itertuples()] if len(sweeps) else []
-    obs = [SpeedObservation(r.v_m_s, r.v_err_m_s, r.l_eg_mm * 1e-3, r.l_eg_err_mm * 1e-3,
-                            label=r.scene) for r in clips.itertuples()] if len(clips) else []
-    fits = {"mu": fit_mu(ends), "C": fit_speed_prefactor(obs), "exponent": fit_speed_exponent(obs)}
-    if len(clips):
-        stat_only = fit_speed_prefactor([SpeedObservation(
-            r.v_m_s, r.v_stat_err_m_s, r.l_eg_mm * 1e-3, r.l_eg_err_mm * 1e-3, label=r.scene)
-            for r in clips.itertuples()])
-        fits["C"].details["statistical_errors_only"] = stat_only.as_dict()
+    fits = {"mu": fit_mu(ends)}
+    fits.update(speed_fits(clips))
     return ReportData(scenes, l_eg, measured, folds, sweeps, clips, stacks, fits, _dynamics(),
                       notes)

@@ -20,10 +20,22 @@ from .figures import PAPER_C, PAPER_MU, theory_points
 COLUMNS = ("quantity", "scene", "measured", "sigma", "reference", "reference_is", "z", "within")
 
 
+#: z is written to this many decimals. A z is a difference of two numbers over a sigma: where
+#: measured and reference agree to the solver's tolerance (synthetic scenes drawn from the
+#: theory), it is that tolerance's noise, ~1e-10, and at full precision its digits change with
+#: any last-bit change of a solve -- the re-run would then not write the same bytes.
+Z_DECIMALS = 4
+
+
+def _z(measured, reference, sigma) -> float:
+    if all(isinstance(v, (int, float)) and math.isfinite(v) for v in (measured, sigma, reference)) \
+            and sigma > 0:
+        return round((measured - reference) / sigma, Z_DECIMALS) + 0.0   # + 0.0: no "-0"
+    return math.nan
+
+
 def _row(quantity, scene, measured, sigma, reference, what, within=None):
-    z = (measured - reference) / sigma if all(
-        isinstance(v, (int, float)) and math.isfinite(v) for v in (measured, sigma, reference)) \
-        and sigma > 0 else math.nan
+    z = _z(measured, reference, sigma)
     if within is None and math.isfinite(z):
         within = bool(abs(z) <= 1.96)
     return {"quantity": quantity, "scene": scene, "measured": measured, "sigma": sigma,
@@ -62,13 +74,16 @@ def comparisons(data: ReportData) -> pd.DataFrame:
     truth_mu = _shared(sw.truth_mu) if len(sw) else None
     rows += _fit_rows(data.fits["mu"], "mu", [(PAPER_MU, "paper (experiments)"),
                                               (truth_mu, "truth [meta]")])
-    truth_C = _shared(cl.truth_C) if len(cl) else None
     dyn = data.dynamics or {}
-    rows += _fit_rows(data.fits["C"], "C = v* / sqrt(g l_eg)",
-                      [(tp["C_scaling"], "theory (energy scaling)"),
-                       (PAPER_C, "paper (experiments)"), (truth_C, "truth [meta]"),
-                       (dyn.get("C"), "simulated dynamics")])
-    rows += _fit_rows(data.fits["exponent"], "exponent of v* in l_eg", [(0.5, "theory (scaling)")])
+    for motion, c_fit, p_fit in data.speed_groups():
+        group = cl[cl.motion == motion] if len(cl) else cl
+        truth_C = _shared(group.truth_C) if len(group) else None
+        what = f" ({motion} clips)" if motion else ""
+        rows += _fit_rows(c_fit, f"C = v* / sqrt(g l_eg){what}",
+                          [(tp["C_scaling"], "theory (energy scaling)"),
+                           (PAPER_C, "paper (experiments)"), (truth_C, "truth [meta]"),
+                           (dyn.get("C"), "simulated dynamics (predicted_prefactor)")])
+        rows += _fit_rows(p_fit, f"exponent of v* in l_eg{what}", [(0.5, "theory (scaling)")])
     for r in sw.itertuples() if len(sw) else []:
         if r.ended == "slipped":
             # this sweep alone: mu where T(mu) = its gap, sigma through the slope dT/dmu
@@ -115,7 +130,8 @@ def comparisons(data: ReportData) -> pd.DataFrame:
                                  "sigma": float(np.median(d[f"{q}_err_over_l"])),
                                  "reference": float(np.median(d[f"{q}_theory_over_l"])),
                                  "reference_is": "theory (fold at that gap, the sheet's end height)",
-                                 "z": float(np.median(z)), "within": bool(abs(np.median(z)) <= 1.96)})
+                                 "z": round(float(np.median(z)), Z_DECIMALS) + 0.0,
+                                 "within": bool(abs(np.median(z)) <= 1.96)})
     from ..theory import disc_fold_bounds, strip_fold_bounds
 
     for r in data.stacks.itertuples() if len(data.stacks) else []:

@@ -146,7 +146,10 @@ def fold_counts(stacks: pd.DataFrame, axes=None):
         got = d[np.isfinite(d.n_folds)] if len(d) else d
         miss = d[~np.isfinite(d.n_folds)] if len(d) else d
         if len(got):
-            ax.plot(got[col], got.n_folds, "ko", label="measured")
+            ax.plot(got[col], got.n_folds, "ko", label="measured", zorder=5)
+            for _, r in got.iterrows():
+                ax.annotate(str(r.scene), (r[col], r.n_folds), textcoords="offset points",
+                            xytext=(6, -10), fontsize=7)
         for _, r in miss.iterrows():
             ax.axvline(r[col], color="grey", lw=0.8, ls=":")
             ax.annotate(f"{r.scene}: no count", (r[col], 0.02), rotation=90, fontsize=6,
@@ -161,59 +164,126 @@ def fold_counts(stacks: pd.DataFrame, axes=None):
     return axes, theory
 
 
-def peak_speed(clips: pd.DataFrame, C_fit=None, dynamics: dict | None = None, ax=None):
-    """Paper fig. 4b: peak unfolding speed against l_eg, theory and fit."""
-    ax = _axes(ax)
+#: marker and colour of each clip family on fig. 4b (others cycle through MARKERS)
+FAMILY_STYLE = {"prescribed": ("o", "tab:red"), "simulated": ("s", "tab:blue"),
+                "filmed": ("D", "k")}
+MARKERS = (("^", "tab:green"), ("v", "tab:brown"), ("P", "tab:olive"))
+
+
+def peak_speed(clips: pd.DataFrame, groups=(), dynamics: dict | None = None, axes=None):
+    """Paper fig. 4b: peak unfolding speed against l_eg, theory and a fit per clip family;
+    beside it each clip's C = v* / sqrt(g l_eg), where families and references separate.
+
+    ``groups``: (motion, C fit, exponent fit) per family (:meth:`ReportData.speed_groups`);
+    each family gets its own markers, fit line and band, never a pooled one.
+    """
+    axes = _axes(axes, 2)
+    ax, axc = axes
     tp = theory_points()
-    hi = max(60.0, float(clips.l_eg_mm.max()) * 1.3) if len(clips) else 60.0
-    l = np.linspace(0.5, hi, 300)
+    hi = max(40.0, float(clips.l_eg_mm.max()) * 1.25) if len(clips) else 60.0
+    l = np.linspace(0.0, hi, 300)
     root = np.sqrt(G * l * 1e-3)
-    ax.plot(l, tp["C_scaling"] * root, "k--", lw=1,
-            label=f"scaling, C = {tp['C_scaling']:.3f}")
-    ax.plot(l, PAPER_C * root, color="tab:purple", ls=":", lw=1,
-            label=f"paper's experiments, C = {PAPER_C}")
-    curves = {"l_eg_mm": l, "v_scaling_m_s": tp["C_scaling"] * root, "v_paper_m_s": PAPER_C * root}
-    if C_fit is not None and C_fit.success:
-        ax.plot(l, C_fit.estimate * root, color="tab:red", lw=1.2,
-                label=f"fit, C = {C_fit.estimate:.4f}")
-        ax.fill_between(l, C_fit.ci[0] * root, C_fit.ci[1] * root, color="tab:red", alpha=0.2)
-        curves["v_fit_m_s"] = C_fit.estimate * root
+    refs = [(tp["C_scaling"], 0.0, "k", "--", f"energy scaling, C = {tp['C_scaling']:.3f}"),
+            (PAPER_C, 0.0, "tab:purple", ":", f"paper's experiments, C = {PAPER_C}")]
     if dynamics and dynamics.get("C"):
-        ax.plot(l, dynamics["C"] * root, color="tab:cyan", lw=1,
-                label=f"simulated dynamics, C = {dynamics['C']:.3f}")
-        curves["v_dynamics_m_s"] = dynamics["C"] * root
-    if len(clips):
-        ax.errorbar(clips.l_eg_mm, clips.v_m_s, xerr=clips.l_eg_err_mm, yerr=clips.v_err_m_s,
-                    fmt="o", color="k", capsize=3, label="measured v*")
+        c, e = float(dynamics["C"]), float(dynamics.get("C_err") or 0.0)
+        refs.append((c, e, "tab:cyan", "-.", f"simulated dynamics, C = {c:.3f} ± {e:.3f}"))
+    curves = {"l_eg_mm": l}
+    # references on top of the fits (zorder), dashed and thicker: a fit that agrees with
+    # one must not hide it
+    for c, e, colour, ls, label in refs:
+        ax.plot(l, c * root, color=colour, ls=ls, lw=1.6, zorder=4, label=label)
+        axc.axhline(c, color=colour, ls=ls, lw=1.6, zorder=4)
+        # named on the line itself: a legend here would sit on one of the lines
+        axc.annotate(label, (0.01, c), xycoords=("axes fraction", "data"), xytext=(0, 3),
+                     textcoords="offset points", fontsize=7, color=colour, va="bottom")
+        if e:
+            axc.axhspan(c - e, c + e, color=colour, alpha=0.25, lw=0)
+        curves[f"v_C_{c:.4f}_m_s"] = c * root
+    extra = iter(MARKERS * 4)
+    for motion, C_fit, _ in groups:
+        marker, colour = FAMILY_STYLE.get(motion) or next(extra)
+        d = clips[clips.motion == motion] if motion is not None and len(clips) else clips
+        tag = motion or "all"
+        if C_fit is not None and C_fit.success:
+            lab = f"fit, {tag}: C = {C_fit.estimate:.3f} [{C_fit.ci[0]:.3f}, {C_fit.ci[1]:.3f}]"
+            ax.plot(l, C_fit.estimate * root, color=colour, lw=1.0, zorder=3, label=lab)
+            ax.fill_between(l, C_fit.ci[0] * root, C_fit.ci[1] * root, color=colour,
+                            alpha=0.15, lw=0)
+            axc.axhspan(*C_fit.ci, color=colour, alpha=0.18, lw=0)
+            curves[f"v_fit_{tag}_m_s"] = C_fit.estimate * root
+        if len(d):
+            ax.errorbar(d.l_eg_mm, d.v_m_s, xerr=d.l_eg_err_mm, yerr=d.v_err_m_s, fmt=marker,
+                        color=colour, mfc="white", mew=1.3, ms=6, capsize=3, zorder=5,
+                        label=f"measured v*, {tag} clips ({len(d)})")
+            rel = np.hypot(d.v_err_m_s / d.v_m_s, 0.5 * d.l_eg_err_mm / d.l_eg_mm)
+            axc.errorbar(d.l_eg_mm, d.C, yerr=d.C * rel, fmt=marker, color=colour, mfc="white",
+                         mew=1.3, ms=6, capsize=3, zorder=5)
     ax.set_xlabel("l_eg [mm]")
     ax.set_ylabel("peak tip speed v* [m/s]")
     ax.set_xlim(0, hi)
     ax.set_ylim(0, None)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     ax.set_title("Unfolding speed against l_eg")
-    return ax, pd.DataFrame(curves)
+    axc.set_xlabel("l_eg [mm]")
+    axc.set_ylabel("C = v* / sqrt(g l_eg)")
+    axc.set_xlim(0, hi)
+    lo_c = min([r[0] for r in refs] + (list(clips.C) if len(clips) else []))
+    hi_c = max([r[0] for r in refs] + (list(clips.C) if len(clips) else []))
+    axc.set_ylim(lo_c - 0.1 * (hi_c - lo_c) - 0.05, hi_c + 0.12 * (hi_c - lo_c) + 0.05)
+    axc.set_title("Prefactor of each clip (markers, bands: as on the left)")
+    return axes, pd.DataFrame(curves)
 
 
-def bench(df: pd.DataFrame, ax=None):
-    """Error against run time; one line per method."""
-    ax = _axes(ax)
-    for method, d in df.groupby("method", sort=True):
-        d = d.sort_values("n") if "n" in d and d["n"].notna().all() else d.sort_values("time_s")
-        err = np.maximum(d.max_rel_err.to_numpy(float), 1e-16)
-        ax.loglog(d.time_s * 1e3, err, "o-", label=method)
-        for t, e, lab in zip(d.time_s * 1e3, err, d.label):
-            ax.annotate(str(lab), (t, e), textcoords="offset points", xytext=(3, 3), fontsize=7)
+def _short(label: str, width: int = 22) -> str:
+    return label if len(label) <= width else label[:width - 1] + "…"
+
+
+def bench(df: pd.DataFrame, axes=None):
+    """Error against run time: one panel per bench (its own error), one line per method.
+
+    Points of a method are joined in order of resolution where there is one (``n``), else
+    drawn unjoined (the fold kernel's option sets are alternatives, not a sequence).
+    """
     from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
-    # a narrow time range gets only minor log ticks; label 1-2-5 ticks plainly instead
-    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-    ax.xaxis.set_major_formatter(ScalarFormatter())
-    ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("run time [ms]")
-    ax.set_ylabel("max relative error")
-    ax.legend(fontsize=7)
-    ax.set_title("Error against run time")
-    return ax
+    panels = list(dict.fromkeys(df.panel))
+    axes = _axes(axes, len(panels), size=(5.2, 4.8)) if axes is None else axes
+    axes = np.atleast_1d(axes)
+    for ax, panel in zip(axes, panels):
+        d_panel = df[df.panel == panel]
+        joined = panel.startswith("fold thresholds") or panel.startswith("unfolding")
+        series = "series" in d_panel and d_panel["series"].notna().any()
+        for method, d in d_panel.groupby("method", sort=False):
+            order = "n" if "n" in d and d["n"].notna().all() else "time_s"
+            d = d.sort_values(order)
+            if series:
+                # alternatives (option sets): a marker each, filled and open for the series
+                b, o = (d[d["series"] == k] for k in d["series"].drop_duplicates()[:2])
+                line = ax.loglog(b.time_s * 1e3, np.maximum(b.error, 1e-16), "o", ms=6,
+                                 label=_short(str(method), 34))[0]
+                ax.loglog(o.time_s * 1e3, np.maximum(o.error, 1e-16), "o", ms=6,
+                          mfc="none", color=line.get_color())
+                continue
+            err = np.maximum(d.error.to_numpy(float), 1e-16)
+            ax.loglog(d.time_s * 1e3, err, "o-" if joined else "o", ms=5, label=method)
+            if joined:
+                for t, e, lab in zip(d.time_s * 1e3, err, d.label):
+                    ax.annotate(_short(str(lab)), (t, e), textcoords="offset points",
+                                xytext=(4, 3), fontsize=6.5)
+        # a narrow time range gets only minor log ticks; label 1-2-5 ticks plainly instead
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.margins(x=0.25, y=0.15)
+        kind = "CPU time"
+        if "time_is" in d_panel and d_panel["time_is"].notna().any():
+            kind = str(d_panel["time_is"].dropna().iloc[0])
+        ax.set_xlabel(f"{kind} [ms]" + (" per frame" if not joined else ""))
+        ax.set_ylabel(str(d_panel.error_is.iloc[0]))
+        ax.legend(fontsize=6.5 if series else 7, loc="best")
+        ax.set_title(panel, fontsize=10)
+    return axes
 
 
 def save(ax_or_axes, dpi: int = 110) -> bytes:

@@ -57,63 +57,101 @@ def _truths(data: ReportData, column: str) -> float | None:
 def recovered(data: ReportData) -> str:
     """The headline: each fitted value, its interval, and whether the truth lies in it."""
     lines = []
-    mu, C, p = data.fits["mu"], data.fits["C"], data.fits["exponent"]
+    mu = data.fits["mu"]
     t_mu = _truths(data, "truth_mu")
     ref_mu, what_mu = (t_mu, "the value the sample sweeps were made with") if t_mu is not None \
         else (PAPER_MU, "the paper's")
     lines.append(f"<li><b>{esc(mu.describe('.4f'))}</b>. {esc(what_mu)}: mu = {ref_mu:g}; "
                  f"within the interval: {verdict(mu.contains(ref_mu))}</li>")
-    t_C = _truths(data, "truth_C")
-    ref_C, what_C = (t_C, "the value the sample clips were made with") if t_C is not None \
-        else (PAPER_C, "the paper's experiments")
-    tp = theory_points()
-    line = (f"<li><b>{esc(C.describe('.4f'))}</b>. {esc(what_C)}: C = {ref_C:g}; within the "
-            f"interval: {verdict(C.contains(ref_C))}. Scaling theory C = {tp['C_scaling']:.3f}: "
-            f"within: {verdict(C.contains(tp['C_scaling']))}")
-    stat = C.details.get("statistical_errors_only")
-    if stat and stat.get("ci"):
-        lo, hi = stat["ci"]
-        line += (f". With the tracker's statistical errors alone (its bias estimate left out): "
-                 f"C = {stat['estimate']:.4f} [{lo:.4f}, {hi:.4f}], {ref_C:g} within: "
-                 f"{verdict(lo <= ref_C <= hi)}")
-    dyn = data.dynamics
-    if dyn and dyn.get("C"):
-        line += (f". Simulated dynamics C = {fmt(dyn.get('C'))} ± {fmt(dyn.get('C_err'))}: "
-                 f"within: {verdict(C.contains(float(dyn['C'])))}")
-    else:
-        line += ". Simulated dynamics: not available in this installation"
-    lines.append(line + "</li>")
-    lines.append(f"<li><b>{esc(p.describe('.4f'))}</b>. Scaling: 1/2; within the interval: "
-                 f"{verdict(p.contains(0.5))}</li>")
-    for name, l in sorted(data.l_eg.items()):
-        s = next(s for s in data.scenes if s.name == name)
-        truth = ((s.summary.get("scene") or {}).get("meta") or {}).get("l_eg_mm")
-        m = data.measured_l_eg.get(name)
-        if m is not None and m.success:
-            txt = f"l_eg({esc(name)}) = {m.l_eg_mm:.4g} mm"
-            if m.ci_mm:
-                txt += f" [{m.ci_mm[0]:.4g}, {m.ci_mm[1]:.4g}] (95%, {esc(m.source)})"
-            if isinstance(truth, (int, float)):
-                inside = m.ci_mm is not None and m.ci_mm[0] <= truth <= m.ci_mm[1]
-                txt += f"; truth {truth:.4g} mm, within: {verdict(inside)}"
-            elif l.source in ("given", "material"):
-                inside = m.ci_mm is not None and m.ci_mm[0] <= l.l_eg_mm <= m.ci_mm[1]
-                txt += f"; scene.toml says {l.l_eg_mm:.4g} mm, within: {verdict(inside)}"
-            else:
-                txt += "; no truth to compare (not a synthetic scene)"
-        elif l.success:
-            txt = (f"l_eg({esc(name)}) = {l.l_eg_mm:.4g} mm, given by the scene ({esc(l.source)})"
-                   ", not measured")
-            if m is not None:
-                txt += f"; shape fit: {esc(m.status)} ({esc(m.message)})"
-        else:
-            txt = f"l_eg({esc(name)}): {esc(l.message)}"
-        lines.append(f"<li>{txt}</li>")
+    for motion, C, p in data.speed_groups():
+        lines.append(_speed_line(data, motion, C, p))
+    lines += _l_eg_lines(data)
     failed = [s for s in data.scenes if not s.ok]
     if failed:
         lines.append(f"<li class=\"no\">{len(failed)} of {len(data.scenes)} scene(s) failed: "
                      + ", ".join(esc(s.name) for s in failed) + " (see Scenes)</li>")
     return "<ul>" + "\n".join(lines) + "</ul>"
+
+
+def _group_truth(data: ReportData, motion, column: str) -> float | None:
+    cl = data.clips
+    if motion is None or not len(cl) or column not in cl:
+        return None
+    v = {round(float(x), 12) for x in cl.loc[cl.motion == motion, column] if math.isfinite(x)}
+    return v.pop() if len(v) == 1 else None
+
+
+def _speed_line(data: ReportData, motion, C, p) -> str:
+    """One motion's C and exponent: against its truth, the paper, the scaling, the simulation."""
+    tp = theory_points()
+    truth = _group_truth(data, motion, "truth_C")
+    if truth is not None:
+        ref, what = truth, f"the value these clips were made with ([meta] C, motion = {motion})"
+    else:
+        ref, what = PAPER_C, "the paper's experiments"
+    line = (f"<li><b>{esc(C.describe('.4f'))}</b>. {esc(what)}: C = {ref:.4g}; within the "
+            f"interval: {verdict(C.contains(ref))}")
+    if truth is not None and abs(truth - PAPER_C) > 1e-9:
+        line += f". Paper's measured C = {PAPER_C}: within: {verdict(C.contains(PAPER_C))}"
+    line += (f". Scaling theory C = {tp['C_scaling']:.3f}: within: "
+             f"{verdict(C.contains(tp['C_scaling']))}")
+    dyn = data.dynamics
+    if dyn and dyn.get("C"):
+        line += (f". Simulated dynamics (predicted_prefactor) C = {float(dyn['C']):.4f} ± "
+                 f"{float(dyn.get('C_err') or 0):.4f}: within: "
+                 f"{verdict(C.contains(float(dyn['C'])))}")
+    stat = C.details.get("statistical_errors_only")
+    if stat and stat.get("ci"):
+        lo, hi = stat["ci"]
+        line += (f". With the tracker's statistical errors alone (its bias estimate left out): "
+                 f"C = {stat['estimate']:.4f} [{lo:.4f}, {hi:.4f}], {ref:.4g} within: "
+                 f"{verdict(lo <= ref <= hi)}")
+    line += "</li>"
+    line += (f"<li><b>{esc(p.describe('.4f'))}</b>. Scaling: 1/2; within the interval: "
+             f"{verdict(p.contains(0.5))}</li>")
+    return line
+
+
+def _l_eg_lines(data: ReportData) -> list[str]:
+    """Each measured l_eg against its truth or the scene.toml; the merely given ones in one line."""
+    lines, given = [], []
+    for name, l in sorted(data.l_eg.items()):
+        s = next(s for s in data.scenes if s.name == name)
+        truth = ((s.summary.get("scene") or {}).get("meta") or {}).get("l_eg_mm")
+        m = data.measured_l_eg.get(name)
+        if m is not None and m.success:
+            # six digits: the shape fits' intervals are 0.05% wide, and a truth just outside
+            # one must not print as if it were on its edge
+            txt = f"l_eg({esc(name)}) = {m.l_eg_mm:.6g} mm"
+            if m.ci_mm:
+                txt += f" [{m.ci_mm[0]:.6g}, {m.ci_mm[1]:.6g}] (95%, {esc(m.source)})"
+            else:
+                txt += f" ({esc(m.source)}, no interval)"
+            if isinstance(truth, (int, float)):
+                inside = m.ci_mm is not None and m.ci_mm[0] <= truth <= m.ci_mm[1]
+                txt += (f"; truth {truth:.6g} mm ({100 * (m.l_eg_mm / truth - 1):+.2f}%), "
+                        f"within: {verdict(inside)}")
+            elif l.source in ("given", "material"):
+                inside = m.ci_mm is not None and m.ci_mm[0] <= l.l_eg_mm <= m.ci_mm[1]
+                txt += (f"; scene.toml ({esc(l.source)}) says {l.l_eg_mm:.6g} mm "
+                        f"({100 * (m.l_eg_mm / l.l_eg_mm - 1):+.2f}%), within: "
+                        f"{verdict(inside)}; the scene is scaled by the scene.toml's value")
+            else:
+                txt += "; no truth to compare (not a synthetic scene)"
+        elif l.success:
+            if m is not None:
+                given.append(f"{esc(name)} ({esc(l.source)}; shape fit {esc(m.status)}: "
+                             f"{esc(m.message)})")
+            else:
+                given.append(f"{esc(name)} ({esc(l.source)}, {l.l_eg_mm:.4g} mm)")
+            continue
+        else:
+            txt = f"l_eg({esc(name)}): {esc(l.message)}"
+        lines.append(f"<li>{txt}</li>")
+    if given:
+        lines.append("<li>l_eg given by the scene.toml and not measured (nothing in these "
+                     "scenes measures it): " + ", ".join(given) + "</li>")
+    return lines
 
 
 def _fits_table(data: ReportData) -> str:
@@ -174,13 +212,17 @@ def render(data: ReportData, comp: pd.DataFrame, pngs: dict, *, bench_note: str,
             pngs, "fig3cd_fold_counts", "Theory bounds (one fold uses 4.78 to 7.17 l_eg of "
             "sheet); stack scenes without a count are marked, not dropped.")),
         ("Unfolding speed (fig. 4b)", _figure(
-            pngs, "fig4b_peak_speed", "Peak tip speed of each clip against its l_eg, with the "
-            "scaling's C, the paper's measured 2.92 and the fit (band: 95% interval).")),
+            pngs, "fig4b_peak_speed", "Peak tip speed of each clip against its l_eg, one marker "
+            "per family of clips ([meta] motion: prescribed, simulated; filmed when the "
+            "scene names none), each family fitted on its own (line and band: C and its 95% "
+            "interval); the energy scaling's C, the paper's measured 2.92 and the simulated "
+            "dynamics' C (foldvision.dynamics.predicted_prefactor).")),
         ("Chronophotographs", _pictures(data, "chrono")),
         ("QA overlays", _pictures(data, "overlays")),
         ("Error against run time", f"<p class=\"note\">{esc(bench_note)}</p>"
-         + _figure(pngs, "bench_error_vs_time", "Largest relative error of the fold "
-                   "thresholds against run time.")),
+         + _figure(pngs, "bench_error_vs_time", "Error against CPU time, one panel per "
+                   "benchmark, each with its own error (see the axis labels); the tables "
+                   "themselves are those the benches write.")),
         ("Scenes", table(scene_table(data), num=("l_eg [mm]",))),
         ("Notes and methods", _notes(data, sweep_end)),
     ]
