@@ -239,8 +239,16 @@ def _notes(data: ReportData, sweep_end: str) -> str:
         + ("<b>slipped at the next step</b> (--sweep-end slip: the last gap measures the "
            "threshold, to one gap step)." if sweep_end == "slip" else
            "<b>stopped without slipping</b> (--sweep-end stable: lower bounds only)."))
-    items.append("C and the exponent: parametric bootstrap (2000 replicates, fixed seed) over "
-                 "each clip's v* and l_eg errors; errors widened by the Birge ratio where the "
+    items.append("l_eg from fold shapes, for fold scenes whose scene.toml gives l_eg or the "
+                 "material: the whole-shape fit of foldvision.fit.shape_l_eg on the analysis' "
+                 "centrelines, with the stated thickness as the end height (kept in "
+                 "scenes/<name>/l_eg_shape_check.json). A check only: those scenes are scaled "
+                 "by the scene.toml's value. Its interval is the residual's profile, "
+                 "statistical only.")
+    items.append("C and the exponent: fitted for each family of clips apart ([meta] motion; "
+                 "'filmed' where the scene names none), never pooled: a prescribed motion, a "
+                 "simulation and real footage have C of their own. Parametric bootstrap "
+                 "(2000 replicates, fixed seed) over each clip's v* and l_eg errors; errors widened by the Birge ratio where the "
                  "clips scatter more than their errors allow. A clip's v* error is the "
                  "tracker's statistical error and the size of its own bias estimate "
                  "(v_star_bias_estimate_m_s) in quadrature. An l_eg given by the scene.toml "
