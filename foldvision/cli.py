@@ -213,9 +213,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default; filming stopped because the next step slipped, so its gap "
                         "measures the threshold) or 'stable' (it just stopped: a lower bound "
                         "on mu only)")
-    r.add_argument("--bench", nargs="+", type=Path, metavar="CSV",
-                   help="benchmark tables (e.g. bench_theory.csv) for the error-vs-time plot; "
-                        "default: a small inline theory benchmark")
+    r.add_argument("--bench", nargs="+", type=Path, metavar="CSV_OR_DIR",
+                   help="benchmark tables, or the folders the benches wrote them to (`bench "
+                        "vision/track/dynamics/theory --out DIR`), for the error-vs-time "
+                        "figure, one panel per bench; the fold thresholds are benchmarked "
+                        "inline unless a bench_theory.csv is given")
     r.add_argument("--no-bench", action="store_true", help="no error-vs-time plot")
     r.set_defaults(func=_cmd_report)
 
