@@ -144,6 +144,10 @@ def test_report_recovers_the_truth_and_keeps_failed_scenes(built):
     assert stacks.loc[stacks.scene == "stack_x", "status"].item() == "no_ok_frames"
     assert np.isnan(stacks.loc[stacks.scene == "stack_x", "n_folds"].item())
     assert stacks.loc[stacks.scene == "stack_y", "n_folds"].item() == 3
+    # fig 4b: a fit line per family, none pooled
+    curves = pd.read_csv(report / "figures" / "fig4b_peak_speed_theory.csv")
+    fits_drawn = sorted(c for c in curves if c.startswith("v_fit_"))
+    assert fits_drawn == ["v_fit_prescribed_m_s", "v_fit_simulated_m_s"]
     scenes_csv = pd.read_csv(report / "scenes.csv")
     assert len(scenes_csv) == 10 and (scenes_csv.status == "failed").sum() == 1
     comp = pd.read_csv(report / "comparisons.csv")
@@ -266,6 +270,14 @@ def test_the_benches_own_tables_are_read(tmp_path):
     assert dyn.label.tolist() == ["n=16, dt=0.01", "n=32, dt=0.008"]   # a failed run has no C
     track = got[got.panel.str.startswith("tip tracker")]
     assert track.error.item() == pytest.approx(0.11) and track.time_is.item() == "wall time"
+    import matplotlib
+    matplotlib.use("Agg")
+    from foldvision.report import figures
+
+    axes = figures.bench(got)
+    assert [a.get_title() for a in axes] == list(dict.fromkeys(got.panel))
+    assert axes[2].get_xlabel() == "wall time [ms] per frame"
+    figures.save(axes)
 
 
 def test_a_scene_whose_analysis_crashes_is_failed_not_fatal(tmp_path, monkeypatch):

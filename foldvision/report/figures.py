@@ -247,12 +247,23 @@ def bench(df: pd.DataFrame, axes=None):
     """
     from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
+    import matplotlib.pyplot as plt
+
     panels = list(dict.fromkeys(df.panel))
-    axes = _axes(axes, len(panels), size=(5.2, 4.8)) if axes is None else axes
+    if axes is None:
+        # two a row: four panels in one row of a 1250 px page would print at 6 px text
+        cols = min(2, len(panels))
+        rows = -(-len(panels) // cols)
+        fig, grid = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.6 * rows), squeeze=False)
+        for extra_ax in grid.ravel()[len(panels):]:
+            extra_ax.set_visible(False)
+        axes = grid.ravel()[:len(panels)]
     axes = np.atleast_1d(axes)
     for ax, panel in zip(axes, panels):
         d_panel = df[df.panel == panel]
-        joined = panel.startswith("fold thresholds") or panel.startswith("unfolding")
+        # a resolution sequence is joined; alternatives (option sets, (n, dt) pairs) are not
+        joined = panel.startswith("fold thresholds")
+        labelled = joined or panel.startswith("unfolding")
         series = "series" in d_panel and d_panel["series"].notna().any()
         for method, d in d_panel.groupby("method", sort=False):
             order = "n" if "n" in d and d["n"].notna().all() else "time_s"
@@ -267,7 +278,7 @@ def bench(df: pd.DataFrame, axes=None):
                 continue
             err = np.maximum(d.error.to_numpy(float), 1e-16)
             ax.loglog(d.time_s * 1e3, err, "o-" if joined else "o", ms=5, label=method)
-            if joined:
+            if labelled:
                 for t, e, lab in zip(d.time_s * 1e3, err, d.label):
                     ax.annotate(_short(str(lab)), (t, e), textcoords="offset points",
                                 xytext=(4, 3), fontsize=6.5)
@@ -279,9 +290,15 @@ def bench(df: pd.DataFrame, axes=None):
         kind = "CPU time"
         if "time_is" in d_panel and d_panel["time_is"].notna().any():
             kind = str(d_panel["time_is"].dropna().iloc[0])
-        ax.set_xlabel(f"{kind} [ms]" + (" per frame" if not joined else ""))
+        ax.set_xlabel(f"{kind} [ms]" + (" per frame" if not labelled else ""))
         ax.set_ylabel(str(d_panel.error_is.iloc[0]))
-        ax.legend(fontsize=6.5 if series else 7, loc="best")
+        if series:
+            # headroom above the points for the option sets' legend (log axis: a factor)
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(lo, hi * 6.0)
+            ax.legend(fontsize=6.5, loc="upper left", ncol=2)
+        else:
+            ax.legend(fontsize=7, loc="best")
         ax.set_title(panel, fontsize=10)
     return axes
 
