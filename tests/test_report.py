@@ -326,8 +326,9 @@ def test_simulated_prefactor_is_shown_when_the_dynamics_module_has_it(built, mon
     rows = comparisons(data).query("reference_is == 'simulated dynamics (predicted_prefactor)'")
     assert set(rows.reference) == {2.7} and len(rows) == 2       # beside each family's C
     assert not rows.within.any()
-    html = build_report([built[0]], built[1], bench=False).html.read_text()
-    assert "Simulated dynamics (predicted_prefactor) C = 2.7000" in html
+    from foldvision.report.sections import recovered
+
+    assert recovered(data).count("Simulated dynamics (predicted_prefactor) C = 2.7000") == 2
 
 
 def test_shape_check_of_a_given_l_eg_uses_the_stated_thickness(built):
