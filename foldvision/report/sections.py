@@ -59,8 +59,8 @@ def recovered(data: ReportData) -> str:
     lines = []
     mu = data.fits["mu"]
     t_mu = _truths(data, "truth_mu")
-    ref_mu, what_mu = (t_mu, "the value the sample sweeps were made with") if t_mu is not None \
-        else (PAPER_MU, "the paper's")
+    ref_mu, what_mu = (t_mu, "The value the sample sweeps were made with") if t_mu is not None \
+        else (PAPER_MU, "The paper's")
     lines.append(f"<li><b>{esc(mu.describe('.4f'))}</b>. {esc(what_mu)}: mu = {ref_mu:g}; "
                  f"within the interval: {verdict(mu.contains(ref_mu))}</li>")
     for motion, C, p in data.speed_groups():
@@ -86,9 +86,9 @@ def _speed_line(data: ReportData, motion, C, p) -> str:
     tp = theory_points()
     truth = _group_truth(data, motion, "truth_C")
     if truth is not None:
-        ref, what = truth, f"the value these clips were made with ([meta] C, motion = {motion})"
+        ref, what = truth, f"The value these clips were made with ([meta] C, motion = {motion})"
     else:
-        ref, what = PAPER_C, "the paper's experiments"
+        ref, what = PAPER_C, "The paper's experiments"
     line = (f"<li><b>{esc(C.describe('.4f'))}</b>. {esc(what)}: C = {ref:.4g}; within the "
             f"interval: {verdict(C.contains(ref))}")
     if truth is not None and abs(truth - PAPER_C) > 1e-9:
