@@ -242,7 +242,7 @@ def _notes(data: ReportData, sweep_end: str) -> str:
     items.append("l_eg from fold shapes, for fold scenes whose scene.toml gives l_eg or the "
                  "material: the whole-shape fit of foldvision.fit.shape_l_eg on the analysis' "
                  "centrelines, with the stated thickness as the end height (kept in "
-                 "scenes/<name>/l_eg_shape_check.json). A check only: those scenes are scaled "
+                 "scenes/&lt;name&gt;/l_eg_shape_check.json). A check only: those scenes are scaled "
                  "by the scene.toml's value. Its interval is the residual's profile, "
                  "statistical only.")
     items.append("C and the exponent: fitted for each family of clips apart ([meta] motion; "
