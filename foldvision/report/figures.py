@@ -74,9 +74,12 @@ def fold_shapes(folds: pd.DataFrame, mu_fit=None, axes=None):
         if band is not None:
             ax.axvspan(*band, color="tab:orange", alpha=0.25, label="slip, fitted mu (95%)")
         if len(folds):
-            for name, d in folds.groupby("scene", sort=True):
+            # sweeps filmed at the same gaps land on the same points: open markers of a
+            # shape and size each, so that one sweep's points do not hide another's
+            for k, (name, d) in enumerate(folds.groupby("scene", sort=True)):
                 ax.errorbar(d.delta_over_l, d[f"{q}_over_l"], xerr=d.delta_err_over_l,
-                            yerr=d[f"{q}_err_over_l"], fmt="o", ms=4, capsize=2, label=name)
+                            yerr=d[f"{q}_err_over_l"], fmt="osD^v<>p"[k % 8], ms=9 - 1.2 * (k % 4),
+                            mfc="none", mew=1.1, capsize=2, label=name)
         ax.set_xlabel("delta / l_eg")
         ax.set_ylabel(label)
         ax.set_xlim(0.9, 2.65)
