@@ -56,6 +56,13 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
     # edge, a shadow): keep the consistent ones
     rms = np.array([t.rms_px for t in found])
     found = [t for t, r in zip(found, rms) if r <= max(0.3, 3.0 * float(np.median(rms)))]
+    # a line fitted where the fold's end still lies on the lower layer sees two layers: it
+    # reads about twice as thick and half a layer high (measured: 10.2 px against 5.1 px,
+    # 2.5 px high, on a frame before release); the layer's thickness is a property of the
+    # sheet, the same on every frame, so lines far from the median thickness are dropped
+    thick = np.array([t.thickness_px for t in found])
+    med = float(np.median(thick))
+    found = [t for t, th in zip(found, thick) if abs(th - med) <= 0.35 * med + 0.5]
     # one line through all of them, each sampled along the stretch where its layer shows
     # (a line found on a short stretch of layer has a poorly known slope), robustly
     xs, ys = [], []
