@@ -251,6 +251,8 @@ def fold_results(table: pd.DataFrame, cal: Calibration, plan) -> dict:
         results["last_stable"] = last_stable(table)
     if "l_eg" in plan.want:
         results["l_eg_fit"] = {"status": "not_available",
-                               "message": "the whole-shape l_eg fit is not in the pipeline yet"}
+                               "message": "l_eg is given by the scene; the whole-shape fit runs "
+                                          "only when it is not (foldvision report checks the "
+                                          "given value against the fold shapes)"}
     return results
 

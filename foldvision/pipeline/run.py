@@ -300,7 +300,9 @@ def _fold_stages(folder: OutputFolder, scene: Scene, plan: Plan, kernel: Callabl
     if plan.runs("fit_l_eg"):
         from .shape_fit import fit_l_eg_stage
 
-        table, l_eg_fit = fit_l_eg_stage(table, centerlines, mm_per_px=cal.mm_per_px)
+        h = getattr(scene.sheet, "thickness_m", None) if scene.sheet is not None else None
+        table, l_eg_fit = fit_l_eg_stage(table, centerlines, mm_per_px=cal.mm_per_px,
+                                         stated_thickness_mm=None if h is None else 1e3 * h)
     write_measurements(folder, table)
     if plan.runs("write_centerlines"):
         write_centerlines(folder, centerlines)

@@ -28,8 +28,15 @@ def _num(v):
     return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
-def fit_l_eg_stage(table: pd.DataFrame, centerlines: pd.DataFrame, *, mm_per_px: float):
-    """Stage: per-frame shape fits and their combination; returns (table, results.l_eg_fit)."""
+def fit_l_eg_stage(table: pd.DataFrame, centerlines: pd.DataFrame, *, mm_per_px: float,
+                   stated_thickness_mm: float | None = None):
+    """Stage: per-frame shape fits and their combination; returns (table, results.l_eg_fit).
+
+    The end rests one sheet thickness above the lower layer's centreline. The Scene's stated
+    thickness is that height; the measured ``thickness_mm`` is an optical line width (a
+    back-lit shim reads 1-2 px however thin it is) and is used only when none is stated: it
+    put l_eg 0.1-0.4% low on the sample sweeps.
+    """
     out = table.copy()
     for c in COLUMNS:
         out[c] = np.nan
@@ -40,7 +47,8 @@ def fit_l_eg_stage(table: pd.DataFrame, centerlines: pd.DataFrame, *, mm_per_px:
         cl = centerlines[centerlines["frame"] == row["frame"]]
         if cl.empty:
             continue
-        t = row.get("thickness_mm", 0.0)
+        t = stated_thickness_mm if stated_thickness_mm is not None \
+            else row.get("thickness_mm", 0.0)
         f = fit_shape_l_eg(cl["x_mm"].to_numpy(), cl["y_mm"].to_numpy(), float(row["delta_mm"]),
                            thickness_mm=float(t) if np.isfinite(t) else 0.0,
                            correlation_mm=4.0 * mm_per_px)
@@ -60,5 +68,8 @@ def fit_l_eg_stage(table: pd.DataFrame, centerlines: pd.DataFrame, *, mm_per_px:
               "residual_px": _num(float(np.median(res)) / mm_per_px) if res else None,
               "n_frames": comb.n_frames, "scatter_mm": _num(comb.scatter_mm),
               "frames_tried": len(fits),
-              "by_status": {s: sum(f.status == s for f in fits) for s in {f.status for f in fits}}}
+              "end_height": "stated [sheet] thickness_m" if stated_thickness_mm is not None
+              else "measured line width (no thickness stated)",
+              "by_status": {s: sum(f.status == s for f in fits)
+                            for s in sorted({f.status for f in fits})}}
     return out, result
