@@ -60,7 +60,8 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
     # reads about twice as thick and half a layer high (measured: 10.2 px against 5.1 px,
     # 2.5 px high, on a frame before release); the layer's thickness is a property of the
     # sheet, the same on every frame, so lines far from the median thickness are dropped
-    thick = np.array([t.thickness_px for t in found])
+    # (under the blur only thickness x contrast is measured, so compare no finer than the blur)
+    thick = np.array([max(t.thickness_px, 2.0 * t.blur_px) for t in found])
     med = float(np.median(thick))
     found = [t for t, th in zip(found, thick) if abs(th - med) <= 0.35 * med + 0.5]
     # one line through all of them, each sampled along the stretch where its layer shows
@@ -72,7 +73,14 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
         xs.append(c)
         ys.append(t.row0 + t.slope * c)
     x, y = np.concatenate(xs), np.concatenate(ys)
-    keep = np.ones(x.size, bool)
+    # start from the lines that agree with the median one: a line found on the bare table
+    # beside the layer (a thickness lower) would otherwise pull the first fit half-way and
+    # widen the robust scale enough to be kept (seen: 11.6 px off on one of three frames)
+    width = max(float(np.max(x)), 1.0)
+    mid_rows = np.array([t.row0 + t.slope * width / 2 for t in found])
+    ref = float(np.median(mid_rows))
+    agree = [abs(r - ref) <= 1.0 + 0.5 * t.thickness_px for t, r in zip(found, mid_rows)]
+    keep = np.concatenate([np.full(c.size, a) for c, a in zip(xs, agree)])
     for _ in range(4):
         slope, row0 = np.polyfit(x[keep], y[keep], 1)
         res = y - (row0 + slope * x)
