@@ -141,15 +141,7 @@ def _height_slope_partials(x, lam, kappa, nu):
     dk = ((1 - b) * (c[1, 0] - c[0, 0]) + b * (c[1, 1] - c[0, 1])) / (_KAPPA[1] - _KAPPA[0])
     dn = ((1 - a) * (c[0, 1] - c[0, 0]) + a * (c[1, 1] - c[1, 0])) / (_NU[1] - _NU[0])
     x = np.asarray(x, float)
-    q = np.clip(x, 0, None) / lam
-    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
-    h = xs[i + 1] - xs[i]
-    t = (q - xs[i]) / h
-    t2, t3 = t * t, t * t * t
-    y = ((2 * t3 - 3 * t2 + 1) * ys[i] + (t3 - 2 * t2 + t) * h * ms[i]
-         + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
-    dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
-          + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    y, dy, i, t = _hermite(xs, ys, ms, x, lam)
     past = x > 0
 
     def at_fixed_x(d):               # d = (dX, dY) per unit parameter at the nodes
@@ -168,10 +160,9 @@ def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarr
     return _height_and_slope(x, lam, kappa, nu)[0]
 
 
-def _height_and_slope(x, lam, kappa, nu):
-    """onset_height and its derivative in x (the Hermite interpolant's own)."""
-    xs, ys, ms = local_shape(kappa, nu)
-    x = np.asarray(x, float)
+def _hermite(xs, ys, ms, x, lam):
+    """The cubic Hermite interpolant of (xs, ys, slopes ms) at x / lam, its slope, and the
+    interval index and local coordinate of each point (for derivatives at fixed x)."""
     q = np.clip(x, 0, None) / lam
     i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
     h = xs[i + 1] - xs[i]
@@ -181,6 +172,14 @@ def _height_and_slope(x, lam, kappa, nu):
          + (-2 * t3 + 3 * t2) * ys[i + 1] + (t3 - t2) * h * ms[i + 1])
     dy = ((6 * t2 - 6 * t) * ys[i] + (3 * t2 - 4 * t + 1) * h * ms[i]
           + (-6 * t2 + 6 * t) * ys[i + 1] + (3 * t2 - 2 * t) * h * ms[i + 1]) / h
+    return y, dy, i, t
+
+
+def _height_and_slope(x, lam, kappa, nu):
+    """onset_height and its derivative in x (the Hermite interpolant's own)."""
+    xs, ys, ms = local_shape(kappa, nu)
+    x = np.asarray(x, float)
+    y, dy, _, _ = _hermite(xs, ys, ms, x, lam)
     past = x > 0
     return np.where(past, lam * y, 0.0), np.where(past, dy, 0.0)
 
