@@ -79,21 +79,29 @@ def measure_one(frame: Frame, kernel: Callable, kwargs: dict, *,
         gray = to_gray_float(frame.image)
     except ValueError as exc:
         return FrameRecord(status="bad_image", message=f"{frame.name}: {exc}", **base)
+    return guarded_call(frame, lambda: kernel(gray, **kwargs), expect=expect)
+
+
+def guarded_call(frame: Frame, call: Callable[[], Any], *, expect: type,
+                 what: str = "kernel") -> FrameRecord:
+    """Run ``call()`` for one readable frame, timed; whatever it raises or returns that is not
+    an ``expect`` becomes the frame's ``kernel_error`` (named, with where it was raised)."""
+    base = dict(index=frame.index, name=frame.name, t_s=frame.timestamp_s)
     t0 = time.perf_counter()
     try:
-        result = kernel(gray, **kwargs)
+        result = call()
     except Exception as exc:   # noqa: BLE001 - any kernel failure is this frame's outcome
         where = traceback.extract_tb(exc.__traceback__)[-1]
-        message = (f"{frame.name}: the kernel raised {type(exc).__name__}: {exc} "
+        message = (f"{frame.name}: the {what} raised {type(exc).__name__}: {exc} "
                    f"(at {Path(where.filename).name}:{where.lineno})")
         log.warning("%s", message)
-        log.debug("kernel traceback for %s", frame.name, exc_info=True)
+        log.debug("%s traceback for %s", what, frame.name, exc_info=True)
         return FrameRecord(status="kernel_error", message=message,
                            kernel_ms=1e3 * (time.perf_counter() - t0), **base)
     ms = 1e3 * (time.perf_counter() - t0)
     if not isinstance(result, expect):
         return FrameRecord(status="kernel_error", kernel_ms=ms, **base,
-                           message=f"{frame.name}: the kernel returned {type(result).__name__}, "
+                           message=f"{frame.name}: the {what} returned {type(result).__name__}, "
                                    f"expected a {expect.__name__}")
     return FrameRecord(status=str(result.status), message=str(result.message or ""),
                        result=result, kernel_ms=ms, **base)

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import logging
 import math
-import time
-import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
+import dataclasses
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -18,7 +16,7 @@ from ..io import FrameSequence
 from ..kernels import Table
 from ..track import (TipResult, TipTracker, default_liftoff, estimate_liftoff,
                      find_unfold_table)
-from .loop import FrameRecord, FrameSource, Progress, worker_context
+from .loop import FrameRecord, FrameSource, Progress, guarded_call, worker_context
 
 log = logging.getLogger(__name__)
 
@@ -82,26 +80,15 @@ class _Chunk:
 
 
 def _record(frame, tracker: TipTracker) -> FrameRecord:
-    base = dict(index=frame.index, name=frame.name, t_s=frame.timestamp_s)
     if frame.status != "ok":
-        return FrameRecord(status=frame.status, message=frame.message, **base)
-    t0 = time.perf_counter()
-    try:
-        r = tracker.update(frame.image, frame.timestamp_s, index=frame.index)
-    except Exception as exc:   # noqa: BLE001 - a kernel failure is this frame's outcome
-        where = traceback.extract_tb(exc.__traceback__)[-1]
-        msg = (f"{frame.name}: the tip kernel raised {type(exc).__name__}: {exc} "
-               f"(at {Path(where.filename).name}:{where.lineno})")
-        log.warning("%s", msg)
-        return FrameRecord(status="kernel_error", message=msg,
-                           kernel_ms=1e3 * (time.perf_counter() - t0), **base)
-    ms = 1e3 * (time.perf_counter() - t0)
-    if not isinstance(r, TipResult):
-        return FrameRecord(status="kernel_error", kernel_ms=ms, **base,
-                           message=f"{frame.name}: the tip kernel returned "
-                                   f"{type(r).__name__}, expected a TipResult")
-    msg = f"{frame.name}: {r.message}" if r.message and r.status != "ok" else r.message
-    return FrameRecord(status=r.status, message=msg, result=r, kernel_ms=ms, **base)
+        return FrameRecord(index=frame.index, name=frame.name, t_s=frame.timestamp_s,
+                           status=frame.status, message=frame.message)
+    rec = guarded_call(frame, lambda: tracker.update(frame.image, frame.timestamp_s,
+                                                     index=frame.index),
+                       expect=TipResult, what="tip kernel")
+    if rec.result is not None and rec.message and rec.status != "ok":
+        rec = dataclasses.replace(rec, message=f"{frame.name}: {rec.message}")
+    return rec
 
 
 def _track_chunk(chunk: _Chunk) -> list[FrameRecord]:
