@@ -45,7 +45,7 @@ from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
 from ..track.clock import regular_clock
-from .track_study import cold_search, peak_time_study
+from .track_study import cold_search, flight_layouts, peak_time_study
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
 def _quiet_threads() -> None:
@@ -388,11 +388,7 @@ def interval_coverage(noises_px=(0.03, 0.1), *, seeds: int = 40, n_boot: int = 2
     flight with white noise added, the whole unfolding and the 70-frame layout."""
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
     rows = []
-    for layout in ("whole", "70 frames"):
-        t = np.arange(int(motion.duration * fps)) / fps if layout == "whole" else \
-            clip_times(motion, fps, 70)
-        t = t[t < motion.duration]
-        pos, _ = motion.tip(t)
+    for layout, t, pos in flight_layouts(motion, fps):
         for sigma in noises_px:
             hit_v = hit_t = 0
             for seed in range(seeds):

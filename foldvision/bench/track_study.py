@@ -56,6 +56,16 @@ def _position_poly_peak(t, x, y, k: int, half: int, deg: int) -> float:
     return float(t[k] + u[int(np.argmax(sp))])
 
 
+def flight_layouts(motion: PrescribedUnfolding, fps: float):
+    """(layout, times, exact tip positions) of the flight, sampled at ``fps``: the whole
+    unfolding, and the 70-frame layout of the sample clips."""
+    for layout in ("whole", "70 frames"):
+        t = np.arange(int(motion.duration * fps)) / fps if layout == "whole" else \
+            clip_times(motion, fps, 70)
+        t = t[t < motion.duration]
+        yield layout, t, motion.tip(t)[0]
+
+
 def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, l_eg_mm: float = 22.0,
                     fps: float = 1397.0, mm_per_px: float = 0.268) -> pd.DataFrame:
     """Other estimators of t* against the one :func:`peak_speed` uses, on exact positions
@@ -70,11 +80,7 @@ def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, l_eg_mm: fl
     """
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
     rows = []
-    for layout in ("whole", "70 frames"):
-        t = np.arange(int(motion.duration * fps)) / fps if layout == "whole" else \
-            clip_times(motion, fps, 70)
-        t = t[t < motion.duration]
-        pos, _ = motion.tip(t)
+    for layout, t, pos in flight_layouts(motion, fps):
         for sigma in noises_px:
             errs: dict[str, list] = {}
             for seed in range(seeds):
