@@ -27,6 +27,7 @@ import pandas as pd
 from ..qa import (_ONE, _SHIFT, CENTERLINE_COLOUR, LIFTOFF_COLOUR, TIP_COLOUR, _caption,
                   _finite, _pts, to_rgb8)
 from ..scene import Scene, SceneError
+from .fold import value_stats
 from .loop import FrameRecord
 
 log = logging.getLogger(__name__)
@@ -225,14 +226,7 @@ def results(table: pd.DataFrame, opts: CantileverOptions, plan, scene: Scene) ->
     for col in _STATS:
         if col not in table:
             continue
-        v = _finite_values(ok, col)
-        if not v.size:
-            stats[col] = {"n": 0}
-            continue
-        sd = float(v.std(ddof=1)) if v.size > 1 else None
-        stats[col] = {"n": int(v.size), "mean": float(v.mean()), "std": sd,
-                      "sem": None if sd is None else sd / math.sqrt(v.size),
-                      "min": float(v.min()), "max": float(v.max())}
+        stats[col] = value_stats(_finite_values(ok, col))
     estimates = {"rule": ESTIMATE_RULE}
     for col, err_col in _ESTIMATES:
         if col in table:

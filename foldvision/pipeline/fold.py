@@ -218,6 +218,16 @@ _STATS = ("H_mm", "b_mm", "delta_mm", "area_mm2", "volume_mm3", "end_angle_deg",
           "dead_length_mm", "H_over_l", "b_over_l", "delta_over_l", "area_over_l2")
 
 
+def value_stats(v: np.ndarray) -> dict:
+    """n, mean, std, sem, min, max of finite per-frame values (std and sem need two)."""
+    if not v.size:
+        return {"n": 0}
+    sd = float(v.std(ddof=1)) if v.size > 1 else None
+    return {"n": int(v.size), "mean": float(v.mean()), "std": sd,
+            "sem": None if sd is None else sd / math.sqrt(v.size),
+            "min": float(v.min()), "max": float(v.max())}
+
+
 def fold_results(table: pd.DataFrame, cal: Calibration, plan) -> dict:
     """Scene-level results of a fold scene for summary.json."""
     ok = table[table["status"] == "ok"]
@@ -226,14 +236,9 @@ def fold_results(table: pd.DataFrame, cal: Calibration, plan) -> dict:
         if col not in table:
             continue
         v = ok[col].astype(float).to_numpy()
-        v = v[np.isfinite(v)]
-        if not v.size:
-            stats[col] = {"n": 0}
+        stats[col] = value_stats(v[np.isfinite(v)])
+        if not stats[col]["n"]:
             continue
-        sd = float(v.std(ddof=1)) if v.size > 1 else None
-        stats[col] = {"n": int(v.size), "mean": float(v.mean()), "std": sd,
-                      "sem": None if sd is None else sd / math.sqrt(v.size),
-                      "min": float(v.min()), "max": float(v.max())}
         e = C.err(col) if not col.endswith("_deg") else None
         if e in ok:
             errs = ok[e].astype(float).to_numpy()
