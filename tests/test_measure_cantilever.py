@@ -4,7 +4,6 @@ Synthetic frames come from :mod:`foldvision.synth.cantilever_scenes` (a local re
 on :func:`foldvision.synth.render_frame` stands in if that module is not importable); their
 truth is the theory's shape, so every tolerance below is an error of the measurement.
 """
-import importlib
 import math
 import time
 from pathlib import Path
@@ -15,7 +14,6 @@ import pytest
 
 from foldvision.io.convert import to_gray_float
 from foldvision.measure_cantilever import CantileverFrameResult, measure_cantilever_frame
-from foldvision.theory import solve_cantilever
 
 # the copy shipped in sample_frames (../shared may not sit beside every checkout)
 REAL = (Path(__file__).resolve().parents[1]
@@ -46,51 +44,10 @@ def _render_with_scenes(L_over_l, angle_deg, t_px, l_px, side, polarity, noise_p
     return img, truth
 
 
-def _render_own(L_over_l, angle_deg, t_px, l_px, side, polarity, noise_pct, fibres, dust,
-                shadow, seed, clamp_px):
-    """The same scene drawn directly: clamp on the image edge, mid-height."""
-    from foldvision.synth import Camera, Curve, Distractors, Lighting, Noise, render_frame
-
-    if clamp_px is not None:
-        pytest.skip("a clamp inside the frame needs foldvision.synth.cantilever_scenes")
-    h, w = 720, 1280
-    sol = solve_cantilever(L_over_l, clamp_angle=math.radians(angle_deg))
-    sh = sol.sample(max(600, int(2 * L_over_l * l_px)))
-    sign = 1.0 if side == "left" else -1.0
-    x0 = -0.5 if side == "left" else w - 0.5
-    y0 = 0.5 * (h - 1) + 0.5 * l_px * (sh["y"].max() + sh["y"].min())
-    xy = np.column_stack([x0 + sign * l_px * sh["x"], y0 - l_px * sh["y"]])
-    a = math.radians(angle_deg)
-    back = np.array([-sign * math.cos(a), math.sin(a)])
-    sheet = np.vstack([xy[:1] + (t_px + 10.0) / max(math.cos(a), 0.05) * back, xy])
-    bg, contrast = 0.78, 0.55
-    level = bg - contrast if polarity == "dark" else min(bg + contrast, 1.0)
-    distract = Distractors(fibres=fibres, dust=dust, shadow_depth=shadow) \
-        if (fibres or dust or shadow) else None
-    img = render_frame([Curve(sheet, thickness_px=t_px, intensity=level)], size=(h, w),
-                       lighting=Lighting(background=bg, gradient=0.08, vignetting=0.08),
-                       camera=Camera(psf_sigma_px=0.7),
-                       noise=Noise(read_pct=noise_pct, contrast=contrast),
-                       distractors=distract, rng=seed)
-    from foldvision.theory import peirce_rigidity
-
-    chord = sol.chord_angle
-    truth = dict(xy=xy, clamp=xy[0], tip=xy[-1], L_px=L_over_l * l_px,
-                 peirce=peirce_rigidity(W_SYNTH, L_over_l * l_px * MM_PER_PX * 1e-3, chord)
-                 if 0 < chord < math.pi / 2 else math.nan)
-    return img, truth
-
-
 def render_strip(L_over_l, angle_deg=0.0, t_px=3.0, l_px=250.0, *, side="left",
                  polarity="dark", noise_pct=1.0, fibres=0, dust=0, shadow=0.0, seed=0,
                  clamp_px=None):
     """(uint8 image, truth) of one cantilever with l_eg = ``l_px``; truth in image px."""
-    try:
-        importlib.import_module("foldvision.synth.cantilever_scenes")
-        importlib.import_module("foldvision.synth.imaging")
-    except ImportError:
-        return _render_own(L_over_l, angle_deg, t_px, l_px, side, polarity, noise_pct, fibres,
-                           dust, shadow, seed, clamp_px)
     return _render_with_scenes(L_over_l, angle_deg, t_px, l_px, side, polarity, noise_pct,
                                fibres, dust, shadow, seed, clamp_px)
 
@@ -233,8 +190,8 @@ def test_argument_errors_raise():
 
 @pytest.fixture(scope="module")
 def real_gray():
-    if not REAL.is_file():
-        pytest.skip(f"the real cantilever photograph is not present at {REAL}")
+    # the photograph ships in sample_frames: its absence is a broken checkout, not a skip
+    assert REAL.is_file(), f"the real cantilever photograph is missing: {REAL}"
     bgr = cv2.imread(str(REAL), cv2.IMREAD_COLOR)
     assert bgr is not None, f"{REAL} exists but OpenCV cannot decode it"
     return to_gray_float(bgr[:, :, ::-1])
