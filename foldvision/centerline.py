@@ -33,7 +33,7 @@ from scipy.interpolate import make_smoothing_spline
 
 from .kernels import Table
 from .skeleton import skeleton_path, thin
-from .smoothing import smooth_curve
+from .smoothing import smooth_curve, whittaker_smooth
 
 
 @dataclass(frozen=True)
@@ -290,7 +290,8 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
             roi, exclude, coarse = found
             if (coarse_order and coarse is not None and refine_iterations >= 1
                     and roi_factor <= _max_coarse_step(table)):
-                trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse)
+                trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse,
+                                        order_step=roi_factor)
                 if trace is not None:
                     return trace, msg
             trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
@@ -328,10 +329,70 @@ def _max_coarse_step(table: Table) -> float:
     return 0.5 * table.thickness_px + 3.0 * table.blur_px + 2.0
 
 
-def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
+def _drop_strays(xy: np.ndarray, *, lam: float = 4.0**4, floor_px: float = 1.0) -> np.ndarray:
+    """Drop refined points that left the sheet's curve for something next to it.
+
+    A shrunk skeleton runs through the blob a fibre makes with the sheet where it touches
+    it, up to a shrunk pixel or two off the sheet, and the refinement there can lock onto
+    the fibre: a few points off the curve by pixels, in the loop's middle, where the end
+    kink test does not look. A robust smooth through the points (Whittaker, bandwidth
+    ~lam^(1/4) px, reweighted three times) bridges them; points farther from it than
+    ``floor_px`` or 4 robust sigmas go. The sheet's own bends lie far inside the floor: a
+    circle of radius R is read ~lam / R^3 px in (0.26 px at R = 10 px)."""
+    if len(xy) < 20:
+        return xy
+    w = np.ones(len(xy))
+    for _ in range(3):
+        z = whittaker_smooth(xy, lam=lam, weights=w)
+        r = np.hypot(*(xy - z).T)
+        sigma = 1.4826 * float(np.median(r[w > 0])) + 1e-6
+        w = (r < max(floor_px, 4.0 * sigma)).astype(float)
+        if w.sum() < 10:
+            return xy
+    return xy[w > 0]
+
+
+def _extend_feet(sig, xy, tab, *, stop_height, min_mass, half_width, window, iterations,
+                 ridge_sigma, batch=24, max_rounds=4):
+    """Grow both ends of refined, ordered points along the sheet at full resolution.
+
+    Each round lays ``batch`` points 1 px apart on the end's tangent (over its last ~8 px),
+    refines them with the profile along their normals exactly as the rest of the trace
+    (:func:`refine_along_normals`, with the end's own points before them for the normals)
+    and keeps them up to the first one with less than ``min_mass`` of signal under its
+    profile or below ``stop_height`` above the table line. So the feet a shrunk frame's
+    skeleton stops short of are followed down to where the full-resolution skeleton ends,
+    at the cost of a few small profile batches instead of a full-resolution skeleton.
+    """
+    out = xy
+    for _ in range(2):                     # one end, then (reversed) the other
+        pts = out
+        for _ in range(max_rounds):
+            tail = pts[-min(len(pts), 8):]
+            d = tail[-1] - tail[0]
+            nd = float(np.hypot(*d))
+            if nd < 1e-6:
+                break
+            new = pts[-1] + (d / nd)[None, :] * np.arange(1, batch + 1, dtype=float)[:, None]
+            seq = np.vstack([pts[-min(len(pts), window):], new])
+            ref, mass = refine_along_normals(sig, seq, half_width=half_width, window=window,
+                                             iterations=iterations, ridge_sigma=ridge_sigma)
+            ref, mass = ref[-batch:], mass[-batch:]
+            good = (mass > min_mass) & (tab.height(ref) > stop_height)
+            n = batch if good.all() else int(np.argmin(good))
+            pts = np.vstack([pts, ref[:n]])
+            if n < batch:
+                break
+        out = pts[::-1]
+    return out
+
+
+def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order_step=1):
     """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
     (somewhere other than the frame's own edge). ``order``: the points' order as a path in
-    frame pixels (the shrunk frame's skeleton) instead of this crop's own skeleton."""
+    frame pixels (the skeleton of the frame shrunk ``order_step`` times) instead of this
+    crop's own skeleton; its feet are then grown back at full resolution
+    (:func:`_extend_feet`)."""
     rows, cols = roi
     sub = gray[rows, cols]
     x0, y0 = cols.start, rows.start
@@ -360,11 +421,15 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start
         path[:, 1] += sl[0].start
-    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=0.6 * t + 2 * sg + 2)
+    trim = 0.6 * t + 2 * sg + 2
+    # a shrunk skeleton's last pixels can hook sideways by a shrunk pixel or two: its feet
+    # are cut back further, and grown again at full resolution below
+    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=trim + (2 * order_step if order is not None else 0))
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
-    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=int(max(7, 2 * t)),
+    window = int(max(7, 2 * t))
+    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=window,
                                     iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
@@ -378,9 +443,18 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
         keep[:] = False
         keep[idx[starts[j]]: idx[ends[j]] + 1] = True
         keep &= mass > 0.45 * np.median(mass)
+    xy = xy[keep]
+    if order is not None and len(xy) >= 10:
+        xy = _drop_strays(xy)
+        # the same feet as the full-resolution skeleton's: grown down to its end (cut + 2 px,
+        # where _trim_ends stops it), then trimmed as it is
+        xy = _extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * float(np.median(mass)),
+                          half_width=half, window=window, iterations=iterations,
+                          ridge_sigma=ridge_sigma)
+        xy = _trim_ends(xy, tab, cut, trim=trim)
     # fibres are thin: their kinks are a few px long whatever the sheet (chords of 2 t on
     # a 40 px band cut a third of its loop off as "kinks")
-    xy = _cut_end_kinks(xy[keep], chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
+    xy = _cut_end_kinks(xy, chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
     if len(xy) < 10:
         return None, "no_sheet: too few refined centreline points", clipped
     xy = xy + np.array([x0, y0], float)

@@ -38,11 +38,15 @@ def _penalty_bands(n: int, weight: float) -> np.ndarray:
     return ab
 
 
-def whittaker_smooth(y: np.ndarray, *, lam: float, h: float = 1.0) -> np.ndarray:
+def whittaker_smooth(y: np.ndarray, *, lam: float, h: float = 1.0,
+                     weights: np.ndarray | None = None) -> np.ndarray:
     """Whittaker-Henderson smoothing (second differences) of samples every ``h``.
 
     ``y`` is (n,) or (n, k): each column is smoothed with the same penalty. ``lam`` as in
-    a cubic smoothing spline (units of length^4). Fewer than 4 samples are returned as is.
+    a cubic smoothing spline (units of length^4). ``weights`` (n,), >= 0, weigh the
+    samples' misfit (0: the sample is ignored and the curve bridges it); it minimises
+    sum w_i (y_i - z_i)^2 + (lam / h^4) sum (second differences of z)^2. Fewer than 4
+    samples are returned as is.
     """
     y = np.asarray(y, float)
     n = y.shape[0]
@@ -51,7 +55,14 @@ def whittaker_smooth(y: np.ndarray, *, lam: float, h: float = 1.0) -> np.ndarray
     if not h > 0:
         raise ValueError(f"whittaker_smooth: the sample step h must be positive, got {h!r}")
     ab = _penalty_bands(n, lam / h**4)
-    return solveh_banded(ab, y, check_finite=False)
+    if weights is None:
+        return solveh_banded(ab, y, check_finite=False)
+    w = np.asarray(weights, float)
+    if w.shape != (n,) or not np.all(w >= 0):
+        raise ValueError(f"whittaker_smooth: weights must be {n} values >= 0, got shape {w.shape}")
+    ab[2] += w - 1.0                        # the identity's diagonal becomes W
+    rhs = y * (w[:, None] if y.ndim == 2 else w)
+    return solveh_banded(ab, rhs, check_finite=False)
 
 
 def smooth_curve(xy: np.ndarray, *, lam: float, step: float = 1.0, h: float = 0.5):
