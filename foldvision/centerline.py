@@ -157,11 +157,13 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     r0 = max(0, y0 * f - m)
     r1 = min(h, max((y0 + bh) * f + m, int(np.ceil(table_rows.max() + t + m))))
     # every component, grown by a small pixel, so that dust stays out of the noise too
-    mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8))
-    big = cv2.resize(mask, (ws * f, hs * f), interpolation=cv2.INTER_NEAREST).astype(bool)
+    mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    # the shrunk mask blown up to full resolution (each shrunk pixel f x f), over the crop
+    # only: the frame's last rows and columns past a whole number of shrunk pixels stay out
     crop = np.zeros((r1 - r0, c1 - c0), bool)
-    part = big[r0:r1, c0:c1]
-    crop[: part.shape[0], : part.shape[1]] = part
+    rr = np.arange(r0, min(r1, hs * f)) // f
+    cc = np.arange(c0, min(c1, ws * f)) // f
+    crop[: rr.size, : cc.size] = mask[rr[:, None], cc[None, :]]
     if not with_path:
         return (slice(r0, r1), slice(c0, c1)), crop
     pad = 2
@@ -180,12 +182,22 @@ def _resample(xy: np.ndarray, step: float) -> np.ndarray:
 
 
 def _normals(xy: np.ndarray, window: int) -> np.ndarray:
+    """Unit normals of ordered points: the tangent of their moving average over ``window``
+    points (edge-padded), by a running sum (np.pad and np.convolve cost more than the
+    profiles themselves on the short point runs the feet are grown with)."""
     k = max(3, window | 1)
-    pad = np.pad(xy, ((k // 2, k // 2), (0, 0)), mode="edge")
-    kern = np.ones(k) / k
-    smooth = np.stack([np.convolve(pad[:, 0], kern, "valid"), np.convolve(pad[:, 1], kern, "valid")], 1)
-    t = np.gradient(smooth, axis=0)
-    t /= np.maximum(np.hypot(t[:, 0], t[:, 1])[:, None], 1e-12)
+    h = k // 2
+    pad = np.concatenate([np.repeat(xy[:1], h, axis=0), xy, np.repeat(xy[-1:], h, axis=0)])
+    c = np.concatenate([np.zeros((1, 2)), np.cumsum(pad, axis=0)])
+    smooth = (c[k:] - c[:-k]) / k
+    t = np.empty_like(smooth)
+    if len(smooth) > 1:
+        t[1:-1] = 0.5 * (smooth[2:] - smooth[:-2])
+        t[0], t[-1] = smooth[1] - smooth[0], smooth[-1] - smooth[-2]
+    else:
+        t[:] = 0.0
+    nrm = np.hypot(t[:, 0], t[:, 1])
+    t /= np.maximum(nrm, 1e-12)[:, None]
     return np.stack([-t[:, 1], t[:, 0]], 1)
 
 
@@ -285,11 +297,11 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     if ridge:
         rs = float(np.hypot(table.blur_px, table.thickness_px / np.sqrt(12.0)) + 0.5)
     if roi_factor > 1:
-        found = sheet_roi(gray, table, factor=roi_factor, with_path=True)
+        use_coarse = coarse_order and refine_iterations >= 1 and roi_factor <= _max_coarse_step(table)
+        found = sheet_roi(gray, table, factor=roi_factor, with_path=use_coarse)
         if found is not None:
-            roi, exclude, coarse = found
-            if (coarse_order and coarse is not None and refine_iterations >= 1
-                    and roi_factor <= _max_coarse_step(table)):
+            roi, exclude, coarse = found if use_coarse else (*found, None)
+            if coarse is not None:
                 trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse,
                                         order_step=roi_factor)
                 if trace is not None:
