@@ -134,22 +134,35 @@ def _height_slope_partials(x, lam, kappa, nu):
     of forward differences.
 
     Moving a parameter moves the curve's nodes (dX, dY per unit parameter, exact for the
-    bilinear interpolant); at a fixed abscissa the height changes by dY - (dY/dX) dX."""
-    c, a, b = _cell(kappa, nu)
-    xs, ys, ms = (((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0]
-                  + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1])
-    dk = ((1 - b) * (c[1, 0] - c[0, 0]) + b * (c[1, 1] - c[0, 1])) / (_KAPPA[1] - _KAPPA[0])
-    dn = ((1 - a) * (c[0, 1] - c[0, 0]) + a * (c[1, 1] - c[1, 0])) / (_NU[1] - _NU[0])
+    bilinear interpolant); at a fixed abscissa the height changes by dY - (dY/dX) dX.
+    The same numbers as :func:`onset_height` and its slope, with the arithmetic grouped
+    into few numpy calls (their overhead, not the ~100 points, is what the fit pays)."""
+    c, a, b = _cell(kappa, nu)                                     # (2, 2, 3, n_sigma)
+    wts = np.array([[[(1 - a) * (1 - b), (1 - a) * b], [a * (1 - b), a * b]],
+                    [[-(1 - b), -b], [1 - b, b]],
+                    [[-(1 - a), 1 - a], [-a, a]]])
+    wts[1] /= _KAPPA[1] - _KAPPA[0]
+    wts[2] /= _NU[1] - _NU[0]
+    # value, d/dkappa, d/dnu of the nodes (X, Y, slope): (3, 3, n_sigma)
+    nodes = np.einsum("pij,ijkn->pkn", wts, c)
+    xs = nodes[0, 0]
     x = np.asarray(x, float)
-    y, dy, i, t = _hermite(xs, ys, ms, x, lam)
+    q = np.clip(x, 0, None) / lam
+    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    # both ends of each interval for X, Y, slope and the dX, dY of both parameters
+    tab = nodes.reshape(9, -1)[[0, 1, 2, 3, 4, 6, 7]]
+    lo, hi = tab[:, i], tab[:, i + 1]
+    h = hi[0] - lo[0]
+    t = (q - lo[0]) / h
+    y0, y1, m0, m1 = lo[1], hi[1], lo[2] * h, hi[2] * h
+    c2 = 3 * (y1 - y0) - 2 * m0 - m1
+    c3 = 2 * (y0 - y1) + m0 + m1
+    y = y0 + t * (m0 + t * (c2 + t * c3))
+    dy = (m0 + t * (2 * c2 + 3 * t * c3)) / h
+    d = lo[3:] + t * (hi[3:] - lo[3:])                             # dX_k, dY_k, dX_n, dY_n
     past = x > 0
-
-    def at_fixed_x(d):               # d = (dX, dY) per unit parameter at the nodes
-        dX = (1 - t) * d[0][i] + t * d[0][i + 1]
-        dY = (1 - t) * d[1][i] + t * d[1][i + 1]
-        return np.where(past, lam * (dY - dy * dX), 0.0)
-
-    return (np.where(past, lam * y, 0.0), np.where(past, dy, 0.0), at_fixed_x(dk), at_fixed_x(dn))
+    return (np.where(past, lam * y, 0.0), np.where(past, dy, 0.0),
+            np.where(past, lam * (d[1] - dy * d[0]), 0.0), np.where(past, lam * (d[3] - dy * d[2]), 0.0))
 
 
 def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
@@ -244,9 +257,22 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         off = p[-1] if free_offset else 0.0
         return u0, lam, kappa, nu, off
 
+    # the solver asks for the Jacobian at the point whose residuals it has just accepted:
+    # one pass over the tables gives both (the model's cost is numpy's per-call overhead
+    # on ~100 points, not arithmetic)
+    last = {}
+
+    def model(p):
+        key = tuple(p)
+        if last.get("key") != key:
+            u0, lam, kappa, nu, off = unpack(p)
+            x = direction * (u - u0)
+            last.update(key=key, x=x, parts=_height_slope_partials(x, lam, kappa, nu))
+        return last["x"], last["parts"]
+
     def resid(p):
         u0, lam, kappa, nu, off = unpack(p)
-        r = w * (v - off - onset_height(direction * (u - u0), lam, kappa, nu))
+        r = w * (v - off - model(p)[1][0])
         extra = [nu / nu_sigma] if nu_sigma else []
         if free_length is not None and l_eg_px is None:
             mean, sd = kappa_from_statics(lam, free_length)
@@ -257,8 +283,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu from the
         # tables' node displacements (:func:`_height_slope_partials`)
         u0, lam, kappa, nu, off = unpack(p)
-        x = direction * (u - u0)
-        vm, slope, dv_dk, dv_dn = _height_slope_partials(x, lam, kappa, nu)
+        x, (vm, slope, dv_dk, dv_dn) = model(p)
         dv_dl = (vm - x * slope) / lam
         if l_eg_px is not None:
             dv_dl = dv_dl + dv_dk * 3 * lam**2 / l_eg_px**3

@@ -62,8 +62,10 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         d = np.maximum(np.diag(A), 1e-12)
         # the most an undamped (Gauss-Newton) step could still gain: below ftol of the cost
         # the parameters sit within ~sqrt(ftol) of their own standard errors of the minimum
+        all_free = bool(free.all())         # the usual case: no fancy indexing (its cost is per call)
+        Afree = A if all_free else A[np.ix_(free, free)]
         try:
-            gn_gain = 0.5 * float(g[free] @ np.linalg.solve(A[np.ix_(free, free)], g[free]))
+            gn_gain = 0.5 * float(g[free] @ np.linalg.solve(Afree, g[free]))
         except np.linalg.LinAlgError:
             gn_gain = np.inf
         if 0 <= gn_gain <= ftol * cost:
@@ -75,7 +77,7 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             # step is solved for the others
             step = np.zeros_like(g)
             try:
-                Af = A[np.ix_(free, free)] + mu * np.diag(d[free])
+                Af = Afree + mu * np.diag(d[free])
                 step[free] = -np.linalg.solve(Af, g[free])
             except np.linalg.LinAlgError:
                 mu *= 10.0
