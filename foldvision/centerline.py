@@ -157,13 +157,15 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     r0 = max(0, y0 * f - m)
     r1 = min(h, max((y0 + bh) * f + m, int(np.ceil(table_rows.max() + t + m))))
     # every component, grown by a small pixel, so that dust stays out of the noise too
-    mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8))
     # the shrunk mask blown up to full resolution (each shrunk pixel f x f), over the crop
     # only: the frame's last rows and columns past a whole number of shrunk pixels stay out
     crop = np.zeros((r1 - r0, c1 - c0), bool)
-    rr = np.arange(r0, min(r1, hs * f)) // f
-    cc = np.arange(c0, min(c1, ws * f)) // f
-    crop[: rr.size, : cc.size] = mask[rr[:, None], cc[None, :]]
+    b0, b1 = r0 // f, -(-min(r1, hs * f) // f)
+    a0, a1 = c0 // f, -(-min(c1, ws * f) // f)
+    big = cv2.resize(mask[b0:b1, a0:a1], ((a1 - a0) * f, (b1 - b0) * f), interpolation=cv2.INTER_NEAREST)
+    part = big[r0 - b0 * f: min(r1, hs * f) - b0 * f, c0 - a0 * f: min(c1, ws * f) - a0 * f]
+    crop[: part.shape[0], : part.shape[1]] = part
     if not with_path:
         return (slice(r0, r1), slice(c0, c1)), crop
     pad = 2
@@ -358,9 +360,12 @@ def _drop_strays(xy: np.ndarray, *, lam: float = 4.0**4, floor_px: float = 1.0) 
         z = whittaker_smooth(xy, lam=lam, weights=w)
         r = np.hypot(*(xy - z).T)
         sigma = 1.4826 * float(np.median(r[w > 0])) + 1e-6
-        w = (r < max(floor_px, 4.0 * sigma)).astype(float)
-        if w.sum() < 10:
+        w_new = (r < max(floor_px, 4.0 * sigma)).astype(float)
+        if w_new.sum() < 10:
             return xy
+        if np.array_equal(w_new, w):        # nothing (more) left the curve: done
+            break
+        w = w_new
     return xy[w > 0]
 
 
@@ -410,7 +415,6 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     x0, y0 = cols.start, rows.start
     tab = shifted_table(table, x0, y0)
     sig, noise = sheet_signal(sub, tab, exclude=exclude)
-    height = _height_grid(tab, sub.shape)
     t, sg = tab.thickness_px, tab.blur_px
     cut = t + 2.5 * sg + 1.0
     if order is not None:
@@ -418,6 +422,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", False
     else:
+        height = _height_grid(tab, sub.shape)
         picked = _loop_component(sig, noise, height, tab)
         if isinstance(picked, str):
             return None, picked, False
