@@ -85,6 +85,16 @@ def _height_grid(table: Table, shape: tuple[int, int]) -> np.ndarray:
             / np.float32(np.hypot(1.0, table.slope)))
 
 
+def _quantile(x: np.ndarray, q: float) -> float:
+    """np.quantile's default (linear) estimate by a partial sort: the same number, without
+    its full sort and call overhead on the ~10^4 pixels of a frame."""
+    pos = q * (x.size - 1)
+    i = int(np.floor(pos))
+    j = min(i + 1, x.size - 1)
+    part = np.partition(x, (i, j))
+    return float(part[i] + (pos - i) * (part[j] - part[i]))
+
+
 def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, stats) or a reason."""
@@ -95,7 +105,7 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     vals = vals[vals > 6 * noise]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
-    peak = np.quantile(vals, 0.9)
+    peak = _quantile(vals, 0.9)
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
     n, lab, stats, _ = cv2.connectedComponentsWithStats(lo.astype(np.uint8), connectivity=8)

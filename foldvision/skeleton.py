@@ -9,7 +9,7 @@ feet, which is why they do not become branches of the centreline.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 # Zhang-Suen, vectorised with a neighbourhood code and lookup tables
@@ -32,6 +32,10 @@ _T1, _T2 = _zs_tables()
 
 
 _NEIGHBOURS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))  # P2..P9
+#: the 8 neighbours in row-major order, and the step to each
+_DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+_DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+_STEP = np.hypot(_DY, _DX)
 
 
 def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
@@ -71,23 +75,16 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     n = ys.size
     if n < 10:
         return None
-    index = np.full(skel.shape, -1, np.int32)
-    index[ys, xs] = np.arange(n)
-    rows, cols, w = [], [], []
+    # the 8-neighbour graph straight in CSR form: neighbours in row-major order are the
+    # rows' sorted column indices (what coo -> csr built, at a fraction of its overhead)
     h, wd = skel.shape
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        y2, x2 = ys + dy, xs + dx
-        ok = (y2 >= 0) & (y2 < h) & (x2 >= 0) & (x2 < wd)
-        j = np.full(n, -1)
-        j[ok] = index[y2[ok], x2[ok]]
-        good = j >= 0
-        rows.append(np.arange(n)[good])
-        cols.append(j[good])
-        w.append(np.full(good.sum(), np.hypot(dy, dx)))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(n, n)).tocsr()
-    degree = np.diff(graph.indptr)
+    index = np.full((h + 2, wd + 2), -1, np.int64)
+    index[ys + 1, xs + 1] = np.arange(n)
+    nbr = index[ys[:, None] + 1 + _DY[None, :], xs[:, None] + 1 + _DX[None, :]]     # (n, 8)
+    has = nbr >= 0
+    indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))])
+    graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
+    degree = has.sum(axis=1)
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
         # no two ends: the mask closed into a ring (a tip whose mask merged with the layer's
