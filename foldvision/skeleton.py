@@ -100,19 +100,28 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     heights = feet_score[ys[ends], xs[ends]]
     low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
     cand = low if low.size >= 2 else ends
-    dist, pred = dijkstra(graph, indices=cand, return_predecessors=True)
-    sub = dist[:, cand]
-    sub[~np.isfinite(sub)] = -1
-    i, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
-    if sub[i, j] <= 0:
+    # the two candidate feet farthest apart along the skeleton, by a double sweep: the
+    # skeleton is a tree (up to the odd pinhole), and in a tree the candidate farthest
+    # from any candidate is an end of the farthest pair. Two Dijkstra runs instead of one
+    # per candidate (a thin sheet's noisy feet give 15-25 of them)
+    d0 = dijkstra(graph, indices=int(cand[0]))[cand]
+    d0[~np.isfinite(d0)] = -1
+    a = int(cand[int(np.argmax(d0))])
+    dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
+    far = dist[cand]
+    far[~np.isfinite(far)] = -1
+    if far.max() <= 0:
         return None
-    back = pred[i].tolist()          # walked in Python on a list: numpy scalars are slow
-    start, node = int(cand[i]), int(cand[j])
-    path = [node]
-    while node != start:
+    b = int(cand[int(np.argmax(far))])
+    back = pred.tolist()             # walked in Python on a list: numpy scalars are slow
+    path = [b]
+    node = b
+    while node != a:
         node = back[node]
         if node < 0:
             return None
         path.append(node)
+    if a > b:                        # from the first foot in row-major order, as before
+        path = path[::-1]
     path = np.array(path[::-1])
     return np.stack([xs[path], ys[path]], 1).astype(float)
