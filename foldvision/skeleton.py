@@ -8,6 +8,8 @@ feet, which is why they do not become branches of the centreline.
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -38,6 +40,19 @@ _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
 _STEP = np.hypot(_DY, _DX)
 
 
+#: multiplying eight 0/1 bytes (one little-endian uint64) by this gathers byte k into bit
+#: 56 + k (no two products share a bit of the top byte, and nothing carries into it)
+_PACK = np.uint64(0x0102040810204080)
+_WEIGHTS = (1 << np.arange(8)).astype(np.int32)
+
+
+def _codes(nb: np.ndarray) -> np.ndarray:
+    """Neighbourhood codes of 0/1 uint8 rows (n, 8): bit i of a code is column i."""
+    if sys.byteorder == "little":
+        return ((np.ascontiguousarray(nb).view(np.uint64)[:, 0] * _PACK) >> np.uint64(56)).astype(np.intp)
+    return nb.astype(np.int32) @ _WEIGHTS
+
+
 def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
     """Zhang-Suen skeleton of a boolean mask.
 
@@ -49,12 +64,11 @@ def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
     w = img.shape[1]
     flat = img.ravel()
     offs = np.array([dy * w + dx for dy, dx in _NEIGHBOURS])
-    weights = (1 << np.arange(8)).astype(np.int32)
     idx = np.flatnonzero(flat)
     for _ in range(max_iter):
         changed = False
         for table in (_T1, _T2):
-            code = flat[idx[:, None] + offs[None, :]].astype(np.int32) @ weights
+            code = _codes(flat[idx[:, None] + offs[None, :]])
             kill = table[code]
             if kill.any():
                 flat[idx[kill]] = 0          # all decided on the codes before any removal
