@@ -69,7 +69,8 @@ def sheet_signal(gray: np.ndarray, table: Table, *,
         free = ~exclude[::5, ::5]
         if free.sum() >= 50:
             sub = sub[free]
-    noise = 1.4826 * float(np.median(np.abs(sub - np.median(sub)))) + 1e-6
+    sub = np.asarray(sub, float).ravel()
+    noise = 1.4826 * _quantile(np.abs(sub - _quantile(sub, 0.5)), 0.5) + 1e-6
     return sig, noise
 
 
