@@ -116,18 +116,23 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     cand = low if low.size >= 2 else ends
     # the two candidate feet farthest apart along the skeleton, by a double sweep: the
     # skeleton is a tree (up to the odd pinhole), and in a tree the candidate farthest
-    # from any candidate is an end of the farthest pair. Two Dijkstra runs instead of one
-    # per candidate (a thin sheet's noisy feet give 15-25 of them)
+    # from any candidate is an end of the farthest pair. Three Dijkstra runs instead of
+    # one per candidate (a thin sheet's noisy feet give 15-25 of them)
     d0 = dijkstra(graph, indices=int(cand[0]))[cand]
     d0[~np.isfinite(d0)] = -1
     a = int(cand[int(np.argmax(d0))])
-    dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
-    far = dist[cand]
+    da, pa = dijkstra(graph, indices=a, return_predecessors=True)
+    far = da[cand]
     far[~np.isfinite(far)] = -1
     if far.max() <= 0:
         return None
     b = int(cand[int(np.argmax(far))])
-    back = pred.tolist()             # walked in Python on a list: numpy scalars are slow
+    db, pb = dijkstra(graph, indices=b, return_predecessors=True)
+    # walked from the end whose run gives the pair's (floating) distance first, as the
+    # scan of all candidates' runs did: the same pixels where the skeleton has ties
+    if db[a] > da[b] or (db[a] == da[b] and b < a):
+        a, b, pa = b, a, pb
+    back = pa.tolist()               # walked in Python on a list: numpy scalars are slow
     path = [b]
     node = b
     while node != a:
@@ -135,7 +140,5 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
         if node < 0:
             return None
         path.append(node)
-    if a > b:                        # from the first foot in row-major order, as before
-        path = path[::-1]
     path = np.array(path[::-1])
     return np.stack([xs[path], ys[path]], 1).astype(float)

@@ -258,3 +258,115 @@ def test_the_shrunk_frames_order_gives_the_same_curve():
     d, _ = cKDTree(dense).query(co.xy[20:-20])
     assert np.max(d) < 0.05
     assert abs(len(co.xy) - len(full.xy)) <= 0.05 * len(full.xy)
+
+
+def test_the_shrunk_frames_order_grows_a_thin_sheets_feet_back():
+    # a 0.8 px sheet at 5% noise: the 4x skeleton stops short of the feet (the last 4x
+    # pixels above the shrunk frame's cut); grown back at full resolution, both ends come
+    # down to where the full-resolution skeleton's do (without it: 9 px higher here)
+    g, row, truth = _frame(0.8, polarity="bright", tilt=4.0, noise=5.0, psf=1.2, fibres=2,
+                           size=(1024, 1280), seed=7)
+    table, full = _trace(g, coarse_order=False)
+    co, msg = trace_loop(g, table, coarse_order=True)
+    assert co is not None, msg
+    h_full = np.sort(table.height(full.xy[[0, -1]]))
+    h_co = np.sort(table.height(co.xy[[0, -1]]))
+    assert np.all(h_co < h_full + 2.5)
+    assert np.all(h_co > co.cut_height)                  # never down into the lower layer
+    d, frac = _distances(truth, co.xy)
+    _, frac_full = _distances(truth, full.xy)
+    assert np.ptp(frac) > np.ptp(frac_full) - 0.01
+    assert np.sqrt(np.mean(d**2)) <= 0.4                 # 5% noise on a 0.8 px ridge
+    # the path still runs one way along the sheet (the grown ends do not fold back)
+    assert np.all(np.diff(frac) * np.sign(frac[-1] - frac[0]) > -2e-3)
+
+
+def test_points_a_fibre_pulled_off_the_curve_are_dropped_and_bends_kept():
+    from foldvision.centerline import _drop_strays
+
+    rng = np.random.default_rng(3)
+    s = np.arange(0.0, 300.0)
+    # a bend of radius 15 px (tighter than any loop of l_eg >= 80 px) and a straight run
+    th = np.clip(s - 100, 0, 15 * np.pi) / 15.0
+    xy = np.stack([np.cumsum(np.cos(th)), np.cumsum(np.sin(th))], 1) + rng.normal(0, 0.1, (300, 2))
+    assert len(_drop_strays(xy)) == len(xy)
+    off = xy.copy()
+    nrm = np.array([0.0, 1.0])
+    off[240:247] += 4.0 * nrm                            # 7 points 4 px off, on the straight run
+    kept = _drop_strays(off)
+    assert len(kept) == len(xy) - 7
+    assert not np.any(np.all(np.isin(kept, off[240:247]), axis=1))
+
+
+def test_weighted_whittaker_bridges_zero_weights_and_checks_them():
+    from foldvision.smoothing import whittaker_smooth
+
+    x = np.linspace(0.0, 50.0, 101)
+    y = np.stack([2.0 * x + 1.0, -0.5 * x], 1)           # straight: no penalty at all
+    bad = y.copy()
+    w = np.ones(101)
+    bad[40:50] += 7.0
+    w[40:50] = 0.0
+    z = whittaker_smooth(bad, lam=100.0, h=0.5, weights=w)
+    assert np.max(np.abs(z - y)) < 1e-9                   # the gap is bridged by the line
+    noisy = y + np.random.default_rng(0).normal(0, 0.3, y.shape)
+    assert np.allclose(whittaker_smooth(noisy, lam=30.0, weights=np.ones(101)),
+                       whittaker_smooth(noisy, lam=30.0))
+    with pytest.raises(ValueError, match="weights"):
+        whittaker_smooth(noisy, lam=30.0, weights=np.ones(100))
+    with pytest.raises(ValueError, match="weights"):
+        whittaker_smooth(noisy, lam=30.0, weights=-np.ones(101))
+
+
+def test_the_feet_path_is_the_farthest_pair_of_low_ends():
+    # a comb: a long run along the bottom with teeth of several lengths; the longest
+    # geodesic path between the low ends, checked against all pairs
+    import cv2
+    from scipy.sparse.csgraph import shortest_path
+
+    from foldvision.skeleton import skeleton_path
+
+    img = np.zeros((120, 260), np.uint8)
+    cv2.line(img, (10, 100), (250, 100), 1, 1)
+    for x, top in ((30, 95), (70, 60), (120, 97), (180, 40), (230, 96)):
+        cv2.line(img, (x, 99), (x, top), 1, 1)
+    skel = img.astype(bool)
+    height = np.broadcast_to((120.0 - np.arange(120))[:, None], skel.shape)
+    path = skeleton_path(skel, height)
+    length = np.sum(np.hypot(*np.diff(path, axis=0).T))
+    # brute force: all-pairs geodesics between the skeleton's end points in the feet band
+    ys, xs = np.nonzero(skel)
+    idx = -np.ones(skel.shape, int)
+    idx[ys, xs] = np.arange(ys.size)
+    W = np.zeros((ys.size, ys.size))
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        for i, (y, x) in enumerate(zip(ys, xs)):
+            if 0 <= y + dy < 120 and 0 <= x + dx < 260 and idx[y + dy, x + dx] >= 0:
+                W[i, idx[y + dy, x + dx]] = W[idx[y + dy, x + dx], i] = np.hypot(dy, dx)
+    D = shortest_path(W, directed=False)
+    deg = (W > 0).sum(1)
+    ends = np.flatnonzero(deg == 1)
+    h = height[ys[ends], xs[ends]]
+    low = ends[h <= h.min() + max(3.0, 0.15 * np.ptp(h))]
+    assert length == pytest.approx(D[np.ix_(low, low)].max())
+    assert {tuple(path[0]), tuple(path[-1])} == {(10.0, 100.0), (250.0, 100.0)}
+
+
+def test_helpers_give_numpys_numbers():
+    from foldvision.centerline import _normals, _quantile
+    from foldvision.skeleton import _WEIGHTS, _codes
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 7, 1000):
+        x = rng.normal(size=n)
+        for q in (0.5, 0.9):
+            assert _quantile(x, q) == pytest.approx(np.quantile(x, q), abs=1e-12)
+    nb = (rng.random((500, 8)) < 0.5).astype(np.uint8)
+    assert np.array_equal(_codes(nb), nb.astype(np.int32) @ _WEIGHTS)
+    # normals of points on a circle are radial (a symmetric moving average stays on the radius)
+    phi = np.linspace(0.0, 2.0, 200)
+    xy = np.stack([50 * np.cos(phi), 50 * np.sin(phi)], 1)
+    nrm = _normals(xy, 9)
+    radial = xy / 50.0
+    assert np.allclose(np.abs(np.einsum("ij,ij->i", nrm, radial))[5:-5], 1.0, atol=1e-9)
+    assert np.allclose(np.hypot(*nrm.T), 1.0)

@@ -132,3 +132,24 @@ def test_too_few_points_is_a_status():
     r = fit_elastica_onset(np.arange(4.0), np.zeros(4), 1, u0_guess=0.0, lam_guess=50.0)
     assert not r.success and r.status == 2 and np.isnan(r.u0)
     assert "too few" in r.message
+
+
+def test_the_jacobians_columns_are_the_models_derivatives():
+    # the fit's columns come from the tables' node displacements in one pass; they must be
+    # the derivatives of onset_height itself (central differences, between grid nodes)
+    from foldvision.onset import _height_slope_partials
+
+    x = np.linspace(-5.0, 130.0, 400)                    # up to theta ~ 1.1, the fit window
+    lam, kappa, nu = 97.0, 0.1537, -0.0213               # off the (kappa, nu) grid's nodes
+    v, slope, dk, dn = _height_slope_partials(x, lam, kappa, nu)
+    assert np.allclose(v, onset_height(x, lam, kappa, nu), rtol=0, atol=1e-9)   # the same model
+    h = 1e-5
+    fd_x = (onset_height(x + h, lam, kappa, nu) - onset_height(x - h, lam, kappa, nu)) / (2 * h)
+    fd_k = (onset_height(x, lam, kappa + h, nu) - onset_height(x, lam, kappa - h, nu)) / (2 * h)
+    fd_n = (onset_height(x, lam, kappa, nu + h) - onset_height(x, lam, kappa, nu - h)) / (2 * h)
+    assert np.allclose(slope, fd_x, atol=1e-6)
+    # the columns move the nodes rigidly (dY - slope dX), not the Hermite basis with them:
+    # the derivatives to 0.1%, which steers the solver, not where it ends
+    assert np.allclose(dk, fd_k, atol=1e-3 * np.abs(fd_k).max())
+    assert np.allclose(dn, fd_n, atol=1e-3 * np.abs(fd_n).max())
+    assert np.all(v[x <= 0] == 0) and np.all(dk[x <= 0] == 0)   # flat before the contact
