@@ -17,8 +17,8 @@ Order and position are found separately, because they need different things:
 Only a region around the loop is worked on at full resolution: the loop is found first on
 the frame shrunk 4 times, and the whole frame is used only if the loop reaches the
 region's edge. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
-RMS to the truth 0.04-0.31 px, 17 CPU ms a frame (the previous trace, whole frame and plain
-centroid: 0.06-0.76 px, 84 ms under the profiler against 26 now).
+RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
+trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
 
 Near the lower layer the sheet's profile merges with the layer's, so points there are left
 to the contact models of :mod:`foldvision.measure`.
@@ -302,11 +302,15 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
     the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
     points' order comes from the skeleton of the shrunk frame that found the region (the
-    first refinement pulls each point onto the sheet from up to half a window away); if
-    that trace fails, the full-resolution skeleton is tried. Off by default: measured by
-    ``foldvision bench vision`` it saves ~5 of the trace's ~19 CPU ms but the shrunk
-    skeleton's feet stop short on thin sheets (trace RMS p90 0.285 -> 0.324 px on thin
-    sheets, one 0.8 px frame lost to no_liftoff, b p90 2.0 -> 2.3% of l_eg).
+    first refinement pulls each point onto the sheet from up to half a window away), the
+    feet it stops short of are grown back at full resolution (:func:`_extend_feet`) and
+    points a fibre pulled off the curve are dropped (:func:`_drop_strays`); if that trace
+    fails, the full-resolution skeleton is tried. Off by default: measured by ``foldvision
+    bench vision`` it saves ~2 of the trace's ~12 CPU ms and traces as well or better (thin
+    p90 0.285 px either way on the range frames, 0.078 against 0.162 px on the sample
+    sweeps), but its feet differ by a few pixels and the lift-off downstream reads b worse
+    (range: b median 0.40 -> 0.53%, p90 2.05 -> 2.19% of l_eg; sweeps: b p90 0.66 -> 0.84%)
+    while delta gets better (range p90 2.58 -> 1.41%).
     """
     h, w = gray.shape
     rs = None
