@@ -459,7 +459,8 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     trim = 0.6 * t + 2 * sg + 2
     # a shrunk skeleton's last pixels can hook sideways by a shrunk pixel or two: its feet
     # are cut back further, and grown again at full resolution below
-    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=trim + (2 * order_step if order is not None else 0))
+    extra = 2 * order_step if order is not None else 0
+    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=trim + extra)
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
