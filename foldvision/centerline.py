@@ -98,7 +98,8 @@ def _quantile(x: np.ndarray, q: float) -> float:
 
 def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
-    pixels that reaches down to the layer. Returns (labels, index, stats) or a reason."""
+    pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
+    height) or a reason."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = height > cut
@@ -109,10 +110,9 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     peak = _quantile(vals, 0.9)
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
-    # Grana's block-based labelling: the same labels and stats as the default algorithm,
-    # ~25% faster on a noisy frame's thousands of specks
-    n, lab, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(lo.astype(np.uint8), 8, cv2.CV_32S,
-                                                                      cv2.CCL_GRANA)
+    # Grana's block-based labelling, the same labels as the default algorithm; no per-label
+    # statistics (a noisy frame has thousands of specks), only the loop's box, below
+    n, lab = cv2.connectedComponentsWithAlgorithm(lo.astype(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
     if n <= 1:
         return "no_sheet: no component above the lower layer"
     strong = np.bincount(lab[hi], minlength=n)
@@ -123,7 +123,14 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
-    return lab, k, stats
+    return lab, k, _box(lab == k)
+
+
+def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """Left column, top row, width and height of a mask's bounding box (as OpenCV's stats)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)
 
 
 def shifted_table(table: Table, x0: float, y0: float) -> Table:
@@ -161,8 +168,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     picked = _loop_component(sig, noise, _height_grid(stab, small.shape), stab)
     if isinstance(picked, str):
         return None
-    lab, k, stats = picked
-    x0, y0, bw, bh = (int(v) for v in stats[k, :4])
+    lab, k, (x0, y0, bw, bh) = picked
     t, sg = table.thickness_px, table.blur_px
     m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
     c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
@@ -444,8 +450,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         picked = _loop_component(sig, noise, height, tab)
         if isinstance(picked, str):
             return None, picked, False
-        lab, k, stats = picked
-        bx, by, bw, bh = stats[k, :4]
+        lab, k, (bx, by, bw, bh) = picked
         fh, fw = gray.shape
         clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
                    or (by + bh >= sub.shape[0] and rows.stop < fh))
