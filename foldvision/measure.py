@@ -34,6 +34,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from .band_onset import BandOnset, band_liftoff
+from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
                        with_thickness)
@@ -283,6 +285,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
                                            onset_solver)
         if not on.success:
+            # a thick band hides its onset under its own thickness, but not its upper edge
+            band, band_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
+            if band.success:
+                on, lift_table = band, band_table
+        if not on.success:
             # say how much of the rise was visible: a band a sizeable fraction of H thick
             # hides the onset (heights below its thickness merge with the layer's band)
             return FoldFrameResult(status="no_liftoff", table=table, H_px=H_trace,
@@ -361,6 +368,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
+    if isinstance(on, BandOnset):
+        # a thick band's end merges with the layer: read it from its upper edge and end face
+        bt = band_tip(gray, table, xy_path, tip_dir)
+        if bt.success:
+            u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.u_tip, bt.u_err, 0.0
+            tip_u, tip_v = bt.centre_u, bt.centre_v
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)

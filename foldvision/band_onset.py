@@ -1,0 +1,351 @@
+"""Lift-off of a thick band, from its upper edge.
+
+A band tens of pixels thick hides its own onset: below a height of about its thickness the
+rising sheet's centreline merges with the lower layer's band, so the refined trace starts a
+third of H up and the centreline onset fit of :mod:`foldvision.onset` has nothing to hold
+the contact (the 40 px range frame of ``foldvision bench vision`` ends ``no_liftoff``).
+
+The band's upper edge, though, is visible all the way down: left of the contact it is the
+flat layer's top, past it the inner edge of the rising sheet, one continuous curve. Where the
+sheet is an elastic band of half-thickness h, that edge is the centreline offset by h along
+its normal, and the centreline near the contact follows the local heavy elastica
+(:func:`foldvision.onset.local_shape`, theta'' = (1 - kappa s) cos theta + nu sin theta from
+a free contact). So the edge is read column by column (sub-pixel half-level crossings of the
+sheet signal across the table, tracked from the trace's first point down onto the flat layer),
+and the offset curve of the local elastica is fitted to it: contact u0, scale lambda, nu
+(and kappa when l_eg is not given), and the flat layer's edge level c. The layer's
+centreline is then c - h, which moves the table line onto it for the rest of the fold
+measurement (:func:`band_liftoff` returns both, like the centreline onset does).
+
+Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
+"Beware circularity").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from .kernels import Table
+from .onset import NU_SIGMA, _KAPPA, _NU, kappa_from_statics, local_shape, onset_height
+
+#: the fit uses the edge up to this tangent angle (radians): beyond it a column crosses the
+#: edge so obliquely that its crossing carries little, and the tables stop at THETA_MAX = 1.3
+BAND_THETA = 1.15
+#: the half-level crossing needs the band's plateau resolved: thickness above this many blur
+#: sigmas plus a few pixels (thinner sheets are the centreline onset's, which sees them whole)
+MIN_THICKNESS_BLURS = 4.0
+#: one-sigma error of the half-thickness h used for the normal offset (px): the layer's
+#: thickness as read by the substrate fit (40.01 px for a 40 px band on the range frame);
+#: its effect on u0 goes into the contact's uncertainty through the fit's gain d u0 / d h
+HALF_THICKNESS_SIGMA_PX = 0.25
+#: columns of flat layer the tracker reads past the contact, in units of H and of t
+FLAT_H, FLAT_T = 0.3, 3.0
+#: the tracker's tolerance for the edge rising towards the contact (px; noise on a single
+#: crossing is ~0.1 px) and the columns it drops before such a rise (where a fibre lying on
+#: the edge starts to lift the crossing)
+RISE_TOL_PX = 0.75
+FIBRE_BACKOFF_COLUMNS = 6
+
+
+@dataclass(frozen=True)
+class BandOnset:
+    """A contact located from the band's upper edge (see the module docstring).
+
+    Carries the same fields as :class:`foldvision.onset.ElasticaOnset` (u0 along the
+    returned table, the centreline's local elastica lambda, kappa, nu, ``height``), so the
+    fold measurement uses either alike; plus the edge it was fitted to."""
+
+    success: bool
+    status: int          # 0 ok; 1 not converged; 2 too few edge points; 3 at a bound; 4 no flat layer
+    message: str
+    u0: float            # contact along the (shifted) table, px
+    u0_err: float        # one sigma: the fit's covariance and the half-thickness's share
+    direction: int
+    lam: float
+    kappa: float
+    nu: float
+    offset: float        # always 0: the returned table sits on the layer's centreline
+    rms: float           # normal rms of the edge about the fitted offset curve, px
+    n: int
+    edge_level: float = float("nan")      # c, the flat layer's top above the input table line
+    half_thickness: float = float("nan")  # h used for the offset
+    edge_u: np.ndarray | None = None      # the edge points fitted (input table's coordinates)
+    edge_v: np.ndarray | None = None
+    offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
+
+    @property
+    def l_eg_px(self) -> float:
+        return self.lam / np.cbrt(self.kappa) if self.kappa > 0 else float("inf")
+
+    def height(self, u: np.ndarray) -> np.ndarray:
+        """The centreline's height above the layer's centreline at ``u`` (returned table)."""
+        return onset_height(self.direction * (np.asarray(u, float) - self.u0), self.lam, self.kappa, self.nu)
+
+
+def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOnset:
+    nan = float("nan")
+    return BandOnset(False, status, message, nan, nan, direction, nan, nan, nan, 0.0, nan, 0,
+                     edge_u=u, edge_v=v)
+
+
+def _image_points(table: Table, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Image x, y of points at position u along the table line and height v above it."""
+    c = 1.0 / np.hypot(1.0, table.slope)
+    x = (u + v * table.slope) * c
+    y = table.row0 + (u * table.slope - v) * c
+    return x, y
+
+
+def _crossing(p: np.ndarray, vv: np.ndarray, level: float, i: int, step: int) -> float:
+    """Sub-pixel height where profile ``p`` first falls below ``level`` walking from sample
+    ``i`` by ``step`` (+1 up, -1 down); NaN if it never does inside the profile."""
+    j = i
+    while 0 <= j + step < len(p) and p[j + step] >= level:
+        j += step
+    k = j + step
+    if not 0 <= k < len(p) or not np.isfinite(p[k]):
+        return float("nan")
+    f = (p[j] - level) / (p[j] - p[k])
+    return float(vv[j] + f * (vv[k] - vv[j]))
+
+
+def signed_image(gray: np.ndarray, table: Table) -> np.ndarray:
+    """The frame as float32, signed so that the sheet is brighter than its background."""
+    return np.float32(table.polarity) * np.asarray(gray, np.float32)
+
+
+def inward_normals(xy: np.ndarray) -> np.ndarray:
+    """Unit normals of an ordered loop trace, each pointing into the loop (towards the
+    trace's mean point: the loop's interior lies on that side everywhere along it)."""
+    d = np.gradient(np.asarray(xy, float), axis=0)
+    nrm = np.stack([-d[:, 1], d[:, 0]], 1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+    nrm[np.einsum("ij,ij->i", nrm, xy.mean(axis=0) - xy) < 0] *= -1
+    return nrm
+
+
+def sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``img`` at image points (n, 2) x, y; NaN outside the frame."""
+    q = np.asarray(pts, np.float32).reshape(-1, 2)
+    return cv2.remap(img, q[:, 0:1], q[:, 1:2], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=np.nan)[:, 0]
+
+
+def band_level(img: np.ndarray, xy: np.ndarray, reach: float, *, inside: bool) -> float:
+    """Half-way between the band's level (at the trace points ``xy``) and the background's,
+    ``reach`` px off the trace on the loop's inner side (``inside``) or outer side; NaN
+    when the band does not stand out. The two are read next to the edge they serve, so
+    slow illumination gradients along the frame cancel."""
+    n = inward_normals(xy) * (1.0 if inside else -1.0)
+    plateau = float(np.nanmedian(sample(img, xy)))
+    background = float(np.nanmedian(sample(img, xy + reach * n)))
+    return 0.5 * (plateau + background) if plateau > background else float("nan")
+
+
+def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
+                     level: float, flat_columns: int, max_columns: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """The band's upper edge, column by column (columns across the table line, 1 px apart),
+    from a point near it on the rising sheet (``u_start``, ``v_start``) towards the flat
+    layer (``-direction``), until ``flat_columns`` columns of flat layer are read, the edge
+    jumps off its course (the end's band or a speck merging with the layer), or it is lost.
+
+    In each column the edge is the crossing from band (below) to background (above) nearest
+    the course extrapolated from the previous columns: a column near a steep part runs
+    inside the band for many pixels, and can meet other parts of the loop higher up.
+    ``img``: the frame, signed so that the sheet is brighter (sheet > ``level`` > the
+    background above it); the table under the layer does not enter. Returns u and the edge's height above the table line.
+    Each crossing is the profile's half-level crossing, exact for a straight blurred edge
+    whatever its angle to the column (the point-spread function is symmetric)."""
+    dv = 0.25
+    us, es = [], []
+    u, pred, step = float(u_start), float(v_start), 0.0
+    flat_run, flat_level = 0, np.nan
+    for _ in range(max_columns):
+        half = 4.0 + 3.0 * abs(step) if us else 12.0
+        heights = pred + np.arange(-half, half + dv, dv)
+        x, y = _image_points(table, np.full(heights.shape, u), heights)
+        p = cv2.remap(img, x.astype(np.float32)[None, :], y.astype(np.float32)[None, :], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)[0]
+        up = np.flatnonzero((p[:-1] >= level) & (p[1:] < level))      # band below, background above
+        if up.size == 0:
+            break
+        j = int(up[np.argmin(np.abs(heights[up] - pred))])
+        e = float(heights[j] + (p[j] - level) / (p[j] - p[j + 1]) * dv)
+        if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
+            break          # off the edge's own course: another band joins this column
+        if es and e > min(es) + RISE_TOL_PX:
+            # towards the contact the edge only ever descends (the sheet's height is
+            # monotone below theta = 90 deg): a rise is a fibre or a speck lying on it;
+            # the columns where it began to lift the crossing are dropped as well
+            j0 = int(np.argmin(es))
+            back = max(0, j0 - FIBRE_BACKOFF_COLUMNS)
+            return np.asarray(us[:back]), np.asarray(es[:back])
+        us.append(u)
+        es.append(e)
+        step = es[-1] - es[-2] if len(es) >= 2 else 0.0
+        pred = e + step
+        # the flat layer: the edge stays within a pixel of its running level
+        if np.isfinite(flat_level) and abs(e - flat_level) < 1.0:
+            flat_run += 1
+        else:
+            flat_run, flat_level = 0, e
+        if flat_run >= flat_columns:
+            break
+        u -= direction
+    return np.asarray(us), np.asarray(es)
+
+
+def _edge_curve(lam: float, kappa: float, nu: float, h: float):
+    """The upper edge of the local elastica, in px from the contact: along-table distance,
+    height above the flat edge, and the tangent angle, at the family's sigma nodes."""
+    X, Y, S = local_shape(kappa, nu)
+    th = np.arctan(S)
+    ue = lam * X - h * np.sin(th)
+    ve = lam * Y + h * (np.cos(th) - 1.0)
+    return np.maximum.accumulate(ue), ve, th
+
+
+def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
+                   u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
+                   edge_sigma: float = 0.1, free_length: float | None = None,
+                   nu_sigma: float | None = NU_SIGMA) -> BandOnset:
+    """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
+    along the normal) to edge heights ``v`` above the table line at ``u``.
+
+    Fitted: the contact u0, lambda, nu (with the prior of :mod:`foldvision.onset`), the flat
+    edge level c, and kappa when ``l_eg_px`` is None (with the loop's statics prior when
+    ``free_length`` is given). Each column's height is weighted by cos(theta) / edge_sigma:
+    a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
+    Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
+    layer's line."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    h = float(half_thickness)
+    free_kappa = l_eg_px is None
+    npar = 4 + free_kappa
+    if u.size < npar + 6:
+        return _failed(2, f"too few upper-edge points for the band onset fit ({u.size})", direction, u, v)
+    # the edge's own slope sets the weights (fixed during the fit, as a column's precision is)
+    order = np.argsort(u)
+    slope = np.gradient(v[order], u[order])
+    w = np.empty_like(v)
+    w[order] = np.cos(np.arctan(np.abs(slope))) / edge_sigma
+
+    def unpack(p):
+        u0, lam, nu, c = p[:4]
+        kappa = p[4] if free_kappa else (lam / l_eg_px) ** 3
+        return u0, lam, kappa, nu, c
+
+    def model(p, hh=h):
+        u0, lam, kappa, nu, c = unpack(p)
+        ue, ve, _ = _edge_curve(lam, kappa, nu, hh)
+        x = direction * (u - u0)
+        return c + np.where(x > 0, np.interp(x, ue, ve), 0.0)
+
+    def resid(p, hh=h):
+        u0, lam, kappa, nu, c = unpack(p)
+        r = w * (v - model(p, hh))
+        extra = [nu / nu_sigma] if nu_sigma else []
+        if free_kappa and free_length is not None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            extra.append((kappa - mean) / sd)
+        return np.append(r, extra) if extra else r
+
+    flat = direction * (u - u0_guess) < 0
+    c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
+    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([_KAPPA[0]] if free_kappa else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else [])
+    p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else [])
+    res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+    u0, lam, kappa, nu, c = unpack(res.x)
+    r = res.fun[: u.size]
+    s2 = float(r @ r) / max(u.size - npar, 1)
+    J = res.jac
+    try:
+        JtJ_inv = np.linalg.inv(J.T @ J)
+        err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per px of error in h: the linearised response to the residuals'
+        # change with h
+        dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
+        gain_h = float(abs((JtJ_inv @ (J.T @ dr))[0]))
+    except np.linalg.LinAlgError:
+        err, gain_h = float("inf"), float("inf")
+    err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
+    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6)
+                      | np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    n_flat = int(np.sum(direction * (u - u0) < 0))
+    n_rise = int(np.sum(direction * (u - u0) > 0))
+    rms = float(np.sqrt(np.mean((r * edge_sigma) ** 2)))   # w (v - model) edge_sigma: normal distance
+    if not res.success:
+        status, msg = 1, f"band onset fit did not converge: {res.message}"
+    elif at_bound:
+        status, msg = 3, "band onset fit: a shape parameter ran to its bound"
+    elif n_flat < 5 or n_rise < 10:
+        status, msg = 4, (f"band onset fit: the contact is not between flat and rising edge points "
+                          f"({n_flat} flat, {n_rise} rising)")
+    else:
+        status, msg = 0, "ok"
+    return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
+                     0.0, rms, int(u.size), edge_level=float(c), half_thickness=h, edge_u=u, edge_v=v)
+
+
+def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
+                 l_eg_px: float | None = None) -> tuple[BandOnset, Table]:
+    """Lift-off of a thick band from its upper edge; returns the contact and the table line
+    moved onto the layer's centreline next to it (``u0`` is along that line).
+
+    ``gray``: the frame; ``xy_path``: the refined trace, ordered from the lift-off foot;
+    ``direction``: +1 when the sheet rises towards +u. The edge is read in the frame itself,
+    not in a background-subtracted signal: there the flat layer vanishes wherever it lies on
+    a table darker (or brighter) in the same sense as the sheet, and its top edge with it."""
+    t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
+    if not t >= MIN_THICKNESS_BLURS * s + 4.0:
+        return _failed(2, f"band onset: a {t:.1f} px sheet is too thin for its edges to be read apart "
+                          f"(needs {MIN_THICKNESS_BLURS * s + 4.0:.1f} px at blur {s:.2f} px)", direction), table
+    h = 0.5 * t
+    img = signed_image(gray, table)
+    xy = np.asarray(xy_path, float)
+    level = band_level(img, xy[: max(10, len(xy) // 3)], h + 3.0 * s + 3.0, inside=True)
+    if not np.isfinite(level):
+        return _failed(2, "band onset: the band does not stand out of its background", direction), table
+    nrm = inward_normals(xy)
+    # the tracker starts on the inner edge next to the trace's first point: h along the
+    # normal that points into the loop (towards the trace's mean)
+    edge0 = xy[0] + h * nrm[0]
+    u_start, v_start = float(table.along(edge0)), float(table.height(edge0))
+    flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
+    ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level, flat_columns=flat_cols)
+    if ue.size < 20:
+        return _failed(2, f"band onset: only {ue.size} columns of upper edge were read", direction, ue, ve), table
+    # the edge's angle over chords of a few columns; the fit window stops at BAND_THETA
+    k = 3
+    order = np.argsort(direction * ue)
+    uo, vo = ue[order], ve[order]
+    ang = np.arctan2(np.pad(vo, k, mode="edge")[2 * k:] - np.pad(vo, k, mode="edge")[:-2 * k],
+                     np.abs(np.pad(uo, k, mode="edge")[2 * k:] - np.pad(uo, k, mode="edge")[:-2 * k]))
+    steep = np.flatnonzero(ang > BAND_THETA)
+    stop = int(steep[0]) if steep.size else len(uo)
+    uo, vo = uo[:stop], vo[:stop]
+    # the flat layer's edge: its level and scatter, and the first guess of the contact from
+    # the cubic start of the rise above it, x^3 = 6 lambda^2 dv
+    n_flat = max(5, min(flat_cols, len(vo) // 3))
+    c0 = float(np.median(vo[:n_flat]))
+    edge_sigma = max(1.4826 * float(np.median(np.abs(vo[:n_flat] - c0))), 0.02)
+    lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9
+    rise = (vo - c0 > 2.0) & (vo - c0 < 0.15 * H_trace)
+    if rise.sum() < 3:
+        return _failed(2, "band onset: the upper edge never rises off the flat layer", direction, uo, vo), table
+    u0_guess = float(np.median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
+    arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+    free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + float(table.height(xy[-1]))
+    on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
+                        l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length)
+    if not on.success:
+        return on, table
+    # the layer's centreline lies h below its top edge: the table line moved onto it
+    e0 = on.edge_level - h
+    lift_table = replace(table, row0=float(table.row0 - e0 * np.hypot(1.0, table.slope)))
+    # along the moved line every point's u shifts by slope * e0 (its foot moves with it)
+    return replace(on, u0=float(on.u0 + table.slope * e0)), lift_table

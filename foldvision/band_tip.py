@@ -1,0 +1,153 @@
+"""The end of a thick band resting on the lower layer, from its upper edge and its end face.
+
+Over the last stretch before the end a thick band merges with the layer under it, and a
+two-band column model (:func:`foldvision.contacts.column_heights`) reads columns that cut
+through the square end as a band at the wrong height: on the 40 px range frame the
+centreline hooked up to the end's upper corner (b 17% of l_eg long) and the amplitude
+step put the end 5 px off. What stays visible is the band's upper (outer) edge down to the
+end's upper corner, where it drops to the layer's top, and the end face below that corner
+(a cut end faces the way the sheet runs, so it is seen from the end's side).
+
+So: the upper edge is tracked column by column from the trace's last point
+(:func:`foldvision.band_onset.track_upper_edge`) to the corner, the face is read in
+profiles along the table at heights between the layer's top and the corner, and the
+corner is where the edge meets the face's line. The end of the centreline is the face's
+middle: h = t / 2 down the face from the corner, along the face's own measured direction
+(no square-cut assumption; the face's angle to the sheet is reported and checked). The
+centreline from the trace's end to there is the edge moved h along its inward normal.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from .band_onset import MIN_THICKNESS_BLURS, band_level, inward_normals, sample, signed_image, track_upper_edge
+from .kernels import Table
+
+#: a cut end is square to the sheet; a face read more than this far off square is not
+#: an end face (a fibre, the layer's edge, a fold of the end) and the tip is not trusted
+MAX_FACE_SKEW_DEG = 20.0
+
+
+@dataclass(frozen=True)
+class BandTip:
+    success: bool
+    status: int            # 0 ok; 2 too few edge or face points; 3 the face is not an end face
+    message: str
+    u_tip: float = float("nan")      # the centreline's end along the table, px
+    v_tip: float = float("nan")      # its height above the table line, px
+    u_err: float = float("nan")      # one sigma along the table
+    corner: tuple = (float("nan"), float("nan"))   # the end's upper corner (u, v)
+    face_skew_deg: float = float("nan")            # the face's angle off square to the sheet
+    centre_u: np.ndarray | None = None   # the centreline from the trace's end to the tip
+    centre_v: np.ndarray | None = None
+
+
+def _fail(status: int, message: str) -> BandTip:
+    return BandTip(False, status, message)
+
+
+def _face_points(img, table, heights, u_from, tip_dir, level, reach):
+    """Where profiles along the table at ``heights`` leave the band towards ``tip_dir``,
+    starting ``u_from`` (inside the band); NaN where no crossing is found within reach."""
+    du = 0.25
+    offs = np.arange(0.0, reach, du)
+    out = np.full(heights.shape, np.nan)
+    for i, v in enumerate(heights):
+        uu = u_from + tip_dir * offs
+        c = 1.0 / np.hypot(1.0, table.slope)
+        pts = np.stack([(uu + v * table.slope) * c, table.row0 + (uu * table.slope - v) * c], 1)
+        p = sample(img, pts)
+        k = np.flatnonzero((p[:-1] >= level) & (p[1:] < level))
+        if k.size:
+            j = int(k[0])
+            out[i] = uu[j] + tip_dir * (p[j] - level) / (p[j] - p[j + 1]) * du
+    return out
+
+
+def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) -> BandTip:
+    """The end of a thick band from its upper edge and end face (see the module docstring).
+
+    ``table``: the layer's line under the loop (heights above the layer's centreline);
+    ``xy_path``: the refined trace ordered from the lift-off to the end; ``tip_dir``: the
+    direction along the table in which the loop descends to its end (+1 or -1)."""
+    t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
+    if not t >= MIN_THICKNESS_BLURS * s + 4.0:
+        return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
+    h = 0.5 * t
+    img = signed_image(gray, table)
+    xy = np.asarray(xy_path, float)
+    tail = xy[-max(10, len(xy) // 3):]
+    level = band_level(img, tail, h + 3.0 * s + 3.0, inside=False)
+    if not np.isfinite(level):
+        return _fail(2, "band tip: the band does not stand out of its background")
+    edge0 = xy[-1] - h * inward_normals(xy)[-1]          # the outer (upper) edge there
+    ue, ve = track_upper_edge(img, table, float(table.along(edge0)), float(table.height(edge0)), -tip_dir,
+                              level=level, flat_columns=10**6, max_columns=int(4 * t + 40))
+    # the last columns before the drop see the corner blurred into them
+    drop = int(np.ceil(2.0 * s)) + 1
+    ue, ve = ue[:-drop], ve[:-drop]
+    if ue.size < 8:
+        return _fail(2, f"band tip: only {ue.size} columns of upper edge before the end")
+    # the edge near the corner: a quadratic over the last stretch
+    n = min(ue.size, int(max(10, t)))
+    cq = np.polyfit(ue[-n:] - ue[-1], ve[-n:], 2)
+    # the face: heights from above the layer's top (~h) to below the corner
+    v_lo, v_hi = h + 2.0 * s + 2.0, float(ve[-1]) - 2.0 * s - 2.0
+    if v_hi - v_lo < 4.0:
+        return _fail(2, "band tip: the end face shows less than 4 px above the layer")
+    heights = np.arange(v_lo, v_hi, 0.5)
+    # from inside the band: behind the corner by the band's width along the table
+    start = float(ue[-1]) - tip_dir * (t + 4.0)
+    uf = _face_points(img, table, heights, start, tip_dir, level, reach=2.0 * t + 12.0)
+    ok = np.isfinite(uf)
+    if ok.sum() < 6:
+        return _fail(2, f"band tip: only {int(ok.sum())} points of the end face were read")
+    hv, uf = heights[ok], uf[ok]
+    keep = np.ones(uf.size, bool)
+    for _ in range(3):            # clip specks on the face
+        cf = np.polyfit(hv[keep], uf[keep], 1)
+        r = uf - np.polyval(cf, hv)
+        mad = 1.4826 * np.median(np.abs(r[keep])) + 0.02
+        keep = np.abs(r) < 3.0 * mad
+    cf, cov = np.polyfit(hv[keep], uf[keep], 1, cov=True)
+    m, a = float(cf[0]), float(cf[1])              # u_face(v) = a + m v
+    # the corner: u = a + m e(u), with e the edge's quadratic (in x = u - ue[-1])
+    x0 = ue[-1]
+    roots = np.roots([-m * cq[0], 1.0 - m * cq[1], x0 - a - m * cq[2]]) if abs(m * cq[0]) > 1e-12 \
+        else np.array([(a + m * cq[2] - x0) / (1.0 - m * cq[1])])
+    roots = roots[np.isreal(roots)].real
+    if roots.size == 0:
+        return _fail(3, "band tip: the end face's line never meets the upper edge")
+    xc = float(roots[np.argmin(np.abs(roots))])
+    uc, vc = x0 + xc, float(np.polyval(cq, xc))
+    # down the face: v falls by 1 while u moves by -m
+    d = np.array([-m, -1.0]) / np.hypot(1.0, m)
+    u_tip, v_tip = uc + h * d[0], vc + h * d[1]
+    # square to the sheet? the face's direction against the edge's inward normal there
+    slope_c = 2 * cq[0] * xc + cq[1]                          # d e / d u at the corner
+    inward = np.array([slope_c, -1.0]) / np.hypot(1.0, slope_c)
+    skew = float(np.degrees(np.arccos(np.clip(abs(float(inward @ d)), 0, 1))))
+    if skew > MAX_FACE_SKEW_DEG:
+        return _fail(3, f"band tip: the end face is {skew:.0f} deg off square to the sheet (more than "
+                        f"{MAX_FACE_SKEW_DEG:.0f}): not a cut end")
+    # uncertainty: the face line's intercept at the corner's height, and the corner's
+    # height through the face's slope; the corner's own blur offset is below 0.1 px
+    var_face = cov[1, 1] + 2 * vc * cov[0, 1] + vc * vc * cov[0, 0]
+    resid_e = ve[-n:] - np.polyval(cq, ue[-n:] - x0)
+    var_edge = float(np.mean(resid_e ** 2)) * 3.0 / n
+    u_err = float(np.sqrt(var_face + m * m * var_edge) / abs(1.0 - m * slope_c) + 0.05)
+    # the centreline from the trace's end: the edge moved h along its inward normal
+    k = min(len(ve) - (len(ve) + 1) % 2, 11)
+    if k >= 5:
+        de = savgol_filter(ve, k, 2, deriv=1) * tip_dir          # d e / d u (u steps by tip_dir)
+    else:
+        de = np.gradient(ve, ue)
+    norm = np.hypot(1.0, de)
+    cu = ue + h * de / norm
+    cv = ve - h / norm
+    past = tip_dir * (cu - u_tip) < 0
+    return BandTip(True, 0, "ok", float(u_tip), float(v_tip), u_err, (float(uc), float(vc)), skew,
+                   np.append(cu[past], u_tip), np.append(cv[past], v_tip))
