@@ -117,28 +117,56 @@ def signed_image(gray: np.ndarray, table: Table) -> np.ndarray:
     return np.float32(table.polarity) * np.asarray(gray, np.float32)
 
 
-def inward_normals(xy: np.ndarray) -> np.ndarray:
-    """Unit normals of an ordered loop trace, each pointing into the loop (towards the
-    trace's mean point: the loop's interior lies on that side everywhere along it)."""
+def upper_normals(xy: np.ndarray, table: Table) -> np.ndarray:
+    """Unit normals of an ordered trace, each on the side away from the table (the upper
+    edge's side: near either contact the sheet runs at under 90 deg to the table)."""
     d = np.gradient(np.asarray(xy, float), axis=0)
     nrm = np.stack([-d[:, 1], d[:, 0]], 1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
-    nrm[np.einsum("ij,ij->i", nrm, xy.mean(axis=0) - xy) < 0] *= -1
+    up = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
+    nrm[nrm @ up < 0] *= -1
     return nrm
 
 
+def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float) -> float:
+    """The band's thickness (px): median distance between its two half-level crossings
+    along the normals at the trace points ``xy``, where both edges face the background.
+    The substrate reads the thickness from the flat layer, whose lower edge can vanish on
+    a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px)."""
+    offs = np.arange(-reach, reach + 1e-9, 0.25)
+    pts = xy[:, None, :] + offs[None, :, None] * nrm[:, None, :]
+    p = sample(img, pts)
+    mid = len(offs) // 2
+    widths = []
+    for row in p:
+        if not row[mid] >= level:
+            continue
+        hi = _crossing(row, offs, level, mid, +1)
+        lo = _crossing(row, offs, level, mid, -1)
+        if np.isfinite(hi) and np.isfinite(lo):
+            widths.append(hi - lo)
+    return float(np.median(widths)) if len(widths) >= 5 else float("nan")
+
+
 def sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``img`` at image points (n, 2) x, y; NaN outside the frame."""
-    q = np.asarray(pts, np.float32).reshape(-1, 2)
-    return cv2.remap(img, q[:, 0:1], q[:, 1:2], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                     borderValue=np.nan)[:, 0]
+    """Bilinear samples of ``img`` at image points (..., 2) x, y; NaN outside the frame."""
+    pts = np.asarray(pts, np.float32)
+    q = pts.reshape(-1, 2)
+    n, w = len(q), 512                 # remap's maps must stay under 32767 rows
+    rows = -(-n // w)
+    mx = np.zeros(rows * w, np.float32)
+    my = np.zeros(rows * w, np.float32)
+    mx[:n], my[:n] = q[:, 0], q[:, 1]
+    out = cv2.remap(img, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    return out.ravel()[:n].reshape(pts.shape[:-1])
 
 
-def band_level(img: np.ndarray, xy: np.ndarray, reach: float, *, inside: bool) -> float:
+def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -> float:
     """Half-way between the band's level (at the trace points ``xy``) and the background's,
-    ``reach`` px off the trace on the loop's inner side (``inside``) or outer side; NaN
-    when the band does not stand out. The two are read next to the edge they serve, so
-    slow illumination gradients along the frame cancel."""
-    n = inward_normals(xy) * (1.0 if inside else -1.0)
+    ``reach`` px off the trace along ``nrm`` (the upper edge's side); NaN when the band does
+    not stand out. Both are read next to the edge they serve, so slow illumination
+    gradients along the frame cancel."""
+    n = nrm
     plateau = float(np.nanmedian(sample(img, xy)))
     background = float(np.nanmedian(sample(img, xy + reach * n)))
     return 0.5 * (plateau + background) if plateau > background else float("nan")
@@ -304,15 +332,17 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     if not t >= MIN_THICKNESS_BLURS * s + 4.0:
         return _failed(2, f"band onset: a {t:.1f} px sheet is too thin for its edges to be read apart "
                           f"(needs {MIN_THICKNESS_BLURS * s + 4.0:.1f} px at blur {s:.2f} px)", direction), table
-    h = 0.5 * t
     img = signed_image(gray, table)
     xy = np.asarray(xy_path, float)
-    level = band_level(img, xy[: max(10, len(xy) // 3)], h + 3.0 * s + 3.0, inside=True)
+    nrm = upper_normals(xy, table)
+    near = slice(0, max(10, len(xy) // 3))
+    level = band_level(img, xy[near], nrm[near], 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table
-    nrm = inward_normals(xy)
-    # the tracker starts on the inner edge next to the trace's first point: h along the
-    # normal that points into the loop (towards the trace's mean)
+    # the half-thickness from the free band itself (see band_width)
+    width = band_width(img, xy[near], nrm[near], level, t + 6.0 * s + 6.0)
+    h = 0.5 * (width if np.isfinite(width) else t)
+    # the tracker starts on the upper edge next to the trace's first point
     edge0 = xy[0] + h * nrm[0]
     u_start, v_start = float(table.along(edge0)), float(table.height(edge0))
     flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
@@ -346,6 +376,6 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
         return on, table
     # the layer's centreline lies h below its top edge: the table line moved onto it
     e0 = on.edge_level - h
-    lift_table = replace(table, row0=float(table.row0 - e0 * np.hypot(1.0, table.slope)))
+    lift_table = replace(table, row0=float(table.row0 - e0 * np.hypot(1.0, table.slope)), thickness_px=2.0 * h)
     # along the moved line every point's u shifts by slope * e0 (its foot moves with it)
     return replace(on, u0=float(on.u0 + table.slope * e0)), lift_table

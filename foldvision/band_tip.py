@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .band_onset import MIN_THICKNESS_BLURS, band_level, inward_normals, sample, signed_image, track_upper_edge
+from .band_onset import (MIN_THICKNESS_BLURS, band_level, band_width, sample, signed_image, track_upper_edge,
+                         upper_normals)
 from .kernels import Table
 
 #: a cut end is square to the sheet; a face read more than this far off square is not
@@ -41,6 +42,8 @@ class BandTip:
     u_err: float = float("nan")      # one sigma along the table
     corner: tuple = (float("nan"), float("nan"))   # the end's upper corner (u, v)
     face_skew_deg: float = float("nan")            # the face's angle off square to the sheet
+    end_angle_deg: float = float("nan")            # 180 + the sheet's descent at its end (the
+                                                   # kernel's convention: 180 for a flat end)
     centre_u: np.ndarray | None = None   # the centreline from the trace's end to the tip
     centre_v: np.ndarray | None = None
 
@@ -76,16 +79,27 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) 
     t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
     if not t >= MIN_THICKNESS_BLURS * s + 4.0:
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
-    h = 0.5 * t
+    xy = np.asarray(xy_path, float)
     img = signed_image(gray, table)
     xy = np.asarray(xy_path, float)
-    tail = xy[-max(10, len(xy) // 3):]
-    level = band_level(img, tail, h + 3.0 * s + 3.0, inside=False)
+    nrm = upper_normals(xy, table)
+    tail = slice(len(xy) - max(10, len(xy) // 3), len(xy))
+    level = band_level(img, xy[tail], nrm[tail], 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    edge0 = xy[-1] - h * inward_normals(xy)[-1]          # the outer (upper) edge there
+    width = band_width(img, xy[tail], nrm[tail], level, t + 6.0 * s + 6.0)
+    h = 0.5 * (width if np.isfinite(width) else t)
+    # the edge is tracked from a trace point some way before the end (the trace stops where
+    # the band meets the layer, often only a few columns before the end), where the sheet
+    # still runs at a shallow angle
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[::-1], axis=0).T))])
+    i0 = len(xy) - 1 - int(np.searchsorted(arc, max(2.0 * t, 30.0)))
+    ang = np.arctan(np.abs(np.gradient(table.height(xy), table.along(xy))))
+    while i0 < len(xy) - 1 and not ang[i0] < 0.9:
+        i0 += 1
+    edge0 = xy[i0] + h * nrm[i0]
     ue, ve = track_upper_edge(img, table, float(table.along(edge0)), float(table.height(edge0)), -tip_dir,
-                              level=level, flat_columns=10**6, max_columns=int(4 * t + 40))
+                              level=level, flat_columns=10**6, max_columns=int(6 * t + 80))
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
     ue, ve = ue[:-drop], ve[:-drop]
@@ -95,9 +109,9 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) 
     n = min(ue.size, int(max(10, t)))
     cq = np.polyfit(ue[-n:] - ue[-1], ve[-n:], 2)
     # the face: heights from above the layer's top (~h) to below the corner
-    v_lo, v_hi = h + 2.0 * s + 2.0, float(ve[-1]) - 2.0 * s - 2.0
-    if v_hi - v_lo < 4.0:
-        return _fail(2, "band tip: the end face shows less than 4 px above the layer")
+    v_lo, v_hi = h + 1.5 * s + 1.0, float(ve[-1]) - 1.5 * s - 1.0
+    if v_hi - v_lo < 3.0:
+        return _fail(2, "band tip: the end face shows less than 3 px clear of the layer and the corner")
     heights = np.arange(v_lo, v_hi, 0.5)
     # from inside the band: behind the corner by the band's width along the table
     start = float(ue[-1]) - tip_dir * (t + 4.0)
@@ -148,6 +162,8 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) 
     norm = np.hypot(1.0, de)
     cu = ue + h * de / norm
     cv = ve - h / norm
-    past = tip_dir * (cu - u_tip) < 0
-    return BandTip(True, 0, "ok", float(u_tip), float(v_tip), u_err, (float(uc), float(vc)), skew,
+    # only past the trace's own end (the tracker started on the trace) and short of the tip
+    past = (tip_dir * (cu - u_tip) < 0) & (tip_dir * (cu - float(table.along(xy[-1]))) > 0)
+    end_angle = float(np.degrees(np.pi + np.arctan(abs(slope_c))))
+    return BandTip(True, 0, "ok", float(u_tip), float(v_tip), u_err, (float(uc), float(vc)), skew, end_angle,
                    np.append(cu[past], u_tip), np.append(cv[past], v_tip))

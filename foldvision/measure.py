@@ -34,7 +34,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .band_onset import BandOnset, band_liftoff
+from .band_onset import band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
@@ -99,6 +99,12 @@ COLUMN_SIGMA_PX = 0.2
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
 SMOOTH_PX = 4.0
+#: from this thickness on both contacts are read from the band's upper edge first
+#: (:mod:`foldvision.band_onset`, :mod:`foldvision.band_tip`), the centreline models
+#: second. On 9-40 px rendered bands the edge puts the lift-off within ~0.8 px where the
+#: centreline onset is off by up to 3-6 px at 30 px, and the column model's two bands hook
+#: the centreline up to the end's corner (b 1-10% of l_eg long); tests/test_band_contacts.py
+BAND_MIN_PX = 8.0
 
 
 
@@ -282,13 +288,13 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
-                                           onset_solver)
-        if not on.success:
+        on = None
+        if table.thickness_px >= BAND_MIN_PX:
             # a thick band hides its onset under its own thickness, but not its upper edge
-            band, band_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
-            if band.success:
-                on, lift_table = band, band_table
+            on, lift_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
+        if on is None or not on.success:
+            on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
+                                               onset_solver)
         if not on.success:
             # say how much of the rise was visible: a band a sizeable fraction of H thick
             # hides the onset (heights below its thickness merge with the layer's band)
@@ -324,6 +330,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
+    # a thick band's end merges with the layer: read it from its upper edge and end face
+    bt = band_tip(gray, table, xy_path, tip_dir) if t >= BAND_MIN_PX else None
+    if not np.isfinite(u_tip) and bt is not None and bt.success:
+        u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
                                table=table, H_px=H_trace)
@@ -368,12 +378,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
-    if isinstance(on, BandOnset):
-        # a thick band's end merges with the layer: read it from its upper edge and end face
-        bt = band_tip(gray, table, xy_path, tip_dir)
-        if bt.success:
-            u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.u_tip, bt.u_err, 0.0
-            tip_u, tip_v = bt.centre_u, bt.centre_v
+    if bt is not None and bt.success:
+        u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.u_tip, bt.u_err, 0.0
+        tip_u, tip_v = bt.centre_u, bt.centre_v
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
@@ -404,6 +411,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     else:
         k = np.nan
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
+    if bt is not None and bt.success:
+        end_angle = bt.end_angle_deg
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
     if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
