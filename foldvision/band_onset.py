@@ -71,6 +71,7 @@ class BandOnset:
     rms: float           # normal rms of the edge about the fitted offset curve, px
     n: int
     edge_level: float = float("nan")      # c, the flat layer's top above the input table line
+    tilt: float = 0.0                     # the layer's slope against that line, d v / d (direction u)
     half_thickness: float = float("nan")  # h used for the offset
     edge_u: np.ndarray | None = None      # the edge points fitted (input table's coordinates)
     edge_v: np.ndarray | None = None
@@ -173,7 +174,8 @@ def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -
 
 
 def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
-                     level: float, flat_columns: int, max_columns: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+                     level: float, flat_columns: int, max_columns: int = 2000,
+                     towards_rise: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The band's upper edge, column by column (columns across the table line, 1 px apart),
     from a point near it on the rising sheet (``u_start``, ``v_start``) towards the flat
     layer (``-direction``), until ``flat_columns`` columns of flat layer are read, the edge
@@ -185,8 +187,13 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     ``img``: the frame, signed so that the sheet is brighter (sheet > ``level`` > the
     background above it); the table under the layer does not enter. Returns u and the edge's height above the table line.
     Each crossing is the profile's half-level crossing, exact for a straight blurred edge
-    whatever its angle to the column (the point-spread function is symmetric)."""
+    whatever its angle to the column (the point-spread function is symmetric).
+
+    ``towards_rise``: start on the flat layer instead and walk towards ``+direction``, up
+    the rise, until the edge is steeper than BAND_THETA (for a band whose trace starts past
+    90 deg, with no rising upper edge next to it to start from)."""
     dv = 0.25
+    max_step = np.tan(BAND_THETA + 0.05)
     us, es = [], []
     u, pred, step = float(u_start), float(v_start), 0.0
     flat_run, flat_level = 0, np.nan
@@ -202,6 +209,15 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
         e = float(heights[j] + (p[j] - level) / (p[j] - p[j + 1]) * dv)
         if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
             break          # off the edge's own course: another band joins this column
+        if towards_rise:
+            us.append(u)
+            es.append(e)
+            step = float(np.mean(np.diff(es[-4:]))) if len(es) >= 2 else 0.0
+            pred = e + (es[-1] - es[-2] if len(es) >= 2 else 0.0)
+            if step > max_step:
+                break
+            u += direction
+            continue
         if es and e > min(es) + RISE_TOL_PX:
             # towards the contact the edge only ever descends (the sheet's height is
             # monotone below theta = 90 deg): a rise is a fibre or a speck lying on it;
@@ -237,12 +253,14 @@ def _edge_curve(lam: float, kappa: float, nu: float, h: float):
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
-                   nu_sigma: float | None = NU_SIGMA) -> BandOnset:
+                   nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True) -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
     Fitted: the contact u0, lambda, nu (with the prior of :mod:`foldvision.onset`), the flat
-    edge level c, and kappa when ``l_eg_px`` is None (with the loop's statics prior when
+    edge level c, its tilt against the table line (``fit_tilt``: the line can be a few
+    hundredths of a degree off next to the contact, and the cubic onset turns 0.1 px of
+    level into ~1 px of contact; the flat run pins the tilt), and kappa when ``l_eg_px`` is None (with the loop's statics prior when
     ``free_length`` is given). Each column's height is weighted by cos(theta) / edge_sigma:
     a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
     Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
@@ -250,7 +268,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
-    npar = 4 + free_kappa
+    npar = 4 + free_kappa + fit_tilt
     if u.size < npar + 6:
         return _failed(2, f"too few upper-edge points for the band onset fit ({u.size})", direction, u, v)
     # the edge's own slope sets the weights (fixed during the fit, as a column's precision is)
@@ -266,9 +284,12 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     def model(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
+        g = p[-1] if fit_tilt else 0.0
         ue, ve, _ = _edge_curve(lam, kappa, nu, hh)
         x = direction * (u - u0)
-        return c + np.where(x > 0, np.interp(x, ue, ve), 0.0)
+        # a small tilt g of the layer against the table line: the whole local picture
+        # turned by g (heights gain g x; the along-table shift of g v is second order)
+        return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
 
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
@@ -281,11 +302,11 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
-    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else [])
-    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([_KAPPA[0]] if free_kappa else [])
-    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else [])
+    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else []) + ([0.0] if fit_tilt else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([_KAPPA[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-    x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else [])
+    x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
     res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
@@ -316,7 +337,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     else:
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
-                     0.0, rms, int(u.size), edge_level=float(c), half_thickness=h, edge_u=u, edge_v=v)
+                     0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
+                     half_thickness=h, edge_u=u, edge_v=v)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
@@ -347,6 +369,13 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     u_start, v_start = float(table.along(edge0)), float(table.height(edge0))
     flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
     ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level, flat_columns=flat_cols)
+    if ue.size < 20 or np.sum(ve < np.min(ve, initial=np.inf) + 1.0) < 10:
+        # no rising upper edge next to the trace's start (it starts past 90 deg) or the
+        # walk down never reached the flat layer: walk up from the layer instead, from
+        # half-way between the trace's feet (under the loop, between the end and the rise)
+        u_mid = 0.5 * (float(table.along(xy[0])) + float(table.along(xy[-1])))
+        ue, ve = track_upper_edge(img, table, u_mid, h, direction, level=level, flat_columns=flat_cols,
+                                  towards_rise=True)
     if ue.size < 20:
         return _failed(2, f"band onset: only {ue.size} columns of upper edge were read", direction, ue, ve), table
     # the edge's angle over chords of a few columns; the fit window stops at BAND_THETA
@@ -368,14 +397,19 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     if rise.sum() < 3:
         return _failed(2, "band onset: the upper edge never rises off the flat layer", direction, uo, vo), table
     u0_guess = float(np.median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
+    near_contact = direction * (uo - u0_guess) > -flat_cols
+    uo, vo = uo[near_contact], vo[near_contact]
     arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
     free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + float(table.height(xy[-1]))
     on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
                         l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length)
     if not on.success:
         return on, table
-    # the layer's centreline lies h below its top edge: the table line moved onto it
+    # the layer's centreline lies h below its top edge: the table line moved onto it (its
+    # level and tilt at the contact); u0 is then re-read along the moved line
     e0 = on.edge_level - h
-    lift_table = replace(table, row0=float(table.row0 - e0 * np.hypot(1.0, table.slope)), thickness_px=2.0 * h)
-    # along the moved line every point's u shifts by slope * e0 (its foot moves with it)
-    return replace(on, u0=float(on.u0 + table.slope * e0)), lift_table
+    x1, y1 = _image_points(table, np.array([on.u0, on.u0 + 100.0 * direction]),
+                           np.array([e0, e0 + 100.0 * on.tilt]))
+    slope = float((y1[1] - y1[0]) / (x1[1] - x1[0]))
+    lift_table = replace(table, slope=slope, row0=float(y1[0] - slope * x1[0]), thickness_px=2.0 * h)
+    return replace(on, u0=float(lift_table.along(np.array([x1[0], y1[0]])))), lift_table
