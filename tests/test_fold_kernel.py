@@ -58,17 +58,18 @@ def test_frame_without_a_sheet_is_a_status_not_an_exception():
     assert np.isnan(r.H_px)
 
 
-def test_a_band_a_third_of_the_loop_high_ends_no_liftoff_and_says_why():
+def test_a_band_a_third_of_the_loop_high_is_measured_from_its_upper_edge():
     # a 40 px band on a 185 px l_eg (the bench's range end): heights below its thickness
-    # merge with the layer's band, so the onset is unseen; the kernel must say so, not
-    # return a contact extrapolated from the loop's upper third
+    # merge with the layer's band, so the centreline onset is unseen (this frame ended
+    # no_liftoff); the band's upper edge is not hidden, and foldvision.band_onset reads the
+    # contact from it (more cases in tests/test_band_contacts.py)
     t_px, mpp, l_eg = 40.0, 0.2, 37.1
     im = Imaging(size=(600, 900), mm_per_px=mpp, thickness_px=t_px, polarity="bright",
                  tilt_deg=1.0, noise_pct=3.0, psf_sigma_px=0.8, background=0.55, contrast=0.4)
     img, row, _ = render_fold_frame(fold_for_gap(1.7, t_px * mpp / l_eg), l_eg, im,
                                     thickness_mm=t_px * mpp, rng=3)
     r = measure_fold_frame(to_gray_float(img), want={"b", "delta"})
-    assert r.status == "no_liftoff" and not r.ok
-    assert "px thick sheet" in r.message and "of H" in r.message
-    assert np.isnan(r.b_px) and np.isnan(r.delta_px)
-    assert r.H_px == pytest.approx(row["H_mm"] / mpp, rel=0.02)    # what was seen is kept
+    assert r.ok, r.message
+    assert abs(r.b_px * mpp - row["b_mm"]) / l_eg < 0.01
+    assert abs(r.delta_px * mpp - row["delta_mm"]) / l_eg < 0.01
+    assert r.H_px == pytest.approx(row["H_mm"] / mpp, rel=0.003 * l_eg / row["H_mm"])

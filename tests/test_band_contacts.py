@@ -1,0 +1,140 @@
+"""Thick bands (9-40 px on l_eg = 185 px): both contacts from the band's upper edge
+(foldvision.band_onset, foldvision.band_tip), against the renderer's exact truth."""
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from foldvision.band_onset import band_liftoff, fit_band_onset, _edge_curve
+from foldvision.band_tip import band_tip
+from foldvision.centerline import trace_loop
+from foldvision.io import to_gray_float
+from foldvision.measure import measure_fold_frame
+from foldvision.segment import find_table
+from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
+from foldvision.synth.imaging import Imaging
+
+MPP, L_EG = 0.2, 37.1          # l_eg = 185.5 px, the bench's scale
+L_PX = L_EG / MPP
+
+
+def _render(t_px, polarity, tilt, gap, *, fibres=0, psf=1.0, noise=3.0, seed=7):
+    im = Imaging(size=(640, 1000), mm_per_px=MPP, thickness_px=t_px, polarity=polarity, tilt_deg=tilt,
+                 noise_pct=noise, psf_sigma_px=psf, background=0.55 if polarity == "bright" else 0.78,
+                 contrast=0.4, fibres=fibres, dust=2)
+    img, row, cl = render_fold_frame(fold_for_gap(gap, t_px * MPP / L_EG), L_EG, im,
+                                     thickness_mm=t_px * MPP, rng=seed)
+    return to_gray_float(img), row, np.stack([cl["x_px"], cl["y_px"]], 1)
+
+
+def _rms(truth, xy):
+    seg = np.linspace(0.0, 1.0, 40)[:, None]
+    dense = (truth[:-1, None, :] * (1 - seg) + truth[1:, None, :] * seg).reshape(-1, 2)
+    d, _ = cKDTree(dense).query(xy)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+@pytest.mark.parametrize("t_px, polarity, tilt, gap, fibres", [
+    (12.0, "bright", 2.0, 1.5, 0),
+    (20.0, "dark", -3.0, 1.5, 3),      # fibres lying on the band
+    (30.0, "bright", -3.0, 2.0, 0),
+    (40.0, "bright", 1.0, 1.7, 0),     # the bench's range frame, once no_liftoff
+    (40.0, "dark", 2.0, 2.0, 0),
+    (40.0, "bright", -3.0, 2.0, 0),    # the trace starts past 90 deg: walk up from the layer
+])
+def test_thick_band_contacts_b_and_delta_within_the_issue_figures(t_px, polarity, tilt, gap, fibres):
+    g, row, truth = _render(t_px, polarity, tilt, gap, fibres=fibres)
+    r = measure_fold_frame(g, want={"b", "delta", "area"})
+    assert r.ok, r.message
+    # the issue's figures: b and delta within 1% of l_eg, centreline within 0.5 px (thick)
+    assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
+    assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
+    assert abs(r.area_px2 * MPP**2 - row["area_mm2"]) / row["area_mm2"] < 0.01
+    assert _rms(truth, r.centerline) < 0.5
+    # each contact within three of its own sigmas (plus the truth's 0.1 px rendering) and
+    # the sigmas below a pixel: an honest, useful uncertainty
+    lift = np.hypot(r.liftoff_xy[0] - row["liftoff_x_px"], r.liftoff_xy[1] - row["liftoff_y_px"])
+    tip = np.hypot(r.tip_xy[0] - row["tip_x_px"], r.tip_xy[1] - row["tip_y_px"])
+    assert lift < 3 * r.liftoff_err + 0.1 and r.liftoff_err < 1.0
+    assert tip < 3 * r.delta_err + 0.1 and r.delta_err < 1.0
+    # the centreline runs from contact to contact
+    assert np.hypot(*(r.centerline[0] - r.liftoff_xy)) < 0.5
+    assert np.hypot(*(r.centerline[-1] - np.array(r.tip_xy))) < 1.5
+
+
+def test_mirrored_frame_gives_the_same_fold():
+    g, row, _ = _render(30.0, "dark", 2.0, 1.7)
+    a = measure_fold_frame(g, want={"b", "delta"})
+    b = measure_fold_frame(np.ascontiguousarray(g[:, ::-1]), want={"b", "delta"})
+    assert a.ok and b.ok, (a.message, b.message)
+    assert b.extras["direction"] == -a.extras["direction"]
+    assert abs(a.b_px - b.b_px) < 0.004 * L_PX
+    assert abs(a.delta_px - b.delta_px) < 0.004 * L_PX
+
+
+def _loop_path(g, table):
+    trace, msg = trace_loop(g, table)
+    assert trace is not None, msg
+    u = table.along(trace.xy)
+    xy = trace.xy
+    ext = (u.min(), u.max())
+    if min(abs(u[-1] - e) for e in ext) > min(abs(u[0] - e) for e in ext):
+        xy, u = xy[::-1], u[::-1]
+    return xy, (1 if u[0] > u[-1] else -1), float(table.height(trace.xy).max())
+
+
+def test_band_liftoff_alone_recovers_the_contact_and_the_layer_line():
+    g, row, _ = _render(40.0, "bright", 1.0, 1.7)
+    table = find_table(g)[0]
+    xy, direction, H = _loop_path(g, table)
+    on, lift_table = band_liftoff(g, table, xy, direction, H)
+    assert on.success, on.message
+    true_lift = np.array([row["liftoff_x_px"], row["liftoff_y_px"]])
+    assert abs(on.u0 - lift_table.along(true_lift)) < 3 * on.u0_err + 0.1
+    # the moved line passes through the layer's centreline at the contact
+    assert abs(lift_table.height(true_lift)) < 0.25
+    # the half-thickness read from the free band, not assumed
+    assert on.half_thickness == pytest.approx(20.0, abs=0.3)
+    # the local elastica's scale: lambda ~ l_eg / 1.9 for a fold (only roughly: a local fit)
+    assert 0.35 * L_PX < on.lam < 0.75 * L_PX
+
+
+def test_band_tip_alone_finds_the_end_face_square_to_the_sheet():
+    g, row, _ = _render(20.0, "bright", -2.0, 1.6)
+    table = find_table(g)[0]
+    xy, direction, _ = _loop_path(g, table)
+    bt = band_tip(g, table, xy, -direction)
+    assert bt.success, bt.message
+    assert abs(bt.u_tip - table.along(np.array([row["tip_x_px"], row["tip_y_px"]]))) < 3 * bt.u_err + 0.1
+    assert bt.face_skew_deg < 5.0                    # the renderer cuts ends square
+    assert bt.end_angle_deg == pytest.approx(row["end_angle_deg"], abs=2.0)
+    # the centreline it adds descends towards the end, inside the band
+    assert np.all(np.diff(bt.centre_v) < 0.3)
+
+
+def test_offset_curve_fit_recovers_exact_parameters():
+    # an exact upper edge drawn from the family (the centreline offset by h along its
+    # normal, with the contact at u0 = 300 and the layer's top at c = 20): the fit must
+    # land on it, and a flat run alone must not be able to place a contact
+    lam, kappa, nu, h, u0, c = 95.0, 0.14, 0.01, 20.0, 300.0, 20.0
+    ue, ve, th = _edge_curve(lam, kappa, nu, h)
+    keep = th < 1.1
+    u = np.concatenate([u0 - np.arange(120.0, 0.0, -1.0), u0 + ue[keep][::2]])
+    v = np.concatenate([np.full(120, c), c + ve[keep][::2]])
+    on = fit_band_onset(u, v, +1, half_thickness=h, u0_guess=u0 + 6.0, lam_guess=80.0, l_eg_px=lam / np.cbrt(kappa),
+                        edge_sigma=0.05)
+    assert on.success, on.message
+    assert on.u0 == pytest.approx(u0, abs=0.02)
+    assert on.lam == pytest.approx(lam, rel=2e-3) and on.edge_level == pytest.approx(c, abs=0.01)
+    flat = fit_band_onset(u[:120], v[:120], +1, half_thickness=h, u0_guess=u0, lam_guess=80.0, l_eg_px=185.0)
+    assert not flat.success
+
+
+def test_thin_sheets_are_refused_with_a_reason():
+    g, row, _ = _render(2.2, "dark", 1.0, 1.7, psf=0.8)
+    table = find_table(g)[0]
+    xy, direction, H = _loop_path(g, table)
+    on, same = band_liftoff(g, table, xy, direction, H)
+    assert not on.success and on.status == 2 and "too thin" in on.message
+    assert same is table
+    bt = band_tip(g, table, xy, -direction)
+    assert not bt.success and "too thin" in bt.message
