@@ -229,7 +229,8 @@ def _cut_end_kinks(xy: np.ndarray, chord: float, reach: float, max_turn_deg: flo
 
 def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
                          iterations: int = 3, window: int = 9,
-                         ridge_sigma: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                         ridge_sigma: float | None = None,
+                         along: float = 0.0, repair: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Move points to the centroid of the (clipped) signal along their normals.
 
     The first move uses the whole window (it must capture the sheet from the skeleton's
@@ -239,6 +240,20 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
     window several times its width (measured: 0.5 px sheet at 2% noise, trace RMS 0.56 px
     with the plain centroid). ``iterations=0`` leaves the points where they are and only
     measures the mass.
+
+    With ``ridge_sigma`` (the trace's ridge mode) two more options:
+    ``repair`` (on): points pulled off the line's course (a fibre joining it, a speck on it)
+    are put back on it (:func:`_repair_off_course`). Measured on the range bench's 0.8 px
+    frame 1 (fibres, 5% noise): centreline RMS 0.247 -> 0.176 px, b 2.05 -> 1.10% of l_eg;
+    no frame of the range bench or the sample sweeps worse.
+    ``along`` > 0 (off): each ridge profile is the mean of three taken at -along, 0 and
+    +along px along the tangent, a third of the noise variance per point for a bias of
+    along^2 / (2 R) across a line of radius R (0.01 px at 1 px and R = 50 px). At 1 px it
+    lowers the trace's RMS on every frame of the range bench (0.8 px: 0.305 -> 0.26 px) and
+    of the sample sweeps (median 0.051 -> 0.037 px), but it is off by default: on the 2.2 px
+    range frame 0 the slightly different trace moves contacts.layer_thickness across one
+    of its jumps (1.95 <-> 4.85 px for a 2.2 px layer with a 0.05 px shift of its columns)
+    and b goes from -0.26 to +3.6% of l_eg.
     Returns the refined points and the signal mass under each profile (a point with no
     sheet under it has mass ~ 0 and is dropped by the caller).
     """
@@ -248,7 +263,14 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         nrm = _normals(xy, window)
         px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
         py = (xy[:, 1:2] + nrm[:, 1:2] * offs[None, :]).astype(np.float32)
+        if it > 0 and along > 0 and ridge_sigma is not None:
+            # the tangent (nrm turned back by 90 deg): profiles either side along the line
+            tx, ty = (along * nrm[:, 1:2]).astype(np.float32), (-along * nrm[:, 0:1]).astype(np.float32)
+            px = np.concatenate([px - tx, px, px + tx])
+            py = np.concatenate([py - ty, py, py + ty])
         prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        if len(prof) > len(xy):
+            prof = prof.reshape(3, len(xy), -1).mean(axis=0)
         prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
         mass = prof.sum(axis=1)
         if it > 0 and ridge_sigma is not None:
@@ -258,7 +280,59 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
         if it < iterations:
             xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
+    if repair and iterations > 0 and ridge_sigma is not None:
+        xy = _repair_off_course(xy, _normals(xy, window))
     return xy, mass
+
+
+#: the course a refined point is checked against: a Whittaker smoother of bandwidth ~8 px
+#: (lam = 8^4 px^4), wider than a fibre's junction, narrower than the sheet's bends
+COURSE_LAM = 8.0**4
+#: a point is off the course beyond this many robust sigmas of the points' scatter, and
+#: never within OFF_COURSE_MIN_PX (noise alone, 5% of the contrast, scatters ~0.3 px)
+OFF_COURSE_SIGMAS = 4.0
+OFF_COURSE_MIN_PX = 0.6
+#: points this close to either end are left to the callers' end checks (fibres at the feet
+#: are cut off there, not smoothed over)
+COURSE_END_POINTS = 40
+
+
+def _repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.ndarray:
+    """Put refined points that a fibre or a speck pulled off the sheet back on its course.
+
+    Where a fibre joins the sheet, the ridge profile there holds both and its mode moves
+    towards the fibre by up to a couple of pixels over a few points (0.8 px sheet of the
+    range bench: five points 1.4-2.4 px off); a least-squares smoother downstream would
+    bend the centreline towards them. The course is a smooth curve through the points;
+    those off it by more than OFF_COURSE_SIGMAS robust sigmas are replaced by the course
+    drawn through the others (a second pass, once the first outliers no longer pull it)."""
+    from .smoothing import whittaker_smooth
+
+    n = len(xy)
+    if n < 2 * COURSE_END_POINTS + 20:
+        return xy
+    inner = np.zeros(n, bool)
+    inner[COURSE_END_POINTS: n - COURSE_END_POINTS] = True
+    off = np.zeros(n, bool)
+    idx = np.arange(n)
+    out = xy
+    for _ in range(passes):
+        good = ~off
+        filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
+        course = whittaker_smooth(filled, lam=COURSE_LAM)
+        r = np.einsum("ij,ij->i", xy - course, nrm)
+        sigma = 1.4826 * float(np.median(np.abs(r[good] - np.median(r[good]))))
+        new_off = inner & (np.abs(r) > max(OFF_COURSE_SIGMAS * sigma, OFF_COURSE_MIN_PX))
+        if not new_off.any():
+            break
+        # the junction's neighbours lean the same way: one point either side goes too
+        off |= np.convolve(new_off, np.ones(3), "same") > 0
+        off &= inner
+        out = xy.copy()
+        good = ~off
+        filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
+        out[off] = whittaker_smooth(filled, lam=COURSE_LAM)[off]
+    return out
 
 
 def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
