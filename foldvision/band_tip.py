@@ -23,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .band_onset import (MIN_THICKNESS_BLURS, band_level, band_width, sample, signed_image, track_upper_edge,
-                         upper_normals)
+from .band_edge import band_level, band_width, sample, signed_image, track_upper_edge, upper_normals
+from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
+from .contacts import fit_onset
 from .kernels import Table
 
 #: a cut end is square to the sheet; a face read more than this far off square is not
@@ -44,7 +45,10 @@ class BandTip:
     face_skew_deg: float = float("nan")            # the face's angle off square to the sheet
     end_angle_deg: float = float("nan")            # 180 + the sheet's descent at its end (the
                                                    # kernel's convention: 180 for a flat end)
-    centre_u: np.ndarray | None = None   # the centreline from the trace's end to the tip
+    touch_u: float = float("nan")    # where the sheet meets the layer (= u_tip unless a flat
+    touch_err: float = float("nan")  # end rests on it: then the touchdown of its own onset)
+    dead_length: float = 0.0         # the resting end's length, tip_dir (u_tip - touch_u)
+    centre_u: np.ndarray | None = None   # the centreline from the trace's end to the touchdown
     centre_v: np.ndarray | None = None
 
 
@@ -70,12 +74,17 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     return out
 
 
-def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) -> BandTip:
+def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, *,
+             l_eg_px: float | None = None) -> BandTip:
     """The end of a thick band from its upper edge and end face (see the module docstring).
 
     ``table``: the layer's line under the loop (heights above the layer's centreline);
     ``xy_path``: the refined trace ordered from the lift-off to the end; ``tip_dir``: the
-    direction along the table in which the loop descends to its end (+1 or -1)."""
+    direction along the table in which the loop descends to its end (+1 or -1).
+    When the end rests flat on the layer (a dead length: the upper edge runs level for a
+    stretch before the corner), the touchdown is located like a lift-off, by the local
+    elastica's offset curve fitted to the edge (:func:`foldvision.band_onset.fit_band_onset`:
+    the sheet meets the layer tangentially with zero curvature there too)."""
     t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
     if not t >= MIN_THICKNESS_BLURS * s + 4.0:
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
@@ -162,8 +171,60 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int) 
     norm = np.hypot(1.0, de)
     cu = ue + h * de / norm
     cv = ve - h / norm
-    # only past the trace's own end (the tracker started on the trace) and short of the tip
-    past = (tip_dir * (cu - u_tip) < 0) & (tip_dir * (cu - float(table.along(xy[-1]))) > 0)
+    touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px)
+    if touch is not None:
+        touch_u, touch_err, touch_v = touch
+        slope_c = 0.0                      # a flat end meets the layer at 180 deg
+    else:
+        touch_u, touch_err, touch_v = float(u_tip), u_err, float(v_tip)
+    # only past the trace's own end (the tracker started on the trace) and short of the
+    # touchdown
+    past = (tip_dir * (cu - touch_u) < 0) & (tip_dir * (cu - float(table.along(xy[-1]))) > 0)
     end_angle = float(np.degrees(np.pi + np.arctan(abs(slope_c))))
     return BandTip(True, 0, "ok", float(u_tip), float(v_tip), u_err, (float(uc), float(vc)), skew, end_angle,
-                   np.append(cu[past], u_tip), np.append(cv[past], v_tip))
+                   float(touch_u), float(touch_err), float(tip_dir * (u_tip - touch_u)),
+                   np.append(cu[past], touch_u), np.append(cv[past], touch_v))
+
+
+#: a flat end: the upper edge's last columns before the corner level within this (px) ...
+REST_TOL_PX = 0.5
+#: ... over at least this many columns
+REST_MIN_COLUMNS = 8
+
+
+def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
+    """(u, sigma, centreline height) of a flat end's touchdown, or None for a sheet that
+    meets the layer at its end."""
+    level = float(np.median(ve[-REST_MIN_COLUMNS:]))
+    flat = np.abs(ve - level) < REST_TOL_PX
+    run = 0
+    while run < len(flat) and flat[len(flat) - 1 - run]:
+        run += 1
+    if run < REST_MIN_COLUMNS or run >= len(ve) - 10:
+        return None
+    rise = (ve - level > 2.0) & (ve - level < 0.15 * H)
+    if rise.sum() < 3:
+        return None
+    lam0 = 0.56 * H if l_eg_px is None else l_eg_px / 1.9
+    # the sheet rises from the touchdown towards -tip_dir
+    u0_guess = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
+    sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
+    on = fit_band_onset(ue, ve, -tip_dir, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
+                        l_eg_px=l_eg_px, edge_sigma=sigma)
+    # a touchdown counts where it leaves a resting stretch at least REST_MIN_COLUMNS long
+    # and clearly short of the tip (a nearly flat end that only touches otherwise)
+    def rests(u0, err):
+        dead = tip_dir * (u_tip - u0)
+        return np.isfinite(u0) and dead > max(3 * max(err, 0.5), REST_MIN_COLUMNS)
+
+    if on.success and rests(on.u0, on.u0_err):
+        return float(on.u0), float(on.u0_err), float(on.edge_level - h)
+    # the end is nearly unloaded there, its local scale long and gravity's share past the
+    # family's tables (kappa runs to 1): the cubic onset from a flat base instead, on the
+    # edge's low part (below 0.15 H, where theta is small and the edge stands h above the
+    # centreline)
+    low = ve - level < 0.15 * H
+    fl = fit_onset(ue[low], ve[low], -tip_dir, base=level)
+    if not rests(fl.u0, fl.u0_err):
+        return None
+    return float(fl.u0), float(fl.u0_err), level - h

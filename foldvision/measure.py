@@ -331,7 +331,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     # a thick band's end merges with the layer: read it from its upper edge and end face
-    bt = band_tip(gray, table, xy_path, tip_dir) if t >= BAND_MIN_PX else None
+    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px) if t >= BAND_MIN_PX else None
     if not np.isfinite(u_tip) and bt is not None and bt.success:
         u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):
@@ -379,7 +379,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
     if bt is not None and bt.success:
-        u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.u_tip, bt.u_err, 0.0
+        u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.touch_u, bt.touch_err, bt.dead_length
         tip_u, tip_v = bt.centre_u, bt.centre_v
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
