@@ -170,3 +170,44 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             break
         u -= direction
     return np.asarray(us), np.asarray(es)
+
+
+def follow_edge(img: np.ndarray, start: np.ndarray, tangent: np.ndarray, level: float, *,
+                stop: np.ndarray, max_steps: int, step: float = 1.0, stop_offset: float = 0.0,
+                reach: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """Follow an edge across the frame from ``start`` (image x, y, on the edge) along
+    ``tangent``: each step goes ``step`` px ahead and moves onto the half-level crossing
+    nearest along the normal, the tangent turning with the last steps. Works at any angle
+    (a column tracker cannot pass 90 deg). Stops when the point ``stop_offset`` px inside
+    the band (against the normal: the centreline, for h) comes within 1.5 ``step`` of
+    ``stop``, or when the crossing is lost. Returns the edge points and, at each, the unit normal that points to
+    the background."""
+    offs = np.arange(-reach, reach + 1e-9, 0.25)
+    p = np.asarray(start, float)
+    tvec = np.asarray(tangent, float) / np.hypot(*tangent)
+    n = np.array([-tvec[1], tvec[0]])
+    # the background's side: where the signed frame falls below the half level
+    side = sample(img, np.stack([p + 2.0 * n, p - 2.0 * n]))
+    if not side[0] < side[1]:
+        n = -n
+    sgn = float(np.sign(n[0] * -tvec[1] + n[1] * tvec[0])) or 1.0   # n = sgn * (tvec turned left)
+    pts, nrms = [p.copy()], [n.copy()]
+    for _ in range(max_steps):
+        q = p + step * tvec
+        prof = sample(img, q[None, :] + offs[:, None] * n[None, :])
+        k = np.flatnonzero((prof[:-1] >= level) & (prof[1:] < level))   # band -> background along n
+        if k.size == 0:
+            break
+        j = int(k[np.argmin(np.abs(offs[k]))])
+        o = offs[j] + (prof[j] - level) / (prof[j] - prof[j + 1]) * (offs[1] - offs[0])
+        q = q + o * n
+        pts.append(q)
+        back = pts[max(0, len(pts) - 4)]
+        if np.hypot(*(q - back)) > 1e-6:
+            tvec = (q - back) / np.hypot(*(q - back))
+        n = sgn * np.array([-tvec[1], tvec[0]])
+        nrms.append(n.copy())
+        p = q
+        if np.hypot(*(p - stop_offset * n - stop)) < 1.5 * step:
+            break
+    return np.asarray(pts), np.asarray(nrms)

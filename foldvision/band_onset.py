@@ -27,8 +27,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .band_edge import (BAND_THETA, _image_points, band_level, band_width, signed_image, track_upper_edge,
-                        upper_normals)
+from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
+                        track_upper_edge, upper_normals)
 from .kernels import Table
 from .onset import NU_SIGMA, _KAPPA, _NU, kappa_from_statics, local_shape, onset_height
 
@@ -69,6 +69,9 @@ class BandOnset:
     half_thickness: float = float("nan")  # h used for the offset
     edge_u: np.ndarray | None = None      # the edge points fitted (input table's coordinates)
     edge_v: np.ndarray | None = None
+    model_end_u: float = float("nan")     # the model is drawn from u0 to here (returned table) ...
+    bridge_xy: np.ndarray | None = None   # ... then these centreline points (image x, y), read
+                                          # off the edge, up to the trace's first point
     offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
 
     @property
@@ -258,4 +261,35 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
                            np.array([e0, e0 + 100.0 * on.tilt]))
     slope = float((y1[1] - y1[0]) / (x1[1] - x1[0]))
     lift_table = replace(table, slope=slope, row0=float(y1[0] - slope * x1[0]), thickness_px=2.0 * h)
-    return replace(on, u0=float(lift_table.along(np.array([x1[0], y1[0]])))), lift_table
+    on = replace(on, u0=float(lift_table.along(np.array([x1[0], y1[0]]))))
+    return _with_bridge(on, img, lift_table, xy, level), lift_table
+
+
+def _with_bridge(on: BandOnset, img, lift_table: Table, xy: np.ndarray, level: float) -> BandOnset:
+    """The centreline from where the fitted model stops being used (BAND_THETA) to the
+    trace's first point, when the trace starts beyond it: the upper edge followed up from
+    there (past 90 deg if need be) and moved h along its normal, into the band. A trace
+    starting within the model's window needs none."""
+    d, h = on.direction, on.half_thickness
+    X, Y, S = local_shape(on.kappa, on.nu)
+    k = int(np.searchsorted(np.arctan(S), BAND_THETA))
+    if k >= len(X) or k < 2:
+        return on
+    end_u = on.u0 + d * on.lam * X[k]
+    u_first = float(lift_table.along(xy[0]))
+    if float(lift_table.height(xy[0])) <= on.lam * Y[k]:
+        return replace(on, model_end_u=u_first)
+    # the model's centreline point and tangent at BAND_THETA, the edge h along its normal
+    th = float(np.arctan(S[k]))
+    cx, cy = _image_points(lift_table, np.array([end_u]), np.array([on.lam * Y[k]]))
+    c0 = np.array([cx[0], cy[0]])
+    ax, ay = _image_points(lift_table, np.array([end_u, end_u + d * np.cos(th)]),
+                           np.array([on.lam * Y[k], on.lam * Y[k] + np.sin(th)]))
+    tvec = np.array([ax[1] - ax[0], ay[1] - ay[0]])
+    nrm_up = upper_normals(np.stack([c0, c0 + tvec]), lift_table)[0]
+    arc = np.hypot(*(xy[0] - c0)) * 2.0 + 20.0
+    edge, n_bg = follow_edge(img, c0 + h * nrm_up, tvec, level, stop=xy[0], stop_offset=h, max_steps=int(arc))
+    centre = edge - h * n_bg
+    if len(edge) < 3 or np.hypot(*(centre[-1] - xy[0])) > 2.0:
+        return on          # the edge was lost: the model is drawn up to the trace, as before
+    return replace(on, model_end_u=float(end_u), bridge_xy=centre[1:])

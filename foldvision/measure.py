@@ -373,6 +373,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u_first = float(lift_table.along(xy_path[0]))
     lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
     lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
+    if getattr(on, "bridge_xy", None) is not None:
+        # a band whose trace starts past the model's window: the model up to it, then the
+        # centreline read off the upper edge (band_onset), then the trace's first point
+        lift_s = np.linspace(on.u0, on.model_end_u, max(3, int(abs(on.model_end_u - on.u0))))
+        lift_xy = np.vstack([_to_image(lift_table, lift_s, on.height(lift_s)), on.bridge_xy, xy_path[:1]])
     lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)

@@ -138,3 +138,27 @@ def test_thin_sheets_are_refused_with_a_reason():
     assert same is table
     bt = band_tip(g, table, xy, -direction)
     assert not bt.success and "too thin" in bt.message
+
+
+def test_a_trace_starting_past_the_bulge_is_bridged_along_the_upper_edge():
+    # 40 px at a wide gap: the trace starts at the bulge (theta ~ 90 deg, 120 px up), beyond
+    # the local model's window; the centreline in between comes from the edge followed up
+    # (without it the model ran single-valued in u under the bulge: centreline RMS 2.1 px)
+    g, row, truth = _render(40.0, "dark", 1.0, 2.3)
+    r = measure_fold_frame(g, want={"b", "delta"})
+    assert r.ok, r.message
+    assert _rms(truth, r.centerline) < 0.5
+    assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
+    assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
+
+
+def test_a_flat_end_resting_on_the_layer_is_not_counted_in_b():
+    # past delta_+ the end lies flat on the layer (dead length 0.13 l_eg here): b runs to
+    # the touchdown, not to the tip (on main, 12 px at gap 2.6: b 29% of l_eg long)
+    g, row, truth = _render(12.0, "bright", 1.0, 2.6)
+    r = measure_fold_frame(g, want={"b", "delta"})
+    assert r.ok, r.message
+    assert row["dead_length_mm"] > 0.1 * L_EG
+    assert r.dead_length_px * MPP == pytest.approx(row["dead_length_mm"], abs=0.01 * L_EG)
+    assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
+    assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
