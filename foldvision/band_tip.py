@@ -60,17 +60,18 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     """Where profiles along the table at ``heights`` leave the band towards ``tip_dir``,
     starting ``u_from`` (inside the band); NaN where no crossing is found within reach."""
     du = 0.25
-    offs = np.arange(0.0, reach, du)
+    uu = u_from + tip_dir * np.arange(0.0, reach, du)
+    c = 1.0 / np.hypot(1.0, table.slope)
+    U, V = np.meshgrid(uu, heights)                       # (n_heights, n_u)
+    p = sample(img, np.stack([(U + V * table.slope) * c, table.row0 + (U * table.slope - V) * c], -1))
     out = np.full(heights.shape, np.nan)
-    for i, v in enumerate(heights):
-        uu = u_from + tip_dir * offs
-        c = 1.0 / np.hypot(1.0, table.slope)
-        pts = np.stack([(uu + v * table.slope) * c, table.row0 + (uu * table.slope - v) * c], 1)
-        p = sample(img, pts)
-        k = np.flatnonzero((p[:-1] >= level) & (p[1:] < level))
-        if k.size:
-            j = int(k[0])
-            out[i] = uu[j] + tip_dir * (p[j] - level) / (p[j] - p[j + 1]) * du
+    cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
+    has = cross.any(axis=1)
+    j = np.argmax(cross, axis=1)
+    rows = np.flatnonzero(has)
+    jj = j[rows]
+    f = (p[rows, jj] - level) / (p[rows, jj] - p[rows, jj + 1])
+    out[rows] = uu[jj] + tip_dir * f * du
     return out
 
 
