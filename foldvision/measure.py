@@ -34,7 +34,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .band_onset import band_liftoff
+from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
@@ -105,6 +105,16 @@ SMOOTH_PX = 4.0
 #: centreline onset is off by up to 3-6 px at 30 px, and the column model's two bands hook
 #: the centreline up to the end's corner (b 1-10% of l_eg long); tests/test_band_contacts.py
 BAND_MIN_PX = 8.0
+
+
+def _band_method(method: str, band_lift: bool, band_tip_used: bool) -> str:
+    """The contact_method text, saying which contact came from the band's edges."""
+    lift, tip = method.split("; tip: ")
+    if band_lift:
+        lift = "lift-off: the band's upper edge, the local heavy elastica's offset curve"
+    if band_tip_used:
+        tip = "the band's upper edge and end face"
+    return f"{lift}; tip: {tip}"
 
 
 
@@ -373,7 +383,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u_first = float(lift_table.along(xy_path[0]))
     lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
     lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
-    if getattr(on, "bridge_xy", None) is not None:
+    if isinstance(on, BandOnset) and on.bridge_xy is not None:
         # a band whose trace starts past the model's window: the model up to it, then the
         # centreline read off the upper edge (band_onset), then the trace's first point
         lift_s = np.linspace(on.u0, on.model_end_u, max(3, int(abs(on.model_end_u - on.u0))))
@@ -433,6 +443,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         liftoff_err=lift_err,
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
-        contact_method=CONTACT_METHODS[liftoff],
+        contact_method=_band_method(CONTACT_METHODS[liftoff], isinstance(on, BandOnset),
+                                    bt is not None and bt.success),
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
     )

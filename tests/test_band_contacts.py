@@ -45,6 +45,7 @@ def test_thick_band_contacts_b_and_delta_within_the_issue_figures(t_px, polarity
     g, row, truth = _render(t_px, polarity, tilt, gap, fibres=fibres)
     r = measure_fold_frame(g, want={"b", "delta", "area"})
     assert r.ok, r.message
+    assert "band's upper edge" in r.contact_method and "end face" in r.contact_method
     # the issue's figures: b and delta within 1% of l_eg, centreline within 0.5 px (thick)
     assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
