@@ -3,19 +3,27 @@
 A band tens of pixels thick hides its own onset: below a height of about its thickness the
 rising sheet's centreline merges with the lower layer's band, so the refined trace starts a
 third of H up and the centreline onset fit of :mod:`foldvision.onset` has nothing to hold
-the contact (the 40 px range frame of ``foldvision bench vision`` ends ``no_liftoff``).
+the contact (the 40 px range frame of ``foldvision bench vision`` ended ``no_liftoff``).
 
 The band's upper edge, though, is visible all the way down: left of the contact it is the
 flat layer's top, past it the inner edge of the rising sheet, one continuous curve. Where the
 sheet is an elastic band of half-thickness h, that edge is the centreline offset by h along
 its normal, and the centreline near the contact follows the local heavy elastica
 (:func:`foldvision.onset.local_shape`, theta'' = (1 - kappa s) cos theta + nu sin theta from
-a free contact). So the edge is read column by column (sub-pixel half-level crossings of the
-sheet signal across the table, tracked from the trace's first point down onto the flat layer),
-and the offset curve of the local elastica is fitted to it: contact u0, scale lambda, nu
-(and kappa when l_eg is not given), and the flat layer's edge level c. The layer's
-centreline is then c - h, which moves the table line onto it for the rest of the fold
-measurement (:func:`band_liftoff` returns both, like the centreline onset does).
+a free contact). So the edge is read column by column (:mod:`foldvision.band_edge`: sub-pixel
+half-level crossings in the frame, tracked from the trace's first point down onto the flat
+layer, or up from the layer when the trace starts past 90 deg), and the offset curve of the
+local elastica is fitted to it: contact u0, scale lambda, nu (and kappa when l_eg is not
+given), the flat layer's edge level c and its tilt. h is half the band's width read across
+the free loop. The layer's centreline is then c - h, which moves the table line onto it for
+the rest of the fold measurement (:func:`band_liftoff` returns both, like the centreline
+onset does). Where the trace starts beyond the model's window (theta > 1.15), the centreline
+in between is the upper edge followed across the bulge, moved h into the band.
+
+Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
+polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 of the 38 ok frames with both
+contacts from the band, b within 0.42% and delta within 0.61% of l_eg, centreline RMS
+<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); ~60-160 CPU ms a frame.
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
@@ -32,13 +40,13 @@ from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follo
 from .kernels import Table
 from .onset import NU_SIGMA, _KAPPA, _NU, kappa_from_statics, local_shape, onset_height
 
-#: the fit uses the edge up to BAND_THETA (band_edge: 1.15 rad), below onset.THETA_MAX = 1.3
+#: (the fit uses the edge up to band_edge.BAND_THETA = 1.15 rad, below onset.THETA_MAX = 1.3)
 #: the half-level crossing needs the band's plateau resolved: thickness above this many blur
 #: sigmas plus a few pixels (thinner sheets are the centreline onset's, which sees them whole)
 MIN_THICKNESS_BLURS = 4.0
-#: one-sigma error of the half-thickness h used for the normal offset (px): the layer's
-#: thickness as read by the substrate fit (40.01 px for a 40 px band on the range frame);
-#: its effect on u0 goes into the contact's uncertainty through the fit's gain d u0 / d h
+#: one-sigma error of the half-thickness h used for the normal offset (px): h from the free
+#: band's width reads 20.02-20.03 px for a 40 px band on the renders, 0.25 px is a loose
+#: bound; its effect on u0 goes into the contact's uncertainty through the gain d u0 / d h
 HALF_THICKNESS_SIGMA_PX = 0.25
 #: columns of flat layer the tracker reads past the contact, in units of H and of t
 FLAT_H, FLAT_T = 0.3, 3.0
