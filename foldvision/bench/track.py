@@ -45,7 +45,7 @@ from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
 from ..track.clock import regular_clock
-from .track_study import cold_search, flight_layouts, peak_time_study
+from .track_study import cold_search, flight_layouts, peak_time_study, peak_time_summary
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
 def _quiet_threads() -> None:
@@ -147,6 +147,11 @@ def accuracy(folder: Path) -> dict:
                        err=np.hypot(df.x_err_px, df.y_err_px).to_numpy() * mpp / np.sqrt(2))
     pk = peak_speed(vel, rng=np.random.default_rng(0))
     fd = finite_difference(t, x, y, valid=ok)
+    # the same estimator on the exact positions (same frames, same clock): what the method
+    # and the truth's own definition of the peak leave, apart from the tracker's errors
+    xt, yt = truth.tip_x_px.to_numpy(float) * mpp, -truth.tip_y_px.to_numpy(float) * mpp
+    pk_exact = peak_speed(tip_velocity(t, xt, yt, valid=ok, contact=(df.search == "flat")
+                                       .to_numpy() & ok, outlier_sigma=None), n_boot=0)
     v_true = truth.tip_speed_m_s.to_numpy() * 1e3       # mm/s
     fly = ok & (truth.progress.to_numpy() < 1.0)
     fly[np.flatnonzero(fly)[[0, -1]]] = False             # ends: one-sided for both
@@ -169,6 +174,8 @@ def accuracy(folder: Path) -> dict:
         "peak_ci_pct": [float(100 * (c / 1e3 / v_star - 1)) for c in pk.v_star_ci],
         "peak_time_err_frames": float((pk.t_star - t_star) * fps),
         "peak_time_ci_frames": [float((c - t_star) * fps) for c in pk.t_star_ci],
+        "peak_err_pct_exact_positions": float(100 * (pk_exact.v_star / 1e3 / v_star - 1)),
+        "peak_time_err_frames_exact_positions": float((pk_exact.t_star - t_star) * fps),
         "fd_peak_err_pct": float(100 * (fd.speed[fd_peak] / 1e3 / v_star - 1)),
         "fd_peak_time_err_frames": float((t[fd_peak] - t_star) * fps),
         "window_frames": int(2 * vel.window + 1), "outliers": int(vel.outliers.sum()),
@@ -437,11 +444,7 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
         print(cov.to_string(float_format=lambda v: f"{v:.3f}"))
         study = peak_time_study()
         study.to_csv(out / "bench_track_peak_time_study.csv", index=False)
-        print("\nother estimators of t* on the same kind of positions (20 draws): RMS error "
-              "and bias, frames")
-        print(study.pivot_table(index=["layout", "noise_px"], columns="method",
-                                values=["t_star_rms_frames", "t_star_bias_frames"])
-              .to_string(float_format=lambda v: f"{v:.2f}"))
+        print(peak_time_summary(study))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ..speed import peak_speed, tip_velocity
+from ..speed.peak import _asymmetry_shift
 from ..synth.motion import PrescribedUnfolding
 from ..synth.unfold_scenes import clip_times
 from ..track import find_unfold_table, locate_tip
@@ -66,30 +67,119 @@ def flight_layouts(motion: PrescribedUnfolding, fps: float):
         yield layout, t, motion.tip(t)[0]
 
 
-def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, l_eg_mm: float = 22.0,
-                    fps: float = 1397.0, mm_per_px: float = 0.268) -> pd.DataFrame:
-    """Other estimators of t* against the one :func:`peak_speed` uses, on exact positions
-    of the flight with white noise added (the whole unfolding and the 70-frame layout,
-    whose peak is 10 frames from the first): RMS error and mean (bias) in frames.
+def peak_layouts(motion: PrescribedUnfolding, fps: float, before=(9.3, 20, 40)):
+    """(layout, times): the flight from ``b`` frames before the peak to
+    the impact, for each b, and the whole unfolding (the 70-frame layout of the sample clips
+    has the peak 9.3 frames after its first frame)."""
+    for b in before:
+        t = motion.peak_time - b / fps + np.arange(int((motion.duration - motion.peak_time)
+                                                       * fps + b) + 1) / fps
+        yield f"peak {b:g} frames in", t[t < motion.duration]
+    yield "whole", np.arange(int(motion.duration * fps)) / fps
 
-    * ``peak_speed``: the quadratic vertex through the speeds within 4% of the largest,
-      the velocity's window chosen for the speed;
-    * ``band8%_m6`` / ``band8%_m10``: the same through 8%, with the velocity's half-window
-      forced to 6 or 10 frames (less noise in the speeds, more smoothing);
-    * ``posquartic_20``: one quartic of position through the 41 frames about the peak.
+
+def _poly_peak(t, x, y, pos, centre: float, p: int):
+    """t* of one degree-p polynomial of (x, y) over ``pos`` (the speed's local maximum
+    nearest ``centre``), and the linear weights of t* on x and on y (first order:
+    t* is a root of g = v . a, so dt* = -(a . dv + v . da) / g'). NaN: no maximum inside."""
+    dt = t[pos] - centre
+    hs = float(np.abs(dt).max())
+    u = dt / hs
+    V = u[:, None] ** np.arange(p + 1)
+    W = np.linalg.solve(V.T @ V, V.T)                   # coefficients in u from positions
+    c = np.stack([W @ x[pos], W @ y[pos]])
+    q = np.arange(p + 1.0)
+
+    def rows(z, n):            # n-th derivative in u of each power, at the points z
+        z = np.atleast_1d(np.asarray(z, float))[:, None]
+        f = np.prod([q - i for i in range(n)], axis=0) if n else np.ones_like(q)
+        return f * np.where(q >= n, z ** np.maximum(q - n, 0), 0.0)
+    grid = np.linspace(u.min(), u.max(), 2001)
+    s2 = np.sum((c @ rows(grid, 1).T) ** 2, axis=0)
+    inner = np.flatnonzero((s2[1:-1] >= s2[:-2]) & (s2[1:-1] > s2[2:])) + 1
+    if not inner.size:
+        return float("nan"), None
+    z = grid[inner[np.argmin(np.abs(grid[inner]))]]
+    for _ in range(5):                                  # Newton on g = v . a
+        v, a, j = (c @ rows(z, n)[0] for n in (1, 2, 3))
+        dg = a @ a + v @ j
+        if not dg < 0:
+            return float("nan"), None
+        z = z - (v @ a) / dg
+    d1, d2 = rows(z, 1)[0], rows(z, 2)[0]
+    v, a, j = c @ d1, c @ d2, c @ rows(z, 3)[0]
+    dg = a @ a + v @ j
+    L = np.stack([-(a[k] * d1 + v[k] * d2) @ W / dg for k in (0, 1)]) * hs
+    return float(centre + z * hs), L
+
+
+def peak_time_floor(t, x, y, t_star: float, sigma: float, *, degrees=(3, 4, 5, 6),
+                    half_widths=(8, 12, 16, 20, 25, 32, 40, 50, 64, 80, 100)) -> dict:
+    """The least root-mean-square error of t* that one polynomial of the positions can
+    reach on these frames, the window and degree chosen knowing the truth (an oracle):
+    its bias from the exact positions ``x, y`` (peak at ``t_star``), its noise from the
+    first-order weights for white noise ``sigma`` (each coordinate). What no estimator of
+    this family can beat on such a clip."""
+    dtf = float(np.median(np.diff(t)))
+    best = {"rms_frames": float("inf")}
+    for p in degrees:
+        for h in half_widths:
+            pos = np.flatnonzero(np.abs(t - t_star) <= (h + 0.5) * dtf)
+            if pos.size < p + 4:
+                continue
+            est, L = _poly_peak(t, x, y, pos, t_star, p)
+            if L is None:
+                continue
+            bias, sd = (est - t_star) / dtf, sigma * float(np.sqrt(np.sum(L ** 2))) / dtf
+            rms = float(np.hypot(bias, sd))
+            if rms < best["rms_frames"]:
+                best = {"rms_frames": rms, "bias_frames": bias, "noise_frames": sd, "degree": p,
+                        "half_width": h, "frames": int(pos.size)}
+    return best
+
+
+def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, n_boot: int = 100,
+                    l_eg_mm: float = 22.0, fps: float = 1397.0, mm_per_px: float = 0.268,
+                    before=(9.3, 20, 40)) -> pd.DataFrame:
+    """t* of :func:`peak_speed` on exact positions of the flight with white noise added,
+    the flight starting ``before`` frames ahead of the peak (9.3: the sample clips) or the
+    whole unfolding: its RMS error and mean (bias) in frames, how often its 95% interval
+    holds the truth and the interval's mean width, against
+
+    * ``floor``: :func:`peak_time_floor`, the least error of one polynomial of the positions
+      with the window and degree chosen knowing the truth, and that oracle fit measured on
+      the same draws (``oracle_poly``);
+    * ``band8%_m6`` / ``band8%_m10``: the vertex through the speeds within 8%, the
+      velocity's half-window forced to 6 or 10 frames;
+    * ``posquartic_20``: one quartic of position through the 41 frames about the peak;
+    * ``band4%_cubic``: the maximum of a cubic through the same band as ``peak_speed``.
     """
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
     rows = []
-    for layout, t, pos in flight_layouts(motion, fps):
+    for layout, t in peak_layouts(motion, fps, before):
+        pos = motion.tip(t)[0] * 1e3
         for sigma in noises_px:
+            s_mm = sigma * mm_per_px
+            floor = peak_time_floor(t, pos[:, 0], pos[:, 1], motion.peak_time, s_mm)
+            oracle = np.flatnonzero(np.abs(t - motion.peak_time)
+                                    <= (floor["half_width"] + 0.5) / fps)
             errs: dict[str, list] = {}
+            hit, width = 0, []
             for seed in range(seeds):
                 rng = np.random.default_rng(300 + seed)
-                x = pos[:, 0] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
-                y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
-                pk = peak_speed(tip_velocity(t, x, y), n_boot=0)
+                x = pos[:, 0] + rng.normal(0, s_mm, t.size)
+                y = pos[:, 1] + rng.normal(0, s_mm, t.size)
+                vel = tip_velocity(t, x, y)
+                pk = peak_speed(vel, n_boot=n_boot, rng=seed)
+                hit += pk.t_star_ci[0] <= motion.peak_time <= pk.t_star_ci[1]
+                width.append((pk.t_star_ci[1] - pk.t_star_ci[0]) * fps)
                 got = {"peak_speed": pk.t_star,
+                       "oracle_poly": _poly_peak(t, x, y, oracle, motion.peak_time,
+                                                 floor["degree"])[0],
                        "posquartic_20": _position_poly_peak(t, x, y, pk.index, 20, 4)}
+                fly = np.isfinite(vel.vx) & ~vel.contact & vel.centred
+                got["band4%_cubic"] = pk.t_star + _asymmetry_shift(t, vel.speed, fly,
+                                                                   vel.window, pk.t_star)
                 for m in (6, 10):
                     v = tip_velocity(t, x, y, window=m)
                     ok = np.isfinite(v.speed) & v.centred
@@ -97,8 +187,34 @@ def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, l_eg_mm: fl
                     got[f"band8%_m{m}"] = _band_vertex(t, v.speed, ok, k, 0.08)
                 for name, ts in got.items():
                     errs.setdefault(name, []).append((ts - motion.peak_time) * fps)
+            base = {"layout": layout, "noise_px": sigma, "draws": seeds,
+                    "floor_rms_frames": floor["rms_frames"],
+                    "floor_fit": f"degree {floor['degree']}, {floor['frames']} frames"}
             for name, e in errs.items():
-                rows.append({"layout": layout, "noise_px": sigma, "method": name,
-                             "t_star_rms_frames": float(np.sqrt(np.mean(np.square(e)))),
-                             "t_star_bias_frames": float(np.mean(e))})
+                e = np.asarray(e, float)
+                rows.append({**base, "method": name,
+                             "t_star_rms_frames": float(np.sqrt(np.nanmean(e ** 2))),
+                             "t_star_bias_frames": float(np.nanmean(e)),
+                             "failed": int(np.isnan(e).sum()),
+                             "ci_coverage": hit / seeds if name == "peak_speed" else np.nan,
+                             "ci_width_frames": float(np.mean(width))
+                             if name == "peak_speed" else np.nan})
     return pd.DataFrame(rows)
+
+
+def peak_time_summary(study: pd.DataFrame) -> str:
+    """The study as printed by ``foldvision bench track``: t* RMS error per method, the
+    floor, and the coverage and width of :func:`peak_speed`'s 95% interval."""
+    rms = study.pivot_table(index=["layout", "noise_px"], columns="method",
+                            values="t_star_rms_frames", sort=False)
+    ours = study[study.method == "peak_speed"].set_index(["layout", "noise_px"])
+    rms["floor"] = ours["floor_rms_frames"]
+    rms["ci_coverage"] = ours["ci_coverage"]
+    rms["ci_width"] = ours["ci_width_frames"]
+    n = int(study.draws.iloc[0]) if len(study) else 0
+    return ("\nt* on exact positions of the flight with white noise added (l_eg 22 mm, 1397 "
+            f"fps, {n} draws): RMS error (frames) of peak_speed and of other estimators; "
+            "floor: the least RMS error of one polynomial of the positions, window and degree "
+            "chosen knowing the truth; ci_*: how often peak_speed's 95% interval holds the "
+            "truth, and its mean width (frames)\n"
+            + rms.to_string(float_format=lambda v: f"{v:.2f}"))
