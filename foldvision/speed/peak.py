@@ -95,8 +95,9 @@ def _band(s, k: int, m: int, drop: float) -> tuple[int, int, bool]:
         lo -= 1
     while hi < s.size - 1 and np.isfinite(s[hi + 1]) and (s[hi + 1] >= floor or hi - k < m):
         hi += 1
-    cut = (lo == 0 or not np.isfinite(s[lo - 1])) or (hi == s.size - 1 or not np.isfinite(s[hi + 1]))
-    return lo, hi, bool(cut)
+    cut_lo = lo == 0 or not np.isfinite(s[lo - 1])
+    cut_hi = hi == s.size - 1 or not np.isfinite(s[hi + 1])
+    return lo, hi, bool(cut_lo or cut_hi)
 
 
 def _largest(speed, flight, where=None) -> tuple[np.ndarray, int]:
