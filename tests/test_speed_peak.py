@@ -90,3 +90,20 @@ def test_peak_speed_failure_and_partial_statuses():
     pk = peak_speed(tip_velocity(t, x, y), n_boot=0)
     assert pk.success and pk.status == "no_interval" and "no interval" in pk.message
     assert np.isfinite(pk.t_star) and np.isnan(pk.t_star_ci[0]) and np.isnan(pk.v_star_ci[1])
+
+
+def test_t_star_band_deepens_only_where_the_clip_cuts_the_peak_band():
+    # exact positions: the 4% band fits inside the whole unfolding, but not inside a flight
+    # that starts 9.3 frames before the peak (the speed is within 1% for +-17 frames)
+    from foldvision.speed import PEAK_BAND
+
+    m = PrescribedUnfolding(0.022)
+    got = {}
+    for name, t in peak_layouts(m, FPS, before=(9.3,)):
+        pos = m.tip(t)[0] * 1e3
+        pk = peak_speed(tip_velocity(t, pos[:, 0], pos[:, 1], outlier_sigma=None), n_boot=0)
+        got[name] = pk.t_star_band
+        # t* on the truth either way; v* (on the 4% band) low by the smoothing's bias alone
+        assert abs(pk.t_star - m.peak_time) * FPS < 0.25
+        assert -0.002 < pk.v_star / (m.peak_speed * 1e3) - 1 < 0
+    assert got == {"peak 9.3 frames in": 2 * PEAK_BAND, "whole": PEAK_BAND}
