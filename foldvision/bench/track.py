@@ -125,6 +125,18 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
     return out
 
 
+def _smooth_t_star(scene, t_star: float) -> float:
+    """The clip-clock time of the truth's smooth peak: for a simulated clip the vertex of
+    the simulated speed's top 4% (rebuilt from [meta], ~0.5 s), else the closed-form peak."""
+    meta = scene.meta
+    if meta.get("motion") != "simulated":
+        return t_star
+    from ..synth.simulated_motion import SimulatedUnfolding
+    motion = SimulatedUnfolding(l_eg_m=meta["l_eg_mm"] * 1e-3, n_free=int(meta["simulation_n_free"]),
+                                dt=float(meta["simulation_dt"]), mu=float(meta["simulation_mu"]))
+    return t_star + motion.smooth_peak_time() - float(meta["peak_time_s"])
+
+
 def accuracy(folder: Path) -> dict:
     """Tip and speed errors of one clip against its truth.csv."""
     scene = load_scene(folder)
@@ -173,6 +185,9 @@ def accuracy(folder: Path) -> dict:
         "peak_err_pct": float(100 * (pk.v_star / 1e3 / v_star - 1)),
         "peak_ci_pct": [float(100 * (c / 1e3 / v_star - 1)) for c in pk.v_star_ci],
         "peak_time_err_frames": float((pk.t_star - t_star) * fps),
+        # simulated clips: against the peak of the simulated speed's smooth trend (its
+        # largest sample sits on a 0.2% ripple; see SimulatedUnfolding.smooth_peak_time)
+        "peak_time_err_frames_vs_smooth": float((pk.t_star - _smooth_t_star(scene, t_star)) * fps),
         "peak_time_ci_frames": [float((c - t_star) * fps) for c in pk.t_star_ci],
         "peak_err_pct_exact_positions": float(100 * (pk_exact.v_star / 1e3 / v_star - 1)),
         "peak_time_err_frames_exact_positions": float((pk_exact.t_star - t_star) * fps),

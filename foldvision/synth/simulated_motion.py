@@ -85,6 +85,23 @@ class SimulatedUnfolding:
     def peak_time(self) -> float:
         return float(self.run.peak_time) * self.time_scale
 
+    def smooth_peak_time(self, band: float = 0.04) -> float:
+        """Time of the peak of the simulated speed's smooth trend, s: the vertex of a
+        quadratic through the speeds within ``band`` of the largest (before the impact).
+
+        The simulated tip speed carries a ~0.2% ripple of flexural waves (nothing damps
+        them) on a top that stays within 2% of v* for ~10 frames at 1069 fps, so
+        ``peak_time`` (the largest sample) lands on whichever ripple crest is highest:
+        for l_eg = 7.9 mm it lies 1.6 frames after this vertex. This is the peak the
+        time-of-peak estimator's definition refers to (foldvision.speed.peak: the same
+        4% band); the band's depth moves it by ~0.3 frame (0.02 -> 0.08)."""
+        r = self.run
+        k = int(np.searchsorted(r.t_half, r.impact_time))
+        t, v = r.t_half[:k], r.tip_speed[:k]
+        sel = v >= (1.0 - band) * v.max()
+        c = np.polyfit(t[sel], v[sel], 2)
+        return float(-c[1] / (2.0 * c[0])) * self.time_scale
+
     def _nodes_at(self, t: float) -> np.ndarray:
         times, nodes = self._nodes
         tau = float(np.clip(t / self.time_scale, times[0], times[-1]))
