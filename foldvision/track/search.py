@@ -102,12 +102,20 @@ def _overlap_err(res: TipResult, clear: float) -> TipResult:
 
 
 def _level_ok(res: TipResult, level, table: Table) -> bool:
-    """Whether an end's signal level is the sheet's (near the table the background filter
-    sees the table's edge, and a tip on the table is fitted on the raw grey: no check)."""
-    if not (level and np.isfinite(level)) or res.search == "flat" \
-            or res.height_px <= 2 * geometry(table)[3]:
+    """Whether an end's signal is the sheet's: its step no sharper than the optics allow
+    (a noise "step" fits narrower than the blur: measured 0.2 px against a 0.86 px blur, on
+    a sheet at rest read as lifted by 2.4 px) and its level within LEVEL_FACTOR of the
+    running one. Near the table the background filter sees the table's edge and lowers the
+    level (measured: 0.35 of the sheet's at 0.25 px above the layer, on a bouncing clip), so
+    there the factor is squared; a tip on the table is fitted on the raw grey: no check."""
+    if res.search == "flat":
         return True
-    return level / LEVEL_FACTOR < res.level < level * LEVEL_FACTOR
+    if res.edge_px < 0.5 * table.blur_px:
+        return False
+    if not (level and np.isfinite(level)):
+        return True
+    factor = LEVEL_FACTOR if res.height_px > 2 * geometry(table)[3] else LEVEL_FACTOR ** 2
+    return level / factor < res.level < level * factor
 
 
 def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float | None = None,

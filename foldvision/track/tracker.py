@@ -55,7 +55,8 @@ class TipTracker:
         self.table = table
         self.locate = locate or locate_tip
         self.liftoff_col = liftoff_col
-        self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
+        # (time, tip, direction, on the table)
+        self._hist: list[tuple[float, np.ndarray, np.ndarray, bool]] = []
         self._levels: list[float] = []
         self._miss: list[float] = []      # recent prediction misses (px)
         self._n = history
@@ -72,16 +73,31 @@ class TipTracker:
     def predict(self, t: float | None):
         """``(xy, direction, radius, spread)`` for time ``t``, or None to search the frame."""
         H = [hp for hp in self._hist if t is not None and hp[0] < t]
-        if len(H) < 2 or t is None:
+        if not H:
             return None
-        (t1, p1, _), (t2, p2, d2) = H[-2], H[-1]
+        # an impact (or a take-off) is a jump in the velocity: the motion before it says
+        # nothing of the motion after (carried across a landing, the fall's deceleration
+        # put the next guess 7 px above a sheet at rest), so only the frames since the tip
+        # last came down on the table, or left it, are used
+        flat = H[-1][3]
+        k = len(H)
+        while k > 0 and H[k - 1][3] == flat:
+            k -= 1
+        # a take-off starts where the tip lay (the position is continuous, the velocity not)
+        H = H[k - 1 if k > 0 and not flat else k:]
+        if len(H) == 1 and flat:
+            # just landed: where it lies, at rest
+            return H[-1][1].copy(), H[-1][2], 4.0 + 0.5 * float(self.table.thickness_px), 0.0
+        if len(H) < 2:
+            return None
+        (t1, p1, _, _), (t2, p2, d2, _) = H[-2], H[-1]
         if not t2 > t1:
             return None
         v = (p2 - p1) / (t2 - t1)
         dt = t - t2
         pred = p2 + v * dt
         if len(H) >= 3:
-            t0, p0, _ = H[-3]
+            t0, p0, _, _ = H[-3]
             if t1 > t0:
                 a = 2.0 * ((p2 - p1) / (t2 - t1) - (p1 - p0) / (t1 - t0)) / (t2 - t0)
                 pred = pred + 0.5 * a * dt * (dt + (t2 - t1))
@@ -155,7 +171,7 @@ class TipTracker:
             self._resting = None
         if res.ok:
             self._hist.append((t if t is not None else NAN, np.array(res.xy, float),
-                               np.array(res.direction, float)))
+                               np.array(res.direction, float), res.search == "flat"))
             del self._hist[:-self._n]
             if res.search != "flat" and np.isfinite(res.level):
                 self._levels.append(res.level)
