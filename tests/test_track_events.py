@@ -88,8 +88,10 @@ def test_a_tip_that_strikes_the_table_and_bounces(clip):
     # at rest on the table (and lifted by under a pixel) the end is found along the table
     assert (search[h < 0.3] == "flat").all()
     # in between, where the end's band overlaps the layer's, never off by more than the lift
-    # plus a little (the flat model alone was off by the whole lift: up to 2.9 px)
-    assert e.max() < 0.8
+    # plus a little (the flat model alone was off by the whole lift: up to 2.9 px); a
+    # landing frame is put on the table's line, off by the lift at mid-exposure (0.98 px
+    # here), which its error covers (below)
+    assert (e <= h + 0.3).all() and e.max() < 1.0
     low = (h >= 1.0) & (h <= 3.5)
     assert (search[low] != "flat").mean() > 0.8
     # the claimed errors cover what the overlap costs

@@ -14,34 +14,21 @@ import numpy as np
 
 from ..io import FrameSequence
 from ..kernels import Table
-from ..track import (TipResult, TipTracker, default_liftoff, estimate_liftoff,
-                     find_unfold_table)
+from ..track import TipResult, TipTracker, default_liftoff, estimate_liftoff
+from ..track.layer import TABLE_FRAMES, clip_table
 from .loop import FrameRecord, FrameSource, Progress, guarded_call, worker_context
 
 log = logging.getLogger(__name__)
 
 #: frames tracked (not recorded) before a worker's chunk, so its first frame is tracked
 WARM_UP = 3
-#: frames the lower layer is looked for on (spread over the clip: its first and last among them)
-TABLE_FRAMES = 3
 
 
 def find_table_stage(frames: FrameSequence) -> tuple[Table | None, str, list[int]]:
-    """Stage: the lower layer's line on up to TABLE_FRAMES readable frames spread over the
-    clip (an unreadable pick is replaced by the next readable frame after it)."""
-    n = len(frames)
-    images, used = [], []
-    for p in sorted({int(round(v)) for v in np.linspace(0, n - 1, min(n, TABLE_FRAMES))}):
-        for q in range(p, min(n, p + 10)):
-            if q in used:
-                continue
-            f = frames[q]
-            if f.ok:
-                images.append(f.image)
-                used.append(q)
-                break
-    table, why = find_unfold_table(images)
-    return table, why, used
+    """Stage: the lower layer's line on TABLE_FRAMES readable frames spread over the clip
+    (:func:`~foldvision.track.layer.clip_table`: an unreadable pick, or one where no line is
+    found on the layer, is replaced by a neighbour)."""
+    return clip_table(frames, picks=TABLE_FRAMES)
 
 
 def find_liftoff_stage(frames: FrameSequence, table: Table, *, tries: int = 5) -> dict:

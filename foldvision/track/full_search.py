@@ -176,7 +176,12 @@ def full_candidate(image, table: Table, liftoff_col: float, side: int):
     dist[~np.isfinite(dist)] = -1
     tip = int(np.argmax(dist))
     H, W = sig.shape
-    margin = geometry(tb)[4]
+    # the end touching the frame's edge: the sheet runs out of it. Nearer than that, the
+    # refinement decides (it needs the profile a few px past the end, along the sheet, and
+    # says out_of_frame without it); a margin of the filter's reach here (8 px of the
+    # half-size image) took an end 12 px from the edge, fully in the picture, for one
+    # running out of the frame, frame after frame
+    margin = 2
     if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
         # the sheet from the foot runs out of the frame: its end is out of the picture,
         # unless it comes back in as a piece of its own
@@ -235,6 +240,11 @@ def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
     u = np.arange(start, start + length + 1e-9, 0.5)
     v = np.arange(-hv, hv + 1e-9, 0.5)
     S = sample_strip(sig, np.array([x - box[0], y - box[1]]), d, u, v)
+    # the lower layer's own signal is not the sheet going on: samples within its band are
+    # left out (an end lifting off the layer points at it)
+    n = np.array([-d[1], d[0]])
+    pts = np.array([x, y]) + u[:, None, None] * d + v[None, :, None] * n
+    S[table.height(pts) < geometry(table)[3]] = np.nan
     if np.isnan(S).mean() > 0.5 or not res.level > 0:
         return 0.0
     # the background filter leaves a bias of order the noise: the window's median is it

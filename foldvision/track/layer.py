@@ -29,29 +29,183 @@ def default_liftoff(table: Table, width: int) -> float:
     return float(last if free_side(table, width) > 0 else first)
 
 
+#: frames the clip's lower layer is looked for on, spread over the clip
+TABLE_FRAMES = 5
+#: a line's band stands out from the background and the table if its contrast with each is
+#: at least this fraction of the table's: a line fitted along the bare table's edge has the
+#: background's level for its "sheet" (measured: 0.004 of the table's contrast, against 1.5
+#: on the layer), one inside the table's top the table's (0.01)
+LAYER_CONTRAST = 0.2
+
+
+def frame_table(image, *, pad: int = 64) -> tuple[Table | None, str]:
+    """:func:`~foldvision.segment.find_table` on one frame, padded by repeating its edge rows
+    when the table is too near the frame's edge for it (it needs about 60 px of frame on
+    both sides of the line; unfolding footage often has the table near the bottom edge)."""
+    gray = to_gray_float(image)
+    table, why = find_table(gray)
+    if table is None:
+        padded = cv2.copyMakeBorder(gray, pad, pad, 0, 0, cv2.BORDER_REPLICATE)
+        table, why2 = find_table(padded)
+        if table is not None:
+            return dataclasses.replace(table, row0=table.row0 - pad), "ok"
+        why = f"{why}; padded: {why2}"
+    return table, why
+
+
+def on_layer(table: Table) -> bool:
+    """Whether a line found on one frame can be the lower layer's: its band's grey a real
+    level (a fit that collapsed to a band of no thickness reads -22 on a [0, 1] scale)."""
+    S = float(table.levels[1])
+    return not np.isfinite(S) or -0.5 <= S <= 1.5
+
+
+def contrasted(table: Table) -> bool:
+    """Whether a line's band stands out from both the background and the table
+    (:data:`LAYER_CONTRAST`): then its thickness was measured on the band. A band of the
+    background's grey is the table's edge, one of the table's grey the table's top (seen:
+    2.5 px below the layer, on frames before release), the thickness a guess in both (a thin
+    sheet under the blur often reads so: its line is still the layer's if the thickness is
+    right, the layer lying on the table)."""
+    B, S, T = (float(v) for v in table.levels)
+    step = abs(T - B)
+    return bool(np.isfinite(B + S + T) and abs(S - B) >= LAYER_CONTRAST * step
+                and abs(S - T) >= LAYER_CONTRAST * step)
+
+
+def clip_table(frames, *, picks: int = TABLE_FRAMES, tries: int = 3):
+    """The lower layer's line for a clip: :func:`find_unfold_table` on ``picks`` readable
+    frames spread over it (its first and last among them). A pick where no layer line is
+    found is replaced by its neighbour towards the clip's middle (up to ``tries`` frames):
+    a clip's last frame, the sheet flat over the whole table, gives the best line, and
+    losing it to one bad fit costs the most. ``frames`` is a sequence of objects with
+    ``ok`` and ``image``; returns ``(table, why, positions used)``."""
+    n = len(frames)
+    found, used, why = [], [], "no readable frame"
+    for p in sorted({int(round(v)) for v in np.linspace(0, n - 1, min(n, picks))}):
+        step = 1 if p < n / 2 else -1
+        tried = 0
+        # unreadable frames are skipped, not counted (a few more positions are allowed)
+        for q in range(p, p + step * (tries + 10), step):
+            if tried >= tries or not 0 <= q < n:
+                break
+            f = frames[q]
+            if q in used or not f.ok:
+                continue
+            tried += 1
+            table, why = frame_table(f.image)
+            if table is not None and on_layer(table):
+                found.append(table)
+                used.append(q)
+                break
+            if table is not None:
+                why = f"the line found on frame {q} is not on the lower layer"
+    if not found:
+        return None, why, used
+    table, why = combine_tables(found)
+    return with_fold_side(table, frames), why, used
+
+
+#: the clip's first readable frames the fold's side and foot are read on
+SIDE_FRAMES = 3
+
+
+def fold_foot(image, table: Table) -> tuple[int, float] | None:
+    """Which side of the lower layer's end the fold lies on, and its foot's column, from
+    the sheet where it comes down to the layer (``(side, column)``, side as
+    :func:`free_side`; None if the sheet touches down nowhere in the frame).
+
+    Near a contact the sheet rises away from it towards the fold: at the foot (the lift-off)
+    it leaves the layer for the fold's side, and before release the tip resting on the layer
+    is reached by the loop from that side too. So each piece of the sheet in a band just
+    above the layer that comes down to it leans one way from its lowest point, and the
+    foot is the contact farthest that way. The band fits of the layer cannot say this: a
+    thin sheet on the table reads as the table's edge all along it, layer or not (seen:
+    the layer "from column 4 to 428" on a 432 px frame whose layer ends at 140).
+    """
+    t, sg, _, cut, reach = geometry(table)
+    h, w = image.shape[:2]
+    top_h = cut + 4.0 * t + 8.0                       # the band's top, above the line
+    rows = table.row0 + table.slope * np.array([0.0, w - 1.0])
+    crop, box = crop_gray(image, (0, float(rows.min()) - top_h - reach - 2, w,
+                                  float(rows.max()) + reach + 2))
+    if crop.shape[0] < 4:
+        return None
+    sig, noise = sheet_signal(crop, table)
+    hh = height_grid(table, sig.shape, box[0], box[1])
+    band = (hh > cut) & (hh < top_h)
+    strong = band & (sig > 6.0 * noise)
+    if strong.sum() < 10:
+        return None
+    peak = float(np.quantile(sig[strong], 0.9))
+    mask = band & (sig > max(0.5 * peak, 6.0 * noise))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    votes = []
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < max(10.0, 3.0 * t):
+            continue
+        ys, xs = np.nonzero(lab == k)
+        hk = hh[ys, xs]
+        if hk.min() > cut + 2.0 * sg + 2.0:
+            continue                      # not down at the layer (an end in the air)
+        low = float(np.mean(xs[hk <= hk.min() + 1.0])) + box[0]
+        lean = float(np.mean(xs)) + box[0] - low
+        if abs(lean) > t:
+            votes.append((int(np.sign(lean)), low, xs.size))
+    if not votes:
+        return None
+    weight = sum(sd * m for sd, _, m in votes)
+    if weight == 0:
+        return None
+    side = 1 if weight > 0 else -1
+    lows = [lo for sd, lo, _ in votes if sd == side]
+    return side, float(max(lows) if side > 0 else min(lows))
+
+
+def with_fold_side(table: Table, frames, *, n: int = SIDE_FRAMES) -> Table:
+    """``table`` with the layer's extent ending at the fold's foot (:func:`fold_foot` on the
+    clip's first readable frames, the side their majority's, the foot their median), so
+    that :func:`free_side` and :func:`default_liftoff` follow the fold; unchanged if no frame
+    shows the sheet coming down to the layer."""
+    got = []
+    for f in frames[: 4 * n]:
+        if f.ok:
+            r = fold_foot(f.image, table)
+            if r is not None:
+                got.append(r)
+            if len(got) >= n:
+                break
+    if not got:
+        return table
+    side = 1 if sum(sd for sd, _ in got) > 0 else -1
+    foot = float(np.median([c for sd, c in got if sd == side]))
+    first, last = table.layer_columns
+    if side > 0:
+        cols = (float(first) if np.isfinite(first) and first < foot else 0.0, foot)
+    else:
+        cols = (foot, float(last) if np.isfinite(last) and last > foot else foot)
+    return dataclasses.replace(table, layer_columns=cols)
+
+
 def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
     """The lower layer's line for a clip (the camera and table are fixed): found on each
-    of ``images`` (a few frames spread over the clip) and the median one kept.
-
-    :func:`~foldvision.segment.find_table` needs about 60 px of frame on both sides of the
-    line; a table near the frame's edge (common in unfolding footage, where the sheet sweeps
-    the height of the frame) is found on the frame padded by repeating its edge rows.
-    """
+    of ``images`` (a few frames spread over the clip, :func:`frame_table`) and combined
+    (:func:`combine_tables`)."""
     found, why = [], "no frame given"
     for image in images:
-        gray = to_gray_float(image)
-        table, why = find_table(gray)
-        if table is None:
-            padded = cv2.copyMakeBorder(gray, pad, pad, 0, 0, cv2.BORDER_REPLICATE)
-            table, why2 = find_table(padded)
-            if table is not None:
-                table = dataclasses.replace(table, row0=table.row0 - pad)
-            else:
-                why = f"{why}; padded: {why2}"
+        table, why = frame_table(image, pad=pad)
         if table is not None:
             found.append(table)
     if not found:
         return None, why
+    return combine_tables(found)
+
+
+def combine_tables(found: list[Table]) -> tuple[Table | None, str]:
+    """One line for the clip from lines found on several of its frames."""
+    # lines not on the layer (the bare table's edge, a collapsed fit) are left out, unless
+    # that leaves none
+    found = [t for t in found if on_layer(t)] or found
     # a line that scatters far more than the others did not find the layer (the table's bare
     # edge, a shadow): keep the consistent ones
     rms = np.array([t.rms_px for t in found])
@@ -60,10 +214,16 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
     # reads about twice as thick and half a layer high (measured: 10.2 px against 5.1 px,
     # 2.5 px high, on a frame before release); the layer's thickness is a property of the
     # sheet, the same on every frame, so lines far from the median thickness are dropped
-    # (under the blur only thickness x contrast is measured, so compare no finer than the blur)
+    # (under the blur only thickness x contrast is measured, so compare no finer than the
+    # blur). The median is that of the lines whose band stands out from the background,
+    # when there are any; the others' thickness is not measured on the band, and their
+    # centre is off by half its error (seen: 6.0 px against 4.1 on the first frames of a
+    # tilted clip), so they are held to a closer tolerance
     thick = np.array([max(t.thickness_px, 2.0 * t.blur_px) for t in found])
-    med = float(np.median(thick))
-    found = [t for t, th in zip(found, thick) if abs(th - med) <= 0.35 * med + 0.5]
+    seen = np.array([contrasted(t) for t in found])
+    med = float(np.median(thick[seen] if seen.any() else thick))
+    tol = np.where(seen, 0.35 * med + 0.5, 0.15 * med + 0.3)
+    found = [t for t, th, tl in zip(found, thick, tol) if abs(th - med) <= tl]
     # one line through all of them, each sampled along the stretch where its layer shows
     # (a line found on a short stretch of layer has a poorly known slope), robustly
     xs, ys = [], []
@@ -86,16 +246,23 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
         res = y - (row0 + slope * x)
         scale = max(1.4826 * float(np.median(np.abs(res[keep]))), 0.05)
         keep = np.abs(res) < 4.0 * scale
-    best = found[int(np.argmax([t.layer_columns[1] - t.layer_columns[0] for t in found]))]
     rms_all = float(np.sqrt(np.mean(res[keep] ** 2)))
+    # what describes the layer (its extent, thickness, blur, levels) from the lines that
+    # agree with the clip's line (most of their samples kept), each a median over them: a
+    # line found beside the layer, or a fit gone wrong on one frame, says nothing of it
+    bounds = np.cumsum([0] + [c.size for c in xs])
+    mine = [t for t, a, b in zip(found, bounds[:-1], bounds[1:]) if keep[a:b].mean() > 0.5]
+    mine = mine or found
+    best = mine[int(np.argmax([t.layer_columns[1] - t.layer_columns[0] for t in mine]))]
     # the layer's extent: the shortest seen (a flat sheet after impact lengthens it)
-    first = max(t.layer_columns[0] for t in found)
-    last = min(t.layer_columns[1] for t in found)
+    first = max(t.layer_columns[0] for t in mine)
+    last = min(t.layer_columns[1] for t in mine)
+    levels = tuple(float(v) for v in np.median(np.array([t.levels for t in mine], float), 0))
     best = dataclasses.replace(
         best, row0=float(row0), slope=float(slope),
-        rms_px=max(float(np.median([t.rms_px for t in found])), rms_all),
-        thickness_px=float(np.median([t.thickness_px for t in found])),
-        blur_px=float(np.median([t.blur_px for t in found])),
+        rms_px=max(float(np.median([t.rms_px for t in mine])), rms_all),
+        thickness_px=float(np.median([t.thickness_px for t in mine])),
+        blur_px=float(np.median([t.blur_px for t in mine])), levels=levels,
         layer_columns=(first, last) if first <= last else best.layer_columns)
     return best, "ok"
 

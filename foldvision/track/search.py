@@ -220,9 +220,11 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"the end found is {jump:.0f} px from the predicted tip ({guess[0]:.0f}, "
                 f"{guess[1]:.0f}), farther than the search allows ({radius:.0f} px)"))
         if res.ok and not _level_ok(res, level, table):
+            why = (f"a step {res.edge_px:.2g} px wide, sharper than the optics' blur "
+                   f"({table.blur_px:.2g} px)" if res.edge_px < 0.5 * table.blur_px else
+                   f"a signal level {res.level:.3g}, not the sheet's {level:.3g}")
             return dataclasses.replace(res, status="lost", message=(
-                f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has a signal level "
-                f"{res.level:.3g}, not the sheet's {level:.3g}"))
+                f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has {why}"))
         return res
     kind, cand, d, smear, alt = full_candidate(image, table, liftoff_col, side)
     base_spread, spread = spread, max(spread, smear)

@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 
 from ..kernels import Table
-from .layer import find_unfold_table
+from .full_search import BEYOND_FRACTION, sheet_beyond
+from .layer import clip_table, with_fold_side
 from .result import NAN, TipResult
 from .search import locate_tip
 
@@ -108,16 +109,28 @@ class TipTracker:
         spread = float(np.hypot(*(v * (t2 - t1))))
         return pred, d2, radius, spread
 
-    def _check_resting(self, image) -> TipResult:
+    def _check_resting(self, image) -> TipResult | None:
         """While the end rests on the lower layer (before release), only the window where it
         rests is looked at: it is still there unless an end clear of the layer shows in it.
-        A full search confirms every RECHECK_RESTING frames."""
+        A full search confirms every RECHECK_RESTING frames, and at once when the end that
+        shows is not plainly one (None is returned: search the frame)."""
         xy, d, age = self._resting
         t, sg = float(self.table.thickness_px), float(self.table.blur_px)
         r = self.locate(image, self.table, guess=xy, direction=d, radius=3 * t + 10,
                         liftoff_col=self.liftoff_col)
-        if r.ok and r.search != "flat" and r.height_px > t + 2.5 * sg + 1.0:
-            return r                                # it has left the layer
+        # clear of the layer when the end's band and the layer's no longer overlap (as for
+        # a bounce, :func:`~.search.locate_tip`)
+        clear = 0.5 * t + 2.0 * sg + 1.0
+        if r.ok and r.search != "flat" and r.height_px >= clear:
+            # it has left the layer, if what shows is an end: a tip leaving the layer starts
+            # from rest, so its step is sharp (the optics' blur and a little smear), and the
+            # sheet does not go on past it. Where the background filter fades the sheet near
+            # the layer, a wide faint step shows on a sheet still at rest (seen: 14 px up the
+            # sheet from its end, 2.9 px wide at 4% of the sheet's level, at 300 fps)
+            sharp = r.edge_px <= 1.5 * sg + 1.0
+            if sharp and not sheet_beyond(image, self.table, r, 0.0) > BEYOND_FRACTION:
+                return r
+            return None
         self._resting = (xy, d, age + 1)
         return TipResult("tip_on_layer", f"the sheet's end still rests on the lower layer near "
                          f"({xy[0]:.0f}, {xy[1]:.0f}) (looked for where it rested)",
@@ -134,11 +147,12 @@ class TipTracker:
         self._last_image, self._last_index = image, index
         pred = self.predict(t)
         lift = self.liftoff_col
+        res = None
         if pred is None and self._resting is not None and self._resting[2] < RECHECK_RESTING:
             res = self._check_resting(image)
-        elif pred is None:
+        if pred is None and res is None:
             res = self.locate(image, self.table, liftoff_col=lift)
-        else:
+        elif pred is not None:
             xy, d, radius, spread = pred
             res = self.locate(image, self.table, guess=xy, direction=d, radius=radius,
                               spread=spread, level=self.level, liftoff_col=lift,
@@ -191,11 +205,13 @@ def track_tip(frames, *, table: Table | None = None, liftoff_col: float | None =
     y_px, x_err_px, y_err_px, height_px, search.
     """
     if table is None:
-        n = len(frames)
-        picks = [frames[int(i)] for i in np.unique(np.linspace(0, n - 1, min(n, 5)).round())]
-        table, why = find_unfold_table([f.image for f in picks if f.image is not None and f.ok])
+        table, why, _ = clip_table(frames)
         if table is None:
             raise ValueError(f"no lower layer found in the frames: {why}")
+    else:
+        # which side the fold lies on, and its foot, from these frames (a line found on a
+        # few frames cannot tell where the layer ends: see layer.fold_foot)
+        table = with_fold_side(table, frames)
     tracker = TipTracker(table, locate=locate, liftoff_col=liftoff_col)
     rows = []
     for f in frames:
