@@ -32,6 +32,14 @@ _SQRT_2PI = np.sqrt(2.0 * np.pi)
 STEP = 0.5
 
 
+def core_half(thickness: float, blur: float, spread: float) -> float:
+    """Half-width of the band across the sheet whose signal the along profile sums (px):
+    the sheet, its blur and its smear. The strip around it (the lateral fit's, and the
+    background beyond) is wider; a loose fibre or a speck there would add to the profile
+    near the end and pull the step (tip error on a clip with fibres: 0.68 -> 0.51 px)."""
+    return 0.5 * thickness + 1.5 * blur + 0.5 * spread + 0.5
+
+
 @dataclass(frozen=True)
 class EndFit:
     """One refinement of the end: position, direction and how well each is known (px)."""
@@ -203,13 +211,15 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
     u = np.arange(-back, ahead + 1e-9, STEP)
     lo, hi = (-half, half) if across is None else across
     v = np.arange(lo, hi + 1e-9, STEP)
+    core = np.abs(v) <= core_half(thickness, blur, spread) if across is None else \
+        np.ones(v.size, bool)
     fit = None
     for _ in range(passes):
         S = sample_strip(sig, xy, d, u, v)
         rows_ok = ~np.isnan(S).any(axis=1)
         if rows_ok.sum() < 0.6 * u.size or not rows_ok[u > 0].any():
             return EndFit(xy, d, np.nan, np.nan, np.nan, np.nan, np.nan, False, "out_of_frame")
-        P = S[rows_ok].sum(axis=1) * STEP
+        P = S[rows_ok][:, core].sum(axis=1) * STEP
         uu = u[rows_ok]
         p, cov, _ = robust_step(uu, P, 0.0, blur + 0.5)
         c, A, u0, s = p
