@@ -86,11 +86,12 @@ class TipTracker:
             k -= 1
         # a take-off starts where the tip lay (the position is continuous, the velocity not)
         H = H[k - 1 if k > 0 and not flat else k:]
-        if len(H) == 1 and flat:
-            # just landed: where it lies, at rest
-            return H[-1][1].copy(), H[-1][2], 4.0 + 0.5 * float(self.table.thickness_px), 0.0
-        if len(H) < 2:
-            return None
+        if len(H) == 1:
+            # one frame to go by: near where it was, its speed unknown (just landed: where it
+            # lies). Searching the frame instead took an end just off the layer for one
+            # resting on it, every other frame, on a slow lift-off (1280 x 1024 clip)
+            t_px = float(self.table.thickness_px)
+            return H[-1][1].copy(), H[-1][2], 4.0 + 0.5 * t_px if flat else 3 * t_px + 10, 0.0
         (t1, p1, _, _), (t2, p2, d2, _) = H[-2], H[-1]
         if not t2 > t1:
             return None
