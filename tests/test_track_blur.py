@@ -72,5 +72,8 @@ def test_a_sheet_that_goes_on_past_the_end_found_is_not_measured():
     r = locate_tip(img, table, liftoff_col=40.0)
     assert r.status == "tip_uncertain" and r.status not in MEASURED, r
     assert "goes on past" in r.message
-    # the error covers the stretch it may be short by (the faint part is 40 px)
-    assert min(r.err) > 10.0
+    # the error covers the stretch it may be short by (the faint part is 40 px: a fixed
+    # 10 px understated it)
+    assert min(r.err) > 40.0 - 1.0, r.err
+    e = np.hypot(r.xy[0] - 270.0, r.xy[1] - (150.0 - 0.25 * 230.0))
+    assert e < min(r.err)

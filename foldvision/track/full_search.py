@@ -220,7 +220,8 @@ def full_candidate(image, table: Table, liftoff_col: float, side: int):
 BEYOND_FRACTION = 0.15
 
 
-def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
+def sheet_beyond(image, table: Table, res: TipResult, spread: float, *,
+                 offset: float = 0.0) -> float:
     """Mass per length of signal just past a fitted end, as a fraction of the end's own.
 
     At a true end it is noise (about 0). Where a fast end is smeared over more than the
@@ -230,8 +231,8 @@ def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
     """
     t, sg, _, _, reach = geometry(table)
     d = np.asarray(res.direction, float)
-    start = 3.0 * max(res.edge_px, sg) + 1.5
-    length = max(2.0 * t + 6.0, 10.0)
+    start = 3.0 * max(res.edge_px, sg) + 1.5 + offset
+    length = beyond_length(table)
     hv = 0.5 * t + 2.0 * sg + 0.5 * spread + 1.0
     half = start + length + hv + reach + 2
     x, y = res.xy
@@ -273,10 +274,29 @@ def weak_or_strong(image, table: Table, res: TipResult, alt, spread: float) -> T
     return res
 
 
-def untrusted(res: TipResult, beyond: float) -> TipResult:
+def beyond_length(table: Table) -> float:
+    """Length of the stretch past an end that :func:`sheet_beyond` looks at (px)."""
+    return max(2.0 * float(table.thickness_px) + 6.0, 10.0)
+
+
+def faint_extent(image, table: Table, res: TipResult, spread: float, *,
+                 most: int = 12) -> float:
+    """How far past a fitted end the sheet's faint signal goes on (px): stretch after
+    stretch of :func:`beyond_length` along the end's tangent, while each still carries
+    BEYOND_FRACTION of the end's mass per length (up to ``most`` stretches)."""
+    step = beyond_length(table)
+    k = 0
+    while k < most and sheet_beyond(image, table, res, spread, offset=k * step) \
+            > BEYOND_FRACTION:
+        k += 1
+    return k * step
+
+
+def untrusted(res: TipResult, beyond: float, extent: float = 10.0) -> TipResult:
     """A full search's end with the sheet going on past it: its position kept, flagged, its
-    error the stretch it may be short by."""
-    t_err = max(res.err) + 2.0 * res.edge_px + 10.0
+    error the stretch it may be short by (``extent``: how far the faint signal goes on,
+    :func:`faint_extent`; a fixed 10 px understated a 40 px faint end fourfold)."""
+    t_err = max(res.err) + 2.0 * res.edge_px + max(extent, 10.0)
     return dataclasses.replace(
         res, status="tip_uncertain", err=(t_err, t_err), along_err=t_err,
         message=(f"end found at ({res.xy[0]:.0f}, {res.xy[1]:.0f}) by a full-frame search, but "

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..io import to_gray_float
 from ..kernels import Table
-from .full_search import BEYOND_FRACTION, full_candidate, sheet_beyond, untrusted, weak_or_strong
+from .full_search import (BEYOND_FRACTION, faint_extent, full_candidate, sheet_beyond,
+                          untrusted, weak_or_strong)
 from .layer import default_liftoff, free_side
 from .result import LEVEL_FACTOR, TipResult
 from .window import (crop_gray, finish, geometry, pca_direction, refine_flat,
@@ -239,7 +240,7 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
         if res.ok and res.search == "full":
             beyond = sheet_beyond(image, table, res, spread)
             if beyond > BEYOND_FRACTION:
-                return untrusted(res, beyond)
+                return untrusted(res, beyond, faint_extent(image, table, res, spread))
         return res
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "
