@@ -166,11 +166,13 @@ def with_fold_side(table: Table, frames, *, n: int = SIDE_FRAMES) -> Table:
     """``table`` with the layer's extent ending at the fold's foot (:func:`fold_foot` on the
     clip's first readable frames, the side their majority's, the foot their median), so
     that :func:`free_side` and :func:`default_liftoff` follow the fold; unchanged if no frame
-    shows the sheet coming down to the layer."""
+    shows the sheet coming down to the layer. ``frames`` holds frames (``ok``, ``image``)
+    or images."""
     got = []
     for f in frames[: 4 * n]:
-        if f.ok:
-            r = fold_foot(f.image, table)
+        image = f if isinstance(f, np.ndarray) else (f.image if f.ok else None)
+        if image is not None:
+            r = fold_foot(image, table)
             if r is not None:
                 got.append(r)
             if len(got) >= n:
@@ -189,8 +191,9 @@ def with_fold_side(table: Table, frames, *, n: int = SIDE_FRAMES) -> Table:
 
 def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
     """The lower layer's line for a clip (the camera and table are fixed): found on each
-    of ``images`` (a few frames spread over the clip, :func:`frame_table`) and combined
-    (:func:`combine_tables`)."""
+    of ``images`` (a few frames spread over the clip, its first frame first:
+    :func:`frame_table`), combined (:func:`combine_tables`), the layer's end set from the
+    fold in the first image (:func:`with_fold_side`)."""
     found, why = [], "no frame given"
     for image in images:
         table, why = frame_table(image, pad=pad)
@@ -198,7 +201,8 @@ def find_unfold_table(images, *, pad: int = 64) -> tuple[Table | None, str]:
             found.append(table)
     if not found:
         return None, why
-    return combine_tables(found)
+    table, why = combine_tables(found)
+    return with_fold_side(table, list(images[:1]), n=1), why
 
 
 def combine_tables(found: list[Table]) -> tuple[Table | None, str]:
@@ -236,10 +240,16 @@ def combine_tables(found: list[Table]) -> tuple[Table | None, str]:
     # start from the lines that agree with the median one: a line found on the bare table
     # beside the layer (a thickness lower) would otherwise pull the first fit half-way and
     # widen the robust scale enough to be kept (seen: 11.6 px off on one of three frames)
+    # (the reference is that of the lines whose band stands out, when there are any; the
+    # others must agree more closely: a band of the table's grey inside its top sat 2.5 px
+    # below the layer and pulled the line's slope)
     width = max(float(np.max(x)), 1.0)
     mid_rows = np.array([t.row0 + t.slope * width / 2 for t in found])
-    ref = float(np.median(mid_rows))
-    agree = [abs(r - ref) <= 1.0 + 0.5 * t.thickness_px for t, r in zip(found, mid_rows)]
+    seen = np.array([contrasted(t) for t in found])
+    ref = float(np.median(mid_rows[seen] if seen.any() else mid_rows))
+    agree = [abs(r - ref) <= (1.0 + 0.5 * t.thickness_px if c or not seen.any() else
+                              0.5 + 0.25 * t.thickness_px)
+             for t, r, c in zip(found, mid_rows, seen)]
     keep = np.concatenate([np.full(c.size, a) for c, a in zip(xs, agree)])
     for _ in range(4):
         slope, row0 = np.polyfit(x[keep], y[keep], 1)

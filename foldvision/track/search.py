@@ -265,4 +265,14 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
     if not fit.ok:
         return TipResult("no_sheet", f"no sheet end along the table near column {end:.0f} "
                          f"({fit.reason})", search="flat", window=box)
-    return finish(fit, box, table, search="flat")
+    flat = finish(fit, box, table, search="flat")
+    # the walk along the table finds an end lying on it, or one lifted off it by less than
+    # the search's cut (a bouncing tip: the flat model put it on the table, up to 4.6 px
+    # off): it is looked at as the tracker looks at a tip that lay on the table
+    d = side * np.array([cosa, table.slope * cosa])
+    again = locate_tip(image, table, guess=flat.xy, direction=d,
+                       radius=3.0 * table.thickness_px + 10.0, liftoff_col=liftoff_col,
+                       on_table=True)
+    if not again.ok:
+        return flat
+    return again if again.search == "flat" else dataclasses.replace(again, search="full")
