@@ -221,7 +221,7 @@ BEYOND_FRACTION = 0.15
 
 
 def sheet_beyond(image, table: Table, res: TipResult, spread: float, *,
-                 offset: float = 0.0) -> float:
+                 offset: float = 0.0, mask_layer: bool = False) -> float:
     """Mass per length of signal just past a fitted end, as a fraction of the end's own.
 
     At a true end it is noise (about 0). Where a fast end is smeared over more than the
@@ -241,11 +241,13 @@ def sheet_beyond(image, table: Table, res: TipResult, spread: float, *,
     u = np.arange(start, start + length + 1e-9, 0.5)
     v = np.arange(-hv, hv + 1e-9, 0.5)
     S = sample_strip(sig, np.array([x - box[0], y - box[1]]), d, u, v)
-    # the lower layer's own signal is not the sheet going on: samples within its band are
-    # left out (an end lifting off the layer points at it)
-    n = np.array([-d[1], d[0]])
-    pts = np.array([x, y]) + u[:, None, None] * d + v[None, :, None] * n
-    S[table.height(pts) < geometry(table)[3]] = np.nan
+    if mask_layer:
+        # the lower layer's own signal is not the sheet going on: samples within its band
+        # are left out (an end lifting off the layer points at it). Not for a full search:
+        # there a sheet running down into the band past a false end is what shows it false
+        n = np.array([-d[1], d[0]])
+        pts = np.array([x, y]) + u[:, None, None] * d + v[None, :, None] * n
+        S[table.height(pts) < geometry(table)[3]] = np.nan
     if np.isnan(S).mean() > 0.5 or not res.level > 0:
         return 0.0
     # the background filter leaves a bias of order the noise: the window's median is it

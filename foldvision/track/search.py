@@ -250,7 +250,11 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
     if kind == "table":
         # the end is down near the table beyond the lift-off: still in the air, or landed
         res = refine_window(image, table, cand, d, spread=spread, search="full")
-        if res.ok:
+        # ... unless the sheet goes on past the end found: then it is where the sheet comes
+        # down to the table, and the end lies further along it (seen: 17-81 px short, on a
+        # simulated sheet that lands in a wave)
+        if res.ok and (res.search == "flat" or not sheet_beyond(image, table, res, spread)
+                       > BEYOND_FRACTION):
             return res
     start = cand[0] if kind == "table" else liftoff_col
     end = _flat_candidate(image, table, side, start)

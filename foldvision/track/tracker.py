@@ -129,7 +129,8 @@ class TipTracker:
             # the layer, a wide faint step shows on a sheet still at rest (seen: 14 px up the
             # sheet from its end, 2.9 px wide at 4% of the sheet's level, at 300 fps)
             sharp = r.edge_px <= 1.5 * sg + 1.0
-            if sharp and not sheet_beyond(image, self.table, r, 0.0) > BEYOND_FRACTION:
+            if sharp and not sheet_beyond(image, self.table, r, 0.0, mask_layer=True) \
+                    > BEYOND_FRACTION:
                 return r
             return None
         self._resting = (xy, d, age + 1)
