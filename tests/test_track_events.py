@@ -21,7 +21,7 @@ from foldvision.pipeline import run_scene
 from foldvision.scene import load_scene
 from foldvision.synth.imaging import Imaging
 from foldvision.synth.motion import PrescribedUnfolding
-from foldvision.track import MEASURED, find_unfold_table, track_tip
+from foldvision.track import MEASURED, find_unfold_table, locate_tip, track_tip
 from foldvision.track.window import geometry
 
 L_EG_MM, FPS, N = 15.0, 700.0, 46
@@ -230,3 +230,19 @@ def test_timestamps_that_disagree_with_the_nominal_rate(scene_copy, tmp_path):
     res = run_scene(scene_copy, tmp_path / "out2", overlays=0)
     rel = (res.measurements.tip_speed_m_s / truth.tip_speed_m_s)[fly]
     assert abs(np.median(rel) - 686.0 / 700.0) < 0.01
+
+
+def test_every_frame_of_a_bounce_searched_without_a_prediction(clip):
+    # as after a lost track: no memory of the last frame. An end lifted off the table by
+    # less than the search's cut is found along the table and then looked at as the tracker
+    # looks at a tip that lay there (it was put on the table, up to 4.6 px off)
+    frames = list(_frames(clip))
+    truth = pd.read_csv(clip / "truth.csv")
+    table = find_unfold_table([frames[0].image, frames[-1].image])[0]
+    h = _height_px(truth)
+    for k, f in enumerate(frames):
+        r = locate_tip(f.image, table)
+        assert r.ok, (k, r)
+        e = np.hypot(r.xy[0] - truth.tip_x_px[k], r.xy[1] - truth.tip_y_px[k])
+        # off by no more than the lift where the end's band overlaps the layer's
+        assert e <= max(h[k], 0.0) + 0.3, (k, e, h[k], r)
