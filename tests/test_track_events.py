@@ -21,7 +21,7 @@ from foldvision.pipeline import run_scene
 from foldvision.scene import load_scene
 from foldvision.synth.imaging import Imaging
 from foldvision.synth.motion import PrescribedUnfolding
-from foldvision.track import MEASURED, find_unfold_table, track_tip
+from foldvision.track import MEASURED, find_unfold_table, locate_tip, track_tip
 from foldvision.track.window import geometry
 
 L_EG_MM, FPS, N = 15.0, 700.0, 46
@@ -88,8 +88,10 @@ def test_a_tip_that_strikes_the_table_and_bounces(clip):
     # at rest on the table (and lifted by under a pixel) the end is found along the table
     assert (search[h < 0.3] == "flat").all()
     # in between, where the end's band overlaps the layer's, never off by more than the lift
-    # plus a little (the flat model alone was off by the whole lift: up to 2.9 px)
-    assert e.max() < 0.8
+    # plus a little (the flat model alone was off by the whole lift: up to 2.9 px); a
+    # landing frame is put on the table's line, off by the lift at mid-exposure (0.98 px
+    # here), which its error covers (below)
+    assert (e <= h + 0.3).all() and e.max() < 1.0
     low = (h >= 1.0) & (h <= 3.5)
     assert (search[low] != "flat").mean() > 0.8
     # the claimed errors cover what the overlap costs
@@ -228,3 +230,19 @@ def test_timestamps_that_disagree_with_the_nominal_rate(scene_copy, tmp_path):
     res = run_scene(scene_copy, tmp_path / "out2", overlays=0)
     rel = (res.measurements.tip_speed_m_s / truth.tip_speed_m_s)[fly]
     assert abs(np.median(rel) - 686.0 / 700.0) < 0.01
+
+
+def test_every_frame_of_a_bounce_searched_without_a_prediction(clip):
+    # as after a lost track: no memory of the last frame. An end lifted off the table by
+    # less than the search's cut is found along the table and then looked at as the tracker
+    # looks at a tip that lay there (it was put on the table, up to 4.6 px off)
+    frames = list(_frames(clip))
+    truth = pd.read_csv(clip / "truth.csv")
+    table = find_unfold_table([frames[0].image, frames[-1].image])[0]
+    h = _height_px(truth)
+    for k, f in enumerate(frames):
+        r = locate_tip(f.image, table)
+        assert r.ok, (k, r)
+        e = np.hypot(r.xy[0] - truth.tip_x_px[k], r.xy[1] - truth.tip_y_px[k])
+        # off by no more than the lift where the end's band overlaps the layer's
+        assert e <= max(h[k], 0.0) + 0.3, (k, e, h[k], r)

@@ -176,7 +176,12 @@ def full_candidate(image, table: Table, liftoff_col: float, side: int):
     dist[~np.isfinite(dist)] = -1
     tip = int(np.argmax(dist))
     H, W = sig.shape
-    margin = geometry(tb)[4]
+    # the end touching the frame's edge: the sheet runs out of it. Nearer than that, the
+    # refinement decides (it needs the profile a few px past the end, along the sheet, and
+    # says out_of_frame without it); a margin of the filter's reach here (8 px of the
+    # half-size image) took an end 12 px from the edge, fully in the picture, for one
+    # running out of the frame, frame after frame
+    margin = 2
     if min(xs[tip], ys[tip], W - 1 - xs[tip], H - 1 - ys[tip]) < margin:
         # the sheet from the foot runs out of the frame: its end is out of the picture,
         # unless it comes back in as a piece of its own
@@ -215,7 +220,8 @@ def full_candidate(image, table: Table, liftoff_col: float, side: int):
 BEYOND_FRACTION = 0.15
 
 
-def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
+def sheet_beyond(image, table: Table, res: TipResult, spread: float, *,
+                 offset: float = 0.0, mask_layer: bool = False) -> float:
     """Mass per length of signal just past a fitted end, as a fraction of the end's own.
 
     At a true end it is noise (about 0). Where a fast end is smeared over more than the
@@ -225,8 +231,8 @@ def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
     """
     t, sg, _, _, reach = geometry(table)
     d = np.asarray(res.direction, float)
-    start = 3.0 * max(res.edge_px, sg) + 1.5
-    length = max(2.0 * t + 6.0, 10.0)
+    start = 3.0 * max(res.edge_px, sg) + 1.5 + offset
+    length = beyond_length(table)
     hv = 0.5 * t + 2.0 * sg + 0.5 * spread + 1.0
     half = start + length + hv + reach + 2
     x, y = res.xy
@@ -235,6 +241,13 @@ def sheet_beyond(image, table: Table, res: TipResult, spread: float) -> float:
     u = np.arange(start, start + length + 1e-9, 0.5)
     v = np.arange(-hv, hv + 1e-9, 0.5)
     S = sample_strip(sig, np.array([x - box[0], y - box[1]]), d, u, v)
+    if mask_layer:
+        # the lower layer's own signal is not the sheet going on: samples within its band
+        # are left out (an end lifting off the layer points at it). Not for a full search:
+        # there a sheet running down into the band past a false end is what shows it false
+        n = np.array([-d[1], d[0]])
+        pts = np.array([x, y]) + u[:, None, None] * d + v[None, :, None] * n
+        S[table.height(pts) < geometry(table)[3]] = np.nan
     if np.isnan(S).mean() > 0.5 or not res.level > 0:
         return 0.0
     # the background filter leaves a bias of order the noise: the window's median is it
@@ -263,10 +276,29 @@ def weak_or_strong(image, table: Table, res: TipResult, alt, spread: float) -> T
     return res
 
 
-def untrusted(res: TipResult, beyond: float) -> TipResult:
+def beyond_length(table: Table) -> float:
+    """Length of the stretch past an end that :func:`sheet_beyond` looks at (px)."""
+    return max(2.0 * float(table.thickness_px) + 6.0, 10.0)
+
+
+def faint_extent(image, table: Table, res: TipResult, spread: float, *,
+                 most: int = 12) -> float:
+    """How far past a fitted end the sheet's faint signal goes on (px): stretch after
+    stretch of :func:`beyond_length` along the end's tangent, while each still carries
+    BEYOND_FRACTION of the end's mass per length (up to ``most`` stretches)."""
+    step = beyond_length(table)
+    k = 0
+    while k < most and sheet_beyond(image, table, res, spread, offset=k * step) \
+            > BEYOND_FRACTION:
+        k += 1
+    return k * step
+
+
+def untrusted(res: TipResult, beyond: float, extent: float = 10.0) -> TipResult:
     """A full search's end with the sheet going on past it: its position kept, flagged, its
-    error the stretch it may be short by."""
-    t_err = max(res.err) + 2.0 * res.edge_px + 10.0
+    error the stretch it may be short by (``extent``: how far the faint signal goes on,
+    :func:`faint_extent`; a fixed 10 px understated a 40 px faint end fourfold)."""
+    t_err = max(res.err) + 2.0 * res.edge_px + max(extent, 10.0)
     return dataclasses.replace(
         res, status="tip_uncertain", err=(t_err, t_err), along_err=t_err,
         message=(f"end found at ({res.xy[0]:.0f}, {res.xy[1]:.0f}) by a full-frame search, but "

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..io import to_gray_float
 from ..kernels import Table
-from .full_search import BEYOND_FRACTION, full_candidate, sheet_beyond, untrusted, weak_or_strong
+from .full_search import (BEYOND_FRACTION, faint_extent, full_candidate, sheet_beyond,
+                          untrusted, weak_or_strong)
 from .layer import default_liftoff, free_side
 from .result import LEVEL_FACTOR, TipResult
 from .window import (crop_gray, finish, geometry, pca_direction, refine_flat,
@@ -102,12 +103,20 @@ def _overlap_err(res: TipResult, clear: float) -> TipResult:
 
 
 def _level_ok(res: TipResult, level, table: Table) -> bool:
-    """Whether an end's signal level is the sheet's (near the table the background filter
-    sees the table's edge, and a tip on the table is fitted on the raw grey: no check)."""
-    if not (level and np.isfinite(level)) or res.search == "flat" \
-            or res.height_px <= 2 * geometry(table)[3]:
+    """Whether an end's signal is the sheet's: its step no sharper than the optics allow
+    (a noise "step" fits narrower than the blur: measured 0.2 px against a 0.86 px blur, on
+    a sheet at rest read as lifted by 2.4 px) and its level within LEVEL_FACTOR of the
+    running one. Near the table the background filter sees the table's edge and lowers the
+    level (measured: 0.35 of the sheet's at 0.25 px above the layer, on a bouncing clip), so
+    there the factor is squared; a tip on the table is fitted on the raw grey: no check."""
+    if res.search == "flat":
         return True
-    return level / LEVEL_FACTOR < res.level < level * LEVEL_FACTOR
+    if res.edge_px < 0.5 * table.blur_px:
+        return False
+    if not (level and np.isfinite(level)):
+        return True
+    factor = LEVEL_FACTOR if res.height_px > 2 * geometry(table)[3] else LEVEL_FACTOR ** 2
+    return level / factor < res.level < level * factor
 
 
 def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float | None = None,
@@ -212,9 +221,11 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
                 f"the end found is {jump:.0f} px from the predicted tip ({guess[0]:.0f}, "
                 f"{guess[1]:.0f}), farther than the search allows ({radius:.0f} px)"))
         if res.ok and not _level_ok(res, level, table):
+            why = (f"a step {res.edge_px:.2g} px wide, sharper than the optics' blur "
+                   f"({table.blur_px:.2g} px)" if res.edge_px < 0.5 * table.blur_px else
+                   f"a signal level {res.level:.3g}, not the sheet's {level:.3g}")
             return dataclasses.replace(res, status="lost", message=(
-                f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has a signal level "
-                f"{res.level:.3g}, not the sheet's {level:.3g}"))
+                f"the end found near ({guess[0]:.0f}, {guess[1]:.0f}) has {why}"))
         return res
     kind, cand, d, smear, alt = full_candidate(image, table, liftoff_col, side)
     base_spread, spread = spread, max(spread, smear)
@@ -229,7 +240,7 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
         if res.ok and res.search == "full":
             beyond = sheet_beyond(image, table, res, spread)
             if beyond > BEYOND_FRACTION:
-                return untrusted(res, beyond)
+                return untrusted(res, beyond, faint_extent(image, table, res, spread))
         return res
     if kind == "layer":
         return TipResult("tip_on_layer", f"the sheet's end rests on the lower layer near "
@@ -239,7 +250,11 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
     if kind == "table":
         # the end is down near the table beyond the lift-off: still in the air, or landed
         res = refine_window(image, table, cand, d, spread=spread, search="full")
-        if res.ok:
+        # ... unless the sheet goes on past the end found: then it is where the sheet comes
+        # down to the table, and the end lies further along it (seen: 17-81 px short, on a
+        # simulated sheet that lands in a wave)
+        if res.ok and (res.search == "flat" or not sheet_beyond(image, table, res, spread)
+                       > BEYOND_FRACTION):
             return res
     start = cand[0] if kind == "table" else liftoff_col
     end = _flat_candidate(image, table, side, start)
@@ -254,4 +269,14 @@ def locate_tip(image, table: Table, *, guess=None, direction=None, radius: float
     if not fit.ok:
         return TipResult("no_sheet", f"no sheet end along the table near column {end:.0f} "
                          f"({fit.reason})", search="flat", window=box)
-    return finish(fit, box, table, search="flat")
+    flat = finish(fit, box, table, search="flat")
+    # the walk along the table finds an end lying on it, or one lifted off it by less than
+    # the search's cut (a bouncing tip: the flat model put it on the table, up to 4.6 px
+    # off): it is looked at as the tracker looks at a tip that lay on the table
+    d = side * np.array([cosa, table.slope * cosa])
+    again = locate_tip(image, table, guess=flat.xy, direction=d,
+                       radius=3.0 * table.thickness_px + 10.0, liftoff_col=liftoff_col,
+                       on_table=True)
+    if not again.ok:
+        return flat
+    return again if again.search == "flat" else dataclasses.replace(again, search="full")

@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 
 from ..kernels import Table
-from .layer import find_unfold_table
+from .full_search import BEYOND_FRACTION, sheet_beyond
+from .layer import clip_table, with_fold_side
 from .result import NAN, TipResult
 from .search import locate_tip
 
@@ -55,7 +56,8 @@ class TipTracker:
         self.table = table
         self.locate = locate or locate_tip
         self.liftoff_col = liftoff_col
-        self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
+        # (time, tip, direction, on the table)
+        self._hist: list[tuple[float, np.ndarray, np.ndarray, bool]] = []
         self._levels: list[float] = []
         self._miss: list[float] = []      # recent prediction misses (px)
         self._n = history
@@ -72,16 +74,32 @@ class TipTracker:
     def predict(self, t: float | None):
         """``(xy, direction, radius, spread)`` for time ``t``, or None to search the frame."""
         H = [hp for hp in self._hist if t is not None and hp[0] < t]
-        if len(H) < 2 or t is None:
+        if not H:
             return None
-        (t1, p1, _), (t2, p2, d2) = H[-2], H[-1]
+        # an impact (or a take-off) is a jump in the velocity: the motion before it says
+        # nothing of the motion after (carried across a landing, the fall's deceleration
+        # put the next guess 7 px above a sheet at rest), so only the frames since the tip
+        # last came down on the table, or left it, are used
+        flat = H[-1][3]
+        k = len(H)
+        while k > 0 and H[k - 1][3] == flat:
+            k -= 1
+        # a take-off starts where the tip lay (the position is continuous, the velocity not)
+        H = H[k - 1 if k > 0 and not flat else k:]
+        if len(H) == 1:
+            # one frame to go by: near where it was, its speed unknown (just landed: where it
+            # lies). Searching the frame instead took an end just off the layer for one
+            # resting on it, every other frame, on a slow lift-off (1280 x 1024 clip)
+            t_px = float(self.table.thickness_px)
+            return H[-1][1].copy(), H[-1][2], 4.0 + 0.5 * t_px if flat else 3 * t_px + 10, 0.0
+        (t1, p1, _, _), (t2, p2, d2, _) = H[-2], H[-1]
         if not t2 > t1:
             return None
         v = (p2 - p1) / (t2 - t1)
         dt = t - t2
         pred = p2 + v * dt
         if len(H) >= 3:
-            t0, p0, _ = H[-3]
+            t0, p0, _, _ = H[-3]
             if t1 > t0:
                 a = 2.0 * ((p2 - p1) / (t2 - t1) - (p1 - p0) / (t1 - t0)) / (t2 - t0)
                 pred = pred + 0.5 * a * dt * (dt + (t2 - t1))
@@ -92,16 +110,29 @@ class TipTracker:
         spread = float(np.hypot(*(v * (t2 - t1))))
         return pred, d2, radius, spread
 
-    def _check_resting(self, image) -> TipResult:
+    def _check_resting(self, image) -> TipResult | None:
         """While the end rests on the lower layer (before release), only the window where it
         rests is looked at: it is still there unless an end clear of the layer shows in it.
-        A full search confirms every RECHECK_RESTING frames."""
+        A full search confirms every RECHECK_RESTING frames, and at once when the end that
+        shows is not plainly one (None is returned: search the frame)."""
         xy, d, age = self._resting
         t, sg = float(self.table.thickness_px), float(self.table.blur_px)
         r = self.locate(image, self.table, guess=xy, direction=d, radius=3 * t + 10,
                         liftoff_col=self.liftoff_col)
-        if r.ok and r.search != "flat" and r.height_px > t + 2.5 * sg + 1.0:
-            return r                                # it has left the layer
+        # clear of the layer when the end's band and the layer's no longer overlap (as for
+        # a bounce, :func:`~.search.locate_tip`)
+        clear = 0.5 * t + 2.0 * sg + 1.0
+        if r.ok and r.search != "flat" and r.height_px >= clear:
+            # it has left the layer, if what shows is an end: a tip leaving the layer starts
+            # from rest, so its step is sharp (the optics' blur and a little smear), and the
+            # sheet does not go on past it. Where the background filter fades the sheet near
+            # the layer, a wide faint step shows on a sheet still at rest (seen: 14 px up the
+            # sheet from its end, 2.9 px wide at 4% of the sheet's level, at 300 fps)
+            sharp = r.edge_px <= 1.5 * sg + 1.0
+            if sharp and not sheet_beyond(image, self.table, r, 0.0, mask_layer=True) \
+                    > BEYOND_FRACTION:
+                return r
+            return None
         self._resting = (xy, d, age + 1)
         return TipResult("tip_on_layer", f"the sheet's end still rests on the lower layer near "
                          f"({xy[0]:.0f}, {xy[1]:.0f}) (looked for where it rested)",
@@ -118,11 +149,12 @@ class TipTracker:
         self._last_image, self._last_index = image, index
         pred = self.predict(t)
         lift = self.liftoff_col
+        res = None
         if pred is None and self._resting is not None and self._resting[2] < RECHECK_RESTING:
             res = self._check_resting(image)
-        elif pred is None:
+        if pred is None and res is None:
             res = self.locate(image, self.table, liftoff_col=lift)
-        else:
+        elif pred is not None:
             xy, d, radius, spread = pred
             res = self.locate(image, self.table, guess=xy, direction=d, radius=radius,
                               spread=spread, level=self.level, liftoff_col=lift,
@@ -155,7 +187,7 @@ class TipTracker:
             self._resting = None
         if res.ok:
             self._hist.append((t if t is not None else NAN, np.array(res.xy, float),
-                               np.array(res.direction, float)))
+                               np.array(res.direction, float), res.search == "flat"))
             del self._hist[:-self._n]
             if res.search != "flat" and np.isfinite(res.level):
                 self._levels.append(res.level)
@@ -175,11 +207,13 @@ def track_tip(frames, *, table: Table | None = None, liftoff_col: float | None =
     y_px, x_err_px, y_err_px, height_px, search.
     """
     if table is None:
-        n = len(frames)
-        picks = [frames[int(i)] for i in np.unique(np.linspace(0, n - 1, min(n, 5)).round())]
-        table, why = find_unfold_table([f.image for f in picks if f.image is not None and f.ok])
+        table, why, _ = clip_table(frames)
         if table is None:
             raise ValueError(f"no lower layer found in the frames: {why}")
+    else:
+        # which side the fold lies on, and its foot, from these frames (a line found on a
+        # few frames cannot tell where the layer ends: see layer.fold_foot)
+        table = with_fold_side(table, frames)
     tracker = TipTracker(table, locate=locate, liftoff_col=liftoff_col)
     rows = []
     for f in frames:
