@@ -156,18 +156,22 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
     reads the layer's level a pixel off; each candidate width is fitted with its own best
     shift and the total residual decides. All candidates see the same profiles (one
     window, as wide as the widest candidate needs), so their residuals compare like for
-    like and the image is sampled once."""
+    like and the image is sampled once. (Under the blur, or on a table of the sheet's grey,
+    a few dozen columns leave the thickness loose: 0.8 px read 0.3-2.3 px, 2.2 px on a dark
+    table 4.7-4.9 px on the bench's range frames; see :mod:`foldvision.layer_level`.)"""
     t0 = table.thickness_px
     s = max(table.blur_px, 0.3)
     # an unresolved band's thickness says little (see with_thickness): scan from the blur
     base = max(t0, 0.5 * s)
     cands = np.unique(np.clip(np.concatenate([base * np.geomspace(0.15, 2.0, 8), [t0]]), 0.3, None))
     reach = 4.0
-    rss = []
-    for tc in cands:
-        r, Y = _layer_profiles(gray, table, u_cols, float(tc) + 4 * s + reach + 3)
-        rss.append(float(np.sum(_layer_scan(r, Y, with_thickness(table, float(tc)), reach, 0.1)[1] ** 2)))
+    # one window for every candidate: residuals summed over windows of different widths
+    # favour the narrowest template (a 2.2 px layer read as 0.36 px, a 40 px one as 6 px)
+    r, Y = _layer_profiles(gray, table, u_cols, float(cands[-1]) + 4 * s + reach + 3)
+    rss = [float(np.sum(_layer_scan(r, Y, with_thickness(table, float(tc)), reach, 0.1)[1] ** 2))
+           for tc in cands]
     i = int(np.argmin(rss))
+    t_best = float(cands[i])
     if 0 < i < len(cands) - 1:          # parabola in log thickness
         y0, y1, y2 = rss[i - 1], rss[i], rss[i + 1]
         l0, l1, l2 = np.log(cands[i - 1: i + 2])
@@ -175,8 +179,8 @@ def layer_thickness(gray: np.ndarray, table: Table, u_cols: np.ndarray) -> float
         a = (l2 * (y1 - y0) + l1 * (y0 - y2) + l0 * (y2 - y1)) / den
         b = (l2**2 * (y0 - y1) + l1**2 * (y2 - y0) + l0**2 * (y1 - y2)) / den
         if a > 0:
-            return float(np.exp(np.clip(-b / (2 * a), l0, l2)))
-    return float(cands[i])
+            t_best = float(np.exp(np.clip(-b / (2 * a), l0, l2)))
+    return t_best
 
 
 def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: float = 4.0,

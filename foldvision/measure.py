@@ -35,9 +35,10 @@ from dataclasses import replace
 import numpy as np
 
 from .centerline import smooth_centreline, trace_loop
-from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
-                       with_thickness)
+from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
+from .layer_level import layer_reference
+from .layer_level import shifted_table as _shifted_table
 from .onset import fit_elastica_onset
 from .segment import find_table
 
@@ -79,10 +80,6 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
     return fit_onset(ch.u[ok], ch.v[ok], direction)
 
 
-#: one-sigma error of the layer's level read next to the lift-off (the tied template of
-#: contacts.layer_heights against the truth on the sample sweeps: 0.05-0.14 px); the
-#: lift-off's systematic uncertainty is this times the fit's gain d u0 / d level
-LAYER_LEVEL_SIGMA_PX = 0.12
 #: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
@@ -97,6 +94,11 @@ COLUMN_SIGMA_PX = 0.2
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
 SMOOTH_PX = 4.0
+#: contacts are not reported for bands thicker than this fraction of H: their contact
+#: models were validated on bands to ~0.06 H (9 px on a 185 px l_eg, b and delta within
+#: ~1% of l_eg); on the bench's 40 px band (0.23 H) the lift-off reads within a pixel but
+#: the tip, read off the far corner of the end's square cap, is 5 px short and b 17% long
+THICK_BAND_H_FRACTION = 0.12
 
 
 
@@ -131,11 +133,12 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # trade off with the onset (a jointly fitted tilt does, and was measured worse)
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
-    if flat_u.size >= 10:
-        table = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
-    base = _layer_line(gray, table, flat_u, u0_guess)
-    if np.any(base != 0):
-        table = _shifted_table(table, base, u0_guess)
+    # the substrate's joint line, checked on that stretch (re-read there only where it does
+    # not fit: a local thickness is poorly determined, and a wrong one moves the level;
+    # foldvision.layer_level)
+    level = layer_reference(gray, table, flat_u, u0_guess, local_line=_layer_line)
+    if level.table is not table:
+        table = level.table
         u, v = table.along(xy), table.height(xy)
         tu, tv = u[:stop], v[:stop]
     # column heights between the first guess and the trace's first point, where the gap
@@ -156,7 +159,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
     on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
                             l_eg_px=l_eg_px, weights=ww, free_length=b_est, solver=solver)
-    return on, table
+    return on, table, level
 
 
 def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
@@ -175,15 +178,6 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
         mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
         keep &= np.abs(r) < 3 * mad
     return c
-
-
-def _shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
-    """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
-    offset of the layer's height above the old line, against u - u_ref)."""
-    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
-                    np.array([base[1], base[1] + 100.0 * base[0]]))
-    slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
-    return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))
 
 
 def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
@@ -213,6 +207,34 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
             else:
                 lowest = min(lowest, vt[i])
     return ok
+
+
+#: the loop's top is fitted where it lies within this of its highest point: the top's
+#: radius is ~0.5 l_eg, so 3 px spans ~+-20 px of trace (a +-6 point window spanned 0.2 px
+#: of height, and its vertex ran 1.4 px high on noise: foldvision bench vision)
+TOP_DROP_PX = 3.0
+
+
+def _loop_top(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """H and its one-sigma error: the vertex of a parabola through the trace's top (the
+    highest point alone is biased up by the noise)."""
+    j = int(np.argmax(v))
+    lo, hi = j, j
+    while lo > 0 and v[lo - 1] > v[j] - TOP_DROP_PX:
+        lo -= 1
+    while hi < len(v) - 1 and v[hi + 1] > v[j] - TOP_DROP_PX:
+        hi += 1
+    x, y = u[lo:hi + 1] - u[j], v[lo:hi + 1]
+    if x.size >= 7:
+        cq, cov = np.polyfit(x, y, 2, cov=True)
+        xv = -cq[1] / (2 * cq[0]) if cq[0] < 0 else np.nan
+        if np.isfinite(xv) and x.min() <= xv <= x.max():
+            H = float(np.polyval(cq, xv))
+            # the vertex's variance, at the vertex, from the fit's covariance
+            g = np.array([xv**2, xv, 1.0])
+            return H, float(np.sqrt(max(g @ cov @ g, 0.0)) + 0.02)
+    top = v[max(0, j - 3): j + 4]
+    return float(np.median(top)), float(np.std(top) + 0.02)
 
 
 def _onset_extras(on) -> dict:
@@ -259,11 +281,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u, v = table.along(trace.xy), table.height(trace.xy)
     H_trace = float(v.max())
     if not (want & CONTACT_OUTPUTS):
-        i = int(np.argmax(v))
-        top = v[max(0, i - 8): i + 9]
+        H, H_err = _loop_top(u, v)
         return FoldFrameResult(status="ok", message="H only (no contacts requested)",
-                               table=table, H_px=H_trace,
-                               H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02))
+                               table=table, H_px=H, H_err=H_err)
     # which end lifts off: a soft fold bulges past its lift-off point, on the side away
     # from the tip, by 0.76-0.78 l_eg for every gap from delta_- to delta_+ (theory), while
     # the tip is the loop's extreme on its own side; so the lift-off foot is the one far
@@ -280,17 +300,21 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
-                                           onset_solver)
-        if not on.success:
+        on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
+                                                  l_eg_px, onset_solver)
+        thick = lift_table.thickness_px > THICK_BAND_H_FRACTION * H_trace
+        if not on.success or thick:
             # say how much of the rise was visible: a band a sizeable fraction of H thick
             # hides the onset (heights below its thickness merge with the layer's band)
+            why = on.message if not thick else (
+                f"a band {lift_table.thickness_px / H_trace:.0%} of H thick is outside the contact "
+                f"models' validated range (<= {THICK_BAND_H_FRACTION:.0%} of H)")
             return FoldFrameResult(status="no_liftoff", table=table, H_px=H_trace,
-                                   message=f"lift-off: {on.message} (the trace starts {float(v[0]):.1f} px "
+                                   message=f"lift-off: {why} (the trace starts {float(v[0]):.1f} px "
                                            f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
                                            f"{table.thickness_px:.1f} px thick sheet)")
     else:
-        on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
+        on, lift_table, level = _liftoff_quintic(gray, table, u, v, direction, H_trace), table, None
     # --- tip: the upper band over the lower layer ----------------------------------------
     # with the layer's thickness as read by the lift-off (the substrate's can be far off
     # under a few pixels, and a two-band model with the wrong one puts an "upper band"
@@ -306,9 +330,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     w_img = gray.shape[1]
     xs = _to_image(table, span, np.zeros_like(span))[:, 0]
     span = span[(xs > 2) & (xs < w_img - 3)]
-    line = _layer_line(gray, table, span, lift_u)
-    if np.any(line != 0):
-        table = _shifted_table(table, line, lift_u)
+    tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line)
+    if tip_level.table is not table:
+        table = tip_level.table
         u, v = table.along(xy_path), table.height(xy_path)
     # columns from the trace's last point (the trace covers the descent above its cut) to
     # well past it (a flat end can reach far), heights up to the cut
@@ -375,16 +399,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
     delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
-    # H from the traced loop's own top (a parabola through the highest refined points),
-    # which never depends on the contact models
-    j = int(np.argmax(v))
-    near = np.abs(np.arange(len(v)) - j) <= 6
-    if near.sum() >= 5:
-        cq = np.polyfit(u[near] - u[j], v[near], 2)
-        H = float(cq[2] - cq[1] ** 2 / (4 * cq[0])) if cq[0] < 0 else float(v[j])
-    else:
-        H = float(v[j])
-    top = v[near]
+    # H from the traced loop's own top, which never depends on the contact models
+    H, H_err = _loop_top(u, v)
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
         k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
@@ -393,11 +409,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
-    if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
-        lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
+    if level is not None and np.isfinite(on.offset_gain):
+        lift_err = float(np.hypot(on.u0_err, on.offset_gain * level.sigma_px))
     return FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
-        kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
+        kappa_per_px=kappa, H_px=H, H_err=H_err,
         b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
         delta_px=delta, delta_err=float(np.hypot(lift_err, tip_err)),
         area_px2=area, area_err=float(H * np.hypot(lift_err, tip_err)),
@@ -407,5 +423,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
         contact_method=CONTACT_METHODS[liftoff],
-        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
+        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction,
+                "layer_level": None if level is None else {
+                    "source": level.source, "sigma_px": level.sigma_px,
+                    "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px}},
     )

@@ -87,17 +87,37 @@ def test_quintic_option_runs_and_is_named(frames):
         measure_fold_frame(g, want={"b"}, liftoff="threshold")
 
 
-def test_lift_off_is_found_when_the_table_line_is_a_pixel_off(frames):
-    # the substrate fit can be a pixel off at the lift-off (a short stretch of visible layer,
-    # extrapolated); the lift-off reads the layer's own line and must not move with it
+@pytest.mark.parametrize("shift_px, thickness_factor", [(1.0, 1.0), (0.0, 3.0), (-1.0, 1.0)])
+def test_lift_off_is_found_when_the_table_line_does_not_fit_the_layer(frames, shift_px, thickness_factor):
+    # the substrate's line can be a pixel off at the lift-off (a short stretch of visible
+    # layer, extrapolated) or carry a thickness several times off: the local check sees the
+    # layer's level away from the line, and the stretch is re-read on its own
     g, row = frames[2.2]
     table, _ = find_table(g)
     r0 = measure_fold_frame(g, want={"b"}, table=table)
-    r1 = measure_fold_frame(g, want={"b"}, table=replace(table, row0=table.row0 + 1.0,
-                                                         thickness_px=3.0 * table.thickness_px))
+    bad = replace(table, row0=table.row0 + shift_px, thickness_px=thickness_factor * table.thickness_px)
+    r1 = measure_fold_frame(g, want={"b"}, table=bad)
     assert r0.ok and r1.ok, r1.message
+    assert r0.extras["layer_level"]["source"] == "joint line"
+    assert r1.extras["layer_level"]["source"] == "local re-read"
+    # a re-read level is less certain than the checked joint line, and says so
+    assert r1.extras["layer_level"]["sigma_px"] > r0.extras["layer_level"]["sigma_px"]
     u_true = _along(table, row["liftoff_x_px"], row["liftoff_y_px"])
+    assert abs(_along(table, *r0.liftoff_xy) - u_true) < 2 * r0.liftoff_err
     assert abs(_along(table, *r1.liftoff_xy) - u_true) < 1.5
+
+
+def test_the_lift_off_error_carries_the_level_error(frames):
+    # liftoff_err = hypot(fit's own, offset_gain x level sigma): the level's share is there
+    g, _ = frames[1.8]
+    r = measure_fold_frame(g, want={"b"})
+    assert r.ok
+    gain = r.extras["onset"]  # lambda etc.; the gain is the fit's response to the level
+    level = r.extras["layer_level"]
+    assert 0 < level["sigma_px"] < 0.2 and level["source"] == "joint line"
+    assert abs(level["check_offset_px"]) < 0.35
+    assert r.liftoff_err >= 5 * level["sigma_px"]      # the onset's gain is ~6-7 px per px
+    assert gain["rms_px"] < 0.3
 
 
 def test_layer_level_whatever_the_substrate_thickness(frames):

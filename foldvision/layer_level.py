@@ -1,0 +1,115 @@
+"""The flat layer's level next to a contact: the substrate's line, checked where it is used.
+
+A contact is extrapolated from heights above the flat layer, and the onset fit turns a
+level error into ~7 px of contact per px (``ElasticaOnset.offset_gain``): the level is the
+lift-off's largest systematic. Two references are at hand:
+
+* the substrate's joint line (:func:`foldvision.segment.find_table`): one straight line,
+  thickness and blur shared by every column from the frame's edge to the lift-off, the
+  thickness tied to the loop's cross-section where the layer's own edges cannot tell it;
+* a local read next to the contact (:func:`foldvision.contacts.layer_heights` over a stretch
+  of ~0.45 H): a few dozen columns.
+
+Measured on the bench's range frames and the sample sweeps (``foldvision bench vision``):
+the joint line lies within 0.11 px of the truth at the lift-off on every frame whose table
+fit is sound, while the local read's thickness is not determined by a few dozen columns
+(under the blur it trades against the contrast, on a dark table the bottom edge hides:
+0.8 px read 0.3-2.3 px, 2.2 px read 0.36-4.9 px) and a template of the wrong thickness
+puts the level (t_read - t) / 2 off: 0.2-1.2 px, 1-8 px of lift-off. So the joint line is
+the reference; the local read, with the joint line's own template, only checks it. Where
+they disagree beyond the local read's scatter (the line a pixel off on a short stretch of
+visible layer, a table fitted on the wrong stretch), the local stretch is re-read on its
+own: thickness, level and tilt.
+
+The level's one-sigma error goes with the result, per frame, into the lift-off's error.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .contacts import layer_heights, layer_thickness, with_thickness
+from .kernels import Table
+
+#: one-sigma error of the substrate's joint line at the lift-off when the local check agrees
+#: (its offsets from the truth on the range frames and sample sweeps: rms 0.055 px, max 0.11)
+JOINT_LEVEL_SIGMA_PX = 0.06
+#: one-sigma error of a local re-read (its offsets with a locally read thickness: up to
+#: 0.35 px with the right thickness on the range frames)
+LOCAL_LEVEL_SIGMA_PX = 0.25
+#: the local check accepts the joint line when its mean offset there is under this many
+#: standard errors of the local read, or under LEVEL_TOLERANCE_PX (the tied template's own
+#: bias on a short stretch: means 0.03-0.26 px off with the joint line within 0.11 px)
+CHECK_SIGMAS = 4.0
+LEVEL_TOLERANCE_PX = 0.35
+
+
+@dataclass(frozen=True)
+class LayerLevel:
+    """The reference the heights near a contact are measured from."""
+
+    table: Table           # the line (and template) to measure heights from
+    sigma_px: float        # one-sigma error of its level at the contact
+    source: str            # "joint line" or "local re-read"
+    offset_px: float       # the local check's mean offset from the joint line
+    offset_se_px: float    # its standard error
+    n: int                 # columns the check used
+
+
+def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """Mean and standard error of ``y`` after clipping at 3 MADs (fibres, specks)."""
+    keep = np.isfinite(y)
+    for _ in range(3):
+        if keep.sum() < 5:
+            break
+        med = float(np.median(y[keep]))
+        mad = 1.4826 * float(np.median(np.abs(y[keep] - med))) + 1e-3
+        keep &= np.abs(y - med) < 3 * mad
+    n = int(keep.sum())
+    if n < 5:
+        return float("nan"), float("inf"), keep
+    m = float(np.mean(y[keep]))
+    # neighbouring columns share the blur and the table's texture: count every third
+    se = float(np.std(y[keep], ddof=1) / np.sqrt(max(n / 3.0, 1.0)))
+    return m, se, keep
+
+
+def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: float, *,
+                    local_line) -> LayerLevel:
+    """The level to measure heights from near a contact at ``u_ref`` (see the module).
+
+    ``flat_u``: positions along the table where the layer surely lies flat (before the
+    contact); ``local_line(gray, table, flat_u, u_ref)`` returns the (slope, offset) of a
+    robust line through the layer's local heights (the re-read's tilt and level).
+    """
+    if flat_u.size < 10:
+        return LayerLevel(table, LOCAL_LEVEL_SIGMA_PX, "joint line (no flat stretch to check)",
+                          float("nan"), float("nan"), 0)
+    y, rms = layer_heights(gray, table, flat_u, step=0.1)
+    ok = np.isfinite(rms) & (rms < 4 * np.median(rms))
+    m, se, keep = _robust_mean(np.where(ok, y, np.nan))
+    n = int(keep.sum())
+    agrees = np.isfinite(m) and abs(m) < max(CHECK_SIGMAS * se, LEVEL_TOLERANCE_PX)
+    if agrees:
+        return LayerLevel(table, float(np.hypot(JOINT_LEVEL_SIGMA_PX, se)), "joint line", m, se, n)
+    # the joint line does not describe the layer here: re-read it on its own
+    local = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
+    base = local_line(gray, local, flat_u, u_ref)
+    if np.any(base != 0):
+        local = shifted_table(local, base, u_ref)
+    return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n)
+
+
+def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    c = 1.0 / np.hypot(1.0, table.slope)
+    return np.stack([u * c + v * table.slope * c, table.row0 + u * table.slope * c - v * c], -1)
+
+
+def shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
+    """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
+    offset of the layer's height above the old line, against u - u_ref)."""
+    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
+                    np.array([base[1], base[1] + 100.0 * base[0]]))
+    slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
+    return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))
