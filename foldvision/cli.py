@@ -51,7 +51,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from .bench.dynamics import main as bench_main
     else:  # pragma: no cover - argparse restricts the choices
         raise SystemExit(f"unknown benchmark {args.what!r}")
-    if args.scenes:
+    if args.study is not None:
+        if args.what != "vision":
+            raise ValueError("--study is an option of 'bench vision' only")
+        from .bench.vision_study import run_study
+        run_study(out, args.study, seed=args.seed)
+    elif args.scenes:
         if args.what != "vision":
             raise ValueError("--scenes is an option of 'bench vision' only")
         bench_main(out, scenes=args.scenes)
@@ -227,6 +232,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scenes", nargs="+", type=Path, metavar="SCENE",
                    help="vision: fold scenes with truth.csv to use instead of the rendered "
                         "range cases (e.g. sample_frames/sweep_pet_*)")
+    b.add_argument("--study", type=int, metavar="N",
+                   help="vision: a seeded random study of N frames drawn across the issue's range "
+                        "instead (thickness, polarity, tilt, noise, blur, fibres, gap, l_eg)")
+    b.add_argument("--seed", type=int, default=0, help="vision --study: the study's seed")
     b.set_defaults(func=_cmd_bench)
     return p
 

@@ -350,6 +350,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # to 10 px off on the sample sweeps.)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
     step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    # (taking the symmetric step's middle where its fall is wider than the blur, as a thick
+    # band's cap would make it, was tried: grazing thin ends sag as wide, and the sweeps'
+    # b p90 went from 0.46% to 1.5%)
     if step.success and TIP_ONE_SIDED:
         # near a grazing end the upper band shares its columns with the layer and its
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
@@ -371,6 +374,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     if resting.sum() > 6:
         near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
         if resting[near_tip].mean() > 0.8:
+            # (the local elastica of the lift-off was tried here: seen from the touch-down the
+            # weight enters with the opposite sign, outside its tables' kappa >= 0)
             fl = fit_onset(ut, vt, -tip_dir, base=t)
             if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
                 touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
@@ -382,6 +387,14 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
     lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
+    # the free part ends at the touch-down: past it the end rests on the layer (dead
+    # length), and running on to the tip and back to the touch-down counted it twice
+    # (b ~2 dead lengths long on ends past delta_+: foldvision bench vision --study)
+    seg_t &= tip_dir * (ut - touch_u) < 0
+    # columns across the end's cap (up to (t/2) sin(angle) before the end, and the blur)
+    # read a partial band below the centreline: on 8-20 px bands they put the centreline's
+    # end 1.5-2 px off and b 2-6 px long (foldvision bench vision --study)
+    seg_t &= tip_dir * (ut - touch_u) < -(0.5 * t + 2.0 * table.blur_px)
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
