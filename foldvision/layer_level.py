@@ -43,6 +43,12 @@ LOCAL_LEVEL_SIGMA_PX = 0.25
 #: bias on a short stretch: means 0.03-0.26 px off with the joint line within 0.11 px)
 CHECK_SIGMAS = 4.0
 LEVEL_TOLERANCE_PX = 0.35
+#: the table's template does not describe the flat layer at all when its fit there leaves
+#: a median rms above this fraction of the sheet's contrast |S - B| (noise to 5% of the
+#: contrast plus the table's texture: 0.002-0.084 on sound frames of the range, the sweeps
+#: and the study; 0.13-96 where the joint fit ran on the bare table beside the fold, and a
+#: re-read from its levels then put b 3-95% of l_eg off: foldvision bench vision --study)
+MISFIT_MAX = 0.12
 
 
 @dataclass(frozen=True)
@@ -51,10 +57,11 @@ class LayerLevel:
 
     table: Table           # the line (and template) to measure heights from
     sigma_px: float        # one-sigma error of its level at the contact
-    source: str            # "joint line" or "local re-read"
+    source: str            # "joint line", "local re-read" or "mismatch" (no usable level)
     offset_px: float       # the local check's mean offset from the joint line
     offset_se_px: float    # its standard error
     n: int                 # columns the check used
+    misfit: float = float("nan")   # the check's median fit rms over the sheet's contrast |S - B|
 
 
 def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
@@ -90,15 +97,19 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     ok = np.isfinite(rms) & (rms < 4 * np.median(rms))
     m, se, keep = _robust_mean(np.where(ok, y, np.nan))
     n = int(keep.sum())
+    B, S, _ = table.levels
+    misfit = float(np.median(rms[np.isfinite(rms)]) / abs(S - B)) if np.isfinite(S - B) and S != B else np.nan
     agrees = np.isfinite(m) and abs(m) < max(CHECK_SIGMAS * se, LEVEL_TOLERANCE_PX)
     if agrees:
-        return LayerLevel(table, float(np.hypot(JOINT_LEVEL_SIGMA_PX, se)), "joint line", m, se, n)
+        return LayerLevel(table, float(np.hypot(JOINT_LEVEL_SIGMA_PX, se)), "joint line", m, se, n, misfit)
+    if np.isfinite(misfit) and misfit > MISFIT_MAX:
+        return LayerLevel(table, float("inf"), "mismatch", m, se, n, misfit)
     # the joint line does not describe the layer here: re-read it on its own
     local = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
     base = local_line(gray, local, flat_u, u_ref)
     if np.any(base != 0):
         local = shifted_table(local, base, u_ref)
-    return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n)
+    return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n, misfit)
 
 
 def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:

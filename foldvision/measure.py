@@ -37,7 +37,7 @@ import numpy as np
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
-from .layer_level import layer_reference
+from .layer_level import MISFIT_MAX, layer_reference
 from .layer_level import shifted_table as _shifted_table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -302,6 +302,13 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     if liftoff == "elastica":
         on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
                                                   l_eg_px, onset_solver)
+        if level.source == "mismatch":
+            # (H too is measured from that line: not reported either)
+            return FoldFrameResult(status="table_mismatch", table=table,
+                                   message=f"the substrate's template does not fit the flat layer next to "
+                                           f"the lift-off (residual {level.misfit:.2f} of the sheet's "
+                                           f"contrast, above {MISFIT_MAX}): the table line was fitted "
+                                           f"elsewhere (the bare table beside the fold?); no contacts")
         thick = lift_table.thickness_px > THICK_BAND_H_FRACTION * H_trace
         if not on.success or thick:
             # say how much of the rise was visible: a band a sizeable fraction of H thick

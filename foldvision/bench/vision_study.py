@@ -101,7 +101,8 @@ def study_frame(f: dict) -> dict:
             "delta_sigma_pct_l": scale * r.delta_err,
             "area_err_pct": 100 * (r.area_px2 * mpp**2 - t.area_mm2) / t.area_mm2,
             "area_sigma_pct": 100 * r.area_err * mpp**2 / t.area_mm2,
-            "level_source": r.extras.get("layer_level", {}).get("source", ""),
+            "level_source": (r.extras.get("layer_level") or {}).get("source", ""),
+            "level_check_px": (r.extras.get("layer_level") or {}).get("check_offset_px", np.nan),
         })
     return row
 
