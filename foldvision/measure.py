@@ -84,6 +84,9 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 TIP_ONE_SIDED = True
+#: one-sigma systematic of a resting end's touch-down (flat-base quintic), per px of the
+#: dead length it measures (see the dead-length branch of _measure)
+TOUCHDOWN_SYSTEMATIC = 0.5
 
 #: one-sigma scatter of single heights (px): refined trace points across the sheet, and
 #: column fits (weights of the onset fit, against which its priors are weighed)
@@ -385,7 +388,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # weight enters with the opposite sign, outside its tables' kappa >= 0)
             fl = fit_onset(ut, vt, -tip_dir, base=t)
             if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
-                touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
+                # the quintic's own error is far too small here: on the study's resting ends
+                # it put the touch-down 5-25 px off, up to ~0.55 of the dead length it
+                # measured; half that length is its one-sigma systematic
+                dead = abs(u_tip - fl.u0)
+                touch_u, touch_err = fl.u0, float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * dead))
     # --- the centreline from contact to contact ----------------------------------------
     # the onset model from the contact to the trace's first point, drawn on the layer's own
     # line there (the lift-off's table), then read in the frame's table like the rest

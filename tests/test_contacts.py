@@ -42,7 +42,7 @@ def frames():
     return {gap: _frame(gap) for gap in GAPS}
 
 
-def test_b_and_delta_within_one_and_a_half_percent_of_l_eg(frames):
+def test_b_and_delta_within_one_percent_of_l_eg(frames):
     b_err, d_err = [], []
     for gap in GAPS:
         g, row = frames[gap]
@@ -57,13 +57,9 @@ def test_b_and_delta_within_one_and_a_half_percent_of_l_eg(frames):
         assert "local heavy elastica" in r.contact_method
         # claimed uncertainties carry the measured systematic terms: not vanishing
         assert 0.2 < r.b_err < 0.01 * L_PX
-    # The issue asks for 1% of l_eg. Measured here: 1.34%, 1.18% and 0.00% for b (1.15%,
-    # 1.18%, 0.12% for delta): next to a 1 px sheet blurred by 0.85 px the layer's level is
-    # read ~0.3 px off (its thickness reads 2 px, blur and thickness trade off), and the
-    # onset's gain (~7 px of contact per px of level) makes that 2 px of lift-off. This
-    # asserts what the kernel does today, not the target; see measure.py's status.
-    assert max(b_err) < 0.015 and max(d_err) < 0.015
-    assert min(b_err) < 0.005 and min(d_err) < 0.005
+    # The issue's 1% of l_eg. Measured here: b 0.17-0.20%, delta 0.08-0.21% (with the
+    # layer's level re-read next to the lift-off, before: b to 1.34%, delta to 1.18%)
+    assert max(b_err) < 0.01 and max(d_err) < 0.01
 
 
 def test_mirrored_frame_gives_the_same_fold(frames):
@@ -121,11 +117,11 @@ def test_the_lift_off_error_carries_the_level_error(frames):
 
 
 def test_layer_level_whatever_the_substrate_thickness(frames):
-    # The substrate fit's thickness of a thin sheet can be 2-4x off; the layer's level must
-    # not follow it. Measured: starting from 1x, 2.4x or 4x the true 1 px, the level reads
-    # 0.68-0.73 for a true 1.00 (without the thickness scan: 1.22, 0.48, -0.29). The 0.3 px
-    # bias left is the blur/thickness trade-off of a 1 px band (it reads ~1.9 px); it is what
-    # keeps b and delta above 1% of l_eg on some frames (test above, measure.py).
+    # The substrate fit's thickness of a thin sheet can be 2-4x off; a re-read of the
+    # layer's level must not follow it (without the thickness scan: 1.22, 0.48, -0.29 for a
+    # true 1.00). The scan itself is loose for a sheet this thin (its thickness is not
+    # resolved under the blur), which is why the kernel measures from the joint line and
+    # only re-reads where the line does not fit (foldvision.layer_level).
     g, row = frames[1.6]
     table, _ = find_table(g)
     true = replace(table, row0=row["table_row_at_col0_px"], slope=row["table_slope"])
@@ -178,3 +174,45 @@ def test_a_sub_blur_layer_keeps_its_integrated_contrast_when_its_thickness_is_re
     # a band thicker than the blur had its level measured: only the thickness changes
     resolved = replace(unresolved, thickness_px=4.0, levels=(B, B + contrast, T))
     assert with_thickness(resolved, 4.4).levels == resolved.levels
+
+
+def test_a_thick_band_s_centreline_stops_before_its_end_cap():
+    # columns across a band's square end read a partial band below its centreline: kept,
+    # they put the end 1.5-2 px off and b 2-6 px long on 8-20 px bands (bench --study)
+    g, row = _frame(1.8, t_px=10.0)
+    r = measure_fold_frame(g, want={"b", "delta"})
+    assert r.ok, r.message
+    assert abs(r.b_px - row["b_mm"] / MPP) < 0.01 * L_PX
+    assert abs(r.delta_px - row["delta_mm"] / MPP) < 0.01 * L_PX
+    end = np.array(r.centerline[-1])
+    assert np.hypot(*(end - (row["tip_x_px"], row["tip_y_px"]))) < 1.0
+
+
+def test_an_end_resting_flat_is_not_counted_twice_and_its_touchdown_error_says_how_loose():
+    # past delta_+ the end lies on the layer for a dead length: b runs from the lift-off to
+    # the touch-down only. The touch-down (flat-base quintic) is the kernel's loosest
+    # contact: measured 25 px off here (b -13.6% of l_eg); its stated error must say so
+    g, row = _frame(2.6, t_px=1.0)
+    r = measure_fold_frame(g, want={"b", "delta"})
+    assert r.ok, r.message
+    dead_true = row["dead_length_mm"] / MPP
+    assert dead_true > 15 and r.dead_length_px > 0.5 * dead_true
+    # the delta (lift-off to the tip) does not depend on the touch-down
+    assert abs(r.delta_px - row["delta_mm"] / MPP) < 0.01 * L_PX
+    # counted once: b short of the truth by the touch-down's error, never ~2 dead lengths long
+    b_true = row["b_mm"] / MPP
+    assert r.b_px < b_true + 0.01 * L_PX
+    assert abs(r.b_px - b_true) < 2 * r.b_err
+
+
+def test_a_template_that_does_not_fit_the_layer_is_a_status():
+    # a joint fit run on the bare table beside the fold leaves levels that describe no
+    # layer: the check next to the lift-off sees it (a residual of many times the sheet's
+    # contrast), and the frame says so instead of measuring from that line
+    g, _ = _frame(1.8)
+    table, _ = find_table(g)
+    B, S, T = table.levels
+    r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, levels=(B, B + 0.01 * (S - B), T)))
+    assert r.status == "table_mismatch" and not r.ok
+    assert "does not fit the flat layer" in r.message
+    assert np.isnan(r.b_px) and np.isnan(r.H_px)

@@ -164,6 +164,8 @@ STAGES = {"trace_loop": "centreline: trace_loop", "smooth_centreline": "centreli
           "_liftoff_quintic": "contacts: lift-off (quintic onset)",
           "column_heights": "contacts: column_heights (lift-off and tip)",
           "fit_tip_step": "contacts: tip step", "locate_tip": "contacts: tip step",
+          "layer_reference": "contacts: layer level (joint line checked, lift-off and tip)",
+          "layer_thickness": "contacts: layer thickness (re-reads only)",
           "measure_fold_frame": "whole kernel"}
 
 
