@@ -21,7 +21,10 @@ they disagree beyond the local read's scatter (the line a pixel off on a short s
 visible layer, a table fitted on the wrong stretch), the local stretch is re-read on its
 own: thickness, level and tilt.
 
-The level's one-sigma error goes with the result, per frame, into the lift-off's error.
+The level's one-sigma error goes with the result, per frame, into the lift-off's error:
+the joint line's measured scatter, the check's standard error and the two reads'
+difference. What it does not see: a joint thickness misread by a pixel or more (the level
+then (t_read - t) / 2 off, and the local read, with the same template, agreeing with it).
 """
 from __future__ import annotations
 
@@ -101,7 +104,12 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     misfit = float(np.median(rms[np.isfinite(rms)]) / abs(S - B)) if np.isfinite(S - B) and S != B else np.nan
     agrees = np.isfinite(m) and abs(m) < max(CHECK_SIGMAS * se, LEVEL_TOLERANCE_PX)
     if agrees:
-        return LayerLevel(table, float(np.hypot(JOINT_LEVEL_SIGMA_PX, se)), "joint line", m, se, n, misfit)
+        # the level is known no better than its two reads agree: the joint line's own
+        # scatter, the check's standard error and their difference (on the study's frames
+        # the joint line was 0.5-0.7 px off where its thickness was misread, its template
+        # then self-consistent or 0.3 px off the local read)
+        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2))
+        return LayerLevel(table, sigma, "joint line", m, se, n, misfit)
     if np.isfinite(misfit) and misfit > MISFIT_MAX:
         return LayerLevel(table, float("inf"), "mismatch", m, se, n, misfit)
     # the joint line does not describe the layer here: re-read it on its own

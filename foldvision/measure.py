@@ -426,8 +426,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
     delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
-    # H from the traced loop's own top, which never depends on the contact models
+    # H from the traced loop's own top, which never depends on the contact models; above
+    # the layer's level under the loop, whose error it carries
     H, H_err = _loop_top(u, v)
+    if np.isfinite(tip_level.sigma_px):
+        H_err = float(np.hypot(H_err, tip_level.sigma_px))
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
         k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan

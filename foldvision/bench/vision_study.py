@@ -82,6 +82,11 @@ def render_case(case: dict) -> dict | None:
             "centreline": np.stack([cl["x_px"], cl["y_px"]], 1), "mpp": MPP}
 
 
+def _along_err(xy, x_true, y_true, slope) -> float:
+    """A measured point's offset from the true one along the true table line (px)."""
+    return float(((xy[0] - x_true) + slope * (xy[1] - y_true)) / np.hypot(1.0, slope))
+
+
 def study_frame(f: dict) -> dict:
     """Errors (% of l_eg; area %) and stated uncertainties in the same units for one frame."""
     t, mpp = f["truth"], f["mpp"]
@@ -101,6 +106,10 @@ def study_frame(f: dict) -> dict:
             "delta_sigma_pct_l": scale * r.delta_err,
             "area_err_pct": 100 * (r.area_px2 * mpp**2 - t.area_mm2) / t.area_mm2,
             "area_sigma_pct": 100 * r.area_err * mpp**2 / t.area_mm2,
+            # each contact along the true table line (px), for where an error comes from
+            "liftoff_err_px": _along_err(r.liftoff_xy, t.liftoff_x_px, t.liftoff_y_px, t.table_slope),
+            "liftoff_sigma_px": r.liftoff_err,
+            "tip_err_px": _along_err(r.tip_xy, t.tip_x_px, t.tip_y_px, t.table_slope),
             "level_source": (r.extras.get("layer_level") or {}).get("source", ""),
             "level_check_px": (r.extras.get("layer_level") or {}).get("check_offset_px", np.nan),
         })
