@@ -17,8 +17,8 @@ Order and position are found separately, because they need different things:
 Only a region around the loop is worked on at full resolution: the loop is found first on
 the frame shrunk 4 times, and the whole frame is used only if the loop reaches the
 region's edge. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
-RMS to the truth 0.04-0.31 px, 17 CPU ms a frame (the previous trace, whole frame and plain
-centroid: 0.06-0.76 px, 84 ms under the profiler against 26 now).
+RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
+trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
 
 Near the lower layer the sheet's profile merges with the layer's, so points there are left
 to the contact models of :mod:`foldvision.measure`.
@@ -33,7 +33,7 @@ from scipy.interpolate import make_smoothing_spline
 
 from .kernels import Table
 from .skeleton import skeleton_path, thin
-from .smoothing import smooth_curve
+from .smoothing import smooth_curve, whittaker_smooth
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,8 @@ def sheet_signal(gray: np.ndarray, table: Table, *,
         free = ~exclude[::5, ::5]
         if free.sum() >= 50:
             sub = sub[free]
-    noise = 1.4826 * float(np.median(np.abs(sub - np.median(sub)))) + 1e-6
+    sub = np.asarray(sub, float).ravel()
+    noise = 1.4826 * _quantile(np.abs(sub - _quantile(sub, 0.5)), 0.5) + 1e-6
     return sig, noise
 
 
@@ -85,9 +86,20 @@ def _height_grid(table: Table, shape: tuple[int, int]) -> np.ndarray:
             / np.float32(np.hypot(1.0, table.slope)))
 
 
+def _quantile(x: np.ndarray, q: float) -> float:
+    """np.quantile's default (linear) estimate by a partial sort: the same number, without
+    its full sort and call overhead on the ~10^4 pixels of a frame."""
+    pos = q * (x.size - 1)
+    i = int(np.floor(pos))
+    j = min(i + 1, x.size - 1)
+    part = np.partition(x, (i, j))
+    return float(part[i] + (pos - i) * (part[j] - part[i]))
+
+
 def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
-    pixels that reaches down to the layer. Returns (labels, index, stats) or a reason."""
+    pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
+    height) or a reason."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = height > cut
@@ -95,10 +107,12 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     vals = vals[vals > 6 * noise]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
-    peak = np.quantile(vals, 0.9)
+    peak = _quantile(vals, 0.9)
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(lo.astype(np.uint8), connectivity=8)
+    # Grana's block-based labelling, the same labels as the default algorithm; no per-label
+    # statistics (a noisy frame has thousands of specks), only the loop's box, below
+    n, lab = cv2.connectedComponentsWithAlgorithm(lo.astype(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
     if n <= 1:
         return "no_sheet: no component above the lower layer"
     strong = np.bincount(lab[hi], minlength=n)
@@ -109,7 +123,14 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
-    return lab, k, stats
+    return lab, k, _box(lab == k)
+
+
+def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """Left column, top row, width and height of a mask's bounding box (as OpenCV's stats)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)
 
 
 def shifted_table(table: Table, x0: float, y0: float) -> Table:
@@ -147,8 +168,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     picked = _loop_component(sig, noise, _height_grid(stab, small.shape), stab)
     if isinstance(picked, str):
         return None
-    lab, k, stats = picked
-    x0, y0, bw, bh = (int(v) for v in stats[k, :4])
+    lab, k, (x0, y0, bw, bh) = picked
     t, sg = table.thickness_px, table.blur_px
     m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
     c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
@@ -158,9 +178,13 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     r1 = min(h, max((y0 + bh) * f + m, int(np.ceil(table_rows.max() + t + m))))
     # every component, grown by a small pixel, so that dust stays out of the noise too
     mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8))
-    big = cv2.resize(mask, (ws * f, hs * f), interpolation=cv2.INTER_NEAREST).astype(bool)
+    # the shrunk mask blown up to full resolution (each shrunk pixel f x f), over the crop
+    # only: the frame's last rows and columns past a whole number of shrunk pixels stay out
     crop = np.zeros((r1 - r0, c1 - c0), bool)
-    part = big[r0:r1, c0:c1]
+    b0, b1 = r0 // f, -(-min(r1, hs * f) // f)
+    a0, a1 = c0 // f, -(-min(c1, ws * f) // f)
+    big = cv2.resize(mask[b0:b1, a0:a1], ((a1 - a0) * f, (b1 - b0) * f), interpolation=cv2.INTER_NEAREST)
+    part = big[r0 - b0 * f: min(r1, hs * f) - b0 * f, c0 - a0 * f: min(c1, ws * f) - a0 * f]
     crop[: part.shape[0], : part.shape[1]] = part
     if not with_path:
         return (slice(r0, r1), slice(c0, c1)), crop
@@ -180,12 +204,22 @@ def _resample(xy: np.ndarray, step: float) -> np.ndarray:
 
 
 def _normals(xy: np.ndarray, window: int) -> np.ndarray:
+    """Unit normals of ordered points: the tangent of their moving average over ``window``
+    points (edge-padded), by a running sum (np.pad and np.convolve cost more than the
+    profiles themselves on the short point runs the feet are grown with)."""
     k = max(3, window | 1)
-    pad = np.pad(xy, ((k // 2, k // 2), (0, 0)), mode="edge")
-    kern = np.ones(k) / k
-    smooth = np.stack([np.convolve(pad[:, 0], kern, "valid"), np.convolve(pad[:, 1], kern, "valid")], 1)
-    t = np.gradient(smooth, axis=0)
-    t /= np.maximum(np.hypot(t[:, 0], t[:, 1])[:, None], 1e-12)
+    h = k // 2
+    pad = np.concatenate([np.repeat(xy[:1], h, axis=0), xy, np.repeat(xy[-1:], h, axis=0)])
+    c = np.concatenate([np.zeros((1, 2)), np.cumsum(pad, axis=0)])
+    smooth = (c[k:] - c[:-k]) / k
+    t = np.empty_like(smooth)
+    if len(smooth) > 1:
+        t[1:-1] = 0.5 * (smooth[2:] - smooth[:-2])
+        t[0], t[-1] = smooth[1] - smooth[0], smooth[-1] - smooth[-2]
+    else:
+        t[:] = 0.0
+    nrm = np.hypot(t[:, 0], t[:, 1])
+    t /= np.maximum(nrm, 1e-12)[:, None]
     return np.stack([-t[:, 1], t[:, 0]], 1)
 
 
@@ -229,7 +263,8 @@ def _cut_end_kinks(xy: np.ndarray, chord: float, reach: float, max_turn_deg: flo
 
 def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
                          iterations: int = 3, window: int = 9,
-                         ridge_sigma: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                         ridge_sigma: float | None = None,
+                         along: float = 0.0, repair: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Move points to the centroid of the (clipped) signal along their normals.
 
     The first move uses the whole window (it must capture the sheet from the skeleton's
@@ -239,6 +274,20 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
     window several times its width (measured: 0.5 px sheet at 2% noise, trace RMS 0.56 px
     with the plain centroid). ``iterations=0`` leaves the points where they are and only
     measures the mass.
+
+    With ``ridge_sigma`` (the trace's ridge mode) two more options:
+    ``repair`` (on): points pulled off the line's course (a fibre joining it, a speck on it)
+    are put back on it (:func:`_repair_off_course`). Measured on the range bench's 0.8 px
+    frame 1 (fibres, 5% noise): centreline RMS 0.247 -> 0.176 px, b 2.05 -> 1.10% of l_eg;
+    no frame of the range bench or the sample sweeps worse.
+    ``along`` > 0 (off): each ridge profile is the mean of three taken at -along, 0 and
+    +along px along the tangent, a third of the noise variance per point for a bias of
+    along^2 / (2 R) across a line of radius R (0.01 px at 1 px and R = 50 px). At 1 px it
+    lowers the trace's RMS on every frame of the range bench (0.8 px: 0.305 -> 0.26 px) and
+    of the sample sweeps (median 0.051 -> 0.037 px), but it is off by default: on the 2.2 px
+    range frame 0 the slightly different trace moves contacts.layer_thickness across one
+    of its jumps (1.95 <-> 4.85 px for a 2.2 px layer with a 0.05 px shift of its columns)
+    and b goes from -0.26 to +3.6% of l_eg.
     Returns the refined points and the signal mass under each profile (a point with no
     sheet under it has mass ~ 0 and is dropped by the caller).
     """
@@ -248,7 +297,14 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         nrm = _normals(xy, window)
         px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
         py = (xy[:, 1:2] + nrm[:, 1:2] * offs[None, :]).astype(np.float32)
+        if it > 0 and along > 0 and ridge_sigma is not None:
+            # the tangent (nrm turned back by 90 deg): profiles either side along the line
+            tx, ty = (along * nrm[:, 1:2]).astype(np.float32), (-along * nrm[:, 0:1]).astype(np.float32)
+            px = np.concatenate([px - tx, px, px + tx])
+            py = np.concatenate([py - ty, py, py + ty])
         prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        if len(prof) > len(xy):
+            prof = prof.reshape(3, len(xy), -1).mean(axis=0)
         prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
         mass = prof.sum(axis=1)
         if it > 0 and ridge_sigma is not None:
@@ -258,7 +314,59 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
         if it < iterations:
             xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
+    if repair and iterations > 0 and ridge_sigma is not None:
+        xy = _repair_off_course(xy, _normals(xy, window))
     return xy, mass
+
+
+#: the course a refined point is checked against: a Whittaker smoother of bandwidth ~8 px
+#: (lam = 8^4 px^4), wider than a fibre's junction, narrower than the sheet's bends
+COURSE_LAM = 8.0**4
+#: a point is off the course beyond this many robust sigmas of the points' scatter, and
+#: never within OFF_COURSE_MIN_PX (noise alone, 5% of the contrast, scatters ~0.3 px)
+OFF_COURSE_SIGMAS = 4.0
+OFF_COURSE_MIN_PX = 0.6
+#: points this close to either end are left to the callers' end checks (fibres at the feet
+#: are cut off there, not smoothed over)
+COURSE_END_POINTS = 40
+
+
+def _repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.ndarray:
+    """Put refined points that a fibre or a speck pulled off the sheet back on its course.
+
+    Where a fibre joins the sheet, the ridge profile there holds both and its mode moves
+    towards the fibre by up to a couple of pixels over a few points (0.8 px sheet of the
+    range bench: five points 1.4-2.4 px off); a least-squares smoother downstream would
+    bend the centreline towards them. The course is a smooth curve through the points;
+    those off it by more than OFF_COURSE_SIGMAS robust sigmas are replaced by the course
+    drawn through the others (a second pass, once the first outliers no longer pull it)."""
+    from .smoothing import whittaker_smooth
+
+    n = len(xy)
+    if n < 2 * COURSE_END_POINTS + 20:
+        return xy
+    inner = np.zeros(n, bool)
+    inner[COURSE_END_POINTS: n - COURSE_END_POINTS] = True
+    off = np.zeros(n, bool)
+    idx = np.arange(n)
+    out = xy
+    for _ in range(passes):
+        good = ~off
+        filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
+        course = whittaker_smooth(filled, lam=COURSE_LAM)
+        r = np.einsum("ij,ij->i", xy - course, nrm)
+        sigma = 1.4826 * float(np.median(np.abs(r[good] - np.median(r[good]))))
+        new_off = inner & (np.abs(r) > max(OFF_COURSE_SIGMAS * sigma, OFF_COURSE_MIN_PX))
+        if not new_off.any():
+            break
+        # the junction's neighbours lean the same way: one point either side goes too
+        off |= np.convolve(new_off, np.ones(3), "same") > 0
+        off &= inner
+        out = xy.copy()
+        good = ~off
+        filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
+        out[off] = whittaker_smooth(filled, lam=COURSE_LAM)[off]
+    return out
 
 
 def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
@@ -274,23 +382,28 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
     the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
     points' order comes from the skeleton of the shrunk frame that found the region (the
-    first refinement pulls each point onto the sheet from up to half a window away); if
-    that trace fails, the full-resolution skeleton is tried. Off by default: measured by
-    ``foldvision bench vision`` it saves ~5 of the trace's ~19 CPU ms but the shrunk
-    skeleton's feet stop short on thin sheets (trace RMS p90 0.285 -> 0.324 px on thin
-    sheets, one 0.8 px frame lost to no_liftoff, b p90 2.0 -> 2.3% of l_eg).
+    first refinement pulls each point onto the sheet from up to half a window away), the
+    feet it stops short of are grown back at full resolution (:func:`_extend_feet`) and
+    points a fibre pulled off the curve are dropped (:func:`_drop_strays`); if that trace
+    fails, the full-resolution skeleton is tried. Off by default: measured by ``foldvision
+    bench vision`` it saves ~2 of the trace's ~12 CPU ms and traces as well or better (thin
+    p90 0.285 px either way on the range frames, 0.078 against 0.162 px on the sample
+    sweeps), but its feet differ by a few pixels and the lift-off downstream reads b worse
+    (range: b median 0.40 -> 0.53%, p90 2.05 -> 2.19% of l_eg; sweeps: b p90 0.66 -> 0.84%)
+    while delta gets better (range p90 2.58 -> 1.41%).
     """
     h, w = gray.shape
     rs = None
     if ridge:
         rs = float(np.hypot(table.blur_px, table.thickness_px / np.sqrt(12.0)) + 0.5)
     if roi_factor > 1:
-        found = sheet_roi(gray, table, factor=roi_factor, with_path=True)
+        use_coarse = coarse_order and refine_iterations >= 1 and roi_factor <= _max_coarse_step(table)
+        found = sheet_roi(gray, table, factor=roi_factor, with_path=use_coarse)
         if found is not None:
-            roi, exclude, coarse = found
-            if (coarse_order and coarse is not None and refine_iterations >= 1
-                    and roi_factor <= _max_coarse_step(table)):
-                trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse)
+            roi, exclude, coarse = found if use_coarse else (*found, None)
+            if coarse is not None:
+                trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse,
+                                        order_step=roi_factor)
                 if trace is not None:
                     return trace, msg
             trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
@@ -328,16 +441,78 @@ def _max_coarse_step(table: Table) -> float:
     return 0.5 * table.thickness_px + 3.0 * table.blur_px + 2.0
 
 
-def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
+def _drop_strays(xy: np.ndarray, *, lam: float = 4.0**4, floor_px: float = 1.0) -> np.ndarray:
+    """Drop refined points that left the sheet's curve for something next to it.
+
+    A shrunk skeleton runs through the blob a fibre makes with the sheet where it touches
+    it, up to a shrunk pixel or two off the sheet, and the refinement there can lock onto
+    the fibre: a few points off the curve by pixels, in the loop's middle, where the end
+    kink test does not look. A robust smooth through the points (Whittaker, bandwidth
+    ~lam^(1/4) px, reweighted three times) bridges them; points farther from it than
+    ``floor_px`` or 4 robust sigmas go. The sheet's own bends lie far inside the floor: a
+    circle of radius R is read ~lam / R^3 px in (0.26 px at R = 10 px)."""
+    if len(xy) < 20:
+        return xy
+    w = np.ones(len(xy))
+    for _ in range(3):
+        z = whittaker_smooth(xy, lam=lam, weights=w)
+        r = np.hypot(*(xy - z).T)
+        sigma = 1.4826 * float(np.median(r[w > 0])) + 1e-6
+        w_new = (r < max(floor_px, 4.0 * sigma)).astype(float)
+        if w_new.sum() < 10:
+            return xy
+        if np.array_equal(w_new, w):        # nothing (more) left the curve: done
+            break
+        w = w_new
+    return xy[w > 0]
+
+
+def _extend_feet(sig, xy, tab, *, stop_height, min_mass, half_width, window, iterations,
+                 ridge_sigma, batch=24, max_rounds=4):
+    """Grow both ends of refined, ordered points along the sheet at full resolution.
+
+    Each round lays ``batch`` points 1 px apart on the end's tangent (over its last ~8 px),
+    refines them with the profile along their normals exactly as the rest of the trace
+    (:func:`refine_along_normals`, with the end's own points before them for the normals)
+    and keeps them up to the first one with less than ``min_mass`` of signal under its
+    profile or below ``stop_height`` above the table line. So the feet a shrunk frame's
+    skeleton stops short of are followed down to where the full-resolution skeleton ends,
+    at the cost of a few small profile batches instead of a full-resolution skeleton.
+    """
+    out = xy
+    for _ in range(2):                     # one end, then (reversed) the other
+        pts = out
+        for _ in range(max_rounds):
+            tail = pts[-min(len(pts), 8):]
+            d = tail[-1] - tail[0]
+            nd = float(np.hypot(*d))
+            if nd < 1e-6:
+                break
+            new = pts[-1] + (d / nd)[None, :] * np.arange(1, batch + 1, dtype=float)[:, None]
+            seq = np.vstack([pts[-min(len(pts), window):], new])
+            ref, mass = refine_along_normals(sig, seq, half_width=half_width, window=window,
+                                             iterations=iterations, ridge_sigma=ridge_sigma)
+            ref, mass = ref[-batch:], mass[-batch:]
+            good = (mass > min_mass) & (tab.height(ref) > stop_height)
+            n = batch if good.all() else int(np.argmin(good))
+            pts = np.vstack([pts, ref[:n]])
+            if n < batch:
+                break
+        out = pts[::-1]
+    return out
+
+
+def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order_step=1):
     """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
     (somewhere other than the frame's own edge). ``order``: the points' order as a path in
-    frame pixels (the shrunk frame's skeleton) instead of this crop's own skeleton."""
+    frame pixels (the skeleton of the frame shrunk ``order_step`` times) instead of this
+    crop's own skeleton; its feet are then grown back at full resolution
+    (:func:`_extend_feet`)."""
     rows, cols = roi
     sub = gray[rows, cols]
     x0, y0 = cols.start, rows.start
     tab = shifted_table(table, x0, y0)
     sig, noise = sheet_signal(sub, tab, exclude=exclude)
-    height = _height_grid(tab, sub.shape)
     t, sg = tab.thickness_px, tab.blur_px
     cut = t + 2.5 * sg + 1.0
     if order is not None:
@@ -345,11 +520,11 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", False
     else:
+        height = _height_grid(tab, sub.shape)
         picked = _loop_component(sig, noise, height, tab)
         if isinstance(picked, str):
             return None, picked, False
-        lab, k, stats = picked
-        bx, by, bw, bh = stats[k, :4]
+        lab, k, (bx, by, bw, bh) = picked
         fh, fw = gray.shape
         clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
                    or (by + bh >= sub.shape[0] and rows.stop < fh))
@@ -360,11 +535,16 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start
         path[:, 1] += sl[0].start
-    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=0.6 * t + 2 * sg + 2)
+    trim = 0.6 * t + 2 * sg + 2
+    # a shrunk skeleton's last pixels can hook sideways by a shrunk pixel or two: its feet
+    # are cut back further, and grown again at full resolution below
+    extra = 2 * order_step if order is not None else 0
+    coarse = _trim_ends(_resample(path, 1.0), tab, cut, trim=trim + extra)
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
-    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=int(max(7, 2 * t)),
+    window = int(max(7, 2 * t))
+    xy, mass = refine_along_normals(sig, coarse, half_width=half, window=window,
                                     iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
@@ -378,9 +558,18 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None):
         keep[:] = False
         keep[idx[starts[j]]: idx[ends[j]] + 1] = True
         keep &= mass > 0.45 * np.median(mass)
+    xy = xy[keep]
+    if order is not None and len(xy) >= 10:
+        xy = _drop_strays(xy)
+        # the same feet as the full-resolution skeleton's: grown down to its end (cut + 2 px,
+        # where _trim_ends stops it), then trimmed as it is
+        xy = _extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * float(np.median(mass)),
+                          half_width=half, window=window, iterations=iterations,
+                          ridge_sigma=ridge_sigma)
+        xy = _trim_ends(xy, tab, cut, trim=trim)
     # fibres are thin: their kinks are a few px long whatever the sheet (chords of 2 t on
     # a 40 px band cut a third of its loop off as "kinks")
-    xy = _cut_end_kinks(xy[keep], chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
+    xy = _cut_end_kinks(xy, chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
     if len(xy) < 10:
         return None, "no_sheet: too few refined centreline points", clipped
     xy = xy + np.array([x0, y0], float)

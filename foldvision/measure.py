@@ -34,10 +34,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from .band_onset import BandOnset, band_liftoff
+from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
-from .layer_level import MISFIT_MAX, layer_reference
+from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .layer_level import shifted_table as _shifted_table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -97,11 +99,22 @@ COLUMN_SIGMA_PX = 0.2
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
 SMOOTH_PX = 4.0
-#: contacts are not reported for bands thicker than this fraction of H: their contact
-#: models were validated on bands to ~0.06 H (9 px on a 185 px l_eg, b and delta within
-#: ~1% of l_eg); on the bench's 40 px band (0.23 H) the lift-off reads within a pixel but
-#: the tip, read off the far corner of the end's square cap, is 5 px short and b 17% long
-THICK_BAND_H_FRACTION = 0.12
+#: from this thickness on both contacts are read from the band's upper edge first
+#: (:mod:`foldvision.band_onset`, :mod:`foldvision.band_tip`), the centreline models
+#: second. On 9-40 px rendered bands the edge puts the lift-off within ~0.8 px where the
+#: centreline onset is off by up to 3-6 px at 30 px, and the column model's two bands hook
+#: the centreline up to the end's corner (b 1-10% of l_eg long); tests/test_band_contacts.py
+BAND_MIN_PX = 8.0
+
+
+def _band_method(method: str, band_lift: bool, band_tip_used: bool) -> str:
+    """The contact_method text, saying which contact came from the band's edges."""
+    lift, tip = method.split("; tip: ")
+    if band_lift:
+        lift = "lift-off: the band's upper edge, the local heavy elastica's offset curve"
+    if band_tip_used:
+        tip = "the band's upper edge and end face"
+    return f"{lift}; tip: {tip}"
 
 
 
@@ -303,24 +316,25 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
-                                                  l_eg_px, onset_solver)
-        if level.source == "mismatch":
-            # (H too is measured from that line: not reported either)
-            return FoldFrameResult(status="table_mismatch", table=table,
-                                   message=f"the substrate's template does not fit the flat layer next to "
-                                           f"the lift-off (residual {level.misfit:.2f} of the sheet's "
-                                           f"contrast, above {MISFIT_MAX}): the table line was fitted "
-                                           f"elsewhere (the bare table beside the fold?); no contacts")
-        thick = lift_table.thickness_px > THICK_BAND_H_FRACTION * H_trace
-        if not on.success or thick:
+        on, level = None, None
+        if table.thickness_px >= BAND_MIN_PX:
+            # a thick band hides its onset under its own thickness, but not its upper edge
+            on, lift_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
+        if on is None or not on.success:
+            on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
+                                                      l_eg_px, onset_solver)
+            if level.source == "mismatch":
+                # (H too is measured from that line: not reported either)
+                return FoldFrameResult(status="table_mismatch", table=table,
+                                       message=f"the substrate's template does not fit the flat layer next "
+                                               f"to the lift-off (residual {level.misfit:.2f} of the sheet's "
+                                               f"contrast, above {MISFIT_MAX}): the table line was fitted "
+                                               f"elsewhere (the bare table beside the fold?); no contacts")
+        if not on.success:
             # say how much of the rise was visible: a band a sizeable fraction of H thick
             # hides the onset (heights below its thickness merge with the layer's band)
-            why = on.message if not thick else (
-                f"a band {lift_table.thickness_px / H_trace:.0%} of H thick is outside the contact "
-                f"models' validated range (<= {THICK_BAND_H_FRACTION:.0%} of H)")
             return FoldFrameResult(status="no_liftoff", table=table, H_px=H_trace,
-                                   message=f"lift-off: {why} (the trace starts {float(v[0]):.1f} px "
+                                   message=f"lift-off: {on.message} (the trace starts {float(v[0]):.1f} px "
                                            f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
                                            f"{table.thickness_px:.1f} px thick sheet)")
     else:
@@ -351,6 +365,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
+    # a thick band's end merges with the layer: read it from its upper edge and end face
+    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px) if t >= BAND_MIN_PX else None
+    if not np.isfinite(u_tip) and bt is not None and bt.success:
+        u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):
         return FoldFrameResult(status="no_tip", message="the sheet's end was not found on the lower layer",
                                table=table, H_px=H_trace)
@@ -399,6 +417,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u_first = float(lift_table.along(xy_path[0]))
     lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
     lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
+    if isinstance(on, BandOnset) and on.bridge_xy is not None:
+        # a band whose trace starts past the model's window: the model up to it, then the
+        # centreline read off the upper edge (band_onset), then the trace's first point
+        lift_s = np.linspace(on.u0, on.model_end_u, max(3, int(abs(on.model_end_u - on.u0))))
+        lift_xy = np.vstack([_to_image(lift_table, lift_s, on.height(lift_s)), on.bridge_xy, xy_path[:1]])
     lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
     # the free part ends at the touch-down: past it the end rests on the layer (dead
@@ -412,6 +435,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
+    if bt is not None and bt.success:
+        u_tip, tip_err, touch_u, touch_err, dead = bt.u_tip, bt.u_err, bt.touch_u, bt.touch_err, bt.dead_length
+        tip_u, tip_v = bt.centre_u, bt.centre_v
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
     pts = _to_image(table, uu, vv)
@@ -437,10 +463,16 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     else:
         k = np.nan
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
+    if bt is not None and bt.success:
+        end_angle = bt.end_angle_deg
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
-    if level is not None and np.isfinite(on.offset_gain):
-        lift_err = float(np.hypot(on.u0_err, on.offset_gain * level.sigma_px))
+    # the layer's level through the onset's gain; a band's lift-off (band_onset) is read on
+    # the joint line unchecked, whose scatter is JOINT_LEVEL_SIGMA_PX on resolved layers
+    level_sigma = JOINT_LEVEL_SIGMA_PX if level is None else level.sigma_px
+    gain = getattr(on, "offset_gain", float("nan"))
+    if liftoff == "elastica" and np.isfinite(gain):
+        lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
     return FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=H_err,
@@ -452,7 +484,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         liftoff_err=lift_err,
         touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
-        contact_method=CONTACT_METHODS[liftoff],
+        contact_method=_band_method(CONTACT_METHODS[liftoff], isinstance(on, BandOnset),
+                                    bt is not None and bt.success),
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction,
                 "layer_level": None if level is None else {
                     "source": level.source, "sigma_px": level.sigma_px,

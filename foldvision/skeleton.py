@@ -8,8 +8,10 @@ feet, which is why they do not become branches of the centreline.
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 # Zhang-Suen, vectorised with a neighbourhood code and lookup tables
@@ -32,6 +34,23 @@ _T1, _T2 = _zs_tables()
 
 
 _NEIGHBOURS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))  # P2..P9
+#: the 8 neighbours in row-major order, and the step to each
+_DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+_DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+_STEP = np.hypot(_DY, _DX)
+
+
+#: multiplying eight 0/1 bytes (one little-endian uint64) by this gathers byte k into bit
+#: 56 + k (no two products share a bit of the top byte, and nothing carries into it)
+_PACK = np.uint64(0x0102040810204080)
+_WEIGHTS = (1 << np.arange(8)).astype(np.int32)
+
+
+def _codes(nb: np.ndarray) -> np.ndarray:
+    """Neighbourhood codes of 0/1 uint8 rows (n, 8): bit i of a code is column i."""
+    if sys.byteorder == "little":
+        return ((np.ascontiguousarray(nb).view(np.uint64)[:, 0] * _PACK) >> np.uint64(56)).astype(np.intp)
+    return nb.astype(np.int32) @ _WEIGHTS
 
 
 def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
@@ -45,12 +64,11 @@ def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
     w = img.shape[1]
     flat = img.ravel()
     offs = np.array([dy * w + dx for dy, dx in _NEIGHBOURS])
-    weights = (1 << np.arange(8)).astype(np.int32)
     idx = np.flatnonzero(flat)
     for _ in range(max_iter):
         changed = False
         for table in (_T1, _T2):
-            code = flat[idx[:, None] + offs[None, :]].astype(np.int32) @ weights
+            code = _codes(flat[idx[:, None] + offs[None, :]])
             kill = table[code]
             if kill.any():
                 flat[idx[kill]] = 0          # all decided on the codes before any removal
@@ -71,23 +89,16 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     n = ys.size
     if n < 10:
         return None
-    index = np.full(skel.shape, -1, np.int32)
-    index[ys, xs] = np.arange(n)
-    rows, cols, w = [], [], []
+    # the 8-neighbour graph straight in CSR form: neighbours in row-major order are the
+    # rows' sorted column indices (what coo -> csr built, at a fraction of its overhead)
     h, wd = skel.shape
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        y2, x2 = ys + dy, xs + dx
-        ok = (y2 >= 0) & (y2 < h) & (x2 >= 0) & (x2 < wd)
-        j = np.full(n, -1)
-        j[ok] = index[y2[ok], x2[ok]]
-        good = j >= 0
-        rows.append(np.arange(n)[good])
-        cols.append(j[good])
-        w.append(np.full(good.sum(), np.hypot(dy, dx)))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(n, n)).tocsr()
-    degree = np.diff(graph.indptr)
+    index = np.full((h + 2, wd + 2), -1, np.int64)
+    index[ys + 1, xs + 1] = np.arange(n)
+    nbr = index[ys[:, None] + 1 + _DY[None, :], xs[:, None] + 1 + _DX[None, :]]     # (n, 8)
+    has = nbr >= 0
+    indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))])
+    graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
+    degree = has.sum(axis=1)
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
         # no two ends: the mask closed into a ring (a tip whose mask merged with the layer's
@@ -103,16 +114,28 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     heights = feet_score[ys[ends], xs[ends]]
     low = ends[heights <= np.min(heights) + max(3.0, 0.15 * (np.max(heights) - np.min(heights)))]
     cand = low if low.size >= 2 else ends
-    dist, pred = dijkstra(graph, indices=cand, return_predecessors=True)
-    sub = dist[:, cand]
-    sub[~np.isfinite(sub)] = -1
-    i, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
-    if sub[i, j] <= 0:
+    # the two candidate feet farthest apart along the skeleton, by a double sweep: the
+    # skeleton is a tree (up to the odd pinhole), and in a tree the candidate farthest
+    # from any candidate is an end of the farthest pair. Three Dijkstra runs instead of
+    # one per candidate (a thin sheet's noisy feet give 15-25 of them)
+    d0 = dijkstra(graph, indices=int(cand[0]))[cand]
+    d0[~np.isfinite(d0)] = -1
+    a = int(cand[int(np.argmax(d0))])
+    da, pa = dijkstra(graph, indices=a, return_predecessors=True)
+    far = da[cand]
+    far[~np.isfinite(far)] = -1
+    if far.max() <= 0:
         return None
-    back = pred[i].tolist()          # walked in Python on a list: numpy scalars are slow
-    start, node = int(cand[i]), int(cand[j])
-    path = [node]
-    while node != start:
+    b = int(cand[int(np.argmax(far))])
+    db, pb = dijkstra(graph, indices=b, return_predecessors=True)
+    # walked from the end whose run gives the pair's (floating) distance first, as the
+    # scan of all candidates' runs did: the same pixels where the skeleton has ties
+    if db[a] > da[b] or (db[a] == da[b] and b < a):
+        a, b, pa = b, a, pb
+    back = pa.tolist()               # walked in Python on a list: numpy scalars are slow
+    path = [b]
+    node = b
+    while node != a:
         node = back[node]
         if node < 0:
             return None

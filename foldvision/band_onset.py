@@ -1,0 +1,303 @@
+"""Lift-off of a thick band, from its upper edge.
+
+A band tens of pixels thick hides its own onset: below a height of about its thickness the
+rising sheet's centreline merges with the lower layer's band, so the refined trace starts a
+third of H up and the centreline onset fit of :mod:`foldvision.onset` has nothing to hold
+the contact (the 40 px range frame of ``foldvision bench vision`` ended ``no_liftoff``).
+
+The band's upper edge, though, is visible all the way down: left of the contact it is the
+flat layer's top, past it the inner edge of the rising sheet, one continuous curve. Where the
+sheet is an elastic band of half-thickness h, that edge is the centreline offset by h along
+its normal, and the centreline near the contact follows the local heavy elastica
+(:func:`foldvision.onset.local_shape`, theta'' = (1 - kappa s) cos theta + nu sin theta from
+a free contact). So the edge is read column by column (:mod:`foldvision.band_edge`: sub-pixel
+half-level crossings in the frame, tracked from the trace's first point down onto the flat
+layer, or up from the layer when the trace starts past 90 deg), and the offset curve of the
+local elastica is fitted to it: contact u0, scale lambda, nu (and kappa when l_eg is not
+given), the flat layer's edge level c and its tilt. h is half the band's width read across
+the free loop. The layer's centreline is then c - h, which moves the table line onto it for
+the rest of the fold measurement (:func:`band_liftoff` returns both, like the centreline
+onset does). Where the trace starts beyond the model's window (theta > 1.15), the centreline
+in between is the upper edge followed across the bulge, moved h into the band.
+
+Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
+polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 of the 38 ok frames with both
+contacts from the band, b within 0.42% and delta within 0.61% of l_eg, centreline RMS
+<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); ~60-160 CPU ms a frame.
+
+Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
+"Beware circularity").
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
+                        track_upper_edge, upper_normals)
+from .kernels import Table
+from .onset import NU_SIGMA, _KAPPA, _NU, kappa_from_statics, local_shape, onset_height
+
+#: (the fit uses the edge up to band_edge.BAND_THETA = 1.15 rad, below onset.THETA_MAX = 1.3)
+#: the half-level crossing needs the band's plateau resolved: thickness above this many blur
+#: sigmas plus a few pixels (thinner sheets are the centreline onset's, which sees them whole)
+MIN_THICKNESS_BLURS = 4.0
+#: one-sigma error of the half-thickness h used for the normal offset (px): h from the free
+#: band's width reads 20.02-20.03 px for a 40 px band on the renders, 0.25 px is a loose
+#: bound; its effect on u0 goes into the contact's uncertainty through the gain d u0 / d h
+HALF_THICKNESS_SIGMA_PX = 0.25
+#: columns of flat layer the tracker reads past the contact, in units of H and of t
+FLAT_H, FLAT_T = 0.3, 3.0
+
+
+@dataclass(frozen=True)
+class BandOnset:
+    """A contact located from the band's upper edge (see the module docstring).
+
+    Carries the same fields as :class:`foldvision.onset.ElasticaOnset` (u0 along the
+    returned table, the centreline's local elastica lambda, kappa, nu, ``height``), so the
+    fold measurement uses either alike; plus the edge it was fitted to."""
+
+    success: bool
+    status: int          # 0 ok; 1 not converged; 2 too few edge points; 3 at a bound; 4 no flat layer
+    message: str
+    u0: float            # contact along the (shifted) table, px
+    u0_err: float        # one sigma: the fit's covariance and the half-thickness's share
+    direction: int
+    lam: float
+    kappa: float
+    nu: float
+    offset: float        # always 0: the returned table sits on the layer's centreline
+    rms: float           # normal rms of the edge about the fitted offset curve, px
+    n: int
+    edge_level: float = float("nan")      # c, the flat layer's top above the input table line
+    tilt: float = 0.0                     # the layer's slope against that line, d v / d (direction u)
+    half_thickness: float = float("nan")  # h used for the offset
+    edge_u: np.ndarray | None = None      # the edge points fitted (input table's coordinates)
+    edge_v: np.ndarray | None = None
+    model_end_u: float = float("nan")     # the model is drawn from u0 to here (returned table) ...
+    bridge_xy: np.ndarray | None = None   # ... then these centreline points (image x, y), read
+                                          # off the edge, up to the trace's first point
+    offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
+
+    @property
+    def l_eg_px(self) -> float:
+        return self.lam / np.cbrt(self.kappa) if self.kappa > 0 else float("inf")
+
+    def height(self, u: np.ndarray) -> np.ndarray:
+        """The centreline's height above the layer's centreline at ``u`` (returned table)."""
+        return onset_height(self.direction * (np.asarray(u, float) - self.u0), self.lam, self.kappa, self.nu)
+
+
+def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOnset:
+    nan = float("nan")
+    return BandOnset(False, status, message, nan, nan, direction, nan, nan, nan, 0.0, nan, 0,
+                     edge_u=u, edge_v=v)
+
+
+def _edge_curve(lam: float, kappa: float, nu: float, h: float):
+    """The upper edge of the local elastica, in px from the contact: along-table distance,
+    height above the flat edge, and the tangent angle, at the family's sigma nodes."""
+    X, Y, S = local_shape(kappa, nu)
+    th = np.arctan(S)
+    ue = lam * X - h * np.sin(th)
+    ve = lam * Y + h * (np.cos(th) - 1.0)
+    return np.maximum.accumulate(ue), ve, th
+
+
+def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
+                   u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
+                   edge_sigma: float = 0.1, free_length: float | None = None,
+                   nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True) -> BandOnset:
+    """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
+    along the normal) to edge heights ``v`` above the table line at ``u``.
+
+    Fitted: the contact u0, lambda, nu (with the prior of :mod:`foldvision.onset`), the flat
+    edge level c, its tilt against the table line (``fit_tilt``: the line can be a few
+    hundredths of a degree off next to the contact, and the cubic onset turns 0.1 px of
+    level into ~1 px of contact; the flat run pins the tilt), and kappa when ``l_eg_px`` is None (with the loop's statics prior when
+    ``free_length`` is given). Each column's height is weighted by cos(theta) / edge_sigma:
+    a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
+    Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
+    layer's line."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    h = float(half_thickness)
+    free_kappa = l_eg_px is None
+    npar = 4 + free_kappa + fit_tilt
+    if u.size < npar + 6:
+        return _failed(2, f"too few upper-edge points for the band onset fit ({u.size})", direction, u, v)
+    # the edge's own slope sets the weights (fixed during the fit, as a column's precision is)
+    order = np.argsort(u)
+    slope = np.gradient(v[order], u[order])
+    w = np.empty_like(v)
+    w[order] = np.cos(np.arctan(np.abs(slope))) / edge_sigma
+
+    def unpack(p):
+        u0, lam, nu, c = p[:4]
+        kappa = p[4] if free_kappa else (lam / l_eg_px) ** 3
+        return u0, lam, kappa, nu, c
+
+    def model(p, hh=h):
+        u0, lam, kappa, nu, c = unpack(p)
+        g = p[-1] if fit_tilt else 0.0
+        ue, ve, _ = _edge_curve(lam, kappa, nu, hh)
+        x = direction * (u - u0)
+        # a small tilt g of the layer against the table line: the whole local picture
+        # turned by g (heights gain g x; the along-table shift of g v is second order)
+        return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
+
+    def resid(p, hh=h):
+        u0, lam, kappa, nu, c = unpack(p)
+        r = w * (v - model(p, hh))
+        extra = [nu / nu_sigma] if nu_sigma else []
+        if free_kappa and free_length is not None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            extra.append((kappa - mean) / sd)
+        return np.append(r, extra) if extra else r
+
+    flat = direction * (u - u0_guess) < 0
+    c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
+    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else []) + ([0.0] if fit_tilt else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([_KAPPA[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
+    p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
+    res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+    u0, lam, kappa, nu, c = unpack(res.x)
+    r = res.fun[: u.size]
+    s2 = float(r @ r) / max(u.size - npar, 1)
+    J = res.jac
+    try:
+        JtJ_inv = np.linalg.inv(J.T @ J)
+        err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per px of error in h: the linearised response to the residuals'
+        # change with h
+        dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
+        gain_h = float(abs((JtJ_inv @ (J.T @ dr))[0]))
+    except np.linalg.LinAlgError:
+        err, gain_h = float("inf"), float("inf")
+    err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
+    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6)
+                      | np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    n_flat = int(np.sum(direction * (u - u0) < 0))
+    n_rise = int(np.sum(direction * (u - u0) > 0))
+    rms = float(np.sqrt(np.mean((r * edge_sigma) ** 2)))   # w (v - model) edge_sigma: normal distance
+    if not res.success:
+        status, msg = 1, f"band onset fit did not converge: {res.message}"
+    elif at_bound:
+        status, msg = 3, "band onset fit: a shape parameter ran to its bound"
+    elif n_flat < 5 or n_rise < 10:
+        status, msg = 4, (f"band onset fit: the contact is not between flat and rising edge points "
+                          f"({n_flat} flat, {n_rise} rising)")
+    else:
+        status, msg = 0, "ok"
+    return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
+                     0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
+                     half_thickness=h, edge_u=u, edge_v=v)
+
+
+def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
+                 l_eg_px: float | None = None) -> tuple[BandOnset, Table]:
+    """Lift-off of a thick band from its upper edge; returns the contact and the table line
+    moved onto the layer's centreline next to it (``u0`` is along that line).
+
+    ``gray``: the frame; ``xy_path``: the refined trace, ordered from the lift-off foot;
+    ``direction``: +1 when the sheet rises towards +u. The edge is read in the frame itself,
+    not in a background-subtracted signal: there the flat layer vanishes wherever it lies on
+    a table darker (or brighter) in the same sense as the sheet, and its top edge with it."""
+    t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
+    if not t >= MIN_THICKNESS_BLURS * s + 4.0:
+        return _failed(2, f"band onset: a {t:.1f} px sheet is too thin for its edges to be read apart "
+                          f"(needs {MIN_THICKNESS_BLURS * s + 4.0:.1f} px at blur {s:.2f} px)", direction), table
+    img = signed_image(gray, table)
+    xy = np.asarray(xy_path, float)
+    nrm = upper_normals(xy, table)
+    near = slice(0, max(10, len(xy) // 3))
+    level = band_level(img, xy[near], nrm[near], 0.5 * t + 3.0 * s + 3.0)
+    if not np.isfinite(level):
+        return _failed(2, "band onset: the band does not stand out of its background", direction), table
+    # the half-thickness from the free band itself (see band_width)
+    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0)   # every 3rd: a median
+    h = 0.5 * (width if np.isfinite(width) else t)
+    # the tracker starts on the upper edge next to the trace's first point
+    edge0 = xy[0] + h * nrm[0]
+    u_start, v_start = float(table.along(edge0)), float(table.height(edge0))
+    flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
+    ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level, flat_columns=flat_cols)
+    if ue.size < 20 or np.sum(ve < np.min(ve, initial=np.inf) + 1.0) < 10:
+        # no rising upper edge next to the trace's start (it starts past 90 deg) or the
+        # walk down never reached the flat layer: walk up from the layer instead, from
+        # half-way between the trace's feet (under the loop, between the end and the rise)
+        u_mid = 0.5 * (float(table.along(xy[0])) + float(table.along(xy[-1])))
+        ue, ve = track_upper_edge(img, table, u_mid, h, direction, level=level, flat_columns=flat_cols,
+                                  towards_rise=True)
+    if ue.size < 20:
+        return _failed(2, f"band onset: only {ue.size} columns of upper edge were read", direction, ue, ve), table
+    # the edge's angle over chords of a few columns; the fit window stops at BAND_THETA
+    k = 3
+    order = np.argsort(direction * ue)
+    uo, vo = ue[order], ve[order]
+    ang = np.arctan2(np.pad(vo, k, mode="edge")[2 * k:] - np.pad(vo, k, mode="edge")[:-2 * k],
+                     np.abs(np.pad(uo, k, mode="edge")[2 * k:] - np.pad(uo, k, mode="edge")[:-2 * k]))
+    steep = np.flatnonzero(ang > BAND_THETA)
+    stop = int(steep[0]) if steep.size else len(uo)
+    uo, vo = uo[:stop], vo[:stop]
+    # the flat layer's edge: its level and scatter, and the first guess of the contact from
+    # the cubic start of the rise above it, x^3 = 6 lambda^2 dv
+    n_flat = max(5, min(flat_cols, len(vo) // 3))
+    c0 = float(np.median(vo[:n_flat]))
+    edge_sigma = max(1.4826 * float(np.median(np.abs(vo[:n_flat] - c0))), 0.02)
+    lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9
+    rise = (vo - c0 > 2.0) & (vo - c0 < 0.15 * H_trace)
+    if rise.sum() < 3:
+        return _failed(2, "band onset: the upper edge never rises off the flat layer", direction, uo, vo), table
+    u0_guess = float(np.median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
+    near_contact = direction * (uo - u0_guess) > -flat_cols
+    uo, vo = uo[near_contact], vo[near_contact]
+    arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+    free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + float(table.height(xy[-1]))
+    on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
+                        l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length)
+    if not on.success:
+        return on, table
+    # the layer's centreline lies h below its top edge: the table line moved onto it (its
+    # level and tilt at the contact); u0 is then re-read along the moved line
+    e0 = on.edge_level - h
+    x1, y1 = _image_points(table, np.array([on.u0, on.u0 + 100.0 * direction]),
+                           np.array([e0, e0 + 100.0 * on.tilt]))
+    slope = float((y1[1] - y1[0]) / (x1[1] - x1[0]))
+    lift_table = replace(table, slope=slope, row0=float(y1[0] - slope * x1[0]), thickness_px=2.0 * h)
+    on = replace(on, u0=float(lift_table.along(np.array([x1[0], y1[0]]))))
+    return _with_bridge(on, img, lift_table, xy, level), lift_table
+
+
+def _with_bridge(on: BandOnset, img, lift_table: Table, xy: np.ndarray, level: float) -> BandOnset:
+    """The centreline from where the fitted model stops being used (BAND_THETA) to the
+    trace's first point, when the trace starts beyond it: the upper edge followed up from
+    there (past 90 deg if need be) and moved h along its normal, into the band. A trace
+    starting within the model's window needs none."""
+    d, h = on.direction, on.half_thickness
+    X, Y, S = local_shape(on.kappa, on.nu)
+    k = int(np.searchsorted(np.arctan(S), BAND_THETA))
+    if k >= len(X) or k < 2:
+        return on
+    end_u = on.u0 + d * on.lam * X[k]
+    u_first = float(lift_table.along(xy[0]))
+    if float(lift_table.height(xy[0])) <= on.lam * Y[k]:
+        return replace(on, model_end_u=u_first)
+    # the model's centreline point and tangent at BAND_THETA, the edge h along its normal
+    th = float(np.arctan(S[k]))
+    cx, cy = _image_points(lift_table, np.array([end_u]), np.array([on.lam * Y[k]]))
+    c0 = np.array([cx[0], cy[0]])
+    ax, ay = _image_points(lift_table, np.array([end_u, end_u + d * np.cos(th)]),
+                           np.array([on.lam * Y[k], on.lam * Y[k] + np.sin(th)]))
+    tvec = np.array([ax[1] - ax[0], ay[1] - ay[0]])
+    nrm_up = upper_normals(np.stack([c0, c0 + tvec]), lift_table)[0]
+    arc = np.hypot(*(xy[0] - c0)) * 2.0 + 20.0
+    edge, n_bg = follow_edge(img, c0 + h * nrm_up, tvec, level, stop=xy[0], stop_offset=h, max_steps=int(arc))
+    centre = edge - h * n_bg
+    if len(edge) < 3 or np.hypot(*(centre[-1] - xy[0])) > 2.0:
+        return on          # the edge was lost: the model is drawn up to the trace, as before
+    return replace(on, model_end_u=float(end_u), bridge_xy=centre[1:])
