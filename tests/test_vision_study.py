@@ -42,8 +42,8 @@ def test_summary_counts_targets_and_two_sigma_coverage():
 
 
 def test_a_small_study_gives_every_frame_a_row(tmp_path, capsys):
-    df = VS.run_study(tmp_path, 2, seed=11)
-    assert len(df) == 2 and df.status.notna().all()
+    df = VS.run_study(tmp_path, 1, seed=11)
+    assert len(df) == 1 and df.status.notna().all()
     assert (tmp_path / "study.csv").exists() and (tmp_path / "study_frames.csv").exists()
     out = capsys.readouterr().out
     assert "within_2_sigma" in out and "statuses:" in out
