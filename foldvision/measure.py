@@ -10,22 +10,28 @@ Each contact is located from the sheet near it, with only the mechanics that hol
 
 * lift-off (:mod:`foldvision.onset`): the local heavy elastica from a free contact (zero
   curvature, gravity, an axial force), fitted to the refined trace and to column heights
-  where the gap under the sheet is resolved, on the flat layer's own line read next to the
-  contact (:func:`~foldvision.contacts.layer_heights`, with the layer's thickness);
+  where the gap under the sheet is resolved, on the substrate's joint line checked on the
+  flat layer next to the contact (:mod:`foldvision.layer_level`: re-read there only where
+  the line does not fit it; a frame whose table template fits no layer there ends
+  ``table_mismatch``); bands from BAND_MIN_PX: their upper edge (:mod:`foldvision.band_onset`);
 * tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
-  along the table, refitted on the end's own fall, on the layer's line under the loop.
+  along the table, refitted on the end's own fall, on the layer's line under the loop
+  (checked the same way); bands: :mod:`foldvision.band_tip`.
 
-Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
-layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
+Each carries an uncertainty: the fit's covariance plus measured systematic terms (the
+layer's level per frame, through the onset's gain d u0 / d level; the tip step's offsets;
+half the dead length for a resting end's touch-down).
 
 Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
-and 90th percentiles in % of l_eg: b 0.40 / 2.0, delta 0.57 / 2.6, H 0.07 / 0.21; 12 of
-13 frames ok, ~37 CPU ms a frame. Sample sweeps (32 frames): all ok, b p90 0.66%, delta
-p90 0.72%. Short of the issue: single frames to 2-3% (b, delta) next to ~1 px sheets,
-where the layer's level reads a few tenths of a pixel off (blur and thickness trade off;
-the onset turns 1 px of level into ~7 px of contact), with an uncertainty that does not
-cover it on the 0.8 px frame; the 40 px range band ends no_liftoff (its onset is hidden
-under its own thickness: the trace starts at a third of H).
+and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
+of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's table is fitted
+3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
+(``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
+table. Short of the issue there: ends resting flat past delta_+ (the touch-down, a
+flat-base quintic, 5-25 px off: the local elastica seen from the touch-down needs kappa < 0,
+outside onset's tables), sheets under ~1.2 px (a joint thickness misread by a pixel puts
+the level half that off, which the local check cannot see), and frames whose table fit ran
+on the bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
