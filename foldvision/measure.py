@@ -10,22 +10,28 @@ Each contact is located from the sheet near it, with only the mechanics that hol
 
 * lift-off (:mod:`foldvision.onset`): the local heavy elastica from a free contact (zero
   curvature, gravity, an axial force), fitted to the refined trace and to column heights
-  where the gap under the sheet is resolved, on the flat layer's own line read next to the
-  contact (:func:`~foldvision.contacts.layer_heights`, with the layer's thickness);
+  where the gap under the sheet is resolved, on the substrate's joint line checked on the
+  flat layer next to the contact (:mod:`foldvision.layer_level`: re-read there only where
+  the line does not fit it; a frame whose table template fits no layer there ends
+  ``table_mismatch``); bands from BAND_MIN_PX: their upper edge (:mod:`foldvision.band_onset`);
 * tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
-  along the table, refitted on the end's own fall, on the layer's line under the loop.
+  along the table, refitted on the end's own fall, on the layer's line under the loop
+  (checked the same way); bands: :mod:`foldvision.band_tip`.
 
-Each carries an uncertainty: the fit's covariance plus a measured systematic term (the
-layer's level, through the onset's gain d u0 / d level; the tip step's offsets).
+Each carries an uncertainty: the fit's covariance plus measured systematic terms (the
+layer's level per frame, through the onset's gain d u0 / d level; the tip step's offsets;
+half the dead length for a resting end's touch-down).
 
 Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
-and 90th percentiles in % of l_eg: b 0.40 / 2.0, delta 0.57 / 2.6, H 0.07 / 0.21; 12 of
-13 frames ok, ~37 CPU ms a frame. Sample sweeps (32 frames): all ok, b p90 0.66%, delta
-p90 0.72%. Short of the issue: single frames to 2-3% (b, delta) next to ~1 px sheets,
-where the layer's level reads a few tenths of a pixel off (blur and thickness trade off;
-the onset turns 1 px of level into ~7 px of contact), with an uncertainty that does not
-cover it on the 0.8 px frame; the 40 px range band ends no_liftoff (its onset is hidden
-under its own thickness: the trace starts at a third of H).
+and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
+of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's table is fitted
+3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
+(``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
+table. Short of the issue there: ends resting flat past delta_+ (the touch-down, a
+flat-base quintic, 5-25 px off: the local elastica seen from the touch-down needs kappa < 0,
+outside onset's tables), sheets under ~1.2 px (a joint thickness misread by a pixel puts
+the level half that off, which the local check cannot see), and frames whose table fit ran
+on the bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
@@ -37,9 +43,10 @@ import numpy as np
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
-                       with_thickness)
+from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
+from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
+from .layer_level import shifted_table as _shifted_table
 from .onset import fit_elastica_onset
 from .segment import find_table
 
@@ -81,14 +88,13 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
     return fit_onset(ch.u[ok], ch.v[ok], direction)
 
 
-#: one-sigma error of the layer's level read next to the lift-off (the tied template of
-#: contacts.layer_heights against the truth on the sample sweeps: 0.05-0.14 px); the
-#: lift-off's systematic uncertainty is this times the fit's gain d u0 / d level
-LAYER_LEVEL_SIGMA_PX = 0.12
 #: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 TIP_ONE_SIDED = True
+#: one-sigma systematic of a resting end's touch-down (flat-base quintic), per px of the
+#: dead length it measures (see the dead-length branch of _measure)
+TOUCHDOWN_SYSTEMATIC = 0.5
 
 #: one-sigma scatter of single heights (px): refined trace points across the sheet, and
 #: column fits (weights of the onset fit, against which its priors are weighed)
@@ -149,11 +155,12 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # trade off with the onset (a jointly fitted tilt does, and was measured worse)
     flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
                        direction * 1.0)
-    if flat_u.size >= 10:
-        table = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
-    base = _layer_line(gray, table, flat_u, u0_guess)
-    if np.any(base != 0):
-        table = _shifted_table(table, base, u0_guess)
+    # the substrate's joint line, checked on that stretch (re-read there only where it does
+    # not fit: a local thickness is poorly determined, and a wrong one moves the level;
+    # foldvision.layer_level)
+    level = layer_reference(gray, table, flat_u, u0_guess, local_line=_layer_line)
+    if level.table is not table:
+        table = level.table
         u, v = table.along(xy), table.height(xy)
         tu, tv = u[:stop], v[:stop]
     # column heights between the first guess and the trace's first point, where the gap
@@ -174,7 +181,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
     on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
                             l_eg_px=l_eg_px, weights=ww, free_length=b_est, solver=solver)
-    return on, table
+    return on, table, level
 
 
 def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
@@ -193,15 +200,6 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
         mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
         keep &= np.abs(r) < 3 * mad
     return c
-
-
-def _shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
-    """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
-    offset of the layer's height above the old line, against u - u_ref)."""
-    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
-                    np.array([base[1], base[1] + 100.0 * base[0]]))
-    slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
-    return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))
 
 
 def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
@@ -231,6 +229,34 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
             else:
                 lowest = min(lowest, vt[i])
     return ok
+
+
+#: the loop's top is fitted where it lies within this of its highest point: the top's
+#: radius is ~0.5 l_eg, so 3 px spans ~+-20 px of trace (a +-6 point window spanned 0.2 px
+#: of height, and its vertex ran 1.4 px high on noise: foldvision bench vision)
+TOP_DROP_PX = 3.0
+
+
+def _loop_top(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """H and its one-sigma error: the vertex of a parabola through the trace's top (the
+    highest point alone is biased up by the noise)."""
+    j = int(np.argmax(v))
+    lo, hi = j, j
+    while lo > 0 and v[lo - 1] > v[j] - TOP_DROP_PX:
+        lo -= 1
+    while hi < len(v) - 1 and v[hi + 1] > v[j] - TOP_DROP_PX:
+        hi += 1
+    x, y = u[lo:hi + 1] - u[j], v[lo:hi + 1]
+    if x.size >= 7:
+        cq, cov = np.polyfit(x, y, 2, cov=True)
+        xv = -cq[1] / (2 * cq[0]) if cq[0] < 0 else np.nan
+        if np.isfinite(xv) and x.min() <= xv <= x.max():
+            H = float(np.polyval(cq, xv))
+            # the vertex's variance, at the vertex, from the fit's covariance
+            g = np.array([xv**2, xv, 1.0])
+            return H, float(np.sqrt(max(g @ cov @ g, 0.0)) + 0.02)
+    top = v[max(0, j - 3): j + 4]
+    return float(np.median(top)), float(np.std(top) + 0.02)
 
 
 def _onset_extras(on) -> dict:
@@ -277,11 +303,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u, v = table.along(trace.xy), table.height(trace.xy)
     H_trace = float(v.max())
     if not (want & CONTACT_OUTPUTS):
-        i = int(np.argmax(v))
-        top = v[max(0, i - 8): i + 9]
+        H, H_err = _loop_top(u, v)
         return FoldFrameResult(status="ok", message="H only (no contacts requested)",
-                               table=table, H_px=H_trace,
-                               H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02))
+                               table=table, H_px=H, H_err=H_err)
     # which end lifts off: a soft fold bulges past its lift-off point, on the side away
     # from the tip, by 0.76-0.78 l_eg for every gap from delta_- to delta_+ (theory), while
     # the tip is the loop's extreme on its own side; so the lift-off foot is the one far
@@ -298,13 +322,20 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
-        on = None
+        on, level = None, None
         if table.thickness_px >= BAND_MIN_PX:
             # a thick band hides its onset under its own thickness, but not its upper edge
             on, lift_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
         if on is None or not on.success:
-            on, lift_table = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace, l_eg_px,
-                                               onset_solver)
+            on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
+                                                      l_eg_px, onset_solver)
+            if level.source == "mismatch":
+                # (H too is measured from that line: not reported either)
+                return FoldFrameResult(status="table_mismatch", table=table,
+                                       message=f"the substrate's template does not fit the flat layer next "
+                                               f"to the lift-off (residual {level.misfit:.2f} of the sheet's "
+                                               f"contrast, above {MISFIT_MAX}): the table line was fitted "
+                                               f"elsewhere (the bare table beside the fold?); no contacts")
         if not on.success:
             # say how much of the rise was visible: a band a sizeable fraction of H thick
             # hides the onset (heights below its thickness merge with the layer's band)
@@ -313,7 +344,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
                                            f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
                                            f"{table.thickness_px:.1f} px thick sheet)")
     else:
-        on, lift_table = _liftoff_quintic(gray, table, u, v, direction, H_trace), table
+        on, lift_table, level = _liftoff_quintic(gray, table, u, v, direction, H_trace), table, None
     # --- tip: the upper band over the lower layer ----------------------------------------
     # with the layer's thickness as read by the lift-off (the substrate's can be far off
     # under a few pixels, and a two-band model with the wrong one puts an "upper band"
@@ -329,9 +360,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     w_img = gray.shape[1]
     xs = _to_image(table, span, np.zeros_like(span))[:, 0]
     span = span[(xs > 2) & (xs < w_img - 3)]
-    line = _layer_line(gray, table, span, lift_u)
-    if np.any(line != 0):
-        table = _shifted_table(table, line, lift_u)
+    tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line)
+    if tip_level.table is not table:
+        table = tip_level.table
         u, v = table.along(xy_path), table.height(xy_path)
     # columns from the trace's last point (the trace covers the descent above its cut) to
     # well past it (a flat end can reach far), heights up to the cut
@@ -353,6 +384,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # to 10 px off on the sample sweeps.)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
     step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    # (taking the symmetric step's middle where its fall is wider than the blur, as a thick
+    # band's cap would make it, was tried: grazing thin ends sag as wide, and the sweeps'
+    # b p90 went from 0.46% to 1.5%)
     if step.success and TIP_ONE_SIDED:
         # near a grazing end the upper band shares its columns with the layer and its
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
@@ -374,9 +408,15 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     if resting.sum() > 6:
         near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
         if resting[near_tip].mean() > 0.8:
+            # (the local elastica of the lift-off was tried here: seen from the touch-down the
+            # weight enters with the opposite sign, outside its tables' kappa >= 0)
             fl = fit_onset(ut, vt, -tip_dir, base=t)
             if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
-                touch_u, touch_err, dead = fl.u0, fl.u0_err, abs(u_tip - fl.u0)
+                # the quintic's own error is far too small here: on the study's resting ends
+                # it put the touch-down 5-25 px off, up to ~0.55 of the dead length it
+                # measured; half that length is its one-sigma systematic
+                dead = abs(u_tip - fl.u0)
+                touch_u, touch_err = fl.u0, float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * dead))
     # --- the centreline from contact to contact ----------------------------------------
     # the onset model from the contact to the trace's first point, drawn on the layer's own
     # line there (the lift-off's table), then read in the frame's table like the rest
@@ -390,6 +430,14 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         lift_xy = np.vstack([_to_image(lift_table, lift_s, on.height(lift_s)), on.bridge_xy, xy_path[:1]])
     lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
+    # the free part ends at the touch-down: past it the end rests on the layer (dead
+    # length), and running on to the tip and back to the touch-down counted it twice
+    # (b ~2 dead lengths long on ends past delta_+: foldvision bench vision --study)
+    seg_t &= tip_dir * (ut - touch_u) < 0
+    # columns across the end's cap (up to (t/2) sin(angle) before the end, and the blur)
+    # read a partial band below the centreline: on 8-20 px bands they put the centreline's
+    # end 1.5-2 px off and b 2-6 px long (foldvision bench vision --study)
+    seg_t &= tip_dir * (ut - touch_u) < -(0.5 * t + 2.0 * table.blur_px)
     seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
@@ -410,16 +458,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
     delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
-    # H from the traced loop's own top (a parabola through the highest refined points),
-    # which never depends on the contact models
-    j = int(np.argmax(v))
-    near = np.abs(np.arange(len(v)) - j) <= 6
-    if near.sum() >= 5:
-        cq = np.polyfit(u[near] - u[j], v[near], 2)
-        H = float(cq[2] - cq[1] ** 2 / (4 * cq[0])) if cq[0] < 0 else float(v[j])
-    else:
-        H = float(v[j])
-    top = v[near]
+    # H from the traced loop's own top, which never depends on the contact models; above
+    # the layer's level under the loop, whose error it carries
+    H, H_err = _loop_top(u, v)
+    if np.isfinite(tip_level.sigma_px):
+        H_err = float(np.hypot(H_err, tip_level.sigma_px))
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
         k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
@@ -430,11 +473,15 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         end_angle = bt.end_angle_deg
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
-    if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
-        lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
+    # the layer's level through the onset's gain; a band's lift-off (band_onset) is read on
+    # the joint line unchecked, whose scatter is JOINT_LEVEL_SIGMA_PX on resolved layers
+    level_sigma = JOINT_LEVEL_SIGMA_PX if level is None else level.sigma_px
+    gain = getattr(on, "offset_gain", float("nan"))
+    if liftoff == "elastica" and np.isfinite(gain):
+        lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
     return FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
-        kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
+        kappa_per_px=kappa, H_px=H, H_err=H_err,
         b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
         delta_px=delta, delta_err=float(np.hypot(lift_err, tip_err)),
         area_px2=area, area_err=float(H * np.hypot(lift_err, tip_err)),
@@ -445,5 +492,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
         contact_method=_band_method(CONTACT_METHODS[liftoff], isinstance(on, BandOnset),
                                     bt is not None and bt.success),
-        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
+        extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction,
+                "layer_level": None if level is None else {
+                    "source": level.source, "sigma_px": level.sigma_px,
+                    "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px}},
     )
