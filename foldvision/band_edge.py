@@ -32,17 +32,26 @@ def _image_points(table: Table, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     return x, y
 
 
-def _crossing(p: np.ndarray, vv: np.ndarray, level: float, i: int, step: int) -> float:
-    """Sub-pixel height where profile ``p`` first falls below ``level`` walking from sample
-    ``i`` by ``step`` (+1 up, -1 down); NaN if it never does inside the profile."""
-    j = i
-    while 0 <= j + step < len(p) and p[j + step] >= level:
-        j += step
-    k = j + step
-    if not 0 <= k < len(p) or not np.isfinite(p[k]):
-        return float("nan")
-    f = (p[j] - level) / (p[j] - p[k])
-    return float(vv[j] + f * (vv[k] - vv[j]))
+def _first_crossings(p: np.ndarray, offs: np.ndarray, level: float, i: int, step: int) -> np.ndarray:
+    """Sub-pixel offset, for each row of profiles ``p``, where the row first falls below
+    ``level`` walking from sample ``i`` by ``step`` (+1 up, -1 down); NaN where it never
+    does inside the profile (or the first sample below is outside the frame). One array
+    pass over all rows: a Python walk per row cost ~20 ms a call on a 40 px band."""
+    run = p[:, i + step::step] if step > 0 else p[:, i + step::-1] if i + step >= 0 else p[:, :0]
+    o = offs[i + step::step] if step > 0 else offs[i + step::-1] if i + step >= 0 else offs[:0]
+    out = np.full(len(p), np.nan)
+    if run.shape[1] == 0:
+        return out
+    below = ~(run >= level)                     # NaN (outside the frame) counts as below
+    has = below.any(axis=1)
+    k = np.argmax(below, axis=1)                # first sample below the level
+    rows = np.flatnonzero(has)
+    kk = k[rows]
+    pj = np.where(kk > 0, run[rows, np.maximum(kk - 1, 0)], p[rows, i])
+    oj = np.where(kk > 0, o[np.maximum(kk - 1, 0)], offs[i])
+    pk, ok = run[rows, kk], o[kk]
+    out[rows] = oj + (pj - level) / (pj - pk) * (ok - oj)   # NaN where pk is outside the frame
+    return out
 
 
 def signed_image(gray: np.ndarray, table: Table) -> np.ndarray:
@@ -69,14 +78,10 @@ def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, r
     pts = xy[:, None, :] + offs[None, :, None] * nrm[:, None, :]
     p = sample(img, pts)
     mid = len(offs) // 2
-    widths = []
-    for row in p:
-        if not row[mid] >= level:
-            continue
-        hi = _crossing(row, offs, level, mid, +1)
-        lo = _crossing(row, offs, level, mid, -1)
-        if np.isfinite(hi) and np.isfinite(lo):
-            widths.append(hi - lo)
+    inside = p[:, mid] >= level
+    widths = (_first_crossings(p[inside], offs, level, mid, +1)
+              - _first_crossings(p[inside], offs, level, mid, -1))
+    widths = widths[np.isfinite(widths)]
     return float(np.median(widths)) if len(widths) >= 5 else float("nan")
 
 
@@ -105,6 +110,27 @@ def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -
     return 0.5 * (plateau + background) if plateau > background else float("nan")
 
 
+#: columns the tracker samples at once (one remap over all of them), and the height step of
+#: its samples (px)
+TRACK_CHUNK_COLUMNS = 32
+TRACK_DV = 0.25
+
+
+def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: float, v_hi: float,
+                    level: float) -> list[list[float]]:
+    """For each column at ``u_cols`` (across the table line), the sub-pixel heights between
+    ``v_lo`` and ``v_hi`` where the signed frame falls from band (>= ``level``, below) to
+    background (above): one bilinear remap over all the columns' samples."""
+    heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
+    x, y = _image_points(table, u_cols[:, None], heights[None, :])
+    p = sample(img, np.stack([x, y], -1))                        # (columns, heights)
+    ci, hj = np.nonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
+    e = heights[hj] + (p[ci, hj] - level) / (p[ci, hj] - p[ci, hj + 1]) * TRACK_DV
+    bounds = np.searchsorted(ci, np.arange(len(u_cols) + 1))
+    e = e.tolist()
+    return [e[bounds[k]:bounds[k + 1]] for k in range(len(u_cols))]
+
+
 def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
                      level: float, flat_columns: int, max_columns: int = 2000,
                      towards_rise: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -114,43 +140,54 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     jumps off its course (the end's band or a speck merging with the layer), or it is lost.
 
     In each column the edge is the crossing from band (below) to background (above) nearest
-    the course extrapolated from the previous columns: a column near a steep part runs
-    inside the band for many pixels, and can meet other parts of the loop higher up.
-    ``img``: the frame, signed so that the sheet is brighter (sheet > ``level`` > the
-    background above it); the table under the layer does not enter. Returns u and the edge's height above the table line.
-    Each crossing is the profile's half-level crossing, exact for a straight blurred edge
-    whatever its angle to the column (the point-spread function is symmetric).
+    the course extrapolated from the previous columns, within 4 + 3 |step| px of it: a
+    column near a steep part runs inside the band for many pixels, and can meet other parts
+    of the loop higher up. ``img``: the frame, signed so that the sheet is brighter (sheet >
+    ``level`` > the background above it); the table under the layer does not enter.
+    Returns u and the edge's height above the table line. Each crossing is the profile's
+    half-level crossing, exact for a straight blurred edge whatever its angle to the column
+    (the point-spread function is symmetric).
+
+    The columns' profiles are sampled TRACK_CHUNK_COLUMNS at a time over a height range
+    that holds every window the course can reach in them (resampled from the column where
+    it would leave it); only the choice of crossing walks column by column. (One remap per
+    column cost ~11-13 ms a call on a 40 px band, most of the band contacts' time.)
 
     ``towards_rise``: start on the flat layer instead and walk towards ``+direction``, up
     the rise, until the edge is steeper than BAND_THETA (for a band whose trace starts past
     90 deg, with no rising upper edge next to it to start from)."""
-    dv = 0.25
-    max_step = np.tan(BAND_THETA + 0.05)
-    us, es = [], []
+    max_step = float(np.tan(BAND_THETA + 0.05))
+    move = direction if towards_rise else -direction
+    us: list[float] = []
+    es: list[float] = []
     u, pred, step = float(u_start), float(v_start), 0.0
+    lowest = np.inf
     flat_run, flat_level = 0, np.nan
+    cands, k, lo, hi = [], TRACK_CHUNK_COLUMNS, 0.0, 0.0
     for _ in range(max_columns):
         half = 4.0 + 3.0 * abs(step) if us else 12.0
-        heights = pred + np.arange(-half, half + dv, dv)
-        x, y = _image_points(table, np.full(heights.shape, u), heights)
-        p = cv2.remap(img, x.astype(np.float32)[None, :], y.astype(np.float32)[None, :], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)[0]
-        up = np.flatnonzero((p[:-1] >= level) & (p[1:] < level))      # band below, background above
-        if up.size == 0:
+        if k >= len(cands) or pred - half < lo or pred + half > hi:
+            reach = half + TRACK_CHUNK_COLUMNS * (abs(step) + 3.0 * TRACK_DV) + 4.0
+            lo, hi = pred - reach, pred + reach
+            cols = u + move * np.arange(TRACK_CHUNK_COLUMNS, dtype=float)
+            cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
+        near = [c for c in cands[k] if abs(c - pred) <= half]
+        k += 1
+        if not near:
             break
-        j = int(up[np.argmin(np.abs(heights[up] - pred))])
-        e = float(heights[j] + (p[j] - level) / (p[j] - p[j + 1]) * dv)
+        e = min(near, key=lambda c: abs(c - pred))
         if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
             break          # off the edge's own course: another band joins this column
         if towards_rise:
             us.append(u)
             es.append(e)
-            step = float(np.mean(np.diff(es[-4:]))) if len(es) >= 2 else 0.0
+            step = (es[-1] - es[max(0, len(es) - 4)]) / max(min(len(es) - 1, 3), 1)
             pred = e + (es[-1] - es[-2] if len(es) >= 2 else 0.0)
             if step > max_step:
                 break
             u += direction
             continue
-        if es and e > min(es) + RISE_TOL_PX:
+        if es and e > lowest + RISE_TOL_PX:
             # towards the contact the edge only ever descends (the sheet's height is
             # monotone below theta = 90 deg): a rise is a fibre or a speck lying on it;
             # the columns where it began to lift the crossing are dropped as well
@@ -159,6 +196,7 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             return np.asarray(us[:back]), np.asarray(es[:back])
         us.append(u)
         es.append(e)
+        lowest = min(lowest, e)
         step = es[-1] - es[-2] if len(es) >= 2 else 0.0
         pred = e + step
         # the flat layer: the edge stays within a pixel of its running level

@@ -81,6 +81,7 @@ class BandOnset:
     bridge_xy: np.ndarray | None = None   # ... then these centreline points (image x, y), read
                                           # off the edge, up to the trace's first point
     offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
+    pinned: tuple = ()                    # the shape parameters the fit left at a bound
 
     @property
     def l_eg_px(self) -> float:
@@ -157,6 +158,34 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
+    # which parameters the model is linear in, or shifts: u0 (0), c (3), the tilt (last)
+    analytic = [0, 3] + ([npar - 1] if fit_tilt else [])
+    numeric = [i for i in range(npar) if i not in analytic]
+
+    def jac(p):
+        """The Jacobian: u0, c and the tilt in closed form (the model shifts along x, or is
+        linear in them), lambda, nu, kappa by forward differences stepped inwards. (scipy's
+        own differences of all six cost two thirds of the band contacts' time.)"""
+        u0, lam, kappa, nu, c = unpack(p)
+        g = p[-1] if fit_tilt else 0.0
+        ue, ve, th = _edge_curve(lam, kappa, nu, h)
+        x = direction * (u - u0)
+        rise = x > 0
+        slope = np.where(rise, np.interp(x, ue, np.tan(th)), 0.0)
+        J = np.zeros((len(resid(p)), npar))
+        J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
+        J[: u.size, 3] = -w
+        if fit_tilt:
+            J[: u.size, -1] = -w * x
+        r0 = resid(p)
+        for i in numeric:
+            d = 1e-6 * max(1.0, abs(p[i]))
+            d = -d if p[i] + d > hi[i] else d
+            q = np.array(p, float)
+            q[i] += d
+            J[:, i] = (resid(q) - r0) / d
+        return J
+
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
     p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else []) + ([0.0] if fit_tilt else [])
@@ -164,7 +193,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
-    res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+    res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)
@@ -179,15 +208,16 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     except np.linalg.LinAlgError:
         err, gain_h = float("inf"), float("inf")
     err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
-    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6)
-                      | np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    names = ["u0", "lambda", "nu", "c"] + (["kappa"] if free_kappa else []) + (["tilt"] if fit_tilt else [])
+    pinned = tuple(n for n, x, a, b in zip(names, res.x, lo, hi) if n != "u0" and min(x - a, b - x) <= 1e-6)
+    at_bound = bool(pinned)
     n_flat = int(np.sum(direction * (u - u0) < 0))
     n_rise = int(np.sum(direction * (u - u0) > 0))
     rms = float(np.sqrt(np.mean((r * edge_sigma) ** 2)))   # w (v - model) edge_sigma: normal distance
     if not res.success:
         status, msg = 1, f"band onset fit did not converge: {res.message}"
     elif at_bound:
-        status, msg = 3, "band onset fit: a shape parameter ran to its bound"
+        status, msg = 3, f"band onset fit: {', '.join(pinned)} ran to its bound"
     elif n_flat < 5 or n_rise < 10:
         status, msg = 4, (f"band onset fit: the contact is not between flat and rising edge points "
                           f"({n_flat} flat, {n_rise} rising)")
@@ -195,7 +225,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v)
+                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,

@@ -218,12 +218,18 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
         dead = tip_dir * (u_tip - u0)
         return np.isfinite(u0) and dead > max(3 * max(err, 0.5), REST_MIN_COLUMNS)
 
-    if on.success and rests(on.u0, on.u0_err):
+    # the end is nearly unloaded there: its kappa at the family's top (1, a sheet carrying
+    # its own weight only) is the regime, not a failed fit, when nothing else is pinned
+    # (the 12 px flat end of tests/test_band_contacts.py: kappa 0.99995 or 1.0 as the
+    # optimiser's path runs, the same contact within 0.2 px)
+    x = -tip_dir * (ue - on.u0)
+    unloaded = (on.status == 3 and on.pinned == ("kappa",) and on.kappa > 0.5
+                and np.sum(x < 0) >= 5 and np.sum(x > 0) >= 10)     # fit_band_onset's status 4 test
+    if (on.success or unloaded) and rests(on.u0, on.u0_err):
         return float(on.u0), float(on.u0_err), float(on.edge_level - h)
-    # the end is nearly unloaded there, its local scale long and gravity's share past the
-    # family's tables (kappa runs to 1): the cubic onset from a flat base instead, on the
-    # edge's low part (below 0.15 H, where theta is small and the edge stands h above the
-    # centreline)
+    # otherwise (its local scale long, gravity's share past the family's tables): the cubic
+    # onset from a flat base instead, on the edge's low part (below 0.15 H, where theta is
+    # small and the edge stands h above the centreline)
     low = ve - level < 0.15 * H
     fl = fit_onset(ue[low], ve[low], -tip_dir, base=level)
     if not rests(fl.u0, fl.u0_err):

@@ -37,8 +37,8 @@ import numpy as np
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
-                       with_thickness)
+from .contacts import (TipStep, column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness,
+                       locate_tip, with_thickness)
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -352,7 +352,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # past the end was tried: illumination and noise summed over a tall window put it up
     # to 10 px off on the sample sweeps.)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
-    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    # a band's end read from its edges (bt) replaces the step's result below: not fitted then
+    band_end = bt is not None and bt.success
+    step = (TipStep(False, "the band's end is read from its edges", *[NAN] * 5) if band_end
+            else fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half))
     if step.success and TIP_ONE_SIDED:
         # near a grazing end the upper band shares its columns with the layer and its
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
