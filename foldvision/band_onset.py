@@ -164,20 +164,20 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     def jac(p):
         """The Jacobian: u0, c and the tilt in closed form (the model shifts along x, or is
-        linear in them), lambda, nu, kappa by forward differences stepped inwards. (scipy's
-        own differences of all six cost two thirds of the band contacts' time.)"""
+        linear in them), lambda, nu, kappa by forward differences stepped inwards (scipy's
+        differences of every parameter took about half the fit's time on a 40 px band)."""
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
         ue, ve, th = _edge_curve(lam, kappa, nu, h)
         x = direction * (u - u0)
         rise = x > 0
         slope = np.where(rise, np.interp(x, ue, np.tan(th)), 0.0)
-        J = np.zeros((len(resid(p)), npar))
+        r0 = resid(p)
+        J = np.zeros((len(r0), npar))
         J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
         J[: u.size, 3] = -w
         if fit_tilt:
             J[: u.size, -1] = -w * x
-        r0 = resid(p)
         for i in numeric:
             d = 1e-6 * max(1.0, abs(p[i]))
             d = -d if p[i] + d > hi[i] else d

@@ -39,6 +39,7 @@ from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import (TipStep, column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness,
                        locate_tip, with_thickness)
+from .fold_checks import checked
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -435,7 +436,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     lift_err = on.u0_err
     if hasattr(on, "offset_gain") and np.isfinite(on.offset_gain):
         lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
-    return FoldFrameResult(
+    # numbers that contradict each other (b shorter than the loop's rise and fall, most
+    # of b not seen, ...) are not a measurement, whatever the fits said: fold_checks
+    return checked(FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
         b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
@@ -449,4 +452,4 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         contact_method=_band_method(CONTACT_METHODS[liftoff], isinstance(on, BandOnset),
                                     bt is not None and bt.success),
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction},
-    )
+    ), observed_px=float(np.sum(np.hypot(*np.diff(trace.xy, axis=0).T))))

@@ -173,7 +173,7 @@ def _thickness_prior(gray, fit, sheet, polarity):
 
 def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
     """The joint fit with the thickness prior, from the free fit's thickness and from the
-    prior's (the valley in t is long and nearly flat when the bottom edge hides). (Starts
+    prior's; returns (fit, "ok") or (None, reason) (the valley in t is long and nearly flat when the bottom edge hides). (Starts
     with the band a thickness above and below were tried: where only the top edge shows,
     the cost cannot tell them apart, and they picked the wrong side as often as not.)"""
     t_starts = [fit.thickness] + ([prior[0]] if abs(prior[0] - fit.thickness) > 0.3 * prior[0] else [])
@@ -187,10 +187,17 @@ def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
     lo, hi = np.percentile(Y, [0.1, 99.9])
     stand = np.array([polarity * (np.clip(np.median(f.levels[f.used, 1]), lo, hi)
                                   - np.median(f.levels[f.used, 0])) for f in fits])
-    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * stand.max()]
+    top = float(np.max(np.where(np.isfinite(stand), stand, -np.inf)))
+    if not top > 0:
+        # no start puts a band of the sheet's shade on the table's edge (seen on a 20 px
+        # dark band, tilt -3 deg, whose loop suggests 57 px and free fit 1.3 px): no line
+        return None, (f"no_table: no fit of the lower layer shows a band standing out of the "
+                      f"background (thickness starts {', '.join(f'{t:.1f}' for t in t_starts)} px, "
+                      f"the loop above the table suggests {prior[0]:.1f} px)")
+    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * top]
     best = min(fits, key=lambda f: f.cost)
     log.debug("layer thickness %.3f px (loop: %.3f px)", best.thickness, prior[0])
-    return best
+    return best, "ok"
 
 
 def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
@@ -260,8 +267,10 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
             prior = (t_med, 0.25 * t_med + 0.3)
     if prior is not None:
-        fit = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
-                               polarity)
+        fit, msg = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
+                                    polarity)
+        if fit is None:
+            return None, msg
     # the run from pass 1 can be short, or the bare table beside the fold: every column is
     # checked against the joint fit, and the fit repeated on the longest run that agrees
     # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
