@@ -149,6 +149,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # turned by g (heights gain g x; the along-table shift of g v is second order)
         return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
 
+    last = [None, None]          # the last residuals scipy asked for, at which parameters
+
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         r = w * (v - model(p, hh))
@@ -157,6 +159,11 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
+
+    def fun(p):
+        r = resid(p)
+        last[0], last[1] = np.array(p, float), r
+        return r
 
     # which parameters the model is linear in, or shifts: u0 (0), c (3), the tilt (last)
     analytic = [0, 3] + ([npar - 1] if fit_tilt else [])
@@ -172,7 +179,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         x = direction * (u - u0)
         rise = x > 0
         slope = np.where(rise, np.interp(x, ue, np.tan(th)), 0.0)
-        r0 = resid(p)
+        # scipy evaluates the residuals at p just before asking for the Jacobian there
+        r0 = last[1] if last[0] is not None and np.array_equal(last[0], p) else resid(p)
         J = np.zeros((len(r0), npar))
         J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
         J[: u.size, 3] = -w
@@ -193,7 +201,10 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
-    res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+    # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its sigma is
+    # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (7 band fits of 9-40 px)
+    res = least_squares(fun, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                        xtol=1e-6, ftol=1e-6)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)

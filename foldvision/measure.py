@@ -375,7 +375,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     resting = np.abs(vt - t) < max(0.6, 0.3 * t)
     dead = 0.0
     touch_u, touch_err = u_tip, tip_err
-    if resting.sum() > 6:
+    if resting.sum() > 6 and not band_end:       # (the band's end has its own touchdown)
         near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
         if resting[near_tip].mean() > 0.8:
             fl = fit_onset(ut, vt, -tip_dir, base=t)
