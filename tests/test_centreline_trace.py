@@ -282,18 +282,18 @@ def test_the_shrunk_frames_order_grows_a_thin_sheets_feet_back():
 
 
 def test_points_a_fibre_pulled_off_the_curve_are_dropped_and_bends_kept():
-    from foldvision.centerline import _drop_strays
+    from foldvision.ridge import drop_strays
 
     rng = np.random.default_rng(3)
     s = np.arange(0.0, 300.0)
     # a bend of radius 15 px (tighter than any loop of l_eg >= 80 px) and a straight run
     th = np.clip(s - 100, 0, 15 * np.pi) / 15.0
     xy = np.stack([np.cumsum(np.cos(th)), np.cumsum(np.sin(th))], 1) + rng.normal(0, 0.1, (300, 2))
-    assert len(_drop_strays(xy)) == len(xy)
+    assert len(drop_strays(xy)) == len(xy)
     off = xy.copy()
     nrm = np.array([0.0, 1.0])
     off[240:247] += 4.0 * nrm                            # 7 points 4 px off, on the straight run
-    kept = _drop_strays(off)
+    kept = drop_strays(off)
     assert len(kept) == len(xy) - 7
     assert not np.any(np.all(np.isin(kept, off[240:247]), axis=1))
 
@@ -353,7 +353,8 @@ def test_the_feet_path_is_the_farthest_pair_of_low_ends():
 
 
 def test_helpers_give_numpys_numbers():
-    from foldvision.centerline import _normals, _quantile
+    from foldvision.centerline import _quantile
+    from foldvision.ridge import profile_normals
     from foldvision.skeleton import _WEIGHTS, _codes
 
     rng = np.random.default_rng(4)
@@ -366,7 +367,7 @@ def test_helpers_give_numpys_numbers():
     # normals of points on a circle are radial (a symmetric moving average stays on the radius)
     phi = np.linspace(0.0, 2.0, 200)
     xy = np.stack([50 * np.cos(phi), 50 * np.sin(phi)], 1)
-    nrm = _normals(xy, 9)
+    nrm = profile_normals(xy, 9)
     radial = xy / 50.0
     assert np.allclose(np.abs(np.einsum("ij,ij->i", nrm, radial))[5:-5], 1.0, atol=1e-9)
     assert np.allclose(np.hypot(*nrm.T), 1.0)

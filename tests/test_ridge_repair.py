@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 import foldvision.centerline as centerline
-from foldvision.centerline import _normals, _repair_off_course
+from foldvision.ridge import profile_normals, repair_off_course
 from foldvision.io import to_gray_float
 from foldvision.segment import find_table
 from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
@@ -26,7 +26,7 @@ def test_a_junction_bump_goes_back_on_the_course_and_nothing_else_moves():
     true, xy, radial = _arc()
     bump = slice(200, 206)                 # a fibre's junction: six points 1.5-2.5 px off
     xy[bump] += radial[bump] * np.array([1.5, 2.0, 2.5, 2.5, 2.0, 1.5])[:, None]
-    out = _repair_off_course(xy, _normals(xy, 9))
+    out = repair_off_course(xy, profile_normals(xy, 9))
     err = np.hypot(*(out - true).T)
     assert err[bump].max() < 0.35
     # points well away from the bump are the noisy input, untouched
@@ -36,14 +36,14 @@ def test_a_junction_bump_goes_back_on_the_course_and_nothing_else_moves():
 
 def test_noise_alone_is_left_as_it_is():
     _, xy, _ = _arc(noise=0.3, seed=3)
-    out = _repair_off_course(xy, _normals(xy, 9))
+    out = repair_off_course(xy, profile_normals(xy, 9))
     assert np.array_equal(out, xy)
 
 
 def test_the_ends_are_left_to_the_end_checks():
     true, xy, radial = _arc()
     xy[5:10] += radial[5:10] * 2.0         # a fibre at a foot: cut there, not smoothed over
-    out = _repair_off_course(xy, _normals(xy, 9))
+    out = repair_off_course(xy, profile_normals(xy, 9))
     assert np.array_equal(out[:40], xy[:40])
 
 
