@@ -100,12 +100,14 @@ def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOn
 
 def _edge_curve(lam: float, kappa: float, nu: float, h: float):
     """The upper edge of the local elastica, in px from the contact: along-table distance,
-    height above the flat edge, and the tangent angle, at the family's sigma nodes."""
+    height above the flat edge, and the slope d v / d u (the centreline's: an offset curve
+    keeps its tangent), at the family's sigma nodes. (cos and sin of the angle from the
+    slope by one square root: the fit evaluates this ~50 times, trig cost a third of it.)"""
     X, Y, S = local_shape(kappa, nu)
-    th = np.arctan(S)
-    ue = lam * X - h * np.sin(th)
-    ve = lam * Y + h * (np.cos(th) - 1.0)
-    return np.maximum.accumulate(ue), ve, th
+    cos = 1.0 / np.sqrt(1.0 + S * S)
+    ue = lam * X - h * (S * cos)
+    ve = lam * Y + h * (cos - 1.0)
+    return np.maximum.accumulate(ue), ve, S
 
 
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
@@ -175,10 +177,9 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         differences of every parameter took about half the fit's time on a 40 px band)."""
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
-        ue, ve, th = _edge_curve(lam, kappa, nu, h)
+        ue, ve, dv_du = _edge_curve(lam, kappa, nu, h)
         x = direction * (u - u0)
-        rise = x > 0
-        slope = np.where(rise, np.interp(x, ue, np.tan(th)), 0.0)
+        slope = np.where(x > 0, np.interp(x, ue, dv_du), 0.0)
         # scipy evaluates the residuals at p just before asking for the Jacobian there
         r0 = last[1] if last[0] is not None and np.array_equal(last[0], p) else resid(p)
         J = np.zeros((len(r0), npar))

@@ -117,8 +117,8 @@ def test_offset_curve_fit_recovers_exact_parameters():
     # normal, with the contact at u0 = 300 and the layer's top at c = 20): the fit must
     # land on it, and a flat run alone must not be able to place a contact
     lam, kappa, nu, h, u0, c = 95.0, 0.14, 0.01, 20.0, 300.0, 20.0
-    ue, ve, th = _edge_curve(lam, kappa, nu, h)
-    keep = th < 1.1
+    ue, ve, slope = _edge_curve(lam, kappa, nu, h)
+    keep = np.arctan(slope) < 1.1
     u = np.concatenate([u0 - np.arange(120.0, 0.0, -1.0), u0 + ue[keep][::2]])
     v = np.concatenate([np.full(120, c), c + ve[keep][::2]])
     on = fit_band_onset(u, v, +1, half_thickness=h, u0_guess=u0 + 6.0, lam_guess=80.0, l_eg_px=lam / np.cbrt(kappa),
