@@ -21,9 +21,12 @@ onset does). Where the trace starts beyond the model's window (theta > 1.15), th
 in between is the upper edge followed across the bulge, moved h into the band.
 
 Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
-polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 of the 38 ok frames with both
-contacts from the band, b within 0.42% and delta within 0.61% of l_eg, centreline RMS
-<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); ~60-160 CPU ms a frame.
+polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 frames ok, all with both
+contacts from the band, b within 0.44% and delta within 0.59% of l_eg, centreline RMS
+<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); the other three are
+no_table, no_liftoff and inconsistent_geometry (a substrate read 3.3 px thick under a
+30 px band), none ok and wrong. 30-51 CPU ms a frame (median 36; before the edge tracker
+and this fit's Jacobian were vectorised: 45-154, median 67).
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
