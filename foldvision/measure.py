@@ -34,12 +34,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import (TipStep, column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness,
-                       locate_tip, with_thickness)
-from .fold_checks import checked
+from .contacts import (column_heights, fit_onset, fit_tip_step, layer_heights, layer_thickness, locate_tip,
+                       with_thickness)
 from .kernels import NAN, FoldFrameResult, Table
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -352,11 +352,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # amplitude step, fitted about it. (The step of the summed signal over the bare layer
     # past the end was tried: illumination and noise summed over a tall window put it up
     # to 10 px off on the sample sweeps.)
-    half = 12.0 + 2.0 * t + 3.0 * table.blur_px
-    # a band's end read from its edges (bt) replaces the step's result below: not fitted then
+    # a band's end read from its edges (bt) replaces the step's result below: no window then,
+    # and fit_tip_step returns at once (its scan cost ~10 ms a frame on a 40 px band)
     band_end = bt is not None and bt.success
-    step = (TipStep(False, "the band's end is read from its edges", *[NAN] * 5) if band_end
-            else fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half))
+    half = 0.0 if band_end else 12.0 + 2.0 * t + 3.0 * table.blur_px
+    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
     if step.success and TIP_ONE_SIDED:
         # near a grazing end the upper band shares its columns with the layer and its
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
@@ -438,7 +438,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         lift_err = float(np.hypot(on.u0_err, on.offset_gain * LAYER_LEVEL_SIGMA_PX))
     # numbers that contradict each other (b shorter than the loop's rise and fall, most
     # of b not seen, ...) are not a measurement, whatever the fits said: fold_checks
-    return checked(FoldFrameResult(
+    return fold_checks.checked(FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=float(np.std(top) / np.sqrt(max(len(top), 1)) + 0.02),
         b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
