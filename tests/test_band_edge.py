@@ -1,0 +1,91 @@
+"""The band's edge readers (foldvision.band_edge) against exact synthetic edges: the
+vectorised crossings, the band's width, and the column tracker across its sampling chunks."""
+import numpy as np
+import pytest
+from scipy.special import ndtr
+
+from foldvision.band_edge import TRACK_CHUNK_COLUMNS, _first_crossings, band_width, track_upper_edge
+from foldvision.kernels import Table
+
+ROW0 = 260.0                     # the table line's row (level): height v = ROW0 - y
+
+
+def _walk(p, offs, level, i, step):
+    """The reference: walk sample by sample from i until the profile falls below level."""
+    j = i
+    while 0 <= j + step < len(p) and p[j + step] >= level:
+        j += step
+    k = j + step
+    if not 0 <= k < len(p) or not np.isfinite(p[k]):
+        return np.nan
+    return offs[j] + (p[j] - level) / (p[j] - p[k]) * (offs[k] - offs[j])
+
+
+def test_first_crossings_equal_the_sample_walk_on_every_row():
+    rng = np.random.default_rng(3)
+    p = rng.normal(size=(300, 41)).cumsum(axis=1)
+    p[rng.random(p.shape) < 0.05] = np.nan          # samples outside the frame
+    offs = 0.25 * np.arange(41) - 5.0
+    for i in (0, 7, 20, 40):
+        for step in (1, -1):
+            want = np.array([_walk(row, offs, 0.0, i, step) for row in p])
+            np.testing.assert_allclose(_first_crossings(p, offs, 0.0, i, step), want, rtol=0, atol=1e-12)
+
+
+def _edge_height(u, a=0.004):
+    """A flat layer's top at 40 px, rising from u = 150 like a parabola a (u - 150)^2."""
+    return 40.0 + a * np.clip(u - 150.0, 0, None) ** 2
+
+
+def _frame(a=0.004, sigma=1.0, lo=0.2, hi=1.0):
+    """A band (bright) from below the table line up to the edge, background above; blurred
+    across the edge (its perpendicular distance), 640 x 480, no noise."""
+    y, x = np.mgrid[0:480, 0:640].astype(float)
+    v = ROW0 - y
+    e = _edge_height(x, a)
+    slope = 2 * a * np.clip(x - 150.0, 0, None)
+    dist = (e - v) / np.hypot(1.0, slope)           # > 0 inside the band
+    return (lo + (hi - lo) * ndtr(dist / sigma)).astype(np.float32)
+
+
+def _table():
+    return Table(row0=ROW0, slope=0.0, thickness_px=80.0, blur_px=1.0, polarity=1, rms_px=0.05)
+
+
+def test_tracker_follows_a_curving_edge_to_the_flat_layer_across_its_chunks():
+    img, table = _frame(), _table()
+    u0 = 380.0
+    u, e = track_upper_edge(img, table, u0, float(_edge_height(u0)), +1, level=0.6, flat_columns=25)
+    # from the start down the curve (slope 1.84 to 0) and 25 columns of flat layer: many
+    # chunks, each resampled where the course would leave its height range
+    assert len(u) > 3 * TRACK_CHUNK_COLUMNS
+    np.testing.assert_array_equal(np.diff(u), -1.0)
+    # it stops after 25 columns within a pixel of the flat layer's running level (the
+    # parabola stays within 1 px of it up to u = 165.8)
+    assert u[0] == u0 and u[-1] < 150.0 and np.all(np.abs(e[-25:] - 40.0) < 1.0)
+    # the half-level crossing of a straight blurred edge is exact at any angle; the
+    # parabola's curvature (<= 0.008 / px) biases it by ~sigma^2 kappa / 2 < 0.01 px
+    np.testing.assert_allclose(e, _edge_height(u), rtol=0, atol=0.02)
+
+
+def test_tracker_walks_up_the_rise_until_it_is_steep():
+    a = 0.02
+    img, table = _frame(a), _table()
+    u, e = track_upper_edge(img, table, 100.0, 40.0, +1, level=0.6, flat_columns=10, towards_rise=True)
+    np.testing.assert_array_equal(np.diff(u), 1.0)
+    np.testing.assert_allclose(e, _edge_height(u, a), rtol=0, atol=0.03)
+    # it stops where the edge's slope over its last three columns passes tan(BAND_THETA +
+    # 0.05) = 2.57, i.e. at u = 150 + 2.57 / (2 a) = 214.3 (plus the chord's 1.5 columns)
+    assert 214 <= u[-1] <= 217
+
+
+def test_band_width_reads_a_band_of_known_thickness():
+    # a horizontal band 24 px thick centred 100 px above the table line, blurred 1.2 px
+    y, x = np.mgrid[0:480, 0:640].astype(float)
+    v = ROW0 - y
+    img = (0.2 + 0.8 * (ndtr((v - 88.0) / 1.2) - ndtr((v - 112.0) / 1.2))).astype(np.float32)
+    xy = np.stack([np.arange(100.0, 500.0, 10.0), np.full(40, ROW0 - 100.0)], 1)
+    nrm = np.tile([0.0, -1.0], (40, 1))
+    assert band_width(img, xy, nrm, 0.6, 30.0) == pytest.approx(24.0, abs=0.01)
+    # fewer than five rows with both edges: no width
+    assert np.isnan(band_width(img, xy[:4], nrm[:4], 0.6, 30.0))
