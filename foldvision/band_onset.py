@@ -21,9 +21,12 @@ onset does). Where the trace starts beyond the model's window (theta > 1.15), th
 in between is the upper edge followed across the bulge, moved h into the band.
 
 Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
-polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 of the 38 ok frames with both
-contacts from the band, b within 0.42% and delta within 0.61% of l_eg, centreline RMS
-<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); ~60-160 CPU ms a frame.
+polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 frames ok, all with both
+contacts from the band, b within 0.44% and delta within 0.59% of l_eg, centreline RMS
+<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); the other three are
+no_table, no_liftoff and inconsistent_geometry (a substrate read 3.3 px thick under a
+30 px band), none ok and wrong. 30-51 CPU ms a frame (median 36; before the edge tracker
+and this fit's Jacobian were vectorised: 45-154, median 67).
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
@@ -81,6 +84,7 @@ class BandOnset:
     bridge_xy: np.ndarray | None = None   # ... then these centreline points (image x, y), read
                                           # off the edge, up to the trace's first point
     offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
+    pinned: tuple = ()                    # the shape parameters the fit left at a bound
 
     @property
     def l_eg_px(self) -> float:
@@ -99,12 +103,14 @@ def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOn
 
 def _edge_curve(lam: float, kappa: float, nu: float, h: float):
     """The upper edge of the local elastica, in px from the contact: along-table distance,
-    height above the flat edge, and the tangent angle, at the family's sigma nodes."""
+    height above the flat edge, and the slope d v / d u (the centreline's: an offset curve
+    keeps its tangent), at the family's sigma nodes. (cos and sin of the angle from the
+    slope by one square root: the fit evaluates this ~50 times, trig cost a third of it.)"""
     X, Y, S = local_shape(kappa, nu)
-    th = np.arctan(S)
-    ue = lam * X - h * np.sin(th)
-    ve = lam * Y + h * (np.cos(th) - 1.0)
-    return np.maximum.accumulate(ue), ve, th
+    cos = 1.0 / np.sqrt(1.0 + S * S)
+    ue = lam * X - h * (S * cos)
+    ve = lam * Y + h * (cos - 1.0)
+    return np.maximum.accumulate(ue), ve, S
 
 
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
@@ -148,6 +154,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # turned by g (heights gain g x; the along-table shift of g v is second order)
         return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
 
+    last = [None, None]          # the last residuals scipy asked for, at which parameters
+
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         r = w * (v - model(p, hh))
@@ -157,6 +165,39 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
+    def fun(p):
+        r = resid(p)
+        last[0], last[1] = np.array(p, float), r
+        return r
+
+    # which parameters the model is linear in, or shifts: u0 (0), c (3), the tilt (last)
+    analytic = [0, 3] + ([npar - 1] if fit_tilt else [])
+    numeric = [i for i in range(npar) if i not in analytic]
+
+    def jac(p):
+        """The Jacobian: u0, c and the tilt in closed form (the model shifts along x, or is
+        linear in them), lambda, nu, kappa by forward differences stepped inwards (scipy's
+        differences of every parameter took about half the fit's time on a 40 px band)."""
+        u0, lam, kappa, nu, c = unpack(p)
+        g = p[-1] if fit_tilt else 0.0
+        ue, ve, dv_du = _edge_curve(lam, kappa, nu, h)
+        x = direction * (u - u0)
+        slope = np.where(x > 0, np.interp(x, ue, dv_du), 0.0)
+        # scipy evaluates the residuals at p just before asking for the Jacobian there
+        r0 = last[1] if last[0] is not None and np.array_equal(last[0], p) else resid(p)
+        J = np.zeros((len(r0), npar))
+        J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
+        J[: u.size, 3] = -w
+        if fit_tilt:
+            J[: u.size, -1] = -w * x
+        for i in numeric:
+            d = 1e-6 * max(1.0, abs(p[i]))
+            d = -d if p[i] + d > hi[i] else d
+            q = np.array(p, float)
+            q[i] += d
+            J[:, i] = (resid(q) - r0) / d
+        return J
+
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
     p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else []) + ([0.0] if fit_tilt else [])
@@ -164,7 +205,10 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
-    res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+    # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its sigma is
+    # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (7 band fits of 9-40 px)
+    res = least_squares(fun, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                        xtol=1e-6, ftol=1e-6)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)
@@ -179,15 +223,16 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     except np.linalg.LinAlgError:
         err, gain_h = float("inf"), float("inf")
     err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
-    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6)
-                      | np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    names = ["u0", "lambda", "nu", "c"] + (["kappa"] if free_kappa else []) + (["tilt"] if fit_tilt else [])
+    pinned = tuple(n for n, x, a, b in zip(names, res.x, lo, hi) if n != "u0" and min(x - a, b - x) <= 1e-6)
+    at_bound = bool(pinned)
     n_flat = int(np.sum(direction * (u - u0) < 0))
     n_rise = int(np.sum(direction * (u - u0) > 0))
     rms = float(np.sqrt(np.mean((r * edge_sigma) ** 2)))   # w (v - model) edge_sigma: normal distance
     if not res.success:
         status, msg = 1, f"band onset fit did not converge: {res.message}"
     elif at_bound:
-        status, msg = 3, "band onset fit: a shape parameter ran to its bound"
+        status, msg = 3, f"band onset fit: {', '.join(pinned)} ran to its bound"
     elif n_flat < 5 or n_rise < 10:
         status, msg = 4, (f"band onset fit: the contact is not between flat and rising edge points "
                           f"({n_flat} flat, {n_rise} rising)")
@@ -195,7 +240,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v)
+                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,

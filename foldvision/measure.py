@@ -40,13 +40,13 @@ from dataclasses import replace
 
 import numpy as np
 
+from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
-from .layer_level import shifted_table as _shifted_table
 from .onset import fit_elastica_onset
 from .segment import find_table
 
@@ -131,7 +131,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
     band and the table edge trade off and read ~0.25 px low). The contact itself, where the
     two merge, is extrapolated by the model: no height threshold is involved."""
-    cut, s = trace.cut_height, max(table.blur_px, 0.3)
+    s = max(table.blur_px, 0.3)
     # the trace from the lift-off foot up to ELASTICA_THETA
     # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
     # spike past any limit long before the sheet does
@@ -318,7 +318,6 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # the loop rises from the lift-off towards +u or -u
     # at lift-off the sheet heads away from its own end (theory: lift-off at 0, tip at -delta)
     direction = 1 if u[0] > u[-1] else -1
-    up = 0.35 * H_trace
     t = table.thickness_px
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
@@ -382,7 +381,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # amplitude step, fitted about it. (The step of the summed signal over the bare layer
     # past the end was tried: illumination and noise summed over a tall window put it up
     # to 10 px off on the sample sweeps.)
-    half = 12.0 + 2.0 * t + 3.0 * table.blur_px
+    # a band's end read from its edges (bt) replaces the step's result below: no window then,
+    # and fit_tip_step returns at once (its scan cost ~10 ms a frame on a 40 px band)
+    band_end = bt is not None and bt.success
+    half = 0.0 if band_end else 12.0 + 2.0 * t + 3.0 * table.blur_px
     step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
     # (taking the symmetric step's middle where its fall is wider than the blur, as a thick
     # band's cap would make it, was tried: grazing thin ends sag as wide, and the sweeps'
@@ -405,7 +407,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     resting = np.abs(vt - t) < max(0.6, 0.3 * t)
     dead = 0.0
     touch_u, touch_err = u_tip, tip_err
-    if resting.sum() > 6:
+    if resting.sum() > 6 and not band_end:       # (the band's end has its own touchdown)
         near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
         if resting[near_tip].mean() > 0.8:
             # (the local elastica of the lift-off was tried here: seen from the touch-down the
@@ -479,7 +481,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     gain = getattr(on, "offset_gain", float("nan"))
     if liftoff == "elastica" and np.isfinite(gain):
         lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
-    return FoldFrameResult(
+    # numbers that contradict each other (b shorter than the loop's rise and fall, most
+    # of b not seen, ...) are not a measurement, whatever the fits said: fold_checks
+    return fold_checks.checked(FoldFrameResult(
         status="ok", message="ok", table=table, centerline=xy, s_px=s, theta=theta,
         kappa_per_px=kappa, H_px=H, H_err=H_err,
         b_px=b, b_err=float(np.hypot(lift_err, touch_err) + 0.1),
@@ -496,4 +500,4 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
                 "layer_level": None if level is None else {
                     "source": level.source, "sigma_px": level.sigma_px,
                     "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px}},
-    )
+    ), observed_px=float(np.sum(np.hypot(*np.diff(trace.xy, axis=0).T))))
