@@ -10,16 +10,19 @@ from ..speed import peak_speed, tip_velocity
 from ..speed.peak import _asymmetry_shift
 from ..synth.motion import PrescribedUnfolding
 from ..synth.unfold_scenes import clip_times
-from ..track import find_unfold_table, locate_tip
+from ..track import locate_tip
+from ..track.layer import clip_table
 
 
 def cold_search(frames, truth: pd.DataFrame) -> dict:
     """Every frame searched without a prediction (as the first frame, or one after the
     track is lost): the RMS error of the ends it reports measured, how many of those are
     more than 1 px off (a wrong end passed as measured), how many it flags uncertain."""
-    n = len(frames)
-    picks = [frames[int(i)].image for i in np.unique(np.linspace(0, n - 1, min(n, 5)).round())]
-    table, _ = find_unfold_table(picks)
+    # the tracker's own line (picks replaced where a frame gives none): a line from five
+    # fixed frames without that retry put the tilted clip's layer where 11 ends were wrong
+    table, why, _ = clip_table(frames)
+    if table is None:
+        raise ValueError(f"cold search: no lower layer found in the frames: {why}")
     e, uncertain = [], 0
     for f in frames:
         r = locate_tip(f.image, table)
