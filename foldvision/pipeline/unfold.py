@@ -39,6 +39,7 @@ from ..kernels import FoldFrameResult
 from ..scene import OUTPUTS, Scene
 from ..speed import peak_speed
 from ..track import MEASURED
+from ..track.tracker import check_neighbours
 from .loop import FrameRecord, FrameSource
 from .plan import Plan, Stage, _kernel_name
 from .unfold_motion import (CHRONO_FRAMES, CHRONO_NAME, _impacts, _median_err, _num,
@@ -166,6 +167,10 @@ def unfold_stages(folder, scene: Scene, plan: Plan, kernel: Callable, frames: Fr
     t_measured = time.perf_counter()
     out = calibrate_stage(records, table, liftoff["column"], mpp, [c for c in cols
                                                                     if "_over_l" not in c])
+    if table is not None:
+        # a tip far off the motion through its neighbours (a fibre at the end): uncertain
+        out = check_neighbours(out, cols=("tip_x_mm", "tip_y_mm", "tip_x_err_mm",
+                                          "tip_y_err_mm"), search="tip_search", unit="mm")
     vel = peak = None
     if plan.runs("differentiate") and table is not None:
         out, vel, clock = differentiate_stage(out, noise_floor_mm=0.05 * mpp,

@@ -24,12 +24,15 @@ HALF = 3
 SIGMA = 5.0
 
 
-def _miss(t, x, y, ex, ey, use, k: int, half: int):
+def _miss(t, x, y, ex, ey, use, k: int, half: int, segment=None):
     """(dx, dy, var_x, var_y): frame k minus the weighted cubic through the usable frames
-    within ``half`` of it, and the variances of that difference; None if too few."""
+    within ``half`` of it (in its segment), and the variances of that difference; None if
+    too few."""
     lo, hi = max(0, k - half), min(t.size, k + half + 1)
     j = np.arange(lo, hi)
     j = j[use[j] & (j != k)]
+    if segment is not None:
+        j = j[segment[j] == segment[k]]
     if (j < k).sum() < 2 or (j > k).sum() < 2 or j.size < 5:
         return None
     scale = max(float(np.ptp(t[j])), 1e-12)
@@ -48,22 +51,25 @@ def _miss(t, x, y, ex, ey, use, k: int, half: int):
     return dx, dy, vx, vy
 
 
-def inconsistent_frames(t, x, y, ex, ey, use, *, half: int = HALF, sigma: float = SIGMA):
+def inconsistent_frames(t, x, y, ex, ey, use, *, segment=None, half: int = HALF,
+                        sigma: float = SIGMA) -> dict[int, tuple[float, float]]:
     """Frames (indices into the arrays) whose position is inconsistent with their
-    neighbours', with each one's miss (dx, dy), px.
+    neighbours', each with its miss (dx, dy), px.
 
-    ``use`` marks the frames that take part (measured, in flight: a landing is a kink the
-    cubic does not describe, so the caller passes one run of flight frames at a time, or
-    masks the others). A flagged frame is left out of the other frames' fits.
+    ``use`` marks the frames that take part (measured, in flight); ``segment`` (ints, one
+    per frame) keeps the fits within one flight: a landing or a take-off is a kink the
+    cubic does not describe (across a bounce's take-off a correct frame lay 0.43 px off
+    its neighbours' cubic). A flagged frame is left out of the other frames' fits.
     """
     t, x, y = (np.asarray(a, float) for a in (t, x, y))
     ex, ey = (np.maximum(np.asarray(a, float), 1e-6) for a in (ex, ey))
     use = np.asarray(use, bool) & np.isfinite(t) & np.isfinite(x) & np.isfinite(y)
+    segment = None if segment is None else np.asarray(segment)
     flagged: dict[int, tuple[float, float]] = {}
     while True:
         worst, wz, wd = -1, sigma, None
         for k in np.flatnonzero(use):
-            m = _miss(t, x, y, ex, ey, use, k, half)
+            m = _miss(t, x, y, ex, ey, use, k, half, segment)
             if m is None:
                 continue
             dx, dy, vx, vy = m

@@ -10,7 +10,8 @@ import pandas as pd
 from ..kernels import Table
 from .full_search import BEYOND_FRACTION, sheet_beyond
 from .layer import clip_table, with_fold_side
-from .result import NAN, TipResult
+from .consistency import SIGMA, inconsistent_frames
+from .result import MEASURED, NAN, TipResult
 from .search import locate_tip
 
 
@@ -229,4 +230,41 @@ def track_tip(frames, *, table: Table | None = None, liftoff_col: float | None =
         rows.append(row)
     cols = ["frame", "file", "status", "message", "t_s", "x_px", "y_px", "x_err_px",
             "y_err_px", "height_px", "search"]
-    return pd.DataFrame(rows).reindex(columns=cols)
+    return check_neighbours(pd.DataFrame(rows).reindex(columns=cols))
+
+
+def check_neighbours(df: pd.DataFrame, *, cols=("x_px", "y_px", "x_err_px", "y_err_px"),
+                     search: str = "search", unit: str = "px",
+                     sigma: float = SIGMA) -> pd.DataFrame:
+    """Frames tracked in flight whose tip lies more than ``sigma`` of the combined error off
+    the cubic through their neighbours (:mod:`.consistency`: a fibre or a speck at the end
+    moved the fitted step) become ``tip_uncertain``: position kept, its error grown to
+    cover the miss, the message says by how much. ``cols`` name x, y and their errors
+    (the pipeline's table has them in mm), ``search`` the column telling "flat" frames."""
+    cx, cy, cex, cey = cols
+    measured = df["status"].isin(MEASURED).to_numpy()
+    flat = measured & (df[search] == "flat").to_numpy()
+    t = df["t_s"].to_numpy(float)
+    if not np.isfinite(t[measured]).all():
+        t = df["frame"].to_numpy(float)        # no clock: frame indices (as the prediction)
+    # only frames tracked from a prediction take part: one found by a full search after a
+    # loss (a frame out of order, a jump in the clock) starts a new track, which the
+    # motion of the frames around it does not describe
+    tracked = (df["status"] == "ok").to_numpy() & (df[search] == "tracked").to_numpy()
+    flagged = inconsistent_frames(t, df[cx].to_numpy(float), df[cy].to_numpy(float),
+                                  df[cex].to_numpy(float), df[cey].to_numpy(float),
+                                  tracked, segment=np.cumsum(flat | ~measured), sigma=sigma)
+    if not flagged:
+        return df
+    df = df.copy()
+    for k, (dx, dy) in flagged.items():
+        i = df.index[k]
+        df.loc[i, cex] = math.hypot(df.at[i, cex], dx)
+        df.loc[i, cey] = math.hypot(df.at[i, cey], dy)
+        df.loc[i, "status"] = "tip_uncertain"
+        note = (f"the end lies {math.hypot(dx, dy):.3g} {unit} off the smooth motion through "
+                f"its neighbours, beyond its stated error (a fibre or speck at the end?); its "
+                f"error grown to cover that, not measured")
+        msg = df.at[i, "message"]
+        df.loc[i, "message"] = f"{msg}; {note}" if isinstance(msg, str) and msg else note
+    return df
