@@ -66,17 +66,26 @@ def inconsistent_frames(t, x, y, ex, ey, use, *, segment=None, half: int = HALF,
     use = np.asarray(use, bool) & np.isfinite(t) & np.isfinite(x) & np.isfinite(y)
     segment = None if segment is None else np.asarray(segment)
     flagged: dict[int, tuple[float, float]] = {}
+    z = np.zeros(t.size)
+    miss: dict[int, tuple[float, float]] = {}
+
+    def score(k: int) -> None:
+        m = _miss(t, x, y, ex, ey, use, k, half, segment) if use[k] else None
+        if m is None:
+            z[k] = 0.0
+            return
+        dx, dy, vx, vy = m
+        z[k] = float(np.sqrt(0.5 * (dx * dx / vx + dy * dy / vy)))
+        miss[k] = (float(dx), float(dy))
+
+    for k in range(t.size):
+        score(k)
     while True:
-        worst, wz, wd = -1, sigma, None
-        for k in np.flatnonzero(use):
-            m = _miss(t, x, y, ex, ey, use, k, half, segment)
-            if m is None:
-                continue
-            dx, dy, vx, vy = m
-            z = float(np.sqrt(0.5 * (dx * dx / vx + dy * dy / vy)))
-            if z > wz:
-                worst, wz, wd = int(k), z, (float(dx), float(dy))
-        if worst < 0:
+        worst = int(np.argmax(z)) if t.size else 0
+        if not t.size or z[worst] <= sigma:
             return flagged
-        flagged[worst] = wd
+        flagged[worst] = miss[worst]
         use[worst] = False
+        # only the frames whose fits it was in change
+        for k in range(max(0, worst - half), min(t.size, worst + half + 1)):
+            score(k)
