@@ -9,6 +9,10 @@ known in closed form at every frame's mid-exposure:
 * harder clips (:data:`CASES`): tilt and noise, a bright sheet, a 10 px band, a 1 px line,
   16-bit colour, loose fibres and dust, a clip from before release.
 
+The shipped simulated clips (``unfold_sim_*``, the simulated motion) are also rendered again
+by today's renderer from their [meta] command (:func:`rerendered_clip`): their shipped frames
+draw the tip as the old sub-pixel stub where it is the sheet's highest point.
+
 Each clip is compared with a plain central finite difference of the same positions: the
 speed's RMS error in flight, v* and the time of the peak.
 
