@@ -33,6 +33,7 @@ import numpy as np
 from scipy.interpolate import make_smoothing_spline
 
 from .kernels import Table
+from .fastmedian import median
 from .skeleton import skeleton_path, thin
 from .ridge import drop_strays, extend_feet, refine_along_normals
 from .smoothing import smooth_curve
@@ -361,7 +362,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
                                     iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
-    keep = (mass > 0.45 * np.median(mass)) & (tab.height(xy) > cut)
+    keep = (mass > 0.45 * median(mass)) & (tab.height(xy) > cut)
     idx = np.flatnonzero(keep)
     if idx.size:
         breaks = np.flatnonzero(np.diff(idx) > 4)
@@ -370,13 +371,13 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         j = int(np.argmax(idx[ends] - idx[starts]))
         keep[:] = False
         keep[idx[starts[j]]: idx[ends[j]] + 1] = True
-        keep &= mass > 0.45 * np.median(mass)
+        keep &= mass > 0.45 * median(mass)
     xy = xy[keep]
     if order is not None and len(xy) >= 10:
         xy = drop_strays(xy)
         # the same feet as the full-resolution skeleton's: grown down to its end (cut + 2 px,
         # where _trim_ends stops it), then trimmed as it is
-        xy = extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * float(np.median(mass)),
+        xy = extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * median(mass),
                           half_width=half, window=window, iterations=iterations,
                           ridge_sigma=ridge_sigma)
         xy = _trim_ends(xy, tab, cut, trim=trim)

@@ -20,12 +20,14 @@ mirror image of a lift-off, fitted the same way.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import cv2
 import numpy as np
 from scipy.special import ndtr
 
 from .kernels import Table
+from .fastmedian import median
 
 
 def _band(r, c, t, s):
@@ -213,18 +215,34 @@ def _layer_profiles(gray, table, u_cols, half):
     return r, cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 
+@lru_cache(maxsize=64)
+def _layer_templates(r_bytes, t, s, B, S, T, reach, step):
+    """The shifted layer templates of _layer_scan, centred, and their squared norms.
+
+    They depend on the substrate and the profiles' heights only, not on the image: the
+    lift-off's and the tip's level checks share them within a frame, and every frame of a
+    scene whose table is given shares them (read-only arrays)."""
+    r = np.frombuffer(r_bytes, float)
+    cands = np.arange(-reach, reach + 1e-9, step)
+    tmpl = _shifted(lambda d: (T - B) * ndtr((-d - 0.5 * t) / s) + (S - B) * _band(d, 0.0, t, s),
+                    r, cands)                                                   # (n_c, n_r)
+    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
+    tcc = np.sum(tc * tc, axis=1)
+    for a in (cands, tc, tcc):
+        a.flags.writeable = False
+    return cands, tc, tcc
+
+
 def _layer_scan(r, Y, table, reach, step):
     """layer_heights on sampled profiles ``Y`` (n_cols, n_r) at heights ``r``."""
     t, s = table.thickness_px, max(table.blur_px, 0.3)
     lv = table.levels
     B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
-    cands = np.arange(-reach, reach + 1e-9, step)
-    tmpl = _shifted(lambda d: (T - B) * ndtr((-d - 0.5 * t) / s) + (S - B) * _band(d, 0.0, t, s),
-                    r, cands)                                                   # (n_c, n_r)
+    cands, tc, tcc = _layer_templates(np.asarray(r, float).tobytes(), float(t), float(s), float(B),
+                                      float(S), float(T), float(reach), float(step))
     # basis [1, template]: residual via the centred template, one matmul for all columns
-    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
     Yc = Y - Y.mean(axis=1, keepdims=True)
-    proj = (tc @ Yc.T) ** 2 / np.sum(tc * tc, axis=1)[:, None]                  # (n_c, n_cols)
+    proj = (tc @ Yc.T) ** 2 / tcc[:, None]                                      # (n_c, n_cols)
     rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
     k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
     idx = np.arange(Y.shape[0])
@@ -298,7 +316,7 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     order = np.argsort(direction * u)
     uu, aa = u[order], amplitude[order]
     head = aa[: min(len(aa), 10)]              # the sheet is surely there, by the foot
-    plateau = np.median(head)
+    plateau = median(head)
     if not plateau > 0:
         return float("nan"), float("nan")
     # the first columns can miss a steeply landing sheet (above their height range): start
@@ -313,7 +331,7 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     a0, a1 = aa[j - 1], aa[j]
     f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
     ut = uu[j - 1] + f * (uu[j] - uu[j - 1])
-    noise = 1.4826 * np.median(np.abs(head - plateau))
+    noise = 1.4826 * median(np.abs(head - plateau))
     slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))
 
@@ -359,12 +377,16 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
     # ndtr((e - x) / w) for every end, width and column (n_e, n_w, n_x); on uniform column
     # and end grids it is gathered from one 1-D evaluation per width
+    # (gathered as (n_w, n_x, n_e): the sums over the columns run along its middle axis,
+    # in that memory order, then the (n_w, n_e) sums are turned to (n_e, n_w); summing the
+    # transposed view along its last, strided axis cost ~3 times as much)
     phi = _shifted(lambda d: ndtr(d[None] / widths.reshape((-1,) + (1,) * np.ndim(d))),
-                   ends, x).transpose(2, 0, 1)
+                   ends, x)
     # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell
     n = x.size
-    sp, spp = phi.sum(-1), (phi * phi).sum(-1)
-    sa, spa = a.sum(), (phi * a).sum(-1)
+    sp = phi.sum(axis=1).T
+    spp = np.einsum("wxe,wxe->ew", phi, phi)
+    sa, spa = a.sum(), np.einsum("wxe,x->ew", phi, a)
     det = n * spp - sp * sp
     det = np.where(np.abs(det) > 1e-12, det, np.nan)
     step = (n * spa - sp * sa) / det

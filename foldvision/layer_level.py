@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .contacts import layer_heights, layer_thickness, with_thickness
+from .fastmedian import median
 from .kernels import Table
 
 #: one-sigma error of the substrate's joint line at the lift-off when the local check agrees
@@ -73,8 +74,8 @@ def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
     for _ in range(3):
         if keep.sum() < 5:
             break
-        med = float(np.median(y[keep]))
-        mad = 1.4826 * float(np.median(np.abs(y[keep] - med))) + 1e-3
+        med = median(y[keep])
+        mad = 1.4826 * median(np.abs(y[keep] - med)) + 1e-3
         keep &= np.abs(y - med) < 3 * mad
     n = int(keep.sum())
     if n < 5:
@@ -97,11 +98,11 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         return LayerLevel(table, LOCAL_LEVEL_SIGMA_PX, "joint line (no flat stretch to check)",
                           float("nan"), float("nan"), 0)
     y, rms = layer_heights(gray, table, flat_u, step=0.1)
-    ok = np.isfinite(rms) & (rms < 4 * np.median(rms))
+    ok = np.isfinite(rms) & (rms < 4 * median(rms))
     m, se, keep = _robust_mean(np.where(ok, y, np.nan))
     n = int(keep.sum())
     B, S, _ = table.levels
-    misfit = float(np.median(rms[np.isfinite(rms)]) / abs(S - B)) if np.isfinite(S - B) and S != B else np.nan
+    misfit = float(median(rms[np.isfinite(rms)]) / abs(S - B)) if np.isfinite(S - B) and S != B else np.nan
     agrees = np.isfinite(m) and abs(m) < max(CHECK_SIGMAS * se, LEVEL_TOLERANCE_PX)
     if agrees:
         # the level is known no better than its two reads agree: the joint line's own

@@ -46,6 +46,7 @@ from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
+from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .onset import fit_elastica_onset
 from .segment import find_table
@@ -84,7 +85,7 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
     reach_in = float(u[max(run_l - 1, 0)])
     u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
     ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
-    ok = (ch.rms < 4 * np.median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
+    ok = (ch.rms < 4 * median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
     return fit_onset(ch.u[ok], ch.v[ok], direction)
 
 
@@ -147,7 +148,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     tw = np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA)) / TRACE_SIGMA_PX
     lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9   # starting point only
     # a first contact from the cubic start of the series, x^3 = 6 lambda^2 v
-    u0_guess = float(np.median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
+    u0_guess = float(median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
     # the flat layer just before the contact: its own level and slope, read from column
     # heights. The global table line can be off here by a pixel or two (a short stretch of
     # visible layer, extrapolated), and a cubic onset turns a height offset into a contact
@@ -171,7 +172,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
     if v_hi > v_lo + 0.5 and u_cols.size >= 3:
         ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
-        good = (ch.rms < 4 * np.median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
+        good = (ch.rms < 4 * median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
         uu = np.concatenate([ch.u[good], tu])
         vv = np.concatenate([ch.v[good], tv])
         ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw])
@@ -191,13 +192,13 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
         return np.zeros(2)
     y, rms = layer_heights(gray, table, flat_u, step=0.1)
     x = flat_u - u_ref
-    keep = np.isfinite(y) & (rms < 4 * np.median(rms))
+    keep = np.isfinite(y) & (rms < 4 * median(rms))
     for _ in range(3):                 # clip fibres and specks lying on the layer
         if keep.sum() < 10:
             return np.zeros(2)
         c = np.polyfit(x[keep], y[keep], 1)
         r = y - np.polyval(c, x)
-        mad = 1.4826 * np.median(np.abs(r[keep])) + 1e-3
+        mad = 1.4826 * median(np.abs(r[keep])) + 1e-3
         keep &= np.abs(r) < 3 * mad
     return c
 
@@ -218,16 +219,16 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
         if keep.sum() < 5:
             break
         c = np.polyfit(x[keep], y[keep], 2)
-        keep = np.abs(y - np.polyval(c, x)) < max(tol, 3 * 1.4826 * np.median(np.abs(y - np.polyval(c, x))[keep]))
+        res = np.abs(y - np.polyval(c, x))
+        keep = res < max(tol, 3 * 1.4826 * median(res[keep]))
     ok = keep[n:]
+    # walking towards the end, a column goes when it lies above the lowest kept before it
+    # by more than tol. A column that goes never lowered that minimum (it lay above it), so
+    # the minimum over the kept columns is the running minimum over all candidates
     order = np.argsort(tip_dir * ut)
-    lowest = np.inf
-    for i in order:
-        if ok[i]:
-            if vt[i] > lowest + tol:
-                ok[i] = False
-            else:
-                lowest = min(lowest, vt[i])
+    cand = np.where(ok[order], vt[order], np.inf)
+    lowest = np.concatenate([[np.inf], np.minimum.accumulate(cand)[:-1]])
+    ok[order] &= ~(vt[order] > lowest + tol)
     return ok
 
 
@@ -256,7 +257,7 @@ def _loop_top(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
             g = np.array([xv**2, xv, 1.0])
             return H, float(np.sqrt(max(g @ cov @ g, 0.0)) + 0.02)
     top = v[max(0, j - 3): j + 4]
-    return float(np.median(top)), float(np.std(top) + 0.02)
+    return float(median(top)), float(np.std(top) + 0.02)
 
 
 def _onset_extras(on) -> dict:

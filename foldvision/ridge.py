@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from .smoothing import whittaker_smooth
+from .fastmedian import median
 
 
 def profile_normals(xy: np.ndarray, window: int) -> np.ndarray:
@@ -67,6 +68,8 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
     """
     offs = np.arange(-half_width, half_width + 1e-9, 0.5, dtype=np.float32)
     mass = np.zeros(len(xy))
+    if ridge_sigma is not None:
+        gauss = np.exp(-0.5 * (offs / ridge_sigma) ** 2)
     for it in range(max(iterations, 1)):
         nrm = profile_normals(xy, window)
         px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
@@ -82,7 +85,7 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
         mass = prof.sum(axis=1)
         if it > 0 and ridge_sigma is not None:
-            wp = prof * np.exp(-0.5 * (offs / ridge_sigma) ** 2)[None, :]
+            wp = prof * gauss[None, :]
             shift = (wp @ offs) / np.maximum(wp.sum(axis=1), 1e-12)
         else:
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
@@ -122,12 +125,14 @@ def repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.nd
     off = np.zeros(n, bool)
     idx = np.arange(n)
     out = xy
+    course = None
     for _ in range(passes):
         good = ~off
-        filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
-        course = whittaker_smooth(filled, lam=COURSE_LAM)
+        if course is None:      # (after a repair: the course it drew, through the same points)
+            filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
+            course = whittaker_smooth(filled, lam=COURSE_LAM)
         r = np.einsum("ij,ij->i", xy - course, nrm)
-        sigma = 1.4826 * float(np.median(np.abs(r[good] - np.median(r[good]))))
+        sigma = 1.4826 * median(np.abs(r[good] - median(r[good])))
         new_off = inner & (np.abs(r) > max(OFF_COURSE_SIGMAS * sigma, OFF_COURSE_MIN_PX))
         if not new_off.any():
             break
@@ -137,7 +142,8 @@ def repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.nd
         out = xy.copy()
         good = ~off
         filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
-        out[off] = whittaker_smooth(filled, lam=COURSE_LAM)[off]
+        course = whittaker_smooth(filled, lam=COURSE_LAM)
+        out[off] = course[off]
     return out
 
 
@@ -157,7 +163,7 @@ def drop_strays(xy: np.ndarray, *, lam: float = 4.0**4, floor_px: float = 1.0) -
     for _ in range(3):
         z = whittaker_smooth(xy, lam=lam, weights=w)
         r = np.hypot(*(xy - z).T)
-        sigma = 1.4826 * float(np.median(r[w > 0])) + 1e-6
+        sigma = 1.4826 * median(r[w > 0]) + 1e-6
         w_new = (r < max(floor_px, 4.0 * sigma)).astype(float)
         if w_new.sum() < 10:
             return xy
