@@ -106,8 +106,7 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = height > cut
-    vals = sig[above]
-    vals = vals[vals > 6 * noise]
+    vals = sig[above & (sig > 6 * noise)]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
     peak = _quantile(vals, 0.9)
@@ -115,18 +114,32 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
     # statistics (a noisy frame has thousands of specks), only the loop's box, below
-    n, lab = cv2.connectedComponentsWithAlgorithm(lo.astype(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
     if n <= 1:
         return "no_sheet: no component above the lower layer"
     strong = np.bincount(lab[hi], minlength=n)
     strong[0] = 0
     reach = np.zeros(n, bool)
-    reach[lab[lo & (height <= cut + 3 * sg + 3)]] = True
+    # the band just above the cut, where a component reaches down to the layer: only the
+    # rows it crosses are looked at (the height grid is a plane in row and column)
+    top = cut + 3 * sg + 3
+    r0, r1 = _rows_between(table, height.shape, cut, top)
+    reach[lab[r0:r1][lo[r0:r1] & (height[r0:r1] <= top)]] = True
     score = np.where(reach, strong, 0)
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
     return lab, k, _box(lab == k)
+
+
+def _rows_between(table: Table, shape: tuple[int, int], lo: float, hi: float) -> tuple[int, int]:
+    """Rows of an image of ``shape`` holding every pixel whose height above the table line
+    lies in (lo, hi], with two rows to spare for the height grid's float32 rounding."""
+    hyp = float(np.hypot(1.0, table.slope))
+    edge = table.row0 + table.slope * np.array([0.0, shape[1] - 1.0])
+    r0 = int(np.floor(edge.min() - hi * hyp)) - 2
+    r1 = int(np.ceil(edge.max() - lo * hyp)) + 3
+    return min(max(r0, 0), shape[0]), min(max(r1, 0), shape[0])
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int]:

@@ -92,11 +92,13 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     # the 8-neighbour graph straight in CSR form: neighbours in row-major order are the
     # rows' sorted column indices (what coo -> csr built, at a fraction of its overhead)
     h, wd = skel.shape
-    index = np.full((h + 2, wd + 2), -1, np.int64)
-    index[ys + 1, xs + 1] = np.arange(n)
+    # (int32 indices, as csgraph wants them: no conversion copies in csr_matrix or dijkstra)
+    index = np.full((h + 2, wd + 2), -1, np.int32)
+    index[ys + 1, xs + 1] = np.arange(n, dtype=np.int32)
     nbr = index[ys[:, None] + 1 + _DY[None, :], xs[:, None] + 1 + _DX[None, :]]     # (n, 8)
     has = nbr >= 0
-    indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))])
+    indptr = np.zeros(n + 1, np.int32)
+    np.cumsum(has.sum(axis=1), out=indptr[1:])
     graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
     degree = has.sum(axis=1)
     ends = np.flatnonzero(degree == 1)
