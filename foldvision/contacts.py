@@ -115,12 +115,12 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     LY = Lp @ Yp                                                             # (n_c, n_cols)
     rss_all = np.sum(Yp * Yp, axis=0)[None, :] - LY * LY / ll[:, None]
     k = np.argmin(rss_all, axis=0)
-    kk = np.clip(k, 1, len(cands) - 2)
+    kk = np.minimum(np.maximum(k, 1), len(cands) - 2)      # (np.clip's overhead exceeds the work here)
     y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
                   rss_all[kk + 1, np.arange(len(u_cols))])
     denom = y0 - 2 * y1 + y2
     frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
-    v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
+    v = cands[kk] + 0.2 * np.minimum(np.maximum(frac, -1), 1)
     contrast = (S - B) if known else 1.0
     idx = np.arange(len(u_cols))
     a_last = LY[k, idx] / ll[k]                                              # (n_cols,)
@@ -128,7 +128,7 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                              # (n_cols, k_f)
     coef = np.concatenate([coef_f, a_last[:, None]], axis=1)
     amp = (coef[:, -1] * (S - B) if tie else coef[:, -1]) / contrast
-    rms = np.sqrt(np.clip(rss_all[k, idx], 0, None) / len(r))
+    rms = np.sqrt(np.maximum(rss_all[k, idx], 0) / len(r))
     if with_lower_layer:
         low = (coef[:, 1] * (S - B) if known else coef[:, 2]) / contrast
     else:
@@ -244,13 +244,13 @@ def _layer_scan(r, Y, table, reach, step):
     Yc = Y - Y.mean(axis=1, keepdims=True)
     proj = (tc @ Yc.T) ** 2 / tcc[:, None]                                      # (n_c, n_cols)
     rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
-    k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
+    k = np.minimum(np.maximum(np.argmin(rss_all, axis=0), 1), len(cands) - 2)
     idx = np.arange(Y.shape[0])
     y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
-    c = cands[k] + step * np.clip(frac, -1, 1)
-    return c, np.sqrt(np.clip(y1, 0, None) / len(r))
+    c = cands[k] + step * np.minimum(np.maximum(frac, -1), 1)
+    return c, np.sqrt(np.maximum(y1, 0) / len(r))
 
 
 @dataclass(frozen=True)
@@ -397,12 +397,12 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     if not np.isfinite(rss[i, j]):
         return TipStep(False, "no step in the upper band's amplitude", np.nan, np.nan, np.nan, np.nan, np.nan)
     prof = rss[:, j]
-    ii = int(np.clip(i, 1, len(ends) - 2))
+    ii = min(max(int(i), 1), len(ends) - 2)
     y0, y1, y2 = prof[ii - 1], prof[ii], prof[ii + 1]
     den = y0 - 2 * y1 + y2
     h = ends[1] - ends[0]
     frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
-    e = ends[ii] + h * float(np.clip(frac, -1, 1))
+    e = ends[ii] + h * min(max(float(frac), -1.0), 1.0)
     s2 = rss[i, j] / max(n - 4, 1)
     err = float(np.sqrt(2 * s2 * h * h / den)) if np.isfinite(den) and den > 0 else float("inf")
     at_edge = i in (0, len(ends) - 1)
