@@ -242,14 +242,16 @@ def _cut_end_kinks(xy: np.ndarray, chord: float, reach: float, max_turn_deg: flo
     if len(xy) < 4 * chord:
         return xy
     d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    i = np.arange(len(xy))
-    j = np.searchsorted(d, d + chord)
-    k = np.searchsorted(d, d - chord)
+    # the turn is measured only at points within reach of either end, where it is used
+    i = np.flatnonzero((d <= reach) | (d[-1] - d <= reach))
+    j = np.searchsorted(d, d[i] + chord)
+    k = np.searchsorted(d, d[i] - chord)
     ok = (j < len(xy)) & (k >= 0)
     j, k = np.clip(j, 0, len(xy) - 1), np.clip(k, 0, len(xy) - 1)
     a, b = xy[i] - xy[k], xy[j] - xy[i]
     cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.hypot(*a.T) * np.hypot(*b.T), 1e-12)
-    sharp = ok & (np.degrees(np.arccos(np.clip(cos, -1, 1))) > max_turn_deg)
+    sharp = np.zeros(len(xy), bool)
+    sharp[i] = ok & (np.degrees(np.arccos(np.clip(cos, -1, 1))) > max_turn_deg)
     head = np.flatnonzero(sharp & (d <= reach))
     tail = np.flatnonzero(sharp & (d[-1] - d <= reach))
     lo = int(head.max()) if head.size else 0
