@@ -24,7 +24,8 @@ half the dead length for a resting end's touch-down).
 
 Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
 and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
-of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's table is fitted
+of 13 ok, ~22-23 CPU ms a frame (median; ~0.9 of the previous kernel's time frame by frame, the
+same numbers). Sample sweeps (32 frames): 31 ok (one frame's table is fitted
 3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
 (``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
 table. Short of the issue there: ends resting flat past delta_+ (the touch-down, a
@@ -137,8 +138,8 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
     # spike past any limit long before the sheet does
     k = 4
-    pad_u = np.pad(u, k, mode="edge")
-    pad_v = np.pad(v, k, mode="edge")
+    pad_u = np.concatenate([np.repeat(u[:1], k), u, np.repeat(u[-1:], k)])     # (np.pad's "edge",
+    pad_v = np.concatenate([np.repeat(v[:1], k), v, np.repeat(v[-1:], k)])     # without its overhead)
     ang = np.arctan2(pad_v[2 * k:] - pad_v[:-2 * k], direction * (pad_u[2 * k:] - pad_u[:-2 * k]))
     steep = np.flatnonzero(ang > ELASTICA_THETA)
     stop = int(steep[0]) if steep.size else len(u)
