@@ -88,3 +88,13 @@ def test_layer_templates_cached_give_the_same_heights():
     _, tc, _ = _layer_templates.__wrapped__(np.arange(-5.0, 5.0, 0.5).tobytes(), 3.0, 0.8, 0.2, 0.7, 0.3, 4.0, 0.1)
     cached = _layer_templates(np.arange(-5.0, 5.0, 0.5).tobytes(), 3.0, 0.8, 0.2, 0.7, 0.3, 4.0, 0.1)[1]
     assert np.array_equal(tc, cached) and not cached.flags.writeable
+
+
+def test_kernel_ab_reports_every_difference_and_no_other():
+    from foldvision.bench.kernel_ab import _differences
+    from foldvision.kernels import FoldFrameResult
+    a = FoldFrameResult(status="ok", message="ok", H_px=50.0, b_px=120.0)
+    assert _differences(a, a) == {}
+    b = FoldFrameResult(status="no_tip", message="x", H_px=50.0, b_px=121.5)
+    d = _differences(a, b)
+    assert d["status"] == "ok -> no_tip" and d["b_px"] == "+1.5" and "H_px" not in d
