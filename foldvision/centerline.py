@@ -33,6 +33,7 @@ import numpy as np
 from scipy.interpolate import make_smoothing_spline
 
 from .kernels import Table
+from .fastmedian import median
 from .skeleton import skeleton_path, thin
 from .ridge import drop_strays, extend_feet, refine_along_normals
 from .smoothing import smooth_curve
@@ -105,8 +106,7 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = height > cut
-    vals = sig[above]
-    vals = vals[vals > 6 * noise]
+    vals = sig[above & (sig > 6 * noise)]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
     peak = _quantile(vals, 0.9)
@@ -114,18 +114,32 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
     # statistics (a noisy frame has thousands of specks), only the loop's box, below
-    n, lab = cv2.connectedComponentsWithAlgorithm(lo.astype(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
     if n <= 1:
         return "no_sheet: no component above the lower layer"
     strong = np.bincount(lab[hi], minlength=n)
     strong[0] = 0
     reach = np.zeros(n, bool)
-    reach[lab[lo & (height <= cut + 3 * sg + 3)]] = True
+    # the band just above the cut, where a component reaches down to the layer: only the
+    # rows it crosses are looked at (the height grid is a plane in row and column)
+    top = cut + 3 * sg + 3
+    r0, r1 = _rows_between(table, height.shape, cut, top)
+    reach[lab[r0:r1][lo[r0:r1] & (height[r0:r1] <= top)]] = True
     score = np.where(reach, strong, 0)
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
     return lab, k, _box(lab == k)
+
+
+def _rows_between(table: Table, shape: tuple[int, int], lo: float, hi: float) -> tuple[int, int]:
+    """Rows of an image of ``shape`` holding every pixel whose height above the table line
+    lies in (lo, hi], with two rows to spare for the height grid's float32 rounding."""
+    hyp = float(np.hypot(1.0, table.slope))
+    edge = table.row0 + table.slope * np.array([0.0, shape[1] - 1.0])
+    r0 = int(np.floor(edge.min() - hi * hyp)) - 2
+    r1 = int(np.ceil(edge.max() - lo * hyp)) + 3
+    return min(max(r0, 0), shape[0]), min(max(r1, 0), shape[0])
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -228,14 +242,16 @@ def _cut_end_kinks(xy: np.ndarray, chord: float, reach: float, max_turn_deg: flo
     if len(xy) < 4 * chord:
         return xy
     d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    i = np.arange(len(xy))
-    j = np.searchsorted(d, d + chord)
-    k = np.searchsorted(d, d - chord)
+    # the turn is measured only at points within reach of either end, where it is used
+    i = np.flatnonzero((d <= reach) | (d[-1] - d <= reach))
+    j = np.searchsorted(d, d[i] + chord)
+    k = np.searchsorted(d, d[i] - chord)
     ok = (j < len(xy)) & (k >= 0)
     j, k = np.clip(j, 0, len(xy) - 1), np.clip(k, 0, len(xy) - 1)
     a, b = xy[i] - xy[k], xy[j] - xy[i]
     cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.hypot(*a.T) * np.hypot(*b.T), 1e-12)
-    sharp = ok & (np.degrees(np.arccos(np.clip(cos, -1, 1))) > max_turn_deg)
+    sharp = np.zeros(len(xy), bool)
+    sharp[i] = ok & (np.degrees(np.arccos(np.clip(cos, -1, 1))) > max_turn_deg)
     head = np.flatnonzero(sharp & (d <= reach))
     tail = np.flatnonzero(sharp & (d[-1] - d <= reach))
     lo = int(head.max()) if head.size else 0
@@ -361,7 +377,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
                                     iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
-    keep = (mass > 0.45 * np.median(mass)) & (tab.height(xy) > cut)
+    keep = (mass > 0.45 * median(mass)) & (tab.height(xy) > cut)
     idx = np.flatnonzero(keep)
     if idx.size:
         breaks = np.flatnonzero(np.diff(idx) > 4)
@@ -370,13 +386,13 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         j = int(np.argmax(idx[ends] - idx[starts]))
         keep[:] = False
         keep[idx[starts[j]]: idx[ends[j]] + 1] = True
-        keep &= mass > 0.45 * np.median(mass)
+        keep &= mass > 0.45 * median(mass)
     xy = xy[keep]
     if order is not None and len(xy) >= 10:
         xy = drop_strays(xy)
         # the same feet as the full-resolution skeleton's: grown down to its end (cut + 2 px,
         # where _trim_ends stops it), then trimmed as it is
-        xy = extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * float(np.median(mass)),
+        xy = extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * median(mass),
                           half_width=half, window=window, iterations=iterations,
                           ridge_sigma=ridge_sigma)
         xy = _trim_ends(xy, tab, cut, trim=trim)

@@ -20,12 +20,14 @@ mirror image of a lift-off, fitted the same way.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import cv2
 import numpy as np
 from scipy.special import ndtr
 
 from .kernels import Table
+from .fastmedian import median
 
 
 def _band(r, c, t, s):
@@ -113,12 +115,12 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     LY = Lp @ Yp                                                             # (n_c, n_cols)
     rss_all = np.sum(Yp * Yp, axis=0)[None, :] - LY * LY / ll[:, None]
     k = np.argmin(rss_all, axis=0)
-    kk = np.clip(k, 1, len(cands) - 2)
+    kk = np.minimum(np.maximum(k, 1), len(cands) - 2)      # (np.clip's overhead exceeds the work here)
     y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
                   rss_all[kk + 1, np.arange(len(u_cols))])
     denom = y0 - 2 * y1 + y2
     frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
-    v = cands[kk] + 0.2 * np.clip(frac, -1, 1)
+    v = cands[kk] + 0.2 * np.minimum(np.maximum(frac, -1), 1)
     contrast = (S - B) if known else 1.0
     idx = np.arange(len(u_cols))
     a_last = LY[k, idx] / ll[k]                                              # (n_cols,)
@@ -126,7 +128,7 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                              # (n_cols, k_f)
     coef = np.concatenate([coef_f, a_last[:, None]], axis=1)
     amp = (coef[:, -1] * (S - B) if tie else coef[:, -1]) / contrast
-    rms = np.sqrt(np.clip(rss_all[k, idx], 0, None) / len(r))
+    rms = np.sqrt(np.maximum(rss_all[k, idx], 0) / len(r))
     if with_lower_layer:
         low = (coef[:, 1] * (S - B) if known else coef[:, 2]) / contrast
     else:
@@ -213,26 +215,42 @@ def _layer_profiles(gray, table, u_cols, half):
     return r, cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 
+@lru_cache(maxsize=64)
+def _layer_templates(r_bytes, t, s, B, S, T, reach, step):
+    """The shifted layer templates of _layer_scan, centred, and their squared norms.
+
+    They depend on the substrate and the profiles' heights only, not on the image: the
+    lift-off's and the tip's level checks share them within a frame, and every frame of a
+    scene whose table is given shares them (read-only arrays)."""
+    r = np.frombuffer(r_bytes, float)
+    cands = np.arange(-reach, reach + 1e-9, step)
+    tmpl = _shifted(lambda d: (T - B) * ndtr((-d - 0.5 * t) / s) + (S - B) * _band(d, 0.0, t, s),
+                    r, cands)                                                   # (n_c, n_r)
+    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
+    tcc = np.sum(tc * tc, axis=1)
+    for a in (cands, tc, tcc):
+        a.flags.writeable = False
+    return cands, tc, tcc
+
+
 def _layer_scan(r, Y, table, reach, step):
     """layer_heights on sampled profiles ``Y`` (n_cols, n_r) at heights ``r``."""
     t, s = table.thickness_px, max(table.blur_px, 0.3)
     lv = table.levels
     B, S, T = lv if all(np.isfinite(lv)) else (0.0, 1.0, 0.0)
-    cands = np.arange(-reach, reach + 1e-9, step)
-    tmpl = _shifted(lambda d: (T - B) * ndtr((-d - 0.5 * t) / s) + (S - B) * _band(d, 0.0, t, s),
-                    r, cands)                                                   # (n_c, n_r)
+    cands, tc, tcc = _layer_templates(np.asarray(r, float).tobytes(), float(t), float(s), float(B),
+                                      float(S), float(T), float(reach), float(step))
     # basis [1, template]: residual via the centred template, one matmul for all columns
-    tc = tmpl - tmpl.mean(axis=1, keepdims=True)
     Yc = Y - Y.mean(axis=1, keepdims=True)
-    proj = (tc @ Yc.T) ** 2 / np.sum(tc * tc, axis=1)[:, None]                  # (n_c, n_cols)
+    proj = (tc @ Yc.T) ** 2 / tcc[:, None]                                      # (n_c, n_cols)
     rss_all = np.sum(Yc * Yc, axis=1)[None, :] - proj
-    k = np.clip(np.argmin(rss_all, axis=0), 1, len(cands) - 2)
+    k = np.minimum(np.maximum(np.argmin(rss_all, axis=0), 1), len(cands) - 2)
     idx = np.arange(Y.shape[0])
     y0, y1, y2 = rss_all[k - 1, idx], rss_all[k, idx], rss_all[k + 1, idx]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
-    c = cands[k] + step * np.clip(frac, -1, 1)
-    return c, np.sqrt(np.clip(y1, 0, None) / len(r))
+    c = cands[k] + step * np.minimum(np.maximum(frac, -1), 1)
+    return c, np.sqrt(np.maximum(y1, 0) / len(r))
 
 
 @dataclass(frozen=True)
@@ -298,7 +316,7 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     order = np.argsort(direction * u)
     uu, aa = u[order], amplitude[order]
     head = aa[: min(len(aa), 10)]              # the sheet is surely there, by the foot
-    plateau = np.median(head)
+    plateau = median(head)
     if not plateau > 0:
         return float("nan"), float("nan")
     # the first columns can miss a steeply landing sheet (above their height range): start
@@ -313,7 +331,7 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     a0, a1 = aa[j - 1], aa[j]
     f = (a0 - 0.5 * plateau) / max(a0 - a1, 1e-12)
     ut = uu[j - 1] + f * (uu[j] - uu[j - 1])
-    noise = 1.4826 * np.median(np.abs(head - plateau))
+    noise = 1.4826 * median(np.abs(head - plateau))
     slope = abs(a0 - a1) / max(abs(uu[j] - uu[j - 1]), 1e-9)
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))
 
@@ -359,12 +377,16 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
     # ndtr((e - x) / w) for every end, width and column (n_e, n_w, n_x); on uniform column
     # and end grids it is gathered from one 1-D evaluation per width
+    # (gathered as (n_w, n_x, n_e): the sums over the columns run along its middle axis,
+    # in that memory order, then the (n_w, n_e) sums are turned to (n_e, n_w); summing the
+    # transposed view along its last, strided axis cost ~3 times as much)
     phi = _shifted(lambda d: ndtr(d[None] / widths.reshape((-1,) + (1,) * np.ndim(d))),
-                   ends, x).transpose(2, 0, 1)
+                   ends, x)
     # linear in (floor, plateau - floor): closed-form 2-parameter least squares per cell
     n = x.size
-    sp, spp = phi.sum(-1), (phi * phi).sum(-1)
-    sa, spa = a.sum(), (phi * a).sum(-1)
+    sp = phi.sum(axis=1).T
+    spp = np.einsum("wxe,wxe->ew", phi, phi)
+    sa, spa = a.sum(), np.einsum("wxe,x->ew", phi, a)
     det = n * spp - sp * sp
     det = np.where(np.abs(det) > 1e-12, det, np.nan)
     step = (n * spa - sp * sa) / det
@@ -375,12 +397,12 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     if not np.isfinite(rss[i, j]):
         return TipStep(False, "no step in the upper band's amplitude", np.nan, np.nan, np.nan, np.nan, np.nan)
     prof = rss[:, j]
-    ii = int(np.clip(i, 1, len(ends) - 2))
+    ii = min(max(int(i), 1), len(ends) - 2)
     y0, y1, y2 = prof[ii - 1], prof[ii], prof[ii + 1]
     den = y0 - 2 * y1 + y2
     h = ends[1] - ends[0]
     frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
-    e = ends[ii] + h * float(np.clip(frac, -1, 1))
+    e = ends[ii] + h * min(max(float(frac), -1.0), 1.0)
     s2 = rss[i, j] / max(n - 4, 1)
     err = float(np.sqrt(2 * s2 * h * h / den)) if np.isfinite(den) and den > 0 else float("inf")
     at_edge = i in (0, len(ends) - 1)
