@@ -197,6 +197,11 @@ def main(out_dir, scenes=None) -> pd.DataFrame:
         t0 = time.process_time()
         tables.append(find_table(f["gray"])[0])
         table_ms.append(1e3 * (time.process_time() - t0))
+    # the first kernel call in a process builds the onset tables (~100 ms, once): timed
+    # apart, so that the per-frame figures are the steady state a clip sees
+    t0 = time.process_time()
+    measure_fold_frame(frames[0]["gray"], table=tables[0], want=WANT)
+    setup_ms = 1e3 * (time.process_time() - t0)
     rows = []
     for name, opts in OPTION_SETS.items():
         for f, table, tms in zip(frames, tables, table_ms):
@@ -219,6 +224,7 @@ def main(out_dir, scenes=None) -> pd.DataFrame:
     print(f"\n{len(frames)} frames of {len(scenes)} scenes; errors: |median| and 90th percentile, "
           "H b delta in % of l_eg, area in %, RMS in px (trace: the loop above the layer; "
           "centreline: the result, contact to contact); CPU ms per frame, one thread, decode "
-          f"excluded, table fit apart. Wrote {out / 'bench_vision.csv'} and "
+          f"excluded, table fit apart; the first call in a process took {setup_ms:.0f} ms "
+          "(one-off set-up, not counted). Wrote {out / 'bench_vision.csv'} and "
           f"{out / 'bench_vision_frames.csv'}")
     return df
