@@ -15,7 +15,8 @@ read against the true one, and a cause for each miss:
 - ``line_off``: the line more than 0.3 px off for another reason;
 - ``no_table``: no line (the status says why).
 
-CPU time per frame (``time.process_time``, one thread) beside it.
+CPU time per frame (``time.process_time``, one thread) beside it, and the error of the
+coarse edge vote's angle that seeds the fit (``coarse_angle_err_deg``).
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..io.atomic import write_csv_atomic
-from ..segment import find_table
+from ..segment import _coarse_line, find_table
 from .vision_study import draw_case, render_case
 
 #: a line further than this from the truth is a miss (px)
@@ -64,7 +65,10 @@ def table_frame(case: dict, frame: dict) -> dict:
     truth = frame["truth"]
     t0 = time.process_time()
     table, msg = find_table(frame["gray"])
-    row = {**case, "status": msg, "table_cpu_ms": 1e3 * (time.process_time() - t0),
+    cpu_ms = 1e3 * (time.process_time() - t0)
+    coarse_deg = _coarse_line(frame["gray"], 8.0)[0]       # find_table's default max tilt
+    row = {**case, "status": msg, "table_cpu_ms": cpu_ms,
+           "coarse_angle_err_deg": coarse_deg - np.degrees(np.arctan(truth.table_slope)),
            "liftoff_x_px": float(truth.liftoff_x_px), "tip_x_px": float(truth.tip_x_px)}
     if table is not None:
         x = 0.5 * (table.layer_columns[0] + table.layer_columns[1])
@@ -100,6 +104,9 @@ def run_table_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
         print(f"|line offset| px over {len(ok)} fitted frames: median {off.median():.3f}, "
               f"p90 {off.quantile(0.9):.3f}; within {LINE_TOL_PX} px: {int((off <= LINE_TOL_PX).sum())}; "
               f"CPU ms median {df.table_cpu_ms.median():.0f}")
+    ang = df.coarse_angle_err_deg.abs()
+    print(f"|coarse angle error| deg: median {ang.median():.2f}, p90 {ang.quantile(0.9):.2f}, "
+          f"max {ang.max():.2f}")
     print(f"Wrote {out / 'table_frames.csv'}")
     return df
 
