@@ -37,6 +37,11 @@ _H = 0.01
 _SIGMA_MAX = 3.0
 _KAPPA = np.linspace(0.0, 1.0, 51)
 _NU = np.linspace(-0.6, 0.6, 25)
+#: the touch-down's table: the same family and step, gravity's share up to 2.5 (see
+#: fit_elastica_touchdown: there kappa = (w g l_eg / R)^(3/2) with R the touch-down's
+#: reaction, 1.10 for the theory's delta_+ loop, past the lift-off table's 1)
+_KAPPA_TOUCHDOWN = np.linspace(0.0, 2.5, 126)
+_GRIDS = {"liftoff": _KAPPA, "touchdown": _KAPPA_TOUCHDOWN}
 #: Prior width on nu = N_x lambda^2 / B. The axial force and gravity enter the shape only
 #: at x^4 and x^5 and trade off over a short window; unconstrained, nu runs to any bound on
 #: real frames. For a fold, N_x is the friction at the free end (at most mu times the end's
@@ -49,14 +54,15 @@ ONSET_SOLVERS = ("lm", "trf")
 THETA_MAX = 1.3
 
 
-@lru_cache(maxsize=1)
-def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@lru_cache(maxsize=2)
+def _family(kind: str = "liftoff") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X, Y and the slope dY/dX = tan(theta) at every sigma node, for every (kappa, nu) on the
-    grid: arrays (n_kappa, n_nu, n_sigma).
+    grid of ``kind`` ("liftoff" or "touchdown", _GRIDS): arrays (n_kappa, n_nu, n_sigma).
 
     Past THETA_MAX the curve is continued straight (it is never used there: the fit
     window stops below that angle, and a monotone X keeps interpolation defined)."""
-    k, nu = np.meshgrid(_KAPPA, _NU, indexing="ij")
+    kappas = _GRIDS[kind]
+    k, nu = np.meshgrid(kappas, _NU, indexing="ij")
     k, nu = k.ravel(), nu.ravel()
     n = int(round(_SIGMA_MAX / _H)) + 1
     # classical RK4, fixed step (error ~1e-10 at h = 0.01) on (theta, theta', X, Y): each
@@ -101,34 +107,35 @@ def _family() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     X = np.where(past, X[last, cols] + ds * np.cos(th_l), X)
     Y = np.where(past, Y[last, cols] + ds * np.sin(th_l), Y)
     th = np.where(past, th_l, th)
-    shape = (len(_KAPPA), len(_NU), n)
+    shape = (len(kappas), len(_NU), n)
     return X.T.reshape(shape), Y.T.reshape(shape), np.tan(th).T.reshape(shape)
 
 
-@lru_cache(maxsize=1)
-def _stacked() -> np.ndarray:
+@lru_cache(maxsize=2)
+def _stacked(kind: str = "liftoff") -> np.ndarray:
     """The three tables as one array (n_kappa, n_nu, 3, n_sigma), for one gather per call."""
-    return np.ascontiguousarray(np.stack(_family(), axis=2))
+    return np.ascontiguousarray(np.stack(_family(kind), axis=2))
 
 
-def local_shape(kappa: float, nu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def local_shape(kappa: float, nu: float, kind: str = "liftoff") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The family member (kappa, nu) in units of lambda at the sigma nodes: X, Y and dY/dX,
     bilinear in (kappa, nu): the shape is nearly linear in both, errors ~1e-8 lambda on the
     grid's nodes and up to ~1e-5 lambda between them (1e-3 px at lambda ~ 100 px)."""
-    c, a, b = _cell(kappa, nu)                                # (2, 2, 3, n_sigma)
+    c, a, b = _cell(kappa, nu, kind)                          # (2, 2, 3, n_sigma)
     out = ((1 - a) * (1 - b)) * c[0, 0] + (a * (1 - b)) * c[1, 0] + ((1 - a) * b) * c[0, 1] + (a * b) * c[1, 1]
     return out[0], out[1], out[2]
 
 
-def _cell(kappa: float, nu: float):
+def _cell(kappa: float, nu: float, kind: str = "liftoff"):
     """The (kappa, nu) cell of the tables and the bilinear weights within it."""
-    fk = min(max((kappa - _KAPPA[0]) / (_KAPPA[1] - _KAPPA[0]), 0.0), len(_KAPPA) - 1.000001)
+    kappas = _GRIDS[kind]
+    fk = min(max((kappa - kappas[0]) / (kappas[1] - kappas[0]), 0.0), len(kappas) - 1.000001)
     fn = min(max((nu - _NU[0]) / (_NU[1] - _NU[0]), 0.0), len(_NU) - 1.000001)
     i, j = int(fk), int(fn)
-    return _stacked()[i:i + 2, j:j + 2], fk - i, fn - j
+    return _stacked(kind)[i:i + 2, j:j + 2], fk - i, fn - j
 
 
-def _height_slope_partials(x, lam, kappa, nu):
+def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     """Height (px), its slope in x, and its derivatives in kappa and nu at fixed x, in one
     pass over the tables: the Jacobian's columns without the two extra table evaluations
     of forward differences.
@@ -137,11 +144,11 @@ def _height_slope_partials(x, lam, kappa, nu):
     bilinear interpolant); at a fixed abscissa the height changes by dY - (dY/dX) dX.
     The same numbers as :func:`onset_height` and its slope, with the arithmetic grouped
     into few numpy calls (their overhead, not the ~100 points, is what the fit pays)."""
-    c, a, b = _cell(kappa, nu)                                     # (2, 2, 3, n_sigma)
+    c, a, b = _cell(kappa, nu, kind)                               # (2, 2, 3, n_sigma)
     wts = np.array([[[(1 - a) * (1 - b), (1 - a) * b], [a * (1 - b), a * b]],
                     [[-(1 - b), -b], [1 - b, b]],
                     [[-(1 - a), 1 - a], [-a, a]]])
-    wts[1] /= _KAPPA[1] - _KAPPA[0]
+    wts[1] /= _GRIDS[kind][1] - _GRIDS[kind][0]
     wts[2] /= _NU[1] - _NU[0]
     # value, d/dkappa, d/dnu of the nodes (X, Y, slope): (3, 3, n_sigma)
     nodes = np.einsum("pij,ijkn->pkn", wts, c)
@@ -165,12 +172,13 @@ def _height_slope_partials(x, lam, kappa, nu):
             np.where(past, lam * (d[1] - dy * d[0]), 0.0), np.where(past, lam * (d[3] - dy * d[2]), 0.0))
 
 
-def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float) -> np.ndarray:
+def onset_height(x: np.ndarray, lam: float, kappa: float, nu: float,
+                 kind: str = "liftoff") -> np.ndarray:
     """Height above the layer at distance ``x >= 0`` past the contact (px), 0 before it.
 
     Cubic Hermite in X between the sigma nodes, with the tabulated slopes (linear
     interpolation would leave ~h^2/8 Y'' ~ 1e-3 px at a 1 px node spacing)."""
-    return _height_and_slope(x, lam, kappa, nu)[0]
+    return _height_and_slope(x, lam, kappa, nu, kind)[0]
 
 
 def _hermite(xs, ys, ms, x, lam):
@@ -188,9 +196,9 @@ def _hermite(xs, ys, ms, x, lam):
     return y, dy, i, t
 
 
-def _height_and_slope(x, lam, kappa, nu):
+def _height_and_slope(x, lam, kappa, nu, kind="liftoff"):
     """onset_height and its derivative in x (the Hermite interpolant's own)."""
-    xs, ys, ms = local_shape(kappa, nu)
+    xs, ys, ms = local_shape(kappa, nu, kind)
     x = np.asarray(x, float)
     y, dy, _, _ = _hermite(xs, ys, ms, x, lam)
     past = x > 0
@@ -214,6 +222,7 @@ class ElasticaOnset:
     rms: float           # residual rms, px
     n: int
     offset_gain: float = float("nan")   # |d u0 / d layer level|: px of contact per px of height
+    kind: str = "liftoff"                # which contact's table ("liftoff", "touchdown")
 
     @property
     def l_eg_px(self) -> float:
@@ -222,7 +231,7 @@ class ElasticaOnset:
 
     def height(self, u: np.ndarray) -> np.ndarray:
         return onset_height(self.direction * (np.asarray(u, float) - self.u0),
-                            self.lam, self.kappa, self.nu)
+                            self.lam, self.kappa, self.nu, self.kind)
 
 
 def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
@@ -243,13 +252,53 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     ``solver``: "lm", a small bounded Levenberg-Marquardt (:mod:`foldvision.fit.small_lm`,
     the default: same fits, a fraction of the time), or "trf", scipy's least_squares.
     """
+    return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
+                      free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
+                      free_length=free_length, solver=solver, kind="liftoff", kappa_guess=0.15)
+
+
+def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
+                           u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
+                           free_offset: bool = False, weights: np.ndarray | None = None,
+                           nu_sigma: float | None = NU_SIGMA, solver: str = "lm") -> ElasticaOnset:
+    """Locate where a resting end's sheet comes down onto the layer (past delta_+): the same
+    local heavy elastica, fitted from the touch-down into the loop (``direction``: the sheet
+    rises towards ``direction * u`` from it, away from the tip).
+
+    Why the same family. Past the touch-down the end rests flat: no moment there, so no
+    curvature at the touch-down (theta = theta' = 0, as at a lift-off). Read with the arc
+    length s running from the touch-down into the loop, and N the force the part beyond s
+    exerts on the part before it, each element's balance is N' = w g y_hat and
+    B theta'' = -N_y cos theta + N_x sin theta: reversing the arc length flips N and the
+    direction of travel together, so the equation, and with it
+    theta'' = (1 - kappa sigma) cos theta + nu sin theta, is the lift-off's. What differs
+    is what the parameters carry. The resting stretch holds no shear (no moment gradient),
+    so N_0 = -R, with R >= 0 the layer's point reaction at the touch-down: lambda =
+    (B / R)^(1/2) and kappa = lambda^3 / l_eg^3 = (w g l_eg / R)^(3/2), large where the
+    touch-down carries little of the loop's weight (the lift-off carries most of it, its
+    kappa ~0.1); nu = N_x lambda^2 / B with N_x the friction the resting stretch passes on
+    (0 for the theory's delta_+ loop: nothing past it pulls). The theory's loop past delta_+
+    is the delta_+ loop, whose touch-down has R = 0.94 w g l_eg: kappa = 1.10, nu = 0
+    (tests/test_touchdown.py), hence the wider kappa table (_KAPPA_TOUCHDOWN, 0-2.5;
+    R down to 0.54 w g l_eg). There is no loop-length prior on kappa here: the touch-down's
+    share of the weight is not the lift-off's. Same fields, statuses and uncertainty as
+    :func:`fit_elastica_onset` (``kind == "touchdown"``).
+    """
+    return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
+                      free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
+                      free_length=None, solver=solver, kind="touchdown", kappa_guess=1.0)
+
+
+def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,
+               free_length, solver, kind, kappa_guess) -> ElasticaOnset:
+    """The fit of :func:`fit_elastica_onset` on the table of ``kind``."""
     if solver not in ONSET_SOLVERS:
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
     u, v = np.asarray(u, float), np.asarray(v, float)
     w = np.ones_like(v) if weights is None else np.asarray(weights, float)
     npar = 3 + (l_eg_px is None) + free_offset
     if u.size < npar + 3:
-        return _failed(2, f"too few points for the onset fit ({u.size})", direction)
+        return _failed(2, f"too few points for the {kind} fit ({u.size})", direction, kind)
 
     def unpack(p):
         u0, lam, nu = p[0], p[1], p[2]
@@ -267,7 +316,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         if last.get("key") != key:
             u0, lam, kappa, nu, off = unpack(p)
             x = direction * (u - u0)
-            last.update(key=key, x=x, parts=_height_slope_partials(x, lam, kappa, nu))
+            last.update(key=key, x=x, parts=_height_slope_partials(x, lam, kappa, nu, kind))
         return last["x"], last["parts"]
 
     def resid(p):
@@ -303,9 +352,10 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
             rows.append(r_)
         return np.vstack([J] + rows) if rows else J
 
-    p0 = [u0_guess, lam_guess, 0.0] + ([0.15] if l_eg_px is None else []) + ([0.0] if free_offset else [])
-    lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([_KAPPA[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
-    hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([_KAPPA[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
+    kappas = _GRIDS[kind]
+    p0 = [u0_guess, lam_guess, 0.0] + ([kappa_guess] if l_eg_px is None else []) + ([0.0] if free_offset else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([kappas[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([kappas[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1] + ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else [])
     try:
@@ -314,7 +364,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
         else:
             res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
     except ValueError as exc:
-        return _failed(1, f"onset fit failed: {exc}", direction)
+        return _failed(1, f"{kind} fit failed: {exc}", direction, kind)
     u0, lam, kappa, nu, off = unpack(res.x)
     r = res.fun[: u.size]
     dof = max(u.size - npar, 1)
@@ -337,7 +387,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     rms = float(np.sqrt(np.mean((r / w) ** 2)))
     return ElasticaOnset(success=status == 0, status=status, message=msg, u0=float(u0), u0_err=err,
                          direction=direction, lam=float(lam), kappa=float(kappa), nu=float(nu),
-                         offset=float(off), rms=rms, n=int(u.size), offset_gain=offset_gain)
+                         offset=float(off), rms=rms, n=int(u.size), offset_gain=offset_gain, kind=kind)
 
 
 #: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and
@@ -360,6 +410,7 @@ def kappa_from_statics(lam: float, free_length: float,
     return mean, mean * sf / (1.0 - f)
 
 
-def _failed(status, message, direction) -> ElasticaOnset:
+def _failed(status, message, direction, kind="liftoff") -> ElasticaOnset:
     nan = float("nan")
-    return ElasticaOnset(False, status, message, nan, nan, direction, nan, nan, nan, nan, nan, 0)
+    return ElasticaOnset(False, status, message, nan, nan, direction, nan, nan, nan, nan, nan, 0,
+                         kind=kind)
