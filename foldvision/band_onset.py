@@ -38,7 +38,7 @@ from scipy.optimize import least_squares
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
                         track_upper_edge, upper_normals)
 from .kernels import Table
-from .onset import NU_SIGMA, _KAPPA, _NU, kappa_from_statics, local_shape, onset_height
+from .onset import _GRIDS, NU_SIGMA, _NU, kappa_from_statics, local_shape, onset_height
 
 #: (the fit uses the edge up to band_edge.BAND_THETA = 1.15 rad, below onset.THETA_MAX = 1.3)
 #: the half-level crossing needs the band's plateau resolved: thickness above this many blur
@@ -81,6 +81,8 @@ class BandOnset:
     bridge_xy: np.ndarray | None = None   # ... then these centreline points (image x, y), read
                                           # off the edge, up to the trace's first point
     offset_gain: float = float("nan")     # the level is fitted: no separate level systematic
+    kind: str = "liftoff"                 # which contact's table (onset._GRIDS): a resting
+                                          # end's touch-down is fitted on "touchdown"
 
     @property
     def l_eg_px(self) -> float:
@@ -88,7 +90,8 @@ class BandOnset:
 
     def height(self, u: np.ndarray) -> np.ndarray:
         """The centreline's height above the layer's centreline at ``u`` (returned table)."""
-        return onset_height(self.direction * (np.asarray(u, float) - self.u0), self.lam, self.kappa, self.nu)
+        return onset_height(self.direction * (np.asarray(u, float) - self.u0), self.lam, self.kappa, self.nu,
+                            self.kind)
 
 
 def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOnset:
@@ -97,10 +100,10 @@ def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOn
                      edge_u=u, edge_v=v)
 
 
-def _edge_curve(lam: float, kappa: float, nu: float, h: float):
+def _edge_curve(lam: float, kappa: float, nu: float, h: float, kind: str = "liftoff"):
     """The upper edge of the local elastica, in px from the contact: along-table distance,
     height above the flat edge, and the tangent angle, at the family's sigma nodes."""
-    X, Y, S = local_shape(kappa, nu)
+    X, Y, S = local_shape(kappa, nu, kind)
     th = np.arctan(S)
     ue = lam * X - h * np.sin(th)
     ve = lam * Y + h * (np.cos(th) - 1.0)
@@ -110,7 +113,8 @@ def _edge_curve(lam: float, kappa: float, nu: float, h: float):
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
-                   nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True) -> BandOnset:
+                   nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True,
+                   kind: str = "liftoff") -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -121,7 +125,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     ``free_length`` is given). Each column's height is weighted by cos(theta) / edge_sigma:
     a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
     Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
-    layer's line."""
+    layer's line. ``kind="touchdown"``: a resting end's touch-down, on the touch-down's
+    wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why)."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
@@ -142,7 +147,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     def model(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
-        ue, ve, _ = _edge_curve(lam, kappa, nu, hh)
+        ue, ve, _ = _edge_curve(lam, kappa, nu, hh, kind)
         x = direction * (u - u0)
         # a small tilt g of the layer against the table line: the whole local picture
         # turned by g (heights gain g x; the along-table shift of g v is second order)
@@ -159,9 +164,10 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
-    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15] if free_kappa else []) + ([0.0] if fit_tilt else [])
-    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([_KAPPA[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
-    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([_KAPPA[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
+    kappas = _GRIDS[kind]
+    p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15 if kind == "liftoff" else 1.0] if free_kappa else []) + ([0.0] if fit_tilt else [])
+    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
+    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
     res = least_squares(resid, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
@@ -195,7 +201,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v)
+                     half_thickness=h, edge_u=u, edge_v=v, kind=kind)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
@@ -279,7 +285,7 @@ def _with_bridge(on: BandOnset, img, lift_table: Table, xy: np.ndarray, level: f
     there (past 90 deg if need be) and moved h along its normal, into the band. A trace
     starting within the model's window needs none."""
     d, h = on.direction, on.half_thickness
-    X, Y, S = local_shape(on.kappa, on.nu)
+    X, Y, S = local_shape(on.kappa, on.nu, on.kind)
     k = int(np.searchsorted(np.arctan(S), BAND_THETA))
     if k >= len(X) or k < 2:
         return on

@@ -16,22 +16,26 @@ Each contact is located from the sheet near it, with only the mechanics that hol
   ``table_mismatch``); bands from BAND_MIN_PX: their upper edge (:mod:`foldvision.band_onset`);
 * tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
   along the table, refitted on the end's own fall, on the layer's line under the loop
-  (checked the same way); bands: :mod:`foldvision.band_tip`.
+  (checked the same way); bands: :mod:`foldvision.band_tip`;
+* touch-down of an end resting flat past delta_+ (:func:`foldvision.onset.fit_elastica_touchdown`):
+  the same local family seen from the touch-down (there gravity's share kappa is ~1.1,
+  past the lift-off's table), on the resting stretch's own level.
 
 Each carries an uncertainty: the fit's covariance plus measured systematic terms (the
 layer's level per frame, through the onset's gain d u0 / d level; the tip step's offsets;
-half the dead length for a resting end's touch-down).
+a measured 0.6 px for a resting end's touch-down, half the dead length where only the
+quintic located it).
 
 Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
 and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
 of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's table is fitted
 3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
 (``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
-table. Short of the issue there: ends resting flat past delta_+ (the touch-down, a
-flat-base quintic, 5-25 px off: the local elastica seen from the touch-down needs kappa < 0,
-outside onset's tables), sheets under ~1.2 px (a joint thickness misread by a pixel puts
-the level half that off, which the local check cannot see), and frames whose table fit ran
-on the bare table (table_mismatch, no_table).
+table. Ends resting flat past delta_+ (``python -m foldvision.bench.flat_ends``, 1-4 px):
+b within 0.4% of l_eg (median; the quintic touch-down: 7.8%) where the tip is found; 1 px
+ends are not (delta 20-50% short). Short of the issue there: sheets under ~1.2 px (a joint
+thickness misread by a pixel puts the level half that off, which the local check cannot
+see), and frames whose table fit ran on the bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
