@@ -206,14 +206,12 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
     rise = (ve - level > 2.0) & (ve - level < 0.15 * H)
     if rise.sum() < 3:
         return None
-    # the touch-down's scale (B / R)^(1/2): ~1.03 l_eg, 1.14 H on the theory's delta_+ loop
-    # (a starting point only; foldvision.onset.fit_elastica_touchdown)
-    lam0 = 1.1 * H if l_eg_px is None else float(l_eg_px)
+    lam0 = 0.56 * H if l_eg_px is None else l_eg_px / 1.9
     # the sheet rises from the touchdown towards -tip_dir
     u0_guess = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
     sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
     on = fit_band_onset(ue, ve, -tip_dir, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
-                        l_eg_px=l_eg_px, edge_sigma=sigma, kind="touchdown")
+                        l_eg_px=l_eg_px, edge_sigma=sigma)
     # a touchdown counts where it leaves a resting stretch at least REST_MIN_COLUMNS long
     # and clearly short of the tip (a nearly flat end that only touches otherwise)
     def rests(u0, err):
@@ -222,7 +220,8 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
 
     if on.success and rests(on.u0, on.u0_err):
         return float(on.u0), float(on.u0_err), float(on.edge_level - h)
-    # where that fails: the cubic onset from a flat base instead, on the
+    # the end is nearly unloaded there, its local scale long and gravity's share past the
+    # family's tables (kappa runs to 1): the cubic onset from a flat base instead, on the
     # edge's low part (below 0.15 H, where theta is small and the edge stands h above the
     # centreline)
     low = ve - level < 0.15 * H

@@ -145,3 +145,26 @@ def test_an_end_that_meets_the_layer_has_no_dead_length():
     r = measure.measure_fold_frame(g, want={"b", "delta"}, table=table)
     assert r.ok, r.message
     assert r.dead_length_px == 0.0
+
+
+def test_band_edge_fit_on_the_touch_down_table():
+    # a thick band's resting end: its upper edge (the centreline moved h along the normal)
+    # near the touch-down of the exact shape; the band fit on the lift-off table runs to
+    # kappa = 1, on the touch-down's it finds the contact and the theory's kappa
+    from foldvision.band_onset import fit_band_onset
+    sol = fold_for_gap(2.6, 0.0)
+    x, y = _descent(sol)
+    a = np.arctan(np.gradient(y, x))
+    h, u0_true = 6.0, 5.3
+    ex = np.concatenate([np.arange(-30.0, 0.0), x - h * np.sin(a)])
+    ey = np.concatenate([np.full(30, h), y + h * np.cos(a)])
+    u = np.arange(-30.0, ex.max(), 1.0)
+    v = np.interp(u, ex, ey)
+    _, kappa, _ = _touchdown_params(sol)
+    r = fit_band_onset(u + u0_true, v, 1, half_thickness=h, u0_guess=12.0, lam_guess=L,
+                       edge_sigma=0.01, kind="touchdown")
+    assert r.success and r.kind == "touchdown", r.message
+    assert r.u0 == pytest.approx(u0_true, abs=0.05)
+    assert r.kappa == pytest.approx(kappa, rel=0.01)
+    lo = fit_band_onset(u + u0_true, v, 1, half_thickness=h, u0_guess=12.0, lam_guess=L, edge_sigma=0.01)
+    assert not lo.success and lo.status == 3
