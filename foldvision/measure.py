@@ -17,7 +17,7 @@ Each contact is located from the sheet near it, with only the mechanics that hol
 * tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
   along the table, refitted on the end's own fall, on the layer's line under the loop
   (checked the same way); bands: :mod:`foldvision.band_tip`;
-* touch-down of an end resting flat past delta_+ (:func:`foldvision.onset.fit_elastica_touchdown`):
+* touch-down of an end resting flat past delta_+ (:mod:`foldvision.resting_end`):
   the same local family seen from the touch-down (there gravity's share kappa is ~1.1,
   past the lift-off's table), on the resting stretch's own level.
 
@@ -51,7 +51,8 @@ from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, lo
 from .kernels import NAN, FoldFrameResult, Table
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .layer_level import shifted_table as _shifted_table
-from .onset import fit_elastica_onset, fit_elastica_touchdown
+from .onset import fit_elastica_onset
+from .resting_end import resting_end
 from .segment import find_table
 
 log = logging.getLogger(__name__)
@@ -96,9 +97,6 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 TIP_ONE_SIDED = True
-#: one-sigma systematic of a resting end's touch-down (flat-base quintic), per px of the
-#: dead length it measures (see the dead-length branch of _measure)
-TOUCHDOWN_SYSTEMATIC = 0.5
 
 #: one-sigma scatter of single heights (px): refined trace points across the sheet, and
 #: column fits (weights of the onset fit, against which its priors are weighed)
@@ -233,45 +231,6 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
             else:
                 lowest = min(lowest, vt[i])
     return ok
-
-
-#: how a resting end's touch-down is located: "elastica", the local heavy elastica from the
-#: touch-down (:func:`foldvision.onset.fit_elastica_touchdown`, the quintic where it fails),
-#: or "quintic", the flat-base quintic alone (the former method, for comparison:
-#: ``python -m foldvision.bench.flat_ends``)
-TOUCHDOWN_FIT = "elastica"
-TOUCHDOWN_FITS = ("elastica", "quintic")
-#: one-sigma systematic of the elastica's touch-down (px), beside the fit's own ~0.15 px:
-#: the RMS of its error over the flat-ends bench (1-4 px sheets, gaps 2.5-2.75, seed 11,
-#: 13 frames whose tip was found: 0.62 px, a mean of -0.34 px towards the tip, whose
-#: cause was not found)
-TOUCHDOWN_ELASTICA_SYSTEMATIC_PX = 0.6
-#: the touch-down fit uses the trace's descent below this fraction of H: there the family
-#: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
-#: delta_+ loop spans 1.7 lambda to half its height, with tangents under 0.56 rad)
-TOUCHDOWN_WINDOW = 0.5
-
-
-def _touchdown_elastica(ut, vt, u, v, tip_dir, t, level, u_tip, u0_guess, H_trace, l_eg_px, blur, solver):
-    """A resting end's touch-down from the local heavy elastica (onset.fit_elastica_touchdown)
-    fitted to the column heights from the resting stretch up (``ut``, ``vt``, the end's cap
-    left out) and the trace's descent (``u``, ``v``, lift-off to end) below TOUCHDOWN_WINDOW
-    of H and ELASTICA_THETA; the resting level is fitted with it (free offset about ``level``,
-    the resting stretch's median height)."""
-    keep_c = tip_dir * (ut - u_tip) < -(0.5 * t + 2.0 * blur + 1.0)
-    keep_c &= _smooth_descent(ut, vt, u, v, tip_dir, t)
-    keep_c &= tip_dir * (ut - u[-1]) > 0                  # where the trace does not reach
-    j = int(np.argmax(v))
-    du, dv = np.gradient(u[j:]), np.gradient(v[j:])
-    ang = np.abs(np.arctan2(dv, np.abs(du)))
-    keep_t = (v[j:] < TOUCHDOWN_WINDOW * H_trace) & (ang < ELASTICA_THETA)
-    uu = np.concatenate([ut[keep_c], u[j:][keep_t]])
-    vv = np.concatenate([vt[keep_c], v[j:][keep_t]]) - level
-    ww = np.concatenate([np.full(int(keep_c.sum()), 1.0 / COLUMN_SIGMA_PX),
-                         np.cos(ang[keep_t]) / TRACE_SIGMA_PX])
-    lam0 = 1.1 * H_trace if l_eg_px is None else float(l_eg_px)     # starting point only
-    return fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0,
-                                  l_eg_px=l_eg_px, free_offset=True, weights=ww, solver=solver)
 
 
 #: the loop's top is fitted where it lies within this of its highest point: the top's
@@ -444,35 +403,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]
-    # a flat end (dead length): a stretch resting at ~t before the tip. Its level is read
-    # off the stretch itself (the end's cap left out): the layer's thickness as read at the
-    # lift-off can be half a pixel or more off under a few pixels (1.45 px read for a 2 px
-    # sheet resting 2.0 px up: python -m foldvision.bench.flat_ends), which left most of
-    # a resting stretch outside a band about t
-    dead = 0.0
-    touch_u, touch_err = u_tip, tip_err
-    tol = max(0.6, 0.3 * t)
-    near_tip = (np.abs(ut - u_tip) < 0.2 * H_trace) & (tip_dir * (ut - u_tip) < -(0.5 * t + 2.0 * table.blur_px + 1.0))
-    rest_level = float(np.median(vt[near_tip])) if near_tip.sum() > 6 else np.nan
-    resting = np.abs(vt - rest_level) < tol
-    if resting.sum() > 6 and abs(rest_level - t) < max(1.0, 0.5 * t):
-        if resting[near_tip].mean() > 0.8:
-            # the flat-base quintic, a first guess (5-25 px off on the study's resting ends)
-            fl = fit_onset(ut, vt, -tip_dir, base=rest_level)
-            # (its own error is far too small: half the dead length it measures is its
-            # one-sigma systematic)
-            touch_u_, stat_err = fl.u0, fl.u0_err
-            touch_err_ = float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * abs(u_tip - fl.u0)))
-            if TOUCHDOWN_FIT == "elastica":
-                td = _touchdown_elastica(ut, vt, u, v, tip_dir, t, rest_level, u_tip, fl.u0, H_trace,
-                                         l_eg_px, table.blur_px, onset_solver)
-                if td.success:
-                    touch_u_, stat_err = td.u0, td.u0_err
-                    touch_err_ = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
-            # a resting stretch clearly longer than the contact's own scatter
-            if tip_dir * (u_tip - touch_u_) > 3 * max(stat_err, 0.5):
-                dead = abs(u_tip - touch_u_)
-                touch_u, touch_err = touch_u_, touch_err_
+    # a flat end (dead length) past delta_+: the free part ends at its touch-down
+    rest = resting_end(ut, vt, u, v, tip_dir=tip_dir, t=t, u_tip=u_tip, tip_err=tip_err, H_trace=H_trace,
+                       blur=table.blur_px, l_eg_px=l_eg_px, descent=_smooth_descent(ut, vt, u, v, tip_dir, t),
+                       trace_sigma=TRACE_SIGMA_PX, column_sigma=COLUMN_SIGMA_PX, theta_max=ELASTICA_THETA,
+                       solver=onset_solver)
+    touch_u, touch_err, dead = rest.touch_u, rest.touch_err, rest.dead_length
     # --- the centreline from contact to contact ----------------------------------------
     # the onset model from the contact to the trace's first point, drawn on the layer's own
     # line there (the lift-off's table), then read in the frame's table like the rest

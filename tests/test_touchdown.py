@@ -10,7 +10,7 @@ force read in the reversed direction (N_x -> -N_x).
 import numpy as np
 import pytest
 
-from foldvision import measure
+from foldvision import measure, resting_end
 from foldvision.contacts import fit_onset
 from foldvision.io import to_gray_float
 from foldvision.onset import fit_elastica_onset, fit_elastica_touchdown, onset_height
@@ -131,11 +131,11 @@ def test_rendered_resting_end_b_and_dead_length_within_the_issues_one_percent():
     assert abs(r.dead_length_px - true_dead) < 3 * np.hypot(r.touchdown_err, measure.TIP_SYSTEMATIC_PX)
     assert r.touchdown_err < 0.1 * true_dead
     # the former method on the same frame: b long by the missed part of the dead length
-    measure.TOUCHDOWN_FIT = "quintic"
+    resting_end.TOUCHDOWN_FIT = "quintic"
     try:
         q = measure.measure_fold_frame(g, want={"b", "delta"}, table=table)
     finally:
-        measure.TOUCHDOWN_FIT = "elastica"
+        resting_end.TOUCHDOWN_FIT = "elastica"
     assert abs(q.b_px * MPP - row["b_mm"]) / L_MM > 0.03
 
 
@@ -168,3 +168,42 @@ def test_band_edge_fit_on_the_touch_down_table():
     assert r.kappa == pytest.approx(kappa, rel=0.01)
     lo = fit_band_onset(u + u0_true, v, 1, half_thickness=h, u0_guess=12.0, lam_guess=L, edge_sigma=0.01)
     assert not lo.success and lo.status == 3
+
+
+def _resting_arrays(dead=40.0, t=3.0, u_td=100.0):
+    """Column heights and a trace (tip towards -u) of the exact delta_+ loop resting on the
+    layer over ``dead`` px before its tip: the touch-down at ``u_td``."""
+    sol = fold_for_gap(2.6, 0.0)
+    sm = sol.sample(20000)
+    x, y = sm["x"], sm["y"]
+    top = int(np.argmax(y))
+    xd, yd = (x[top:] - x[-1]) * L, (y[top:] - y[-1]) * L          # top down to the touch-down
+    trace = yd > 6.0
+    u, v = u_td + xd[trace], t + yd[trace]
+    ut = np.arange(u_td - dead + 0.5, u[-1] + 5.0, 1.0)
+    vt = t + np.interp(ut - u_td, xd[::-1], yd[::-1], left=0.0)
+    return ut, vt, u, v, u_td - dead, float(v.max())
+
+
+def test_resting_end_on_exact_heights():
+    ut, vt, u, v, u_tip, H = _resting_arrays()
+    kw = dict(tip_dir=-1, t=3.0, u_tip=u_tip, tip_err=0.5, H_trace=H, blur=1.0)
+    r = resting_end.resting_end(ut, vt, u, v, **kw)
+    assert r.method == "elastica", r.message
+    assert r.touch_u == pytest.approx(100.0, abs=0.1)
+    assert r.dead_length == pytest.approx(40.0, abs=0.1)
+    assert r.touch_err >= resting_end.TOUCHDOWN_ELASTICA_SYSTEMATIC_PX
+    resting_end.TOUCHDOWN_FIT = "quintic"
+    try:
+        q = resting_end.resting_end(ut, vt, u, v, **kw)
+    finally:
+        resting_end.TOUCHDOWN_FIT = "elastica"
+    # the quintic's half-dead-length systematic rides on its own error
+    assert q.method == "quintic" and q.touch_err >= 0.5 * abs(q.touch_u - u_tip) * 0.99
+
+
+def test_an_end_descending_to_its_tip_does_not_rest():
+    ut, vt, u, v, _, H = _resting_arrays()
+    # the tip placed where the sheet still descends: no resting stretch before it
+    r = resting_end.resting_end(ut, vt, u, v, tip_dir=-1, t=3.0, u_tip=130.0, tip_err=0.5, H_trace=H, blur=1.0)
+    assert r.dead_length == 0.0 and r.touch_u == 130.0 and r.method == ""

@@ -6,7 +6,7 @@ the lower layer over a dead length before the tip) of 1-4 px sheets on l_eg = 18
 (640 x 1000, 0.2 mm/px, noise 3% of the contrast, blur 1 px, dust, tilts -2 and +3 deg,
 both polarities), and measures each with :func:`foldvision.measure.measure_fold_frame`
 twice in the same process, the touch-down located by the local heavy elastica
-(measure.TOUCHDOWN_FIT = "elastica") and by the flat-base quintic ("quintic", the former
+(resting_end.TOUCHDOWN_FIT = "elastica") and by the flat-base quintic ("quintic", the former
 method): b, delta and the dead length against the truth in % of l_eg, the touch-down's
 error (px, along the table: the dead length's) beside its one-sigma uncertainty, and CPU
 ms (one thread). l_eg is not given to the kernel (as for footage of an unknown sheet).
@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from .. import measure
+from .. import measure, resting_end
 from ..io import to_gray_float
 from ..segment import find_table
 from ..synth.fold_scenes import fold_for_gap, render_fold_frame
@@ -48,15 +48,15 @@ def run_case(t_px, gap, look, seed=11) -> list[dict]:
         table, msg = find_table(g)
     except Exception as exc:          # reported, not hidden: the substrate fit's own failure
         return [{**base, "method": m, "status": "find_table_raised", "message": f"{type(exc).__name__}: {exc}"}
-                for m in measure.TOUCHDOWN_FITS]
+                for m in resting_end.TOUCHDOWN_FITS]
     rows = []
-    for method in measure.TOUCHDOWN_FITS:
-        measure.TOUCHDOWN_FIT = method
+    for method in resting_end.TOUCHDOWN_FITS:
+        resting_end.TOUCHDOWN_FIT = method
         t0 = time.process_time()
         try:
             r = measure.measure_fold_frame(g, want={"b", "delta"}, table=table)
         finally:
-            measure.TOUCHDOWN_FIT = "elastica"
+            resting_end.TOUCHDOWN_FIT = "elastica"
         out = {**base, "method": method, "status": r.status, "message": "" if r.ok else r.message,
                "cpu_ms": 1e3 * (time.process_time() - t0)}
         if r.ok:

@@ -1,0 +1,102 @@
+"""An end resting flat on the lower layer past delta_+: its dead length and touch-down.
+
+Past delta_+ the fold's end lies on the lower layer over a dead length before the tip, and
+the free part ends where the sheet comes down onto the layer: the touch-down, tangent and
+with zero curvature (no moment in the resting stretch). It is located with the local heavy
+elastica seen from it (:func:`foldvision.onset.fit_elastica_touchdown`, which derives the
+family's parameters there), fitted to the column heights from the resting stretch up and to
+the trace's descent; the flat-base quintic (:func:`foldvision.contacts.fit_onset`) gives the
+first guess and, where the elastica fails, the result with its half-dead-length systematic.
+Measured by ``python -m foldvision.bench.flat_ends`` (both methods, same frames).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contacts import fit_onset
+from .onset import fit_elastica_touchdown
+
+#: how a resting end's touch-down is located: "elastica", the local heavy elastica from the
+#: touch-down (the quintic where it fails), or "quintic", the flat-base quintic alone (the
+#: former method, kept for comparison by foldvision.bench.flat_ends)
+TOUCHDOWN_FIT = "elastica"
+TOUCHDOWN_FITS = ("elastica", "quintic")
+#: one-sigma systematic of the quintic's touch-down, per px of the dead length it measures
+#: (on the vision study's resting ends it was 5-25 px off, up to ~0.55 of that length)
+TOUCHDOWN_SYSTEMATIC = 0.5
+#: one-sigma systematic of the elastica's touch-down (px), beside the fit's own ~0.15 px:
+#: the RMS of its error over the flat-ends bench (1-4 px sheets, gaps 2.5-2.75, seed 11,
+#: 13 frames whose tip was found: 0.62 px, a mean of -0.34 px towards the tip, whose
+#: cause was not found)
+TOUCHDOWN_ELASTICA_SYSTEMATIC_PX = 0.6
+#: the touch-down fit uses the trace's descent below this fraction of H: there the family
+#: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
+#: delta_+ loop spans 1.7 lambda to half its height, with tangents under 0.56 rad)
+TOUCHDOWN_WINDOW = 0.5
+
+
+@dataclass(frozen=True)
+class RestingEnd:
+    """Where a resting end's free part meets the layer. ``dead_length`` 0 (and the touch-down
+    at the tip) for an end that meets the layer at an angle; ``method`` says which fit
+    located it ("elastica", "quintic", or "" when nothing rests)."""
+
+    touch_u: float
+    touch_err: float
+    dead_length: float
+    method: str
+    message: str
+
+
+def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg_px=None,
+                descent=None, trace_sigma=0.15, column_sigma=0.2, theta_max=1.15,
+                solver="lm") -> RestingEnd:
+    """The touch-down and dead length of the end at ``u_tip``, from column heights ``vt`` at
+    ``ut`` (the upper band's centre above the layer's centreline, before the tip) and the
+    trace ``u``, ``v`` (lift-off to end), in the same table frame. ``descent``: which columns
+    continue the trace's descent (no fibre, no speck); ``trace_sigma``, ``column_sigma``:
+    one-sigma scatter of single heights (the fit's weights); ``theta_max``: the trace is used
+    below this tangent angle."""
+    none = RestingEnd(float(u_tip), float(tip_err), 0.0, "", "the end meets the layer")
+    # a stretch resting at ~t before the tip. Its level is read off the stretch itself (the
+    # end's cap left out): the layer's thickness as read at the lift-off can be half a pixel
+    # or more off under a few pixels (1.45 px read for a 2 px sheet resting 2.0 px up), which
+    # left most of a resting stretch outside a band about t
+    cap = 0.5 * t + 2.0 * blur + 1.0
+    near_tip = (np.abs(ut - u_tip) < 0.2 * H_trace) & (tip_dir * (ut - u_tip) < -cap)
+    if near_tip.sum() <= 6:
+        return none
+    level = float(np.median(vt[near_tip]))
+    resting = np.abs(vt - level) < max(0.6, 0.3 * t)
+    if resting.sum() <= 6 or abs(level - t) >= max(1.0, 0.5 * t) or resting[near_tip].mean() <= 0.8:
+        return none
+    fl = fit_onset(ut, vt, -tip_dir, base=level)          # first guess, and the fallback
+    u0, stat_err, method = fl.u0, fl.u0_err, "quintic"
+    err = float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * abs(u_tip - fl.u0)))
+    msg = "flat-base quintic"
+    if TOUCHDOWN_FIT == "elastica":
+        keep_c = tip_dir * (ut - u_tip) < -cap
+        if descent is not None:
+            keep_c &= descent
+        keep_c &= tip_dir * (ut - u[-1]) > 0                  # where the trace does not reach
+        j = int(np.argmax(v))
+        ang = np.abs(np.arctan2(np.gradient(v[j:]), np.abs(np.gradient(u[j:]))))
+        keep_t = (v[j:] < TOUCHDOWN_WINDOW * H_trace) & (ang < theta_max)
+        uu = np.concatenate([ut[keep_c], u[j:][keep_t]])
+        vv = np.concatenate([vt[keep_c], v[j:][keep_t]]) - level
+        ww = np.concatenate([np.full(int(keep_c.sum()), 1.0 / column_sigma), np.cos(ang[keep_t]) / trace_sigma])
+        lam0 = 1.1 * H_trace if l_eg_px is None else float(l_eg_px)     # starting point only
+        td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=fl.u0, lam_guess=lam0, l_eg_px=l_eg_px,
+                                    free_offset=True, weights=ww, solver=solver)
+        if td.success:
+            u0, stat_err, method = td.u0, td.u0_err, "elastica"
+            err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
+            msg = "local heavy elastica from the touch-down"
+        else:
+            msg = f"flat-base quintic (the touch-down's elastica: {td.message})"
+    # a resting stretch clearly longer than the contact's own scatter
+    if not tip_dir * (u_tip - u0) > 3 * max(stat_err, 0.5):
+        return RestingEnd(float(u_tip), float(tip_err), 0.0, "", f"no dead length beyond the {method}'s scatter")
+    return RestingEnd(float(u0), err, float(abs(u_tip - u0)), method, msg)
