@@ -207,3 +207,16 @@ def test_an_end_descending_to_its_tip_does_not_rest():
     # the tip placed where the sheet still descends: no resting stretch before it
     r = resting_end.resting_end(ut, vt, u, v, tip_dir=-1, t=3.0, u_tip=130.0, tip_err=0.5, H_trace=H, blur=1.0)
     assert r.dead_length == 0.0 and r.touch_u == 130.0 and r.method == ""
+
+
+def test_flat_ends_bench_summary_keeps_misplaced_tips_apart():
+    import pandas as pd
+    from foldvision.bench.flat_ends import summary
+    rows = [dict(method="elastica", status="ok", delta_err_pct_l=d, b_err_pct_l=b, dead_err_pct_l=b,
+                 touchdown_err_px=e, touchdown_sigma_px=0.6, cpu_ms=70.0)
+            for d, b, e in ((0.1, 0.2, 0.3), (0.2, -0.4, -1.5), (30.0, -30.0, 50.0))]
+    rows.append(dict(method="elastica", status="no_tip"))
+    s = summary(pd.DataFrame(rows)).iloc[0]
+    assert s.ok == "3/4" and s.tip_found == 2
+    assert s.b_max == pytest.approx(0.4) and s.b_max_all == pytest.approx(30.0)
+    assert s.b_within_1pct == 2 and s.td_within_2sigma == pytest.approx(0.5)

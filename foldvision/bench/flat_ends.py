@@ -78,18 +78,22 @@ def run_case(t_px, gap, look, seed=11) -> list[dict]:
 
 
 def summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method: frames ok, median and max |error| of b, delta and the dead length (% of
-    l_eg), the share of touch-downs within 2 stated sigma, median CPU ms."""
+    """Per method, over the frames measured ok and over those whose tip was found (delta
+    within 1% of l_eg: the touch-down's method cannot mend a misplaced tip): frames, median
+    and max |error| of b and the dead length (% of l_eg), frames with b within 1%, the
+    touch-down's median |error| (px) and share within 2 stated sigma; median CPU ms."""
     out = []
     for method, part in df.groupby("method", sort=False):
         ok = part[part.status == "ok"]
-        z = (ok.touchdown_err_px.abs() / ok.touchdown_sigma_px)
-        out.append({"method": method, "ok": f"{len(ok)}/{len(part)}",
-                    "b_med": ok.b_err_pct_l.abs().median(), "b_max": ok.b_err_pct_l.abs().max(),
-                    "delta_max": ok.delta_err_pct_l.abs().max(),
-                    "dead_med": ok.dead_err_pct_l.abs().median(), "dead_max": ok.dead_err_pct_l.abs().max(),
-                    "td_sigma_med_px": ok.touchdown_sigma_px.median(), "td_within_2sigma": float((z < 2).mean()),
-                    "cpu_ms_med": ok.cpu_ms.median()})
+        tip = ok[ok.delta_err_pct_l.abs() < 1.0]
+        z = tip.touchdown_err_px.abs() / tip.touchdown_sigma_px
+        out.append({"method": method, "ok": f"{len(ok)}/{len(part)}", "tip_found": len(tip),
+                    "b_med_all": ok.b_err_pct_l.abs().median(), "b_max_all": ok.b_err_pct_l.abs().max(),
+                    "b_med": tip.b_err_pct_l.abs().median(), "b_max": tip.b_err_pct_l.abs().max(),
+                    "b_within_1pct": int((tip.b_err_pct_l.abs() < 1.0).sum()),
+                    "dead_med": tip.dead_err_pct_l.abs().median(), "dead_max": tip.dead_err_pct_l.abs().max(),
+                    "td_err_med_px": tip.touchdown_err_px.abs().median(),
+                    "td_within_2sigma": float((z < 2).mean()), "cpu_ms_med": ok.cpu_ms.median()})
     return pd.DataFrame(out)
 
 
