@@ -32,8 +32,8 @@ of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's tabl
 3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
 (``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
 table. Ends resting flat past delta_+ (``python -m foldvision.bench.flat_ends``, 1-4 px):
-b within 0.4% of l_eg (median; the quintic touch-down: 7.8%) where the tip is found; 1 px
-ends are not (delta 20-50% short). Short of the issue there: sheets under ~1.2 px (a joint
+median |b| 0.41% / 0.29% of l_eg on seeds 11 / 12 where the tip is found (the former
+quintic touch-down: 7.8% / 5.3%); 1 px ends' tips are not (delta 20-50% short). Short of the issue there: sheets under ~1.2 px (a joint
 thickness misread by a pixel puts the level half that off, which the local check cannot
 see), and frames whose table fit ran on the bare table (table_mismatch, no_table).
 """

@@ -26,10 +26,10 @@ TOUCHDOWN_FITS = ("elastica", "quintic")
 #: one-sigma systematic of the quintic's touch-down, per px of the dead length it measures
 #: (on the vision study's resting ends it was 5-25 px off, up to ~0.55 of that length)
 TOUCHDOWN_SYSTEMATIC = 0.5
-#: one-sigma systematic of the elastica's touch-down (px), beside the fit's own ~0.15 px:
-#: the RMS of its error over the flat-ends bench (1-4 px sheets, gaps 2.5-2.75, seed 11,
-#: 13 frames whose tip was found: 0.62 px, a mean of -0.34 px towards the tip, whose
-#: cause was not found)
+#: one-sigma systematic of the elastica's touch-down (px), beside the fit's own 0.4-0.7 px:
+#: over the flat-ends bench's frames whose tip was found (1-4 px sheets, gaps 2.5-2.75) its
+#: error's RMS is 0.62 px on seed 12 and 1.2 px on seed 11 (one frame 3.3 px off); with
+#: this term 94% of them are within 2 stated sigma
 TOUCHDOWN_ELASTICA_SYSTEMATIC_PX = 0.6
 #: the touch-down fit uses the trace's descent below this fraction of H: there the family
 #: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
@@ -81,6 +81,14 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         if descent is not None:
             keep_c &= descent
         keep_c &= tip_dir * (ut - u[-1]) > 0                  # where the trace does not reach
+        # only heights where the sheet stands clear of the layer (as at the lift-off: 2 blurs
+        # and a pixel up); the resting stretch and the sheet just above it merge with the
+        # layer's band and read its centre off by a few tenths of a pixel, which a fitted
+        # offset carried onto the rise and a cubic onset turned into pixels (a 1.5 px sheet of
+        # the vision study, seed 5 case 36: touch-down 6.8 px off with them, 0.1 px without);
+        # the offset is then fitted from the rise's shape (the flat-ends bench: touch-down
+        # |error| median 0.36 -> 0.50 px, within 2 sigma 90% -> 94%, its sigma 0.4 -> 0.7 px)
+        keep_c &= vt > level + 2.0 * max(blur, 0.3) + 1.0
         j = int(np.argmax(v))
         ang = np.abs(np.arctan2(np.gradient(v[j:]), np.abs(np.gradient(u[j:]))))
         keep_t = (v[j:] < TOUCHDOWN_WINDOW * H_trace) & (ang < theta_max)
