@@ -33,9 +33,10 @@ of 13 ok, ~26 CPU ms a frame. Sample sweeps (32 frames): 31 ok (one frame's tabl
 (``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
 table. Ends resting flat past delta_+ (``python -m foldvision.bench.flat_ends``, 1-4 px):
 median |b| 0.41% / 0.29% of l_eg on seeds 11 / 12 where the tip is found (the former
-quintic touch-down: 7.8% / 5.3%); 1 px ends' tips are not (delta 20-50% short). Short of the issue there: sheets under ~1.2 px (a joint
-thickness misread by a pixel puts the level half that off, which the local check cannot
-see), and frames whose table fit ran on the bare table (table_mismatch, no_table).
+quintic touch-down: 7.8% / 5.3%); 1 px ends' tips are not (delta 20-50% short). Short of
+the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts the level
+half that off, which the local check cannot see), and frames whose table fit ran on the
+bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
