@@ -16,11 +16,15 @@ Each contact is located from the sheet near it, with only the mechanics that hol
   ``table_mismatch``); bands from BAND_MIN_PX: their upper edge (:mod:`foldvision.band_onset`);
 * tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
   along the table, refitted on the end's own fall, on the layer's line under the loop
-  (checked the same way); bands: :mod:`foldvision.band_tip`.
+  (checked the same way); bands: :mod:`foldvision.band_tip`;
+* touch-down of an end resting flat past delta_+ (:mod:`foldvision.resting_end`):
+  the same local family seen from the touch-down (there gravity's share kappa is ~1.1,
+  past the lift-off's table), on the resting stretch's own level.
 
 Each carries an uncertainty: the fit's covariance plus measured systematic terms (the
 layer's level per frame, through the onset's gain d u0 / d level; the tip step's offsets;
-half the dead length for a resting end's touch-down).
+a measured 0.6 px for a resting end's touch-down, half the dead length where only the
+quintic located it).
 
 Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
 and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
@@ -28,11 +32,12 @@ of 13 ok, ~22-23 CPU ms a frame (median; ~0.9 of the previous kernel's time fram
 same numbers). Sample sweeps (32 frames): 31 ok (one frame's table is fitted
 3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
 (``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
-table. Short of the issue there: ends resting flat past delta_+ (the touch-down, a
-flat-base quintic, 5-25 px off: the local elastica seen from the touch-down needs kappa < 0,
-outside onset's tables), sheets under ~1.2 px (a joint thickness misread by a pixel puts
-the level half that off, which the local check cannot see), and frames whose table fit ran
-on the bare table (table_mismatch, no_table).
+table. Ends resting flat past delta_+ (``python -m foldvision.bench.flat_ends``, 1-4 px):
+median |b| 0.41% / 0.29% of l_eg on seeds 11 / 12 where the tip is found (the former
+quintic touch-down: 7.8% / 5.3%); 1 px ends' tips are not (delta 20-50% short). Short of
+the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts the level
+half that off, which the local check cannot see), and frames whose table fit ran on the
+bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
@@ -50,6 +55,7 @@ from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .onset import fit_elastica_onset
+from .resting_end import resting_end
 from .segment import find_table
 
 log = logging.getLogger(__name__)
@@ -94,9 +100,6 @@ def _liftoff_quintic(gray, table, u, v, direction, H_trace):
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 TIP_ONE_SIDED = True
-#: one-sigma systematic of a resting end's touch-down (flat-base quintic), per px of the
-#: dead length it measures (see the dead-length branch of _measure)
-TOUCHDOWN_SYSTEMATIC = 0.5
 
 #: one-sigma scatter of single heights (px): refined trace points across the sheet, and
 #: column fits (weights of the onset fit, against which its priors are weighed)
@@ -405,22 +408,16 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]
-    # a flat end (dead length): a stretch resting at ~t before the tip
-    resting = np.abs(vt - t) < max(0.6, 0.3 * t)
-    dead = 0.0
-    touch_u, touch_err = u_tip, tip_err
-    if resting.sum() > 6 and not band_end:       # (the band's end has its own touchdown)
-        near_tip = np.abs(ut - u_tip) < 0.2 * H_trace
-        if resting[near_tip].mean() > 0.8:
-            # (the local elastica of the lift-off was tried here: seen from the touch-down the
-            # weight enters with the opposite sign, outside its tables' kappa >= 0)
-            fl = fit_onset(ut, vt, -tip_dir, base=t)
-            if tip_dir * (u_tip - fl.u0) > 3 * max(fl.u0_err, 0.5):
-                # the quintic's own error is far too small here: on the study's resting ends
-                # it put the touch-down 5-25 px off, up to ~0.55 of the dead length it
-                # measured; half that length is its one-sigma systematic
-                dead = abs(u_tip - fl.u0)
-                touch_u, touch_err = fl.u0, float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * dead))
+    # a flat end (dead length) past delta_+: the free part ends at its touch-down (a band's
+    # end read from its edges has its own touch-down: band_tip, taken below)
+    if band_end:
+        touch_u, touch_err, dead = u_tip, tip_err, 0.0
+    else:
+        rest = resting_end(ut, vt, u, v, tip_dir=tip_dir, t=t, u_tip=u_tip, tip_err=tip_err, H_trace=H_trace,
+                           blur=table.blur_px, l_eg_px=l_eg_px, descent=_smooth_descent(ut, vt, u, v, tip_dir, t),
+                           trace_sigma=TRACE_SIGMA_PX, column_sigma=COLUMN_SIGMA_PX, theta_max=ELASTICA_THETA,
+                           solver=onset_solver)
+        touch_u, touch_err, dead = rest.touch_u, rest.touch_err, rest.dead_length
     # --- the centreline from contact to contact ----------------------------------------
     # the onset model from the contact to the trace's first point, drawn on the layer's own
     # line there (the lift-off's table), then read in the frame's table like the rest
