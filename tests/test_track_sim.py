@@ -1,6 +1,6 @@
 """The tracker on the simulated unfolding's own drawing (today's renderer), where the tip is
-the sheet's highest point: the case the shipped ``unfold_sim_*`` frames draw with the old
-sub-pixel stub at the end (0.27 px beyond the truth; ``bench.track.rerendered_clip``)."""
+the sheet's highest point: the case the shipped ``unfold_sim_*`` frames drew with the old
+sub-pixel stub at the end (0.27 px beyond the truth) until they were regenerated."""
 import numpy as np
 import pytest
 

@@ -9,10 +9,6 @@ known in closed form at every frame's mid-exposure:
 * harder clips (:data:`CASES`): tilt and noise, a bright sheet, a 10 px band, a 1 px line,
   16-bit colour, loose fibres and dust, a clip from before release.
 
-The shipped simulated clips (``unfold_sim_*``, the simulated motion) are also rendered again
-by today's renderer from their [meta] command (:func:`rerendered_clip`): their shipped frames
-draw the tip as the old sub-pixel stub where it is the sheet's highest point.
-
 Each clip is compared with a plain central finite difference of the same positions: the
 speed's RMS error in flight, v* and the time of the peak.
 
@@ -248,42 +244,12 @@ def case_clip(out: Path, name: str) -> Path:
                      motion=m)
 
 
-def rerendered_clip(out: Path, shipped: Path) -> Path:
-    """A shipped clip rendered again (once) by today's renderer from the command in its
-    [meta], into ``out/clips/<name>_rerendered``.
-
-    The shipped simulated clips (``unfold_sim_*``) were drawn before the renderer stopped
-    drawing the tip as a sub-pixel stub where the tip is the sheet's highest point: in
-    those frames (l08: 0-8, l22: 1-10) the drawn end lies 0.27 px beyond the truth's
-    along the sheet, the truth itself being the simulated end (same command and seed:
-    truth identical, only the ~10 pixels at the tip differ, by up to 17 grey levels). The
-    re-rendered clip shows what the tracker does on the simulated motion.
-    """
-    import shlex
-
-    from ..cli import main as cli_main
-
-    clip = out / "clips" / f"{shipped.name}_rerendered"
-    if (clip / "truth.csv").exists():
-        return clip
-    argv = shlex.split(str(load_scene(shipped).meta["command"]))
-    if argv[:2] != ["foldvision", "synth"]:
-        raise ValueError(f"{shipped / 'scene.toml'}: [meta] command is not a "
-                         f"'foldvision synth' command line: {argv[:2]}")
-    if cli_main(["synth", str(clip), *argv[3:]]) != 0:
-        raise RuntimeError(f"could not render {clip} from {shipped / 'scene.toml'}'s command")
-    return clip
-
-
 def accuracy_table(out: Path, *, cases: bool = True) -> pd.DataFrame:
-    """The shipped clips, then the harder :data:`CASES` and the simulated clips rendered
-    again (all rendered once into ``out``)."""
+    """The shipped clips, then the harder :data:`CASES` (rendered once into ``out``)."""
     shipped = sorted(ROOT.glob("unfold_*"))
     rows = [{"clip_set": "shipped", **accuracy(folder)} for folder in shipped]
     for name in CASES if cases else ():
         rows.append({"clip_set": "case", **accuracy(case_clip(out, name))})
-    for folder in [f for f in shipped if f.name.startswith("unfold_sim_")] if cases else ():
-        rows.append({"clip_set": "rerendered", **accuracy(rerendered_clip(out, folder))})
     return pd.DataFrame(rows)
 
 
