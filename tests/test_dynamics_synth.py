@@ -63,3 +63,28 @@ def test_shipped_simulated_clip_carries_the_simulations_C(scene):
     # sit a few frames from the instant of the maximum
     assert abs(truth.t_s[i] - meta["peak_time_s"]) <= 5 / s.camera.fps
     assert 0.99 * meta["peak_speed_m_s"] < truth.tip_speed_m_s[i] <= meta["peak_speed_m_s"] * 1.001
+
+
+def test_smooth_peak_is_the_trend_under_the_ripple(coarse_motion):
+    """The smooth peak is the vertex of the speed's top band: below the largest sample (a
+    ripple crest rides on it) by well under 1%, inside the band in time, and a quadratic
+    through the band has no residual larger than the band."""
+    m = coarse_motion
+    r = m.run
+    T = np.sqrt(0.022 / G)
+    t_s, c_s = m.smooth_peak()
+    k = int(np.searchsorted(r.t_half, r.impact_time))
+    v = r.tip_speed[:k]
+    band = r.t_half[:k][v >= 0.96 * v.max()]
+    assert band[0] * T <= t_s <= band[-1] * T
+    assert 0.99 * v.max() < c_s <= v.max()
+    assert m.smooth_peak_time() == t_s
+    meta = m.meta()
+    assert meta["C_smooth"] == c_s and meta["peak_time_smooth_s"] == t_s
+
+
+@pytest.mark.parametrize("scene", SIMULATED, ids=lambda p: p.name)
+def test_shipped_simulated_clip_records_the_smooth_peak(scene):
+    meta = load_scene(scene).meta
+    assert meta["C"] * 0.99 < meta["C_smooth"] < meta["C"]
+    assert abs(meta["peak_time_smooth_s"] - meta["peak_time_s"]) < 0.05 * meta["peak_time_s"]

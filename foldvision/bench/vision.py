@@ -225,6 +225,6 @@ def main(out_dir, scenes=None) -> pd.DataFrame:
           "H b delta in % of l_eg, area in %, RMS in px (trace: the loop above the layer; "
           "centreline: the result, contact to contact); CPU ms per frame, one thread, decode "
           f"excluded, table fit apart; the first call in a process took {setup_ms:.0f} ms "
-          "(one-off set-up, not counted). Wrote {out / 'bench_vision.csv'} and "
+          f"(one-off set-up, not counted). Wrote {out / 'bench_vision.csv'} and "
           f"{out / 'bench_vision_frames.csv'}")
     return df

@@ -147,7 +147,8 @@ def clip_row(s: AnalyzedScene, l: LEgEstimate) -> dict | None:
             "l_eg_mm": l.l_eg_mm, "l_eg_err_mm": l.err_mm or 0.0,
             "v_m_s": v, "v_err_m_s": sv, "v_stat_err_m_s": stat,
             "v_bias_estimate_m_s": bias, "C": v / math.sqrt(9.81 * l.l_eg_mm * 1e-3),
-            "truth_v_m_s": _num(meta.get("peak_speed_m_s")), "truth_C": _num(meta.get("C"))}
+            "truth_v_m_s": _num(meta.get("peak_speed_m_s")), "truth_C": _num(meta.get("C")),
+            "truth_C_smooth": _num(meta.get("C_smooth"))}
 
 
 def stack_row(s: AnalyzedScene, l: LEgEstimate | None) -> dict:

@@ -78,10 +78,12 @@ def comparisons(data: ReportData) -> pd.DataFrame:
     for motion, c_fit, p_fit in data.speed_groups():
         group = cl[cl.motion == motion] if len(cl) else cl
         truth_C = _shared(group.truth_C) if len(group) else None
+        smooth_C = _shared(group.truth_C_smooth) if len(group) and "truth_C_smooth" in group else None
         what = f" ({motion} clips)" if motion else ""
         rows += _fit_rows(c_fit, f"C = v* / sqrt(g l_eg){what}",
                           [(tp["C_scaling"], "theory (energy scaling)"),
                            (PAPER_C, "paper (experiments)"), (truth_C, "truth [meta]"),
+                           (smooth_C, "truth [meta]: the simulated speed's smooth peak (C_smooth)"),
                            (dyn.get("C"), "simulated dynamics (predicted_prefactor)")])
         rows += _fit_rows(p_fit, f"exponent of v* in l_eg{what}", [(0.5, "theory (scaling)")])
     for r in sw.itertuples() if len(sw) else []:

@@ -91,6 +91,11 @@ def _speed_line(data: ReportData, motion, C, p) -> str:
         ref, what = PAPER_C, "The paper's experiments"
     line = (f"<li><b>{esc(C.describe('.4f'))}</b>. {esc(what)}: C = {ref:.4g}; within the "
             f"interval: {verdict(C.contains(ref))}")
+    smooth = _group_truth(data, motion, "truth_C_smooth")
+    if smooth is not None:
+        line += (f". The simulated speed's smooth peak ([meta] C_smooth; its largest sample, C, "
+                 f"rides a ~0.2% ripple of undamped flexural waves) = {smooth:.4f}: within: "
+                 f"{verdict(C.contains(smooth))}")
     if truth is not None and abs(truth - PAPER_C) > 1e-9:
         line += f". Paper's measured C = {PAPER_C}: within: {verdict(C.contains(PAPER_C))}"
     line += (f". Scaling theory C = {tp['C_scaling']:.3f}: within: "

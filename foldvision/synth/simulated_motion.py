@@ -85,22 +85,28 @@ class SimulatedUnfolding:
     def peak_time(self) -> float:
         return float(self.run.peak_time) * self.time_scale
 
-    def smooth_peak_time(self, band: float = 0.04) -> float:
-        """Time of the peak of the simulated speed's smooth trend, s: the vertex of a
-        quadratic through the speeds within ``band`` of the largest (before the impact).
+    def smooth_peak(self, band: float = 0.04) -> tuple[float, float]:
+        """The peak of the simulated speed's smooth trend: (time in s, value / sqrt(g l_eg)),
+        the vertex of a quadratic through the speeds within ``band`` of the largest (before
+        the impact).
 
-        The simulated tip speed carries a ~0.2% ripple of flexural waves (nothing damps
-        them) on a top that stays within 2% of v* for ~10 frames at 1069 fps, so
-        ``peak_time`` (the largest sample) lands on whichever ripple crest is highest:
-        for l_eg = 7.9 mm it lies 1.6 frames after this vertex. This is the peak the
-        time-of-peak estimator's definition refers to (foldvision.speed.peak: the same
-        4% band); the band's depth moves it by ~0.3 frame (0.02 -> 0.08)."""
+        The simulated tip speed carries a ~0.2% ripple of flexural waves (nothing in the model
+        damps them) on a top that stays within 2% of v* for ~10 frames at 1069 fps, so the
+        largest sample (``peak_time``, ``C``) lands on whichever ripple crest is highest: for
+        l_eg = 7.9 mm it lies 1.6 frames after this vertex and 0.24% above its value. A
+        camera's velocities (and foldvision.speed.peak, the same 4% band) measure the trend;
+        the band's depth moves the vertex by ~0.3 frame and its value by ~0.05%."""
         r = self.run
         k = int(np.searchsorted(r.t_half, r.impact_time))
         t, v = r.t_half[:k], r.tip_speed[:k]
         sel = v >= (1.0 - band) * v.max()
         c = np.polyfit(t[sel], v[sel], 2)
-        return float(-c[1] / (2.0 * c[0])) * self.time_scale
+        tv = float(-c[1] / (2.0 * c[0]))
+        return tv * self.time_scale, float(np.polyval(c, tv))
+
+    def smooth_peak_time(self, band: float = 0.04) -> float:
+        """Time of the smooth trend's peak, s (see :meth:`smooth_peak`)."""
+        return self.smooth_peak(band)[0]
 
     def _nodes_at(self, t: float) -> np.ndarray:
         times, nodes = self._nodes
@@ -146,9 +152,12 @@ class SimulatedUnfolding:
 
     def meta(self) -> dict:
         """What a scene records about the simulation under [meta]."""
+        t_smooth, c_smooth = self.smooth_peak()
         return {"simulation_n_free": self.n_free, "simulation_dt": self.dt,
                 "simulation_mu": self.mu, "simulation_delta_over_l": reference_delta(),
-                "simulation_lower_length_over_l": REFERENCE["lower_length"]}
+                "simulation_lower_length_over_l": REFERENCE["lower_length"],
+                # the speed's smooth trend (its largest sample rides a ripple: smooth_peak)
+                "C_smooth": c_smooth, "peak_time_smooth_s": t_smooth}
 
 
 class SimulatedUnfoldFrames(UnfoldFrames):
