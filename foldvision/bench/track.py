@@ -183,6 +183,9 @@ def accuracy(folder: Path) -> dict:
         "speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_s ** 2)) / v_star / 1e3),
         "fd_speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_fd ** 2)) / v_star / 1e3),
         "peak_err_pct": float(100 * (pk.v_star / 1e3 / v_star - 1)),
+        # simulated clips: against the simulated speed's smooth peak ([meta] C_smooth)
+        "peak_err_pct_vs_smooth": float(100 * (pk.v_star / 1e3 / v_star * scene.meta.get("C", 1.0)
+                                               / scene.meta.get("C_smooth", scene.meta.get("C", 1.0)) - 1)),
         "peak_ci_pct": [float(100 * (c / 1e3 / v_star - 1)) for c in pk.v_star_ci],
         "peak_time_err_frames": float((pk.t_star - t_star) * fps),
         # simulated clips: against the peak of the simulated speed's smooth trend (its
