@@ -60,13 +60,10 @@ def sheet_signal(gray: np.ndarray, table: Table, *,
     small region around the sheet, where they are no longer a negligible fraction.
     """
     k = _background_kernel(table)
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     if table.polarity < 0:
-        bg = cv2.morphologyEx(gray, cv2.MORPH_CLOSE, kernel)
-        sig = bg - gray
+        sig = square_background(gray, k, closing=True) - gray
     else:
-        bg = cv2.morphologyEx(gray, cv2.MORPH_OPEN, kernel)
-        sig = gray - bg
+        sig = gray - square_background(gray, k, closing=False)
     sub = sig[::5, ::5]
     if exclude is not None:
         free = ~exclude[::5, ::5]
@@ -75,6 +72,46 @@ def sheet_signal(gray: np.ndarray, table: Table, *,
     sub = np.asarray(sub, float).ravel()
     noise = 1.4826 * _quantile(np.abs(sub - _quantile(sub, 0.5)), 0.5) + 1e-6
     return sig, noise
+
+
+#: from this width on, the background filter's square is composed rather than handed to
+#: cv2.morphologyEx, whose square costs ~2k comparisons a pixel: a 13 px square, then
+#: two-point combs that double the width (~13 + 4 log2(k / 13) a pixel). The same minima
+#: and maxima, so the same image; measured (CPU, one thread, 800 x 700 float32) 6.1 -> 5.2
+#: ms at 51 px and 12.9 -> 7.2 ms at 101 px, slower below ~40 px (the combs' extra passes)
+COMPOSED_SQUARE_FROM = 51
+_FIRST_SQUARE = 13
+
+
+def square_background(img: np.ndarray, k: int, *, closing: bool) -> np.ndarray:
+    """Grey opening (or closing) of ``img`` by a k x k square (k odd), pixels outside the
+    image ignored: cv2.morphologyEx's result with MORPH_RECT, at any width."""
+    if k < COMPOSED_SQUARE_FROM:
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        return cv2.morphologyEx(img, cv2.MORPH_CLOSE if closing else cv2.MORPH_OPEN, kernel)
+    first, second = (cv2.dilate, cv2.erode) if closing else (cv2.erode, cv2.dilate)
+    return _square_filter(_square_filter(img, k, first), k, second)
+
+
+def _square_filter(img: np.ndarray, k: int, op) -> np.ndarray:
+    """cv2.erode / cv2.dilate by a centred k x k square, outside pixels ignored: the image
+    padded by k // 2 with the operation's neutral value, then every window anchored at its
+    first pixel (so that each kept pixel's window lies inside the padded image)."""
+    h = k // 2
+    neutral = np.inf if op is cv2.erode else -np.inf
+    p = cv2.copyMakeBorder(img, h, h, h, h, cv2.BORDER_CONSTANT, value=float(neutral))
+    m = min(_FIRST_SQUARE, k)
+    p = op(p, np.ones((m, m), np.uint8), anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+    w = m
+    while w < k:
+        # a comb of two points s apart widens a run of w to w + s
+        s = min(w, k - w)
+        comb = np.zeros((1, s + 1), np.uint8)
+        comb[0, 0] = comb[0, -1] = 1
+        p = op(p, comb, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+        p = op(p, comb.T, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+        w += s
+    return p[: img.shape[0], : img.shape[1]]
 
 
 def _background_kernel(table: Table) -> int:
