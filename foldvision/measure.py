@@ -410,11 +410,14 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     ut = ct.u[present]
     # a flat end (dead length) past delta_+: the free part ends at its touch-down (a band's
     # end read from its edges has its own touch-down: band_tip, taken below)
+    # which tip-side columns continue the trace's descent (no fibre, no speck): the
+    # touch-down fit and the centreline's tip-side points use the same answer
+    descent = _smooth_descent(ut, vt, u, v, tip_dir, t)
     if band_end:
         touch_u, touch_err, dead = u_tip, tip_err, 0.0
     else:
         rest = resting_end(ut, vt, u, v, tip_dir=tip_dir, t=t, u_tip=u_tip, tip_err=tip_err, H_trace=H_trace,
-                           blur=table.blur_px, l_eg_px=l_eg_px, descent=_smooth_descent(ut, vt, u, v, tip_dir, t),
+                           blur=table.blur_px, l_eg_px=l_eg_px, descent=descent,
                            trace_sigma=TRACE_SIGMA_PX, column_sigma=COLUMN_SIGMA_PX, theta_max=ELASTICA_THETA,
                            solver=onset_solver)
         touch_u, touch_err, dead = rest.touch_u, rest.touch_err, rest.dead_length
@@ -439,7 +442,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # read a partial band below the centreline: on 8-20 px bands they put the centreline's
     # end 1.5-2 px off and b 2-6 px long (foldvision bench vision --study)
     seg_t &= tip_dir * (ut - touch_u) < -(0.5 * t + 2.0 * table.blur_px)
-    seg_t &= _smooth_descent(ut, vt, u, v, tip_dir, t)
+    seg_t &= descent
     tip_u = np.concatenate([ut[seg_t], [touch_u]])
     tip_v = np.concatenate([vt[seg_t], [t]])
     if bt is not None and bt.success:
