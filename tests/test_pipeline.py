@@ -480,3 +480,15 @@ def test_column_names_carry_units():
             assert col.name.endswith(units), col.name
     assert "| `H_mm` |" in C.markdown("fold")
     assert C.empty_table(["frame", "H_mm"]).dtypes.tolist() == [np.int64, np.float64]
+
+
+def test_a_failed_workers_frames_are_still_rows():
+    from types import SimpleNamespace
+
+    from foldvision.pipeline.loop import worker_failed_records
+    frames = SimpleNamespace(indices=[10, 11, 12, 13])
+    chunk = SimpleNamespace(positions=[1, 2], names=["b.png", "c.png"])
+    rows = worker_failed_records(frames, chunk, RuntimeError("segfault"), "measuring")
+    assert [r.index for r in rows] == [11, 12] and [r.name for r in rows] == ["b.png", "c.png"]
+    assert all(r.status == "worker_error" for r in rows)
+    assert rows[0].message == "b.png: the worker process measuring it failed (RuntimeError: segfault)"

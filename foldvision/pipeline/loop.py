@@ -182,6 +182,16 @@ def worker_context(preload=("foldvision.pipeline.loop",)):
     return ctx
 
 
+def worker_failed_records(frames: FrameSequence, chunk, exc: BaseException, doing: str) -> list[FrameRecord]:
+    """The rows of a chunk whose worker process failed: every frame is still a row, with
+    status ``worker_error`` and the reason (``doing``: what the worker was doing to it)."""
+    why = f"{type(exc).__name__}: {exc}"
+    log.error("a worker failed on frames %d-%d: %s", chunk.positions[0], chunk.positions[-1], why)
+    return [FrameRecord(index=frames.indices[p], name=nm, t_s=None, status="worker_error",
+                        message=f"{nm}: the worker process {doing} it failed ({why})")
+            for p, nm in zip(chunk.positions, chunk.names)]
+
+
 def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable, kwargs: dict, *,
                    jobs: int = 1, progress: Callable[[int, int], None] | None = None,
                    expect: type = FoldFrameResult) -> list[FrameRecord]:
@@ -226,13 +236,7 @@ def measure_frames(frames: FrameSequence, source: FrameSource, kernel: Callable,
             except Exception as exc:   # noqa: BLE001 - BrokenProcessPool, or the source failing
                 # a worker died (a crash in native code) or could not open the source: its
                 # frames are still rows, with the reason
-                why = f"{type(exc).__name__}: {exc}"
-                log.error("a worker failed on frames %d-%d: %s", chunk.positions[0],
-                          chunk.positions[-1], why)
-                got = [FrameRecord(index=frames.indices[p], name=nm, t_s=None,
-                                   status="worker_error",
-                                   message=f"{nm}: the worker process measuring it failed ({why})")
-                       for p, nm in zip(chunk.positions, chunk.names)]
+                got = worker_failed_records(frames, chunk, exc, "measuring")
             for p, rec in zip(chunk.positions, got):
                 by_pos[p] = rec
             tick.advance(len(got))

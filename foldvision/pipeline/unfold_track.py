@@ -16,7 +16,7 @@ from ..io import FrameSequence
 from ..kernels import Table
 from ..track import TipResult, TipTracker, default_liftoff, estimate_liftoff
 from ..track.layer import TABLE_FRAMES, clip_table
-from .loop import FrameRecord, FrameSource, Progress, guarded_call, worker_context
+from .loop import FrameRecord, FrameSource, Progress, guarded_call, worker_context, worker_failed_records
 
 log = logging.getLogger(__name__)
 
@@ -129,13 +129,7 @@ def track_stage(frames: FrameSequence, source: FrameSource, locate: Callable, ta
             try:
                 got = fut.result()
             except Exception as exc:   # noqa: BLE001 - a dead worker's frames are still rows
-                why = f"{type(exc).__name__}: {exc}"
-                log.error("a worker failed on frames %d-%d: %s", chunk.positions[0],
-                          chunk.positions[-1], why)
-                got = [FrameRecord(index=frames.indices[p], name=nm, t_s=None,
-                                   status="worker_error",
-                                   message=f"{nm}: the worker process tracking it failed ({why})")
-                       for p, nm in zip(chunk.positions, chunk.names)]
+                got = worker_failed_records(frames, chunk, exc, "tracking")
                 failed += 1
             for p, rec in zip(chunk.positions, got):
                 by_pos[p] = rec
