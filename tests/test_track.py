@@ -5,16 +5,16 @@ position and velocity are exact at every frame's mid-exposure.
 """
 import json
 import math
-import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from foldvision import columns as C
-from foldvision.io import Frame, open_frames
+from foldvision.io import Frame
 from foldvision.kernels import Table
 from foldvision.pipeline import run_scene
+from foldvision.pipeline.run import read_frames
 from foldvision.scene import load_scene
 from foldvision.speed import finite_difference, peak_speed, segments, tip_velocity
 from foldvision.synth import scenes as synth_scenes
@@ -36,16 +36,8 @@ def clip(tmp_path_factory):
     return out
 
 
-@pytest.fixture
-def scene_copy(clip, tmp_path):
-    dst = tmp_path / "clip"
-    shutil.copytree(clip, dst)
-    return dst
-
-
 def _frames(folder):
-    s = load_scene(folder)
-    return open_frames(folder, s.frames, timestamps=s.camera.timestamps, fps=s.camera.fps)
+    return read_frames(load_scene(folder))
 
 
 # ------------------------------------------------------------------------------ the kernel

@@ -16,8 +16,9 @@ import pandas as pd
 import pytest
 
 from foldvision.bench.track import make_clip
-from foldvision.io import Frame, open_frames
+from foldvision.io import Frame
 from foldvision.pipeline import run_scene
+from foldvision.pipeline.run import read_frames
 from foldvision.scene import load_scene
 from foldvision.synth.imaging import Imaging
 from foldvision.synth.motion import PrescribedUnfolding
@@ -39,16 +40,8 @@ def clip(tmp_path_factory):
                      n_sub=6)          # 2.6 px of smear at impact: 0.4 px sub-steps
 
 
-@pytest.fixture
-def scene_copy(clip, tmp_path):
-    dst = tmp_path / "clip"
-    shutil.copytree(clip, dst)
-    return dst
-
-
 def _frames(folder):
-    s = load_scene(folder)
-    return open_frames(folder, s.frames, timestamps=s.camera.timestamps, fps=s.camera.fps)
+    return read_frames(load_scene(folder))
 
 
 def _height_px(truth):

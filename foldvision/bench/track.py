@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from ..io import open_frames
+from ..pipeline.run import read_frames
 from ..scene import dump_scene_toml, load_scene
 from ..speed import finite_difference, peak_speed, tip_velocity
 from ..synth.imaging import Imaging
@@ -141,8 +142,7 @@ def accuracy(folder: Path) -> dict:
     """Tip and speed errors of one clip against its truth.csv."""
     scene = load_scene(folder)
     truth = pd.read_csv(folder / "truth.csv")
-    frames = open_frames(folder, scene.frames, timestamps=scene.camera.timestamps,
-                         fps=scene.camera.fps)
+    frames = read_frames(scene)
     t0 = time.perf_counter()
     df = track_tip(frames)
     track_s = time.perf_counter() - t0
