@@ -117,7 +117,7 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     local = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
     base = local_line(gray, local, flat_u, u_ref)
     if np.any(base != 0):
-        local = shifted_table(local, base, u_ref)
+        local = table_along_layer(local, base, u_ref)
     return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n, misfit)
 
 
@@ -126,7 +126,7 @@ def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.stack([u * c + v * table.slope * c, table.row0 + u * table.slope * c - v * c], -1)
 
 
-def shifted_table(table: Table, base: np.ndarray, u_ref: float) -> Table:
+def table_along_layer(table: Table, base: np.ndarray, u_ref: float) -> Table:
     """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
     offset of the layer's height above the old line, against u - u_ref)."""
     pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
