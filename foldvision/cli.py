@@ -3,8 +3,19 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
+
+# The kernels' linear algebra is on matrices of a few dozen rows: BLAS threads only spin on
+# them and, under --jobs N, contend with the other workers (`foldvision analyze
+# sample_frames/sweep_pet_040um`: 3.6 s user CPU with OpenBLAS's default threads, 3.2 s with
+# one, same output). OpenBLAS reads the variable when numpy first loads it, which in the command
+# is below this line (this module imports no numerical library at its top); worker processes
+# inherit it. A user's own setting wins. Set here, not in the package, so that a library user's
+# process is left as they configured it.
+for _blas_threads in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas_threads, "1")
 
 log = logging.getLogger("foldvision")
 
