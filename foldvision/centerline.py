@@ -34,7 +34,7 @@ from scipy.interpolate import make_smoothing_spline
 
 from .kernels import Table
 from .fastmedian import median
-from .skeleton import skeleton_path, thin
+from .skeleton import skeleton_path, thin_pixels
 from .ridge import drop_strays, extend_feet, refine_along_normals
 from .smoothing import smooth_curve
 
@@ -243,7 +243,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         return (slice(r0, r1), slice(c0, c1)), crop
     pad = 2
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
-    path = skeleton_path(thin(lab[sl] == k), _height_grid(stab, small.shape)[sl])
+    path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape)[sl])
     if path is not None:
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
@@ -351,13 +351,19 @@ def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
         if min(hs, ws) < 8:
             k = 1
     if k == 1:
-        return skeleton_path(thin(mask), height)
+        return _skeleton_path_of(mask, height)
     small = cv2.resize(mask[: hs * k, : ws * k].astype(np.float32), (ws, hs),
                        interpolation=cv2.INTER_AREA) > 0.5
-    path = skeleton_path(thin(small), height[k // 2:: k, k // 2:: k][:hs, :ws])
+    path = _skeleton_path_of(small, height[k // 2:: k, k // 2:: k][:hs, :ws])
     if path is None:
         return None
     return path * k + 0.5 * (k - 1)
+
+
+def _skeleton_path_of(mask: np.ndarray, height: np.ndarray):
+    """The foot-to-foot path of a mask's skeleton (with the thinning's pixel list)."""
+    skel, ys, xs = thin_pixels(mask)
+    return skeleton_path(skel, height, pixels=(ys, xs))
 
 
 def _max_coarse_step(table: Table) -> float:

@@ -54,7 +54,15 @@ def _codes(nb: np.ndarray) -> np.ndarray:
 
 
 def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
-    """Zhang-Suen skeleton of a boolean mask.
+    """Zhang-Suen skeleton of a boolean mask (see :func:`thin_pixels`)."""
+    return thin_pixels(mask, max_iter)[0].copy()
+
+
+def thin_pixels(mask: np.ndarray, max_iter: int = 200):
+    """Zhang-Suen skeleton of a boolean mask, with its pixels' rows and columns in
+    row-major order (np.nonzero's), which the path search needs: the thinning's own
+    pixel list, instead of a scan of the box (np.nonzero on a 2-D image costs ~7 times a
+    flat scan of a boolean view, measured 300 against 43 us on a 180 x 485 box).
 
     Works on the list of set pixels only (each sub-iteration gathers their eight
     neighbours from the flat padded image), so its cost follows the sheet's area, not its
@@ -64,7 +72,7 @@ def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
     w = img.shape[1]
     flat = img.ravel()
     offs = np.array([dy * w + dx for dy, dx in _NEIGHBOURS])
-    idx = np.flatnonzero(flat)
+    idx = np.flatnonzero(flat.view(bool))    # (a boolean view: ~5 times faster than uint8)
     for _ in range(max_iter):
         changed = False
         for table in (_T1, _T2):
@@ -76,16 +84,22 @@ def thin(mask: np.ndarray, max_iter: int = 200) -> np.ndarray:
                 changed = True
         if not changed:
             break
-    return img[1:-1, 1:-1].astype(bool)
+    rows, cols = np.divmod(idx, w)
+    return img[1:-1, 1:-1].view(bool), rows - 1, cols - 1
 
 
-def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = False) -> np.ndarray | None:
+def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, pixels=None,
+                  _opened: bool = False) -> np.ndarray | None:
     """Longest geodesic path between skeleton end points, preferring ends near the layer.
 
     ``feet_score`` is a per-pixel value (height above the table); candidate ends are the
-    skeleton's end points in the lowest band of heights.
+    skeleton's end points in the lowest band of heights. ``pixels``: the skeleton's rows
+    and columns in row-major order, when known (:func:`thin_pixels`).
     """
-    ys, xs = np.nonzero(skel)
+    if pixels is None:
+        ys, xs = np.divmod(np.flatnonzero(np.asarray(skel, bool).ravel()), skel.shape[1])
+    else:
+        ys, xs = pixels
     n = ys.size
     if n < 10:
         return None
@@ -93,14 +107,16 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, _opened: bool = F
     # rows' sorted column indices (what coo -> csr built, at a fraction of its overhead)
     h, wd = skel.shape
     # (int32 indices, as csgraph wants them: no conversion copies in csr_matrix or dijkstra)
-    index = np.full((h + 2, wd + 2), -1, np.int32)
-    index[ys + 1, xs + 1] = np.arange(n, dtype=np.int32)
-    nbr = index[ys[:, None] + 1 + _DY[None, :], xs[:, None] + 1 + _DX[None, :]]     # (n, 8)
+    # (flat positions in the padded box: one gather, not a 2-D fancy index)
+    index = np.full((h + 2) * (wd + 2), -1, np.int32)
+    pos = (ys + 1) * (wd + 2) + (xs + 1)
+    index[pos] = np.arange(n, dtype=np.int32)
+    nbr = index[pos[:, None] + (_DY * (wd + 2) + _DX)[None, :]]                      # (n, 8)
     has = nbr >= 0
-    indptr = np.zeros(n + 1, np.int32)
-    np.cumsum(has.sum(axis=1), out=indptr[1:])
-    graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
     degree = has.sum(axis=1)
+    indptr = np.zeros(n + 1, np.int32)
+    np.cumsum(degree, out=indptr[1:])
+    graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
         # no two ends: the mask closed into a ring (a tip whose mask merged with the layer's

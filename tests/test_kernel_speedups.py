@@ -98,3 +98,22 @@ def test_kernel_ab_reports_every_difference_and_no_other():
     b = FoldFrameResult(status="no_tip", message="x", H_px=50.0, b_px=121.5)
     d = _differences(a, b)
     assert d["status"] == "ok -> no_tip" and d["b_px"] == "+1.5" and "H_px" not in d
+
+
+def test_thinning_hands_over_its_pixels_in_nonzero_order():
+    # skeleton_path is given the thinning's own pixel list instead of scanning the box:
+    # it must be np.nonzero's (row-major) list of the skeleton, and give the same path
+    from foldvision.skeleton import skeleton_path, thin, thin_pixels
+    rng = np.random.default_rng(5)
+    yy, xx = np.mgrid[0:90, 0:160]
+    arc = np.abs(np.hypot(xx - 80, yy - 95) - 60) < 3.5        # a thick arch down to the floor
+    for mask in (arc, arc & (rng.random(arc.shape) > 0.05), rng.random((40, 50)) < 0.6):
+        skel, ys, xs = thin_pixels(mask)
+        assert np.array_equal(skel, thin(mask))
+        ry, rx = np.nonzero(skel)
+        assert np.array_equal(ys, ry) and np.array_equal(xs, rx)
+        height = (mask.shape[0] - yy[: mask.shape[0], : mask.shape[1]]).astype(float)
+        a = skeleton_path(skel, height)
+        b = skeleton_path(skel, height, pixels=(ys, xs))
+        assert (a is None and b is None) or np.array_equal(a, b)
+    assert skeleton_path(thin(arc), (90 - yy).astype(float)) is not None
