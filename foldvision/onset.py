@@ -135,6 +135,11 @@ def _cell(kappa: float, nu: float, kind: str = "liftoff"):
     return _stacked(kind)[i:i + 2, j:j + 2], fk - i, fn - j
 
 
+#: rows of the (value, d/dkappa, d/dnu) x (X, Y, slope) nodes the partials read: X, Y, slope,
+#: dX and dY in kappa, dX and dY in nu
+_PARTIAL_ROWS = np.array([0, 1, 2, 3, 4, 6, 7])
+
+
 def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     """Height (px), its slope in x, and its derivatives in kappa and nu at fixed x, in one
     pass over the tables: the Jacobian's columns without the two extra table evaluations
@@ -154,10 +159,12 @@ def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     nodes = np.einsum("pij,ijkn->pkn", wts, c)
     xs = nodes[0, 0]
     x = np.asarray(x, float)
-    q = np.clip(x, 0, None) / lam
-    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    # (np.maximum and np.minimum are what np.clip computes, without its ~5 us of wrapping
+    # a call, which the fit pays a dozen times per evaluation)
+    q = np.maximum(x, 0) / lam
+    i = np.minimum(np.maximum(np.searchsorted(xs, q) - 1, 0), len(xs) - 2)
     # both ends of each interval for X, Y, slope and the dX, dY of both parameters
-    tab = nodes.reshape(9, -1)[[0, 1, 2, 3, 4, 6, 7]]
+    tab = nodes.reshape(9, -1)[_PARTIAL_ROWS]
     lo, hi = tab[:, i], tab[:, i + 1]
     h = hi[0] - lo[0]
     t = (q - lo[0]) / h

@@ -82,7 +82,11 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         if len(prof) > len(xy):
             prof = prof.reshape(3, len(xy), -1).mean(axis=0)
-        prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
+        # (in place: np.clip(prof - 0.1 max, 0, None) is this maximum; no temporaries)
+        top = prof.max(axis=1, keepdims=True)
+        top *= 0.1
+        prof -= top
+        np.maximum(prof, 0, out=prof)
         mass = prof.sum(axis=1)
         if it > 0 and ridge_sigma is not None:
             wp = prof * gauss[None, :]
@@ -90,7 +94,7 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         else:
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
         if it < iterations:
-            xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
+            xy = xy + nrm * np.minimum(np.maximum(shift, -half_width), half_width)[:, None]
     if repair and iterations > 0 and ridge_sigma is not None:
         xy = repair_off_course(xy, profile_normals(xy, window))
     return xy, mass

@@ -116,7 +116,10 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, pixels=None,
     degree = has.sum(axis=1)
     indptr = np.zeros(n + 1, np.int32)
     np.cumsum(degree, out=indptr[1:])
-    graph = csr_matrix((np.broadcast_to(_STEP, nbr.shape)[has], nbr[has], indptr), shape=(n, n))
+    # the edges in row-major order by their flat positions: (n, 8) boolean indexing costs
+    # ~5 times a flat scan and a take (measured 2 x 122 us against 19 + 8 + 12 us)
+    edge = np.flatnonzero(has)
+    graph = csr_matrix((_STEP[edge & 7], nbr.ravel()[edge], indptr), shape=(n, n))
     ends = np.flatnonzero(degree == 1)
     if ends.size < 2:
         # no two ends: the mask closed into a ring (a tip whose mask merged with the layer's

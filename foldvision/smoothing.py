@@ -16,7 +16,16 @@ smoothing spline spends most of its time setting up divided differences.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solveh_banded
+from scipy.linalg import LinAlgError, get_lapack_funcs, solveh_banded
+
+# LAPACK's banded Cholesky, factor and solve: what solveh_banded's pbsv runs, in two steps,
+# so that a factor is kept for the next solve of the same size
+_PBTRF, _PBTRS = get_lapack_funcs(("pbtrf", "pbtrs"), (np.zeros((3, 4)),))
+#: the last few unweighted penalties' factors, by (n, weight): the trace's repair solves
+#: the same system two or three times a frame (LAPACK's banded factorisation costs
+#: ~0.13 us a row in per-column calls, ~100 us for a 700-point trace)
+_FACTORS: dict = {}
+_FACTORS_KEPT = 4
 
 
 def _penalty_bands(n: int, weight: float) -> np.ndarray:
@@ -38,6 +47,20 @@ def _penalty_bands(n: int, weight: float) -> np.ndarray:
     return ab
 
 
+def _penalty_factor(n: int, weight: float) -> np.ndarray:
+    """Upper banded Cholesky factor of I + weight * D2^T D2 (kept for reuse, see _FACTORS)."""
+    key = (n, weight)
+    c = _FACTORS.get(key)
+    if c is None:
+        c, info = _PBTRF(_penalty_bands(n, weight), lower=0)
+        if info != 0:           # (I + a positive semi-definite penalty: never singular)
+            raise LinAlgError(f"whittaker_smooth: the penalty's leading minor {info} is not positive")
+        if len(_FACTORS) >= _FACTORS_KEPT:
+            _FACTORS.pop(next(iter(_FACTORS)))
+        _FACTORS[key] = c
+    return c
+
+
 def whittaker_smooth(y: np.ndarray, *, lam: float, h: float = 1.0,
                      weights: np.ndarray | None = None) -> np.ndarray:
     """Whittaker-Henderson smoothing (second differences) of samples every ``h``.
@@ -54,9 +77,12 @@ def whittaker_smooth(y: np.ndarray, *, lam: float, h: float = 1.0,
         return y.copy()
     if not h > 0:
         raise ValueError(f"whittaker_smooth: the sample step h must be positive, got {h!r}")
-    ab = _penalty_bands(n, lam / h**4)
     if weights is None:
-        return solveh_banded(ab, y, check_finite=False)
+        x, info = _PBTRS(_penalty_factor(n, lam / h**4), y, lower=0)
+        if info != 0:
+            raise ValueError(f"whittaker_smooth: illegal value in argument {-info} of LAPACK pbtrs")
+        return x
+    ab = _penalty_bands(n, lam / h**4)
     w = np.asarray(weights, float)
     if w.shape != (n,) or not np.all(w >= 0):
         raise ValueError(f"whittaker_smooth: weights must be {n} values >= 0, got shape {w.shape}")

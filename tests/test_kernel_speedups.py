@@ -117,3 +117,21 @@ def test_thinning_hands_over_its_pixels_in_nonzero_order():
         b = skeleton_path(skel, height, pixels=(ys, xs))
         assert (a is None and b is None) or np.array_equal(a, b)
     assert skeleton_path(thin(arc), (90 - yy).astype(float)) is not None
+
+
+def test_whittaker_kept_factor_gives_solveh_bandeds_numbers():
+    # the unweighted smoother keeps LAPACK's banded Cholesky factor per (n, weight) and
+    # solves with it: the numbers of solveh_banded (pbsv: the same factor and solve), on the
+    # first call, on a repeat, and after more sizes than are kept have gone through
+    from scipy.linalg import solveh_banded
+    from foldvision import smoothing
+    rng = np.random.default_rng(2)
+    sizes = [5, 40, 701, 40, 9, 13, 17, 701]          # more than _FACTORS_KEPT distinct sizes
+    for n in sizes:
+        y = rng.normal(size=(n, 2)) * 50
+        for lam, h in ((8.0**4, 1.0), (6.0**4, 0.4999)):
+            ref = solveh_banded(smoothing._penalty_bands(n, lam / h**4), y, check_finite=False)
+            for _ in range(2):
+                assert np.array_equal(smoothing.whittaker_smooth(y, lam=lam, h=h), ref)
+            assert np.array_equal(smoothing.whittaker_smooth(y[:, 0], lam=lam, h=h), ref[:, 0])
+    assert len(smoothing._FACTORS) <= smoothing._FACTORS_KEPT
