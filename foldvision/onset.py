@@ -333,7 +333,7 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         if free_length is not None and l_eg_px is None:
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
-        return np.append(r, extra) if extra else r
+        return np.concatenate((r, extra)) if extra else r
 
     def jac(p):
         # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu from the
@@ -387,8 +387,9 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         offset_gain = float(abs((JtJ_inv @ (J.T @ dres))[0]))
     except np.linalg.LinAlgError:
         err, offset_gain = float("inf"), float("inf")
-    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6) |
-                      np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    # (np.isclose with rtol=0, without its wrapping: an infinite bound is never close)
+    at_bound = bool(np.any((np.abs(res.x[1:] - np.array(lo)[1:]) <= 1e-6) |
+                           (np.abs(res.x[1:] - np.array(hi)[1:]) <= 1e-6)))
     status = 0 if res.success and not at_bound else (3 if at_bound else 1)
     msg = "ok" if status == 0 else ("a shape parameter ran to its bound" if at_bound else res.message)
     rms = float(np.sqrt(np.mean((r / w) ** 2)))

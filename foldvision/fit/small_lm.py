@@ -10,6 +10,7 @@ damping, steps projected onto the box), and reports like scipy: ``x``, ``fun``, 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,17 +56,18 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         g = Js.T @ r
         # projected gradient: components pushing out of the box at an active bound vanish
         free = ~(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
-        if np.max(np.abs(g[free]), initial=0.0) < gtol * max(1.0, 2 * cost):
+        all_free = bool(free.all())         # the usual case: no fancy indexing (its cost is per call)
+        g_free = g if all_free else g[free]
+        if (float(np.abs(g_free).max()) if g_free.size else 0.0) < gtol * max(1.0, 2 * cost):
             status, message = 1, "the gradient is small"
             break
         A = Js.T @ Js
         d = np.maximum(np.diag(A), 1e-12)
         # the most an undamped (Gauss-Newton) step could still gain: below ftol of the cost
         # the parameters sit within ~sqrt(ftol) of their own standard errors of the minimum
-        all_free = bool(free.all())         # the usual case: no fancy indexing (its cost is per call)
         Afree = A if all_free else A[np.ix_(free, free)]
         try:
-            gn_gain = 0.5 * float(g[free] @ np.linalg.solve(Afree, g[free]))
+            gn_gain = 0.5 * float(g_free @ np.linalg.solve(Afree, g_free))
         except np.linalg.LinAlgError:
             gn_gain = np.inf
         if 0 <= gn_gain <= ftol * cost:
@@ -77,8 +79,8 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             # step is solved for the others
             step = np.zeros_like(g)
             try:
-                Af = Afree + mu * np.diag(d[free])
-                step[free] = -np.linalg.solve(Af, g[free])
+                Af = Afree + mu * np.diag(d if all_free else d[free])
+                step[free] = -np.linalg.solve(Af, g_free)
             except np.linalg.LinAlgError:
                 mu *= 10.0
                 continue
@@ -87,7 +89,9 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             # the reduction the linear model predicts for it (MINPACK's test: when it and the
             # actual one are below ftol the minimum is reached to the data's precision)
             pred = -float(g @ sp + 0.5 * sp @ (A @ sp))
-            if np.linalg.norm(sp) < xtol * (xtol + np.linalg.norm(x / scale)):
+            # (|v| as np.linalg.norm computes it for a real vector, without its checks)
+            xs_ = x / scale
+            if math.sqrt(sp @ sp) < xtol * (xtol + math.sqrt(xs_ @ xs_)):
                 converged = True
                 break
             if pred <= 0:                 # the box cut the step into one that cannot help
