@@ -133,10 +133,12 @@ def repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.nd
     for _ in range(passes):
         good = ~off
         if course is None:      # (after a repair: the course it drew, through the same points)
-            filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
-            course = whittaker_smooth(filled, lam=COURSE_LAM)
+            # the first pass: no point is off yet, and interpolating the points at their
+            # own indices returns them, so the course is drawn through them as they are
+            course = whittaker_smooth(xy, lam=COURSE_LAM)
         r = np.einsum("ij,ij->i", xy - course, nrm)
-        sigma = 1.4826 * median(np.abs(r[good] - median(r[good])))
+        r_good = r if good.all() else r[good]
+        sigma = 1.4826 * median(np.abs(r_good - median(r_good)))
         new_off = inner & (np.abs(r) > max(OFF_COURSE_SIGMAS * sigma, OFF_COURSE_MIN_PX))
         if not new_off.any():
             break
