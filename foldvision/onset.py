@@ -159,8 +159,8 @@ def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     nodes = np.einsum("pij,ijkn->pkn", wts, c)
     xs = nodes[0, 0]
     x = np.asarray(x, float)
-    # (np.maximum and np.minimum are what np.clip computes, without its ~5 us of wrapping
-    # a call, which the fit pays a dozen times per evaluation)
+    # (np.maximum and np.minimum are what np.clip computes: ~2 us a call on these ~100
+    # points against np.clip's ~5, paid at every evaluation of the fit)
     q = np.maximum(x, 0) / lam
     i = np.minimum(np.maximum(np.searchsorted(xs, q) - 1, 0), len(xs) - 2)
     # both ends of each interval for X, Y, slope and the dX, dY of both parameters
