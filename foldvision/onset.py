@@ -135,6 +135,11 @@ def _cell(kappa: float, nu: float, kind: str = "liftoff"):
     return _stacked(kind)[i:i + 2, j:j + 2], fk - i, fn - j
 
 
+#: rows of the (value, d/dkappa, d/dnu) x (X, Y, slope) nodes the partials read: X, Y, slope,
+#: dX and dY in kappa, dX and dY in nu
+_PARTIAL_ROWS = np.array([0, 1, 2, 3, 4, 6, 7])
+
+
 def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     """Height (px), its slope in x, and its derivatives in kappa and nu at fixed x, in one
     pass over the tables: the Jacobian's columns without the two extra table evaluations
@@ -154,10 +159,12 @@ def _height_slope_partials(x, lam, kappa, nu, kind="liftoff"):
     nodes = np.einsum("pij,ijkn->pkn", wts, c)
     xs = nodes[0, 0]
     x = np.asarray(x, float)
-    q = np.clip(x, 0, None) / lam
-    i = np.clip(np.searchsorted(xs, q) - 1, 0, len(xs) - 2)
+    # (np.maximum and np.minimum are what np.clip computes: ~2 us a call on these ~100
+    # points against np.clip's ~5, paid at every evaluation of the fit)
+    q = np.maximum(x, 0) / lam
+    i = np.minimum(np.maximum(np.searchsorted(xs, q) - 1, 0), len(xs) - 2)
     # both ends of each interval for X, Y, slope and the dX, dY of both parameters
-    tab = nodes.reshape(9, -1)[[0, 1, 2, 3, 4, 6, 7]]
+    tab = nodes.reshape(9, -1)[_PARTIAL_ROWS]
     lo, hi = tab[:, i], tab[:, i + 1]
     h = hi[0] - lo[0]
     t = (q - lo[0]) / h
@@ -326,7 +333,7 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         if free_length is not None and l_eg_px is None:
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
-        return np.append(r, extra) if extra else r
+        return np.concatenate((r, extra)) if extra else r
 
     def jac(p):
         # analytic in u0 and lambda (v = lambda H(x / lambda)); kappa and nu from the
@@ -380,8 +387,9 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         offset_gain = float(abs((JtJ_inv @ (J.T @ dres))[0]))
     except np.linalg.LinAlgError:
         err, offset_gain = float("inf"), float("inf")
-    at_bound = np.any(np.isclose(res.x[1:], np.array(lo)[1:], rtol=0, atol=1e-6) |
-                      np.isclose(res.x[1:], np.array(hi)[1:], rtol=0, atol=1e-6))
+    # (np.isclose with rtol=0, without its wrapping: an infinite bound is never close)
+    at_bound = bool(np.any((np.abs(res.x[1:] - np.array(lo)[1:]) <= 1e-6) |
+                           (np.abs(res.x[1:] - np.array(hi)[1:]) <= 1e-6)))
     status = 0 if res.success and not at_bound else (3 if at_bound else 1)
     msg = "ok" if status == 0 else ("a shape parameter ran to its bound" if at_bound else res.message)
     rms = float(np.sqrt(np.mean((r / w) ** 2)))

@@ -82,7 +82,11 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         if len(prof) > len(xy):
             prof = prof.reshape(3, len(xy), -1).mean(axis=0)
-        prof = np.clip(prof - 0.1 * prof.max(axis=1, keepdims=True), 0, None)
+        # (in place: np.clip(prof - 0.1 max, 0, None) is this maximum; no temporaries)
+        top = prof.max(axis=1, keepdims=True)
+        top *= 0.1
+        prof -= top
+        np.maximum(prof, 0, out=prof)
         mass = prof.sum(axis=1)
         if it > 0 and ridge_sigma is not None:
             wp = prof * gauss[None, :]
@@ -90,7 +94,7 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
         else:
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
         if it < iterations:
-            xy = xy + nrm * np.clip(shift, -half_width, half_width)[:, None]
+            xy = xy + nrm * np.minimum(np.maximum(shift, -half_width), half_width)[:, None]
     if repair and iterations > 0 and ridge_sigma is not None:
         xy = repair_off_course(xy, profile_normals(xy, window))
     return xy, mass
@@ -129,10 +133,12 @@ def repair_off_course(xy: np.ndarray, nrm: np.ndarray, passes: int = 2) -> np.nd
     for _ in range(passes):
         good = ~off
         if course is None:      # (after a repair: the course it drew, through the same points)
-            filled = np.stack([np.interp(idx, idx[good], xy[good, k]) for k in range(2)], 1)
-            course = whittaker_smooth(filled, lam=COURSE_LAM)
+            # the first pass: no point is off yet, and interpolating the points at their
+            # own indices returns them, so the course is drawn through them as they are
+            course = whittaker_smooth(xy, lam=COURSE_LAM)
         r = np.einsum("ij,ij->i", xy - course, nrm)
-        sigma = 1.4826 * median(np.abs(r[good] - median(r[good])))
+        r_good = r if good.all() else r[good]
+        sigma = 1.4826 * median(np.abs(r_good - median(r_good)))
         new_off = inner & (np.abs(r) > max(OFF_COURSE_SIGMAS * sigma, OFF_COURSE_MIN_PX))
         if not new_off.any():
             break
