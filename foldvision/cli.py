@@ -51,11 +51,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from .bench.dynamics import main as bench_main
     else:  # pragma: no cover - argparse restricts the choices
         raise SystemExit(f"unknown benchmark {args.what!r}")
+    if args.true_table and args.study is None:
+        raise ValueError("--true-table is an option of 'bench vision --study N' only")
     if args.study is not None:
         if args.what != "vision":
             raise ValueError("--study is an option of 'bench vision' only")
         from .bench.vision_study import run_study
-        run_study(out, args.study, seed=args.seed)
+        run_study(out, args.study, seed=args.seed, true_table=args.true_table)
     elif args.scenes:
         if args.what != "vision":
             raise ValueError("--scenes is an option of 'bench vision' only")
@@ -236,6 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vision: a seeded random study of N frames drawn across the issue's range "
                         "instead (thickness, polarity, tilt, noise, blur, fibres, gap, l_eg)")
     b.add_argument("--seed", type=int, default=0, help="vision --study: the study's seed")
+    b.add_argument("--true-table", action="store_true",
+                   help="vision --study: measure on the renderer's table line, not find_table's "
+                        "(what is left is the contacts' error)")
     b.set_defaults(func=_cmd_bench)
     return p
 

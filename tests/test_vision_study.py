@@ -50,3 +50,25 @@ def test_a_small_study_gives_every_frame_a_row(tmp_path, capsys):
     ok = df[df.status == "ok"]
     # an ok frame carries its errors and its stated uncertainties, both finite
     assert np.isfinite(ok[["b_err_pct_l", "b_sigma_pct_l", "delta_sigma_pct_l"]].to_numpy()).all()
+
+
+def test_the_true_table_is_the_renderers_layer_line(tmp_path):
+    """--true-table: the line the contacts are measured on is the renderer's lower-layer
+    centreline, so the true lift-off point lies on it (height 0) and its thickness, blur and
+    polarity are the drawn ones; a study on it gives every frame a row, as without it."""
+    case = VS.draw_case(np.random.default_rng(5))
+    f = VS.render_case(case)
+    assert f is not None
+    tt, truth = f["true_table"], f["truth"]
+    lift = np.array([truth.liftoff_x_px, truth.liftoff_y_px])
+    assert abs(float(tt.height(lift))) < 1e-6
+    assert tt.thickness_px == pytest.approx(case["thickness_px"]) and tt.blur_px == case["psf_px"]
+    assert tt.polarity == (-1 if case["polarity"] == "dark" else 1)
+    df = VS.run_study(tmp_path, 1, seed=11, true_table=True)
+    assert len(df) == 1 and df.status.notna().all() and df.table_cpu_ms.iloc[0] < 1.0
+
+
+def test_true_table_is_an_option_of_the_study_only(tmp_path, capsys):
+    from foldvision.cli import main
+    assert main(["bench", "vision", "--true-table", "--out", str(tmp_path)]) != 0
+    assert "--true-table is an option of 'bench vision --study N' only" in capsys.readouterr().err

@@ -26,6 +26,7 @@ import pandas as pd
 
 from ..io import to_gray_float
 from ..io.atomic import write_csv_atomic
+from ..kernels import Table
 from ..measure import measure_fold_frame
 from ..segment import find_table
 from .vision import WANT
@@ -79,7 +80,22 @@ def render_case(case: dict) -> dict | None:
     except (RuntimeError, ValueError):
         return None
     return {"scene": "study", "frame": 0, "gray": to_gray_float(img), "truth": pd.Series(row),
-            "centreline": np.stack([cl["x_px"], cl["y_px"]], 1), "mpp": MPP}
+            "centreline": np.stack([cl["x_px"], cl["y_px"]], 1), "mpp": MPP,
+            "true_table": true_table(row, im)}
+
+
+def true_table(truth: dict, im) -> Table:
+    """The substrate as the renderer drew it: the lower layer's centreline (row at column 0,
+    slope), the sheet's thickness, the PSF's sigma as the edges' blur, the polarity and the
+    grey levels it was given (background, sheet, table; before the illumination field, which
+    multiplies all three alike near the fold, so their ratios hold), the layer shown from
+    the frame's left edge to the lift-off (the fold's layout). ``--true-table`` measures the
+    contacts on it: what is left of an error then is the contact chain's, not find_table's."""
+    return Table(row0=float(truth["table_row_at_col0_px"]), slope=float(truth["table_slope"]),
+                 thickness_px=float(truth["thickness_px"]), blur_px=float(im.psf_sigma_px),
+                 polarity=-1 if im.polarity == "dark" else 1, rms_px=0.0,
+                 levels=(float(im.background), float(im.sheet_intensity), float(im.table_intensity)),
+                 layer_columns=(0.0, float(truth["liftoff_x_px"])))
 
 
 def _along_err(xy, x_true, y_true, slope) -> float:
@@ -87,12 +103,13 @@ def _along_err(xy, x_true, y_true, slope) -> float:
     return float(((xy[0] - x_true) + slope * (xy[1] - y_true)) / np.hypot(1.0, slope))
 
 
-def study_frame(f: dict) -> dict:
-    """Errors (% of l_eg; area %) and stated uncertainties in the same units for one frame."""
+def study_frame(f: dict, *, use_true_table: bool = False) -> dict:
+    """Errors (% of l_eg; area %) and stated uncertainties in the same units for one frame,
+    on find_table's line or (``use_true_table``) on the renderer's (:func:`true_table`)."""
     t, mpp = f["truth"], f["mpp"]
     l_eg = float(t.l_eg_mm)
     t0 = time.process_time()
-    table, msg = find_table(f["gray"])
+    table, msg = (f["true_table"], "ok: the true table") if use_true_table else find_table(f["gray"])
     t1 = time.process_time()
     r = measure_fold_frame(f["gray"], want=WANT, table=table) if table is not None else None
     row = {"status": msg.split(":")[0] if r is None else r.status,
@@ -135,8 +152,12 @@ def summarise_study(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def run_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
-    """Draw, render and measure ``n`` frames; print and write the study's tables."""
+def run_study(out_dir, n: int, *, seed: int = 0, true_table: bool = False) -> pd.DataFrame:
+    """Draw, render and measure ``n`` frames; print and write the study's tables.
+
+    ``true_table``: measure every frame on the renderer's table line instead of
+    find_table's (the split of the error budget between the table fit and the contacts;
+    the same draws as without it)."""
     cv2.setNumThreads(1)
     if os.environ.get("OMP_NUM_THREADS") != "1":
         print("note: OMP_NUM_THREADS is not 1; numpy's BLAS may use more than one core")
@@ -148,7 +169,7 @@ def run_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
         if f is None:            # no fold in the theory for this gap and end height: redraw
             continue
         rows.append({"case": len(rows), **case, "t_over_H": case["thickness_px"] / float(f["truth"].H_mm / MPP),
-                     **study_frame(f)})
+                     **study_frame(f, use_true_table=true_table)})
     df = pd.DataFrame(rows)
     summary = summarise_study(df)
     out = Path(out_dir)
@@ -156,7 +177,7 @@ def run_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
     write_csv_atomic(out / "study_frames.csv", df, index=False)
     write_csv_atomic(out / "study.csv", summary, index=False)
     counts = df.status.value_counts()
-    print(f"study: {n} frames (seed {seed}), 1280 x 1024, thickness {THICKNESS_PX[0]:g}-{THICKNESS_PX[1]:g} px "
+    print(f"study: {n} frames (seed {seed}{', on the TRUE table line' if true_table else ''}), 1280 x 1024, thickness {THICKNESS_PX[0]:g}-{THICKNESS_PX[1]:g} px "
           f"(log-uniform), l_eg {L_EG_PX[0]:g}-{L_EG_PX[1]:g} px, gap {GAP_OVER_L[0]:g}-{GAP_OVER_L[1]:g} l_eg, "
           f"tilt +-{TILT_DEG:g} deg, noise to {NOISE_PCT[1]:g}%, blur {PSF_PX[0]:g}-{PSF_PX[1]:g} px")
     print("statuses: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
