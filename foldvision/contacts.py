@@ -310,9 +310,20 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
     return OnsetFit(u0=u0, u0_err=err, coef=coef, direction=direction, rss=rss, n=len(u))
 
 
+#: past the end the upper band is gone from every column: the tip is where the amplitude
+#: falls under half its plateau and stays there over most (TIP_GONE_FRACTION) of the next
+#: TIP_GONE_COLUMNS columns. A speck, a fibre crossing or a noisy column is a dip of a column
+#: or two (a 1 px resting end of the vision study, case 10: one column at -0.44 of the
+#: plateau 32 px before the end put the tip there, delta 14% of l_eg short), and a speck
+#: past the end a bump of as few
+TIP_GONE_COLUMNS = 8
+TIP_GONE_FRACTION = 0.75
+
+
 def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[float, float]:
-    """Where the upper band's amplitude falls to half its plateau, walking towards the end
-    (``direction`` = +1 if the end lies towards +u). Returns (u_tip, uncertainty)."""
+    """Where the upper band's amplitude falls to half its plateau for good, walking towards
+    the end (``direction`` = +1 if the end lies towards +u); see TIP_GONE_COLUMNS. Returns
+    (u_tip, uncertainty)."""
     order = np.argsort(direction * u)
     uu, aa = u[order], amplitude[order]
     head = aa[: min(len(aa), 10)]              # the sheet is surely there, by the foot
@@ -324,7 +335,13 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     seen = np.flatnonzero(aa >= 0.5 * plateau)
     if seen.size == 0:
         return float("nan"), float("nan")
-    below = np.flatnonzero((aa < 0.5 * plateau) & (np.arange(aa.size) > seen[0]))
+    low = aa < 0.5 * plateau
+    # the fraction of low columns in each run of TIP_GONE_COLUMNS (fewer at the window's end)
+    k = TIP_GONE_COLUMNS
+    csum = np.concatenate([[0], np.cumsum(low)])
+    stop = np.minimum(np.arange(aa.size) + k, aa.size)
+    gone = (csum[stop] - csum[:-1]) >= TIP_GONE_FRACTION * (stop - np.arange(aa.size))
+    below = np.flatnonzero(low & gone & (np.arange(aa.size) > seen[0]))
     if below.size == 0:
         return float("nan"), float("nan")
     j = below[0]

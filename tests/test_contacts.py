@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, with_thickness
+from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, locate_tip, with_thickness
 from foldvision.kernels import Table
 from foldvision.io import to_gray_float
 from foldvision.measure import measure_fold_frame
@@ -151,6 +151,25 @@ def test_tip_step_finds_the_middle_of_a_blurred_end(direction):
     assert r.u_end == pytest.approx(end, abs=0.15)
     assert r.width == pytest.approx(w, rel=0.5) and r.floor == pytest.approx(-0.1, abs=0.05)
     assert 0 < r.u_err < 0.3
+
+
+@pytest.mark.parametrize("direction", (1, -1))
+def test_a_one_column_dip_before_the_end_is_not_the_tip(direction):
+    # past the end the upper band is gone from every column; a speck or a fibre crossing the
+    # band is a dip of a column or two, which the half-plateau crossing took for the end
+    # (the vision study's case 10: 32 px short, delta 14% of l_eg)
+    rng = np.random.default_rng(4 - direction)
+    u = np.arange(0.0, 80.0)
+    true_end = 52.4 if direction > 0 else 27.6
+    a = ndtr(direction * (true_end - u) / 0.8) + 0.05 * rng.standard_normal(u.size)
+    dip = int(true_end - direction * 20)              # 20 px before the end, on the sheet
+    a[dip] = -0.45
+    u_tip, err = locate_tip(u, a, direction)
+    assert abs(u_tip - true_end) < 1.0 and err < 1.0
+    # a gap as long as TIP_GONE_COLUMNS is an end: the sheet stops there
+    a[dip - 4: dip + 5] = 0.0
+    u_tip, _ = locate_tip(u, a, direction)
+    assert abs(u_tip - (dip - 4.5 if direction > 0 else dip + 4.5)) < 1.0
 
 
 def test_tip_step_without_a_step_is_a_status():
