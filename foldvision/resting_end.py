@@ -104,7 +104,19 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
             msg = "local heavy elastica from the touch-down"
         else:
             msg = f"flat-base quintic (the touch-down's elastica: {td.message})"
-    # a resting stretch clearly longer than the contact's own scatter
-    if not tip_dir * (u_tip - u0) > 3 * max(stat_err, 0.5):
+    dead = float(tip_dir * (u_tip - u0))
+    if method == "elastica":
+        # the stretch was seen resting (above) and the local family located its touch-down:
+        # that estimate stands however short the dead length, only not past the tip. (Moving
+        # it to the tip when the dead length was under 3 sigma made b a whole dead length
+        # long: 2-5 px, 2-5% of l_eg on the vision study's true-table run, cases 18 and 167,
+        # whose elastica touch-downs were 1.7 and 0.2 px off)
+        if dead <= 0:
+            return RestingEnd(float(u_tip), float(np.hypot(tip_err, err)), 0.0, "",
+                              f"the {method}'s touch-down lies at the tip")
+        return RestingEnd(float(u0), err, dead, method, msg)
+    # the quintic's touch-down is biased by a fraction of the dead length: a resting stretch
+    # clearly longer than the contact's own scatter, or none
+    if not dead > 3 * max(stat_err, 0.5):
         return RestingEnd(float(u_tip), float(tip_err), 0.0, "", f"no dead length beyond the {method}'s scatter")
     return RestingEnd(float(u0), err, float(abs(u_tip - u0)), method, msg)

@@ -202,6 +202,20 @@ def test_resting_end_on_exact_heights():
     assert q.method == "quintic" and q.touch_err >= 0.5 * abs(q.touch_u - u_tip) * 0.99
 
 
+def test_a_short_dead_length_is_measured_not_moved_to_the_tip():
+    # a stretch seen resting whose elastica touch-down lies within 3 sigma of the tip: the
+    # estimate stands (moving the touch-down to the tip made b a whole dead length long)
+    ut, vt, u, v, u_tip, H = _resting_arrays(dead=1.2)
+    r = resting_end.resting_end(ut, vt, u, v, tip_dir=-1, t=3.0, u_tip=u_tip, tip_err=0.5, H_trace=H, blur=1.0)
+    assert r.method == "elastica", r.message
+    assert r.touch_u == pytest.approx(100.0, abs=0.1) and r.dead_length == pytest.approx(1.2, abs=0.1)
+    # a touch-down fitted past the tip is the tip (nothing rests), its error no smaller than
+    # the fit's
+    r = resting_end.resting_end(ut, vt, u, v, tip_dir=-1, t=3.0, u_tip=102.0, tip_err=0.5, H_trace=H, blur=1.0)
+    assert r.method == "" and "at the tip" in r.message
+    assert r.touch_u == 102.0 and r.dead_length == 0.0 and r.touch_err > 0.5
+
+
 def test_an_end_descending_to_its_tip_does_not_rest():
     ut, vt, u, v, _, H = _resting_arrays()
     # the tip placed where the sheet still descends: no resting stretch before it
