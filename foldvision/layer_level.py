@@ -31,8 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.special import ndtr
 
-from .contacts import layer_heights, layer_thickness, with_thickness
+from .contacts import _band, _layer_profiles, layer_heights, layer_thickness, with_thickness
 from .fastmedian import median
 from .kernels import Table
 
@@ -87,12 +88,14 @@ def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
 
 
 def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: float, *,
-                    local_line) -> LayerLevel:
+                    local_line, relevel: bool = True) -> LayerLevel:
     """The level to measure heights from near a contact at ``u_ref`` (see the module).
 
     ``flat_u``: positions along the table where the layer surely lies flat (before the
     contact); ``local_line(gray, table, flat_u, u_ref)`` returns the (slope, offset) of a
     robust line through the layer's local heights (the re-read's tilt and level).
+    ``relevel``: where the template fits no layer, try it once more with grey levels read
+    on the stretch (:func:`_relevelled`).
     """
     if flat_u.size < 10:
         return LayerLevel(table, LOCAL_LEVEL_SIGMA_PX, "joint line (no flat stretch to check)",
@@ -112,6 +115,17 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2))
         return LayerLevel(table, sigma, "joint line", m, se, n, misfit)
     if np.isfinite(misfit) and misfit > MISFIT_MAX:
+        # a template that fits no layer here: the joint fit's grey levels, or its line, are
+        # wrong. The levels are linear in the template: read on the flat stretch itself, they
+        # rescue a right line (the study's true-table split: 4 frames whose line was within
+        # 0.07 px and thickness 3% read a dark sheet's grey as the background's, S - B ~0).
+        # Only a line the re-levelled template then confirms is used: a line fitted on the
+        # bare table beside the fold stays a mismatch
+        relevelled = _relevelled(gray, table, flat_u) if relevel else None
+        if relevelled is not None:
+            again = layer_reference(gray, relevelled, flat_u, u_ref, local_line=local_line, relevel=False)
+            if again.source == "joint line" and again.misfit < MISFIT_MAX:
+                return replace(again, source="joint line, levels re-read")
         return LayerLevel(table, float("inf"), "mismatch", m, se, n, misfit)
     # the joint line does not describe the layer here: re-read it on its own
     local = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
@@ -119,6 +133,29 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     if np.any(base != 0):
         local = table_along_layer(local, base, u_ref)
     return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n, misfit)
+
+
+#: a re-read sheet level counts only with this much contrast against the background, in
+#: the table's polarity (of |T - B|, the table's own contrast: a grey the fit cannot tell
+#: from the background's describes no sheet)
+RELEVEL_MIN_CONTRAST = 0.1
+
+
+def _relevelled(gray: np.ndarray, table: Table, flat_u: np.ndarray) -> Table | None:
+    """The table with its grey levels (background, sheet, table) read on the flat layer at
+    ``flat_u``, on its own line, thickness and blur; None where they describe no sheet of
+    the table's polarity. The profiles' median over the columns (fibres and specks cross a
+    few) is fitted: the template is linear in the three levels."""
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    r, Y = _layer_profiles(gray, table, flat_u, t + 4 * s + 6)
+    prof = np.median(Y, axis=0)
+    edge = ndtr((-r - 0.5 * t) / s)
+    band = _band(r, 0.0, t, s)
+    X = np.stack([1.0 - edge - band, band, edge], 1)
+    (B, S, T), *_ = np.linalg.lstsq(X, prof, rcond=None)
+    if not (np.all(np.isfinite((B, S, T))) and table.polarity * (S - B) > RELEVEL_MIN_CONTRAST * abs(T - B)):
+        return None
+    return replace(table, levels=(float(B), float(S), float(T)))
 
 
 def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -225,13 +225,28 @@ def test_an_end_resting_flat_is_not_counted_twice_and_its_touchdown_error_says_h
 
 
 def test_a_template_that_does_not_fit_the_layer_is_a_status():
-    # a joint fit run on the bare table beside the fold leaves levels that describe no
-    # layer: the check next to the lift-off sees it (a residual of many times the sheet's
-    # contrast), and the frame says so instead of measuring from that line
-    g, _ = _frame(1.8)
+    # a joint fit run on the bare table beside the fold leaves a line and levels that
+    # describe no layer: the check next to the lift-off sees it (a residual of many times
+    # the sheet's contrast), and the frame says so instead of measuring from that line
+    g, row = _frame(1.8)
+    table, _ = find_table(g)
+    B, S, T = table.levels
+    bad = (B, B + 0.01 * (S - B), T)          # the sheet read with the background's grey
+    for shift in (2.0, -4.0):                 # and the line pixels off the layer
+        r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, row0=table.row0 + shift, levels=bad))
+        assert r.status == "table_mismatch" and not r.ok
+        assert "does not fit the flat layer" in r.message
+        assert np.isnan(r.b_px) and np.isnan(r.H_px)
+
+
+def test_a_right_line_with_wrong_grey_levels_is_measured_on_levels_read_at_the_layer():
+    # the levels are linear in the template: read on the flat stretch, they rescue a line
+    # that lies on the layer (the study's 4 table_mismatch frames whose line was right)
+    g, row = _frame(1.8)
     table, _ = find_table(g)
     B, S, T = table.levels
     r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, levels=(B, B + 0.01 * (S - B), T)))
-    assert r.status == "table_mismatch" and not r.ok
-    assert "does not fit the flat layer" in r.message
-    assert np.isnan(r.b_px) and np.isnan(r.H_px)
+    assert r.ok, r.message
+    assert r.extras["layer_level"]["source"] == "joint line, levels re-read"
+    assert abs(r.b_px - row["b_mm"] / MPP) < 0.01 * L_PX
+    assert abs(r.delta_px - row["delta_mm"] / MPP) < 0.01 * L_PX
