@@ -465,8 +465,13 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # H from the traced loop's own top, which never depends on the contact models; above
     # the layer's level under the loop, whose error it carries
     H, H_err = _loop_top(u, v)
-    if np.isfinite(tip_level.sigma_px):
-        H_err = float(np.hypot(H_err, tip_level.sigma_px))
+    # the top lies between the two stretches where the line was checked (next to the
+    # lift-off and under the loop); a straight line's error between them is bounded by the
+    # larger of the two (the tip side's alone covered 0.89 of the study's H errors at 2 sigma)
+    level_sigmas = [x for x in (tip_level.sigma_px, None if level is None else level.sigma_px)
+                    if x is not None and np.isfinite(x)]
+    if level_sigmas:
+        H_err = float(np.hypot(H_err, max(level_sigmas)))
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
         k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
