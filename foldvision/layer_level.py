@@ -142,18 +142,28 @@ RELEVEL_MIN_CONTRAST = 0.1
 
 
 def _relevelled(gray: np.ndarray, table: Table, flat_u: np.ndarray) -> Table | None:
-    """The table with its grey levels (background, sheet, table) read on the flat layer at
-    ``flat_u``, on its own line, thickness and blur; None where they describe no sheet of
-    the table's polarity. The profiles' median over the columns (fibres and specks cross a
-    few) is fitted: the template is linear in the three levels."""
+    """The table with the sheet's grey level read on the flat layer at ``flat_u``, on its
+    own line, thickness and blur; None where it describes no sheet of the table's polarity.
+
+    Only the sheet's level: the background's and the table's are medians over large areas
+    (right on all four study frames this rescues), the sheet's over a thin band, which a
+    fit can mistake for the background. An illumination gain g is left free (the field
+    varies across the frame): the template g (B (1 - edge - band) + T edge) + g S band is
+    linear in (g, g S). Fitted to the profiles' median over the columns (fibres and specks
+    cross a few). (All three levels free let a template of a wrong thickness fit a 40 px
+    band whose table fit had read 25.7 px: python -m foldvision.bench.bands, b 58% off.)"""
     t, s = table.thickness_px, max(table.blur_px, 0.3)
+    B, _, T = table.levels
     r, Y = _layer_profiles(gray, table, flat_u, t + 4 * s + 6)
     prof = np.median(Y, axis=0)
     edge = ndtr((-r - 0.5 * t) / s)
     band = _band(r, 0.0, t, s)
-    X = np.stack([1.0 - edge - band, band, edge], 1)
-    (B, S, T), *_ = np.linalg.lstsq(X, prof, rcond=None)
-    if not (np.all(np.isfinite((B, S, T))) and table.polarity * (S - B) > RELEVEL_MIN_CONTRAST * abs(T - B)):
+    X = np.stack([B * (1.0 - edge - band) + T * edge, band], 1)
+    (g, gS), *_ = np.linalg.lstsq(X, prof, rcond=None)
+    if not (np.isfinite(g) and g > 0):
+        return None
+    S = gS / g
+    if not (np.isfinite(S) and table.polarity * (S - B) > RELEVEL_MIN_CONTRAST * abs(T - B)):
         return None
     return replace(table, levels=(float(B), float(S), float(T)))
 

@@ -250,3 +250,14 @@ def test_a_right_line_with_wrong_grey_levels_is_measured_on_levels_read_at_the_l
     assert r.extras["layer_level"]["source"] == "joint line, levels re-read"
     assert abs(r.b_px - row["b_mm"] / MPP) < 0.01 * L_PX
     assert abs(r.delta_px - row["delta_mm"] / MPP) < 0.01 * L_PX
+
+
+def test_a_band_whose_table_read_a_wrong_thickness_stays_a_mismatch():
+    # only the sheet's grey is re-read: with all three levels free a 25.7 px template fitted
+    # the flat layer of a 40 px band (bench.bands' dark tilt-2 frame), which then came out
+    # ok with b 58% of l_eg off
+    from foldvision.bench.bands import run_case
+    row = run_case(40, "dark", 2, 1.5)
+    assert row["table_thickness_px"] < 30
+    assert row["status"] == "table_mismatch", row
+
