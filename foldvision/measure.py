@@ -31,13 +31,18 @@ and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.
 of 13 ok, ~22-23 CPU ms a frame (median; ~0.9 of the previous kernel's time frame by frame, the
 same numbers). Sample sweeps (32 frames): 31 ok (one frame's table is fitted
 3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
-(``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure: see the README
-table. Ends resting flat past delta_+ (``python -m foldvision.bench.flat_ends``, 1-4 px):
-median |b| 0.41% / 0.29% of l_eg on seeds 11 / 12 where the tip is found (the former
-quintic touch-down: 7.8% / 5.3%); 1 px ends' tips are not (delta 20-50% short). Short of
-the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts the level
-half that off, which the local check cannot see), and frames whose table fit ran on the
-bare table (table_mismatch, no_table).
+(``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure (seed 0):
+b within 1% of l_eg on 142 of 200 frames, delta 158; on the renderer's table line
+(``--true-table``, the contacts alone) b 181 and delta 195 of 200 (199 ok), so most of
+what is left is the table fit's. Ends resting flat past delta_+
+(``python -m foldvision.bench.flat_ends``, 1-4 px): b within 1% on 13 of the 14 frames
+whose tip is found; four of the six 1 px ends are not (delta 21-53% short), on a table
+whose thickness was read 2.6 px for 1 px: the column model's upper band cannot sit lower
+than one read thickness above the layer, so the resting stretch reads as bare layer.
+Short of the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts
+the level half that off, which the local check cannot see), thick bands resting past
+delta_+ (band_tip's touch-down: b up to 10% of l_eg on the true-table study), and frames
+whose table fit ran on the bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
 
@@ -54,6 +59,7 @@ from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, lo
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
+from .loop_top import loop_top
 from .onset import fit_elastica_onset
 from .resting_end import resting_end
 from .segment import find_table
@@ -236,34 +242,6 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
     return ok
 
 
-#: the loop's top is fitted where it lies within this of its highest point: the top's
-#: radius is ~0.5 l_eg, so 3 px spans ~+-20 px of trace (a +-6 point window spanned 0.2 px
-#: of height, and its vertex ran 1.4 px high on noise: foldvision bench vision)
-TOP_DROP_PX = 3.0
-
-
-def _loop_top(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """H and its one-sigma error: the vertex of a parabola through the trace's top (the
-    highest point alone is biased up by the noise)."""
-    j = int(np.argmax(v))
-    lo, hi = j, j
-    while lo > 0 and v[lo - 1] > v[j] - TOP_DROP_PX:
-        lo -= 1
-    while hi < len(v) - 1 and v[hi + 1] > v[j] - TOP_DROP_PX:
-        hi += 1
-    x, y = u[lo:hi + 1] - u[j], v[lo:hi + 1]
-    if x.size >= 7:
-        cq, cov = np.polyfit(x, y, 2, cov=True)
-        xv = -cq[1] / (2 * cq[0]) if cq[0] < 0 else np.nan
-        if np.isfinite(xv) and x.min() <= xv <= x.max():
-            H = float(np.polyval(cq, xv))
-            # the vertex's variance, at the vertex, from the fit's covariance
-            g = np.array([xv**2, xv, 1.0])
-            return H, float(np.sqrt(max(g @ cov @ g, 0.0)) + 0.02)
-    top = v[max(0, j - 3): j + 4]
-    return float(median(top)), float(np.std(top) + 0.02)
-
-
 def _onset_extras(on) -> dict:
     if hasattr(on, "lam"):
         return {"lambda_px": on.lam, "kappa": on.kappa, "nu": on.nu, "rms_px": on.rms, "n": on.n}
@@ -308,7 +286,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     u, v = table.along(trace.xy), table.height(trace.xy)
     H_trace = float(v.max())
     if not (want & CONTACT_OUTPUTS):
-        H, H_err = _loop_top(u, v)
+        H, H_err = loop_top(u, v)
         return FoldFrameResult(status="ok", message="H only (no contacts requested)",
                                table=table, H_px=H, H_err=H_err)
     # which end lifts off: a soft fold bulges past its lift-off point, on the side away
@@ -464,7 +442,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
     # H from the traced loop's own top, which never depends on the contact models; above
     # the layer's level under the loop, whose error it carries
-    H, H_err = _loop_top(u, v)
+    H, H_err = loop_top(u, v)
     # the top lies between the two stretches where the line was checked (next to the
     # lift-off and under the loop); a straight line's error between them is bounded by the
     # larger of the two (the tip side's alone covered 0.89 of the study's H errors at 2 sigma)
