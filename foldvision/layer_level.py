@@ -56,6 +56,21 @@ LEVEL_TOLERANCE_PX = 0.35
 MISFIT_MAX = 0.12
 
 
+#: a layer thinner than its blur: its edges do not tell its thickness (the profile's width
+#: sqrt(s^2 + t^2 / 12) grows 4% from t = 0 to t = s), only its integrated contrast; taken as
+#: anywhere from 0 to ~1.5 blurs, a template of the read thickness puts the level half the
+#: misread off: one sigma 1.5 s / (2 sqrt(12)) = 0.22 s, which the check, run with the same
+#: template, cannot see (the study's sub-pixel sheets: lift-offs 2-4 stated sigma off)
+UNRESOLVED_LEVEL_SIGMA = 1.5 / (2 * np.sqrt(12.0))
+
+
+def unresolved_level_sigma(table: Table) -> float:
+    """The level's one-sigma error from a thickness the layer's edges cannot tell (px): 0
+    for a layer thicker than its blur."""
+    s = max(table.blur_px, 0.3)
+    return float(UNRESOLVED_LEVEL_SIGMA * s) if table.thickness_px < s else 0.0
+
+
 @dataclass(frozen=True)
 class LayerLevel:
     """The reference the heights near a contact are measured from."""
@@ -112,7 +127,7 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         # scatter, the check's standard error and their difference (on the study's frames
         # the joint line was 0.5-0.7 px off where its thickness was misread, its template
         # then self-consistent or 0.3 px off the local read)
-        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2))
+        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2 + unresolved_level_sigma(table) ** 2))
         return LayerLevel(table, sigma, "joint line", m, se, n, misfit)
     if np.isfinite(misfit) and misfit > MISFIT_MAX:
         # a template that fits no layer here: the joint fit's grey levels, or its line, are

@@ -261,3 +261,26 @@ def test_a_band_whose_table_read_a_wrong_thickness_stays_a_mismatch():
     assert row["table_thickness_px"] < 30
     assert row["status"] == "table_mismatch", row
 
+
+
+def test_a_layer_thinner_than_its_blur_states_the_level_its_edges_cannot_tell(frames):
+    # under the blur the layer's edges do not tell its thickness, and a template of a
+    # misread one puts the level half the misread off, unseen by the check that uses it
+    from foldvision.layer_level import UNRESOLVED_LEVEL_SIGMA, layer_reference, unresolved_level_sigma
+    from foldvision.measure import _layer_line
+    thin = Table(row0=0.0, slope=0.0, thickness_px=0.6, blur_px=1.0, polarity=-1, rms_px=0.0)
+    assert unresolved_level_sigma(thin) == pytest.approx(1.5 / (2 * np.sqrt(12)))
+    assert unresolved_level_sigma(replace(thin, thickness_px=1.2)) == 0.0
+    g, row = frames[1.8]
+    table, _ = find_table(g)
+    assert table.thickness_px > table.blur_px                  # resolved: no such term
+    u_lift = _along(table, row["liftoff_x_px"], row["liftoff_y_px"])
+    flat = u_lift + np.arange(-60.0, -10.0)                    # the flat layer before the lift-off
+    resolved = layer_reference(g, table, flat, u_lift, local_line=_layer_line)
+    # the same layer seen through a blur wider than it: the check agrees with the line as
+    # closely, yet the thickness is no longer told by the edges, and the stated level says so
+    blurred = replace(table, blur_px=1.3 * table.thickness_px)
+    under = layer_reference(g, blurred, flat, u_lift, local_line=_layer_line)
+    assert resolved.source == under.source == "joint line"
+    assert abs(under.offset_px) < 0.05 and resolved.sigma_px < 0.2
+    assert under.sigma_px >= UNRESOLVED_LEVEL_SIGMA * blurred.blur_px
