@@ -36,9 +36,12 @@ b within 1% of l_eg on 142 of 200 frames, delta 158; on the renderer's table lin
 (``--true-table``, the contacts alone) b 181 and delta 195 of 200 (199 ok), so most of
 what is left is the table fit's. Ends resting flat past delta_+
 (``python -m foldvision.bench.flat_ends``, 1-4 px): b within 1% on 13 of the 14 frames
-whose tip is found; four of the six 1 px ends are not (delta 21-53% short), on a table
-whose thickness was read 2.6 px for 1 px: the column model's upper band cannot sit lower
-than one read thickness above the layer, so the resting stretch reads as bare layer.
+whose tip is found; four of the six 1 px ends are not (delta 21-53% short): three on a
+table whose thickness was read 2.5-2.6 px for 1 px (the column model's upper band cannot
+sit lower than one read thickness above the layer, so the resting stretch reads as bare
+layer), one (dark, gap 2.6) where the resting stretch's amplitude sags to half the free
+sheet's and the first fall under half the plateau lies 70 px before the end (a search
+for the last fall instead, tried, broke 5-7 of the study's thin frames: not kept).
 Short of the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts
 the level half that off, which the local check cannot see), thick bands resting past
 delta_+ (band_tip's touch-down: b up to 10% of l_eg on the true-table study), and frames
