@@ -31,8 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.special import ndtr
 
-from .contacts import layer_heights, layer_thickness, with_thickness
+from .contacts import _band, _layer_profiles, layer_heights, layer_thickness, with_thickness
 from .fastmedian import median
 from .kernels import Table
 
@@ -53,6 +54,21 @@ LEVEL_TOLERANCE_PX = 0.35
 #: and the study; 0.13-96 where the joint fit ran on the bare table beside the fold, and a
 #: re-read from its levels then put b 3-95% of l_eg off: foldvision bench vision --study)
 MISFIT_MAX = 0.12
+
+
+#: a layer thinner than its blur: its edges do not tell its thickness (the profile's width
+#: sqrt(s^2 + t^2 / 12) grows 4% from t = 0 to t = s), only its integrated contrast; taken as
+#: anywhere from 0 to ~1.5 blurs, a template of the read thickness puts the level half the
+#: misread off: one sigma 1.5 s / (2 sqrt(12)) = 0.22 s, which the check, run with the same
+#: template, cannot see (the study's sub-pixel sheets: lift-offs 2-4 stated sigma off)
+UNRESOLVED_LEVEL_SIGMA = 1.5 / (2 * np.sqrt(12.0))
+
+
+def unresolved_level_sigma(table: Table) -> float:
+    """The level's one-sigma error from a thickness the layer's edges cannot tell (px): 0
+    for a layer thicker than its blur."""
+    s = max(table.blur_px, 0.3)
+    return float(UNRESOLVED_LEVEL_SIGMA * s) if table.thickness_px < s else 0.0
 
 
 @dataclass(frozen=True)
@@ -87,12 +103,14 @@ def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
 
 
 def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: float, *,
-                    local_line) -> LayerLevel:
+                    local_line, relevel: bool = True) -> LayerLevel:
     """The level to measure heights from near a contact at ``u_ref`` (see the module).
 
     ``flat_u``: positions along the table where the layer surely lies flat (before the
     contact); ``local_line(gray, table, flat_u, u_ref)`` returns the (slope, offset) of a
     robust line through the layer's local heights (the re-read's tilt and level).
+    ``relevel``: where the template fits no layer, try it once more with grey levels read
+    on the stretch (:func:`_relevelled`).
     """
     if flat_u.size < 10:
         return LayerLevel(table, LOCAL_LEVEL_SIGMA_PX, "joint line (no flat stretch to check)",
@@ -109,9 +127,20 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         # scatter, the check's standard error and their difference (on the study's frames
         # the joint line was 0.5-0.7 px off where its thickness was misread, its template
         # then self-consistent or 0.3 px off the local read)
-        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2))
+        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2 + unresolved_level_sigma(table) ** 2))
         return LayerLevel(table, sigma, "joint line", m, se, n, misfit)
     if np.isfinite(misfit) and misfit > MISFIT_MAX:
+        # a template that fits no layer here: the joint fit's grey levels, or its line, are
+        # wrong. The levels are linear in the template: read on the flat stretch itself, they
+        # rescue a right line (the study's true-table split: 4 frames whose line was within
+        # 0.07 px and thickness 3% read a dark sheet's grey as the background's, S - B ~0).
+        # Only a line the re-levelled template then confirms is used: a line fitted on the
+        # bare table beside the fold stays a mismatch
+        relevelled = _relevelled(gray, table, flat_u) if relevel else None
+        if relevelled is not None:
+            again = layer_reference(gray, relevelled, flat_u, u_ref, local_line=local_line, relevel=False)
+            if again.source == "joint line" and again.misfit < MISFIT_MAX:
+                return replace(again, source="joint line, levels re-read")
         return LayerLevel(table, float("inf"), "mismatch", m, se, n, misfit)
     # the joint line does not describe the layer here: re-read it on its own
     local = with_thickness(table, layer_thickness(gray, table, flat_u[::3]))
@@ -119,6 +148,39 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     if np.any(base != 0):
         local = table_along_layer(local, base, u_ref)
     return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n, misfit)
+
+
+#: a re-read sheet level counts only with this much contrast against the background, in
+#: the table's polarity (of |T - B|, the table's own contrast: a grey the fit cannot tell
+#: from the background's describes no sheet)
+RELEVEL_MIN_CONTRAST = 0.1
+
+
+def _relevelled(gray: np.ndarray, table: Table, flat_u: np.ndarray) -> Table | None:
+    """The table with the sheet's grey level read on the flat layer at ``flat_u``, on its
+    own line, thickness and blur; None where it describes no sheet of the table's polarity.
+
+    Only the sheet's level: the background's and the table's are medians over large areas
+    (right on all four study frames this rescues), the sheet's over a thin band, which a
+    fit can mistake for the background. An illumination gain g is left free (the field
+    varies across the frame): the template g (B (1 - edge - band) + T edge) + g S band is
+    linear in (g, g S). Fitted to the profiles' median over the columns (fibres and specks
+    cross a few). (All three levels free let a template of a wrong thickness fit a 40 px
+    band whose table fit had read 25.7 px: python -m foldvision.bench.bands, b 58% off.)"""
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    B, _, T = table.levels
+    r, Y = _layer_profiles(gray, table, flat_u, t + 4 * s + 6)
+    prof = np.median(Y, axis=0)
+    edge = ndtr((-r - 0.5 * t) / s)
+    band = _band(r, 0.0, t, s)
+    X = np.stack([B * (1.0 - edge - band) + T * edge, band], 1)
+    (g, gS), *_ = np.linalg.lstsq(X, prof, rcond=None)
+    if not (np.isfinite(g) and g > 0):
+        return None
+    S = gS / g
+    if not (np.isfinite(S) and table.polarity * (S - B) > RELEVEL_MIN_CONTRAST * abs(T - B)):
+        return None
+    return replace(table, levels=(float(B), float(S), float(T)))
 
 
 def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, with_thickness
+from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, locate_tip, with_thickness
 from foldvision.kernels import Table
 from foldvision.io import to_gray_float
 from foldvision.measure import measure_fold_frame
@@ -153,6 +153,25 @@ def test_tip_step_finds_the_middle_of_a_blurred_end(direction):
     assert 0 < r.u_err < 0.3
 
 
+@pytest.mark.parametrize("direction", (1, -1))
+def test_a_one_column_dip_before_the_end_is_not_the_tip(direction):
+    # past the end the upper band is gone from every column; a speck or a fibre crossing the
+    # band is a dip of a column or two, which the half-plateau crossing took for the end
+    # (the vision study's case 10: 32 px short, delta 14% of l_eg)
+    rng = np.random.default_rng(4 - direction)
+    u = np.arange(0.0, 80.0)
+    true_end = 52.4 if direction > 0 else 27.6
+    a = ndtr(direction * (true_end - u) / 0.8) + 0.05 * rng.standard_normal(u.size)
+    dip = int(true_end - direction * 20)              # 20 px before the end, on the sheet
+    a[dip] = -0.45
+    u_tip, err = locate_tip(u, a, direction)
+    assert abs(u_tip - true_end) < 1.0 and err < 1.0
+    # a gap as long as TIP_GONE_COLUMNS is an end: the sheet stops there
+    a[dip - 4: dip + 5] = 0.0
+    u_tip, _ = locate_tip(u, a, direction)
+    assert abs(u_tip - (dip - 4.5 if direction > 0 else dip + 4.5)) < 1.0
+
+
 def test_tip_step_without_a_step_is_a_status():
     u = np.arange(50.0)
     r = fit_tip_step(u, np.zeros(50) + 0.01 * np.cos(u), 1, 25.0, half_window=20.0)
@@ -206,13 +225,62 @@ def test_an_end_resting_flat_is_not_counted_twice_and_its_touchdown_error_says_h
 
 
 def test_a_template_that_does_not_fit_the_layer_is_a_status():
-    # a joint fit run on the bare table beside the fold leaves levels that describe no
-    # layer: the check next to the lift-off sees it (a residual of many times the sheet's
-    # contrast), and the frame says so instead of measuring from that line
-    g, _ = _frame(1.8)
+    # a joint fit run on the bare table beside the fold leaves a line and levels that
+    # describe no layer: the check next to the lift-off sees it (a residual of many times
+    # the sheet's contrast), and the frame says so instead of measuring from that line
+    g, row = _frame(1.8)
+    table, _ = find_table(g)
+    B, S, T = table.levels
+    bad = (B, B + 0.01 * (S - B), T)          # the sheet read with the background's grey
+    for shift in (2.0, -4.0):                 # and the line pixels off the layer
+        r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, row0=table.row0 + shift, levels=bad))
+        assert r.status == "table_mismatch" and not r.ok
+        assert "does not fit the flat layer" in r.message
+        assert np.isnan(r.b_px) and np.isnan(r.H_px)
+
+
+def test_a_right_line_with_wrong_grey_levels_is_measured_on_levels_read_at_the_layer():
+    # the levels are linear in the template: read on the flat stretch, they rescue a line
+    # that lies on the layer (the study's 4 table_mismatch frames whose line was right)
+    g, row = _frame(1.8)
     table, _ = find_table(g)
     B, S, T = table.levels
     r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, levels=(B, B + 0.01 * (S - B), T)))
-    assert r.status == "table_mismatch" and not r.ok
-    assert "does not fit the flat layer" in r.message
-    assert np.isnan(r.b_px) and np.isnan(r.H_px)
+    assert r.ok, r.message
+    assert r.extras["layer_level"]["source"] == "joint line, levels re-read"
+    assert abs(r.b_px - row["b_mm"] / MPP) < 0.01 * L_PX
+    assert abs(r.delta_px - row["delta_mm"] / MPP) < 0.01 * L_PX
+
+
+def test_a_band_whose_table_read_a_wrong_thickness_stays_a_mismatch():
+    # only the sheet's grey is re-read: with all three levels free a 25.7 px template fitted
+    # the flat layer of a 40 px band (bench.bands' dark tilt-2 frame), which then came out
+    # ok with b 58% of l_eg off
+    from foldvision.bench.bands import run_case
+    row = run_case(40, "dark", 2, 1.5)
+    assert row["table_thickness_px"] < 30
+    assert row["status"] == "table_mismatch", row
+
+
+
+def test_a_layer_thinner_than_its_blur_states_the_level_its_edges_cannot_tell(frames):
+    # under the blur the layer's edges do not tell its thickness, and a template of a
+    # misread one puts the level half the misread off, unseen by the check that uses it
+    from foldvision.layer_level import UNRESOLVED_LEVEL_SIGMA, layer_reference, unresolved_level_sigma
+    from foldvision.measure import _layer_line
+    thin = Table(row0=0.0, slope=0.0, thickness_px=0.6, blur_px=1.0, polarity=-1, rms_px=0.0)
+    assert unresolved_level_sigma(thin) == pytest.approx(1.5 / (2 * np.sqrt(12)))
+    assert unresolved_level_sigma(replace(thin, thickness_px=1.2)) == 0.0
+    g, row = frames[1.8]
+    table, _ = find_table(g)
+    assert table.thickness_px > table.blur_px                  # resolved: no such term
+    u_lift = _along(table, row["liftoff_x_px"], row["liftoff_y_px"])
+    flat = u_lift + np.arange(-60.0, -10.0)                    # the flat layer before the lift-off
+    resolved = layer_reference(g, table, flat, u_lift, local_line=_layer_line)
+    # the same layer seen through a blur wider than it: the check agrees with the line as
+    # closely, yet the thickness is no longer told by the edges, and the stated level says so
+    blurred = replace(table, blur_px=1.3 * table.thickness_px)
+    under = layer_reference(g, blurred, flat, u_lift, local_line=_layer_line)
+    assert resolved.source == under.source == "joint line"
+    assert abs(under.offset_px) < 0.05 and resolved.sigma_px < 0.2
+    assert under.sigma_px >= UNRESOLVED_LEVEL_SIGMA * blurred.blur_px
