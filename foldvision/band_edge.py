@@ -9,6 +9,8 @@ which puts a straight blurred edge exactly on the crossing whatever its angle.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -54,9 +56,20 @@ def _first_crossings(p: np.ndarray, offs: np.ndarray, level: float, i: int, step
     return out
 
 
-def signed_image(gray: np.ndarray, table: Table) -> np.ndarray:
+@dataclass(frozen=True)
+class SignedFrame:
+    """The frame signed so that the sheet is brighter than its background, without a copy:
+    :func:`sample` reads the frame and flips the samples' sign. Bit for bit what sampling a
+    negated copy gives (the bilinear weights are the same and IEEE rounding is symmetric),
+    without writing a frame-sized array twice a frame (0.75 ms each at 1280 x 1024)."""
+
+    gray: np.ndarray       # float32, C-contiguous
+    sign: float            # +1 or -1
+
+
+def signed_image(gray: np.ndarray, table: Table) -> SignedFrame:
     """The frame as float32, signed so that the sheet is brighter than its background."""
-    return np.float32(table.polarity) * np.asarray(gray, np.float32)
+    return SignedFrame(np.ascontiguousarray(gray, np.float32), float(np.sign(table.polarity) or 1.0))
 
 
 def upper_normals(xy: np.ndarray, table: Table) -> np.ndarray:
@@ -85,8 +98,9 @@ def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, r
     return float(np.median(widths)) if len(widths) >= 5 else float("nan")
 
 
-def sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``img`` at image points (..., 2) x, y; NaN outside the frame."""
+def sample(img, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``img`` (an array or a :class:`SignedFrame`) at image points
+    (..., 2) x, y; NaN outside the frame."""
     pts = np.asarray(pts, np.float32)
     q = pts.reshape(-1, 2)
     n, w = len(q), 512                 # remap's maps must stay under 32767 rows
@@ -94,8 +108,11 @@ def sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
     mx = np.zeros(rows * w, np.float32)
     my = np.zeros(rows * w, np.float32)
     mx[:n], my[:n] = q[:, 0], q[:, 1]
-    out = cv2.remap(img, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR,
+    src = img.gray if isinstance(img, SignedFrame) else img
+    out = cv2.remap(src, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    if isinstance(img, SignedFrame) and img.sign < 0:
+        np.negative(out, out=out)
     return out.ravel()[:n].reshape(pts.shape[:-1])
 
 

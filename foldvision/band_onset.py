@@ -41,7 +41,9 @@ from scipy.optimize import least_squares
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
                         track_upper_edge, upper_normals)
 from .kernels import Table
-from .onset import _GRIDS, NU_SIGMA, _NU, kappa_from_statics, local_shape, onset_height
+from .fit.small_lm import small_lm
+from .onset import (_GRIDS, NU_SIGMA, _NU, ONSET_SOLVERS, _cell, kappa_from_statics, local_shape,
+                     onset_height)
 
 #: (the fit uses the edge up to band_edge.BAND_THETA = 1.15 rad, below onset.THETA_MAX = 1.3)
 #: the half-level crossing needs the band's plateau resolved: thickness above this many blur
@@ -116,11 +118,67 @@ def _edge_curve(lam: float, kappa: float, nu: float, h: float, kind: str = "lift
     return np.maximum.accumulate(ue), ve, S
 
 
+def _edge_partials(lam: float, kappa: float, nu: float, h: float, kind: str = "liftoff"):
+    """The edge curve's nodes (as :func:`_edge_curve`) and their derivatives in lambda,
+    kappa and nu: arrays (4, 2, n_sigma) of [value, d/dlambda, d/dkappa, d/dnu] x [u, v].
+
+    The family is bilinear in (kappa, nu) within a table cell, so the nodes' derivatives
+    are the cell's differences, exact for the interpolant; the offset moves a node by
+    -h (sin, 1 - cos)(theta), whose derivative in the slope S = tan(theta) is
+    -h (cos^3, S cos^3). Where the offset curve folds back (maximum.accumulate holds the
+    along-table node at an earlier one) the held node's derivative is the earlier one's."""
+    c, a, b = _cell(kappa, nu, kind)                                    # (2, 2, 3, n_sigma)
+    wts = np.array([[[(1 - a) * (1 - b), (1 - a) * b], [a * (1 - b), a * b]],
+                    [[-(1 - b), -b], [1 - b, b]],
+                    [[-(1 - a), 1 - a], [-a, a]]])
+    wts[1] /= _GRIDS[kind][1] - _GRIDS[kind][0]
+    wts[2] /= _NU[1] - _NU[0]
+    nodes = np.einsum("pij,ijkn->pkn", wts, c)                          # [value, d/dk, d/dnu] x [X, Y, S]
+    X, Y, S = nodes[0]
+    cos = 1.0 / np.sqrt(1.0 + S * S)
+    c3 = cos ** 3
+    out = np.empty((4, 2, X.size))
+    out[0, 0] = lam * X - h * (S * cos)
+    out[0, 1] = lam * Y + h * (cos - 1.0)
+    out[1, 0], out[1, 1] = X, Y
+    for q in (1, 2):
+        dX, dY, dS = nodes[q]
+        out[q + 1, 0] = lam * dX - h * c3 * dS
+        out[q + 1, 1] = lam * dY - h * (S * c3) * dS
+    ue = out[0, 0]
+    run = np.maximum.accumulate(ue)
+    held = ue < run
+    if held.any():
+        idx = np.maximum.accumulate(np.where(held, 0, np.arange(ue.size)))
+        out[:, 0] = out[:, 0, idx]
+    return out
+
+
+def _interp_partials(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """The slope in x and the derivatives in lambda, kappa, nu at fixed x > 0 of
+    np.interp(x, ue, ve), the edge's piecewise linear interpolant between nodes that move
+    with the parameters: (4, len(x))."""
+    ue, ve = nodes[0, 0], nodes[0, 1]
+    i = np.clip(np.searchsorted(ue, x, side="right") - 1, 0, ue.size - 2)
+    du = ue[i + 1] - ue[i]
+    wide = du > 0                                  # (a node held by the fold-back: no interval)
+    t = np.where(wide, (x - ue[i]) / np.where(wide, du, 1.0), 0.0)
+    m = np.where(wide, (ve[i + 1] - ve[i]) / np.where(wide, du, 1.0), 0.0)
+    d = nodes[1:]                                                       # (3, 2, n_sigma)
+    out = np.empty((4, x.size))
+    out[0] = m
+    out[1:] = (1 - t) * (d[:, 1, i] - m * d[:, 0, i]) + t * (d[:, 1, i + 1] - m * d[:, 0, i + 1])
+    beyond = x >= ue[-1]                                                # np.interp holds ve[-1] there
+    out[0, beyond] = 0.0
+    out[1:, beyond] = d[:, 1, -1][:, None]
+    return out
+
+
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
                    nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True,
-                   kind: str = "liftoff") -> BandOnset:
+                   kind: str = "liftoff", solver: str = "lm") -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -132,7 +190,9 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
     Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
     layer's line. ``kind="touchdown"``: a resting end's touch-down, on the touch-down's
-    wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why)."""
+    wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why).
+    ``solver``: "lm", the small bounded Levenberg-Marquardt of :mod:`foldvision.fit.small_lm`
+    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
@@ -159,8 +219,6 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # turned by g (heights gain g x; the along-table shift of g v is second order)
         return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
 
-    last = [None, None]          # the last residuals scipy asked for, at which parameters
-
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         r = w * (v - model(p, hh))
@@ -170,37 +228,38 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
-    def fun(p):
-        r = resid(p)
-        last[0], last[1] = np.array(p, float), r
-        return r
-
-    # which parameters the model is linear in, or shifts: u0 (0), c (3), the tilt (last)
-    analytic = [0, 3] + ([npar - 1] if fit_tilt else [])
-    numeric = [i for i in range(npar) if i not in analytic]
-
     def jac(p):
-        """The Jacobian: u0, c and the tilt in closed form (the model shifts along x, or is
-        linear in them), lambda, nu, kappa by forward differences stepped inwards (scipy's
-        differences of every parameter took about half the fit's time on a 40 px band)."""
+        """The Jacobian in closed form: u0, c and the tilt as the model shifts along x or is
+        linear in them; lambda, kappa, nu through the edge's nodes (:func:`_edge_partials`).
+        (Forward differences of those three, under scipy's trust-region solver, took ~10 ms
+        a fit on a 40 px band, most of the band lift-off's time.)"""
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
-        ue, ve, dv_du = _edge_curve(lam, kappa, nu, h, kind)
+        nodes = _edge_partials(lam, kappa, nu, h, kind)
         x = direction * (u - u0)
-        slope = np.where(x > 0, np.interp(x, ue, dv_du), 0.0)
-        # scipy evaluates the residuals at p just before asking for the Jacobian there
-        r0 = last[1] if last[0] is not None and np.array_equal(last[0], p) else resid(p)
-        J = np.zeros((len(r0), npar))
-        J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
+        past = x > 0
+        n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
+        J = np.zeros((u.size + n_prior, npar))
         J[: u.size, 3] = -w
         if fit_tilt:
             J[: u.size, -1] = -w * x
-        for i in numeric:
-            d = 1e-6 * max(1.0, abs(p[i]))
-            d = -d if p[i] + d > hi[i] else d
-            q = np.array(p, float)
-            q[i] += d
-            J[:, i] = (resid(q) - r0) / d
+        slope, d_lam, d_kappa, d_nu = _interp_partials(x[past], nodes)
+        J[: u.size, 0] = w * direction * g
+        J[: u.size][past, 0] += w[past] * direction * slope
+        wp, Jd = w[past], J[: u.size]           # (a view: the data rows)
+        if free_kappa:
+            Jd[past, 4] = -wp * d_kappa
+        else:                                   # kappa = (lambda / l_eg)^3 moves with lambda
+            d_lam = d_lam + d_kappa * 3.0 * lam**2 / l_eg_px**3
+        Jd[past, 1] = -wp * d_lam
+        Jd[past, 2] = -wp * d_nu
+        row = u.size
+        if nu_sigma:
+            J[row, 2] = 1.0 / nu_sigma
+            row += 1
+        if free_kappa and free_length is not None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            J[row, 1], J[row, 4] = -kappa / (lam * sd), 1.0 / sd
         return J
 
     flat = direction * (u - u0_guess) < 0
@@ -211,10 +270,18 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
-    # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its sigma is
-    # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (7 band fits of 9-40 px)
-    res = least_squares(fun, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
-                        xtol=1e-6, ftol=1e-6)
+    if solver not in ONSET_SOLVERS:
+        raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
+    try:
+        if solver == "lm":
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+        else:
+            # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its
+            # sigma is 0.2-0.65 px) and the fit takes a fifth fewer evaluations
+            res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                                xtol=1e-6, ftol=1e-6)
+    except ValueError as exc:          # residuals not finite at the start (NaN edge heights)
+        return _failed(1, f"band onset fit failed: {exc}", direction, u, v)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)

@@ -163,3 +163,69 @@ def test_a_flat_end_resting_on_the_layer_is_not_counted_in_b():
     assert r.dead_length_px * MPP == pytest.approx(row["dead_length_mm"], abs=0.01 * L_EG)
     assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
+
+
+def _noisy_edge(seed=0):
+    # an exact upper edge read at integer columns (as the tracker reads it), up to 1.1 rad,
+    # with 0.1 px of noise
+    lam, kappa, nu, h, u0, c = 95.0, 0.14, 0.01, 20.0, 300.0, 20.0
+    ue, ve, slope = _edge_curve(lam, kappa, nu, h)
+    u = np.arange(180.0, u0 + float(np.interp(1.1, np.arctan(slope), ue)))
+    v = c + np.where(u > u0, np.interp(u - u0, ue, ve), 0.0)
+    return u, v + np.random.default_rng(seed).normal(0.0, 0.1, u.size), lam, kappa, u0
+
+
+@pytest.mark.parametrize("kw", [{"l_eg_px": 183.0}, {"free_length": 600.0}, {"kind": "touchdown"}])
+def test_closed_form_jacobian_matches_central_differences(kw, monkeypatch):
+    # the fit's Jacobian (edge nodes moved with lambda, kappa, nu) against central
+    # differences of its own residuals, at points off the tables' cell boundaries (the
+    # bilinear family has kinks there, where a difference straddles two cells)
+    import foldvision.band_onset as bo
+    seen = {}
+
+    def spy(fun, jac, x0, **k):
+        seen.update(fun=fun, jac=jac)
+        return small_lm_orig(fun, jac, x0, **k)
+
+    small_lm_orig = bo.small_lm
+    monkeypatch.setattr(bo, "small_lm", spy)
+    u, v, lam, kappa, u0 = _noisy_edge()
+    fit_band_onset(u, v, +1, half_thickness=20.0, u0_guess=u0 + 6.0, lam_guess=80.0, **kw)
+    free_kappa = "l_eg_px" not in kw
+    for p in ([u0 + 3.3, 91.0, 0.013, 20.2] + ([0.137] if free_kappa else []) + [0.0011],
+              [u0 - 1.7, 101.0, -0.031, 19.9] + ([0.163] if free_kappa else []) + [-0.0007]):
+        p = np.array(p)
+        J = seen["jac"](p)
+        num = np.empty_like(J)
+        for i in range(p.size):
+            d = 1e-6 * max(1.0, abs(p[i]))
+            hi, lo = p.copy(), p.copy()
+            hi[i] += d
+            lo[i] -= d
+            num[:, i] = (seen["fun"](hi) - seen["fun"](lo)) / (2 * d)
+        # (rows whose column lies within a difference step of a node: the interpolant's
+        # slope jumps there, and a central difference in u0 averages both sides)
+        kappa = p[4] if free_kappa else (p[1] / kw["l_eg_px"]) ** 3
+        ue = _edge_curve(p[1], kappa, p[2], 20.0, kw.get("kind", "liftoff"))[0]
+        x = u - p[0]
+        gap = np.abs(x[:, None] - ue[None, :]).min(axis=1)
+        rows = np.append(gap > 1e-3, np.ones(J.shape[0] - u.size, bool))
+        assert rows.sum() > 0.95 * rows.size
+        scale = np.abs(num).max(axis=0)
+        worst = np.abs(J - num)[rows].max(axis=0) / scale
+        assert np.all(worst <= 1e-5), worst
+
+
+def test_lm_and_trf_reach_the_same_minimum():
+    # the small LM (default) and scipy's trust-region solver on the same residuals and
+    # Jacobian: the same contact to well under its sigma, and the same uncertainty
+    u, v, lam, kappa, u0 = _noisy_edge(seed=3)
+    a = fit_band_onset(u, v, +1, half_thickness=20.0, u0_guess=u0 + 6.0, lam_guess=80.0, free_length=600.0)
+    b = fit_band_onset(u, v, +1, half_thickness=20.0, u0_guess=u0 + 6.0, lam_guess=80.0, free_length=600.0,
+                       solver="trf")
+    assert a.success and b.success, (a.message, b.message)
+    assert abs(a.u0 - b.u0) < 0.01 * a.u0_err
+    assert a.u0_err == pytest.approx(b.u0_err, rel=1e-3)
+    assert abs(a.u0 - u0) < 3 * a.u0_err
+    with pytest.raises(ValueError, match="solver"):
+        fit_band_onset(u, v, +1, half_thickness=20.0, u0_guess=u0, lam_guess=80.0, solver="newton")
