@@ -118,59 +118,61 @@ def _edge_curve(lam: float, kappa: float, nu: float, h: float, kind: str = "lift
     return np.maximum.accumulate(ue), ve, S
 
 
-def _edge_partials(lam: float, kappa: float, nu: float, h: float, kind: str = "liftoff"):
-    """The edge curve's nodes (as :func:`_edge_curve`) and their derivatives in lambda,
-    kappa and nu: arrays (4, 2, n_sigma) of [value, d/dlambda, d/dkappa, d/dnu] x [u, v].
+def _edge_partials(x: np.ndarray, lam: float, kappa: float, nu: float, h: float,
+                   kind: str = "liftoff") -> np.ndarray:
+    """The slope in x and the derivatives in lambda, kappa, nu at fixed x > 0 of the edge
+    model np.interp(x, ue, ve) (:func:`_edge_curve`'s nodes, joined by straight pieces):
+    (4, len(x)).
 
     The family is bilinear in (kappa, nu) within a table cell, so the nodes' derivatives
     are the cell's differences, exact for the interpolant; the offset moves a node by
     -h (sin, 1 - cos)(theta), whose derivative in the slope S = tan(theta) is
-    -h (cos^3, S cos^3). Where the offset curve folds back (maximum.accumulate holds the
-    along-table node at an earlier one) the held node's derivative is the earlier one's."""
+    -h (cos^3, S cos^3). Between nodes the value at fixed x moves as
+    (1 - t) (dv_i - m du_i) + t (dv_i+1 - m du_i+1), m the piece's slope. Where the offset
+    curve folds back (maximum.accumulate holds the along-table node at an earlier one) the
+    held node moves with the earlier one. (A table of the pieces' terms and one gather:
+    per-point arithmetic on the gathered nodes cost ~0.2 ms a Jacobian.)"""
     c, a, b = _cell(kappa, nu, kind)                                    # (2, 2, 3, n_sigma)
-    wts = np.array([[[(1 - a) * (1 - b), (1 - a) * b], [a * (1 - b), a * b]],
-                    [[-(1 - b), -b], [1 - b, b]],
-                    [[-(1 - a), 1 - a], [-a, a]]])
-    wts[1] /= _GRIDS[kind][1] - _GRIDS[kind][0]
-    wts[2] /= _NU[1] - _NU[0]
-    nodes = np.einsum("pij,ijkn->pkn", wts, c)                          # [value, d/dk, d/dnu] x [X, Y, S]
+    dk, dn = _GRIDS[kind][1] - _GRIDS[kind][0], _NU[1] - _NU[0]
+    # rows: value, d/dkappa, d/dnu; columns: the cell's corners 00, 01, 10, 11
+    W = np.array([[(1 - a) * (1 - b), (1 - a) * b, a * (1 - b), a * b],
+                  [-(1 - b) / dk, -b / dk, (1 - b) / dk, b / dk],
+                  [-(1 - a) / dn, (1 - a) / dn, -a / dn, a / dn]])
+    n = c.shape[-1]
+    nodes = (W @ c.reshape(4, 3 * n)).reshape(3, 3, n)                  # [value, d/dk, d/dnu] x [X, Y, S]
     X, Y, S = nodes[0]
-    cos = 1.0 / np.sqrt(1.0 + S * S)
-    c3 = cos ** 3
-    out = np.empty((4, 2, X.size))
-    out[0, 0] = lam * X - h * (S * cos)
-    out[0, 1] = lam * Y + h * (cos - 1.0)
-    out[1, 0], out[1, 1] = X, Y
-    for q in (1, 2):
-        dX, dY, dS = nodes[q]
-        out[q + 1, 0] = lam * dX - h * c3 * dS
-        out[q + 1, 1] = lam * dY - h * (S * c3) * dS
-    ue = out[0, 0]
-    run = np.maximum.accumulate(ue)
-    held = ue < run
-    if held.any():
-        idx = np.maximum.accumulate(np.where(held, 0, np.arange(ue.size)))
-        out[:, 0] = out[:, 0, idx]
-    return out
-
-
-def _interp_partials(x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """The slope in x and the derivatives in lambda, kappa, nu at fixed x > 0 of
-    np.interp(x, ue, ve), the edge's piecewise linear interpolant between nodes that move
-    with the parameters: (4, len(x))."""
-    ue, ve = nodes[0, 0], nodes[0, 1]
-    i = np.clip(np.searchsorted(ue, x, side="right") - 1, 0, ue.size - 2)
-    du = ue[i + 1] - ue[i]
-    wide = du > 0                                  # (a node held by the fold-back: no interval)
-    t = np.where(wide, (x - ue[i]) / np.where(wide, du, 1.0), 0.0)
-    m = np.where(wide, (ve[i + 1] - ve[i]) / np.where(wide, du, 1.0), 0.0)
-    d = nodes[1:]                                                       # (3, 2, n_sigma)
+    cos = (1.0 + S * S) ** -0.5
+    hc = h * cos
+    U = lam * X - hc * S
+    V = lam * Y + (hc - h)
+    dU, dV = np.empty((3, n)), np.empty((3, n))                         # d/d(lambda, kappa, nu)
+    dU[0], dV[0] = X, Y
+    shift = (hc * cos * cos) * nodes[1:, 2]
+    np.subtract(lam * nodes[1:, 0], shift, out=dU[1:])
+    np.subtract(lam * nodes[1:, 1], shift * S, out=dV[1:])
+    du = U[1:] - U[:-1]
+    if du.min() > 0:
+        inv = 1.0 / du
+    else:       # the fold-back: held nodes move with the one that holds them, and bound no piece
+        run = np.maximum.accumulate(U)
+        dU = dU[:, np.maximum.accumulate(np.where(U < run, 0, np.arange(n)))]
+        U = run
+        du = U[1:] - U[:-1]
+        inv = np.where(du > 0, 1.0 / np.where(du > 0, du, 1.0), 0.0)
+    tab = np.empty((9, n - 1))                     # per piece: start, 1 / width, slope, left, right - left
+    tab[0], tab[1] = U[:-1], inv
+    m = np.multiply(V[1:] - V[:-1], inv, out=tab[2])
+    left = np.subtract(dV[:, :-1], m * dU[:, :-1], out=tab[3:6])
+    np.subtract(dV[:, 1:] - m * dU[:, 1:], left, out=tab[6:9])
+    i = np.searchsorted(U, x, side="right") - 1
+    g = tab.take(np.clip(i, 0, n - 2), axis=1)
     out = np.empty((4, x.size))
-    out[0] = m
-    out[1:] = (1 - t) * (d[:, 1, i] - m * d[:, 0, i]) + t * (d[:, 1, i + 1] - m * d[:, 0, i + 1])
-    beyond = x >= ue[-1]                                                # np.interp holds ve[-1] there
-    out[0, beyond] = 0.0
-    out[1:, beyond] = d[:, 1, -1][:, None]
+    out[0] = g[2]
+    out[1:] = g[3:6] + ((x - g[0]) * g[1]) * g[6:9]
+    if x.size and x.max() >= U[-1]:                                     # np.interp holds ve[-1] there
+        beyond = x >= U[-1]
+        out[0, beyond] = 0.0
+        out[1:, beyond] = dV[:, -1:]
     return out
 
 
@@ -235,7 +237,6 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         a fit on a 40 px band, most of the band lift-off's time.)"""
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
-        nodes = _edge_partials(lam, kappa, nu, h, kind)
         x = direction * (u - u0)
         past = x > 0
         n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
@@ -243,7 +244,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         J[: u.size, 3] = -w
         if fit_tilt:
             J[: u.size, -1] = -w * x
-        slope, d_lam, d_kappa, d_nu = _interp_partials(x[past], nodes)
+        slope, d_lam, d_kappa, d_nu = _edge_partials(x[past], lam, kappa, nu, h, kind)
         J[: u.size, 0] = w * direction * g
         J[: u.size][past, 0] += w[past] * direction * slope
         wp, Jd = w[past], J[: u.size]           # (a view: the data rows)
