@@ -101,19 +101,30 @@ def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, r
 def sample(img, pts: np.ndarray) -> np.ndarray:
     """Bilinear samples of ``img`` (an array or a :class:`SignedFrame`) at image points
     (..., 2) x, y; NaN outside the frame."""
-    pts = np.asarray(pts, np.float32)
-    q = pts.reshape(-1, 2)
-    n, w = len(q), 512                 # remap's maps must stay under 32767 rows
-    rows = -(-n // w)
-    mx = np.zeros(rows * w, np.float32)
-    my = np.zeros(rows * w, np.float32)
-    mx[:n], my[:n] = q[:, 0], q[:, 1]
+    pts = np.asarray(pts)
+    return sample_xy(img, pts[..., 0], pts[..., 1])
+
+
+def sample_xy(img, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`sample` at image points given as arrays ``x`` and ``y`` of one shape. A 1- or
+    2-D shape is remap's map as it stands (no stacking, casting and padding of a copy);
+    others are laid out in rows of 512 (remap's maps must stay under 32767 rows)."""
+    shape = np.shape(x)
+    mx, my = np.asarray(x, np.float32), np.asarray(y, np.float32)
+    if mx.ndim == 1 and 0 < mx.size < 32767:
+        mx, my = mx.reshape(1, -1), my.reshape(1, -1)
+    elif not (mx.ndim == 2 and 0 < max(shape) < 32767 and min(shape) > 0):
+        n, w = mx.size, 512
+        rows = max(-(-n // w), 1)
+        fx, fy = np.zeros(rows * w, np.float32), np.zeros(rows * w, np.float32)
+        fx[:n], fy[:n] = mx.ravel(), my.ravel()
+        mx, my = fx.reshape(rows, w), fy.reshape(rows, w)
     src = img.gray if isinstance(img, SignedFrame) else img
-    out = cv2.remap(src, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR,
+    out = cv2.remap(src, np.ascontiguousarray(mx), np.ascontiguousarray(my), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
     if isinstance(img, SignedFrame) and img.sign < 0:
         np.negative(out, out=out)
-    return out.ravel()[:n].reshape(pts.shape[:-1])
+    return out.ravel()[:int(np.prod(shape))].reshape(shape)
 
 
 def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -> float:
@@ -140,7 +151,7 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     background (above): one bilinear remap over all the columns' samples."""
     heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
     x, y = _image_points(table, u_cols[:, None], heights[None, :])
-    p = sample(img, np.stack([x, y], -1))                        # (columns, heights)
+    p = sample_xy(img, x, y)                                     # (columns, heights)
     ci, hj = np.nonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
     e = heights[hj] + (p[ci, hj] - level) / (p[ci, hj] - p[ci, hj + 1]) * TRACK_DV
     bounds = np.searchsorted(ci, np.arange(len(u_cols) + 1))
@@ -188,11 +199,12 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             lo, hi = pred - reach, pred + reach
             cols = u + move * np.arange(TRACK_CHUNK_COLUMNS, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
-        near = [c for c in cands[k] if abs(c - pred) <= half]
+        col = cands[k]
         k += 1
-        if not near:
+        # the crossing nearest the course (the first of equals), if it is within half of it
+        e = col[0] if len(col) == 1 else min(col, key=lambda c: abs(c - pred)) if col else None
+        if e is None or abs(e - pred) > half:
             break
-        e = min(near, key=lambda c: abs(c - pred))
         if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
             break          # off the edge's own course: another band joins this column
         if towards_rise:
@@ -211,13 +223,14 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             j0 = int(np.argmin(es))
             back = max(0, j0 - FIBRE_BACKOFF_COLUMNS)
             return np.asarray(us[:back]), np.asarray(es[:back])
+        step = e - es[-1] if es else 0.0
         us.append(u)
         es.append(e)
-        lowest = min(lowest, e)
-        step = es[-1] - es[-2] if len(es) >= 2 else 0.0
+        if e < lowest:
+            lowest = e
         pred = e + step
         # the flat layer: the edge stays within a pixel of its running level
-        if np.isfinite(flat_level) and abs(e - flat_level) < 1.0:
+        if abs(e - flat_level) < 1.0:              # (False while flat_level is NaN)
             flat_run += 1
         else:
             flat_run, flat_level = 0, e

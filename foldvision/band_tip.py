@@ -19,9 +19,9 @@ centreline from the trace's end to there is the edge moved h along its inward no
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from .band_edge import band_level, band_width, sample, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
@@ -50,6 +50,34 @@ class BandTip:
     dead_length: float = 0.0         # the resting end's length, tip_dir (u_tip - touch_u)
     centre_u: np.ndarray | None = None   # the centreline from the trace's end to the touchdown
     centre_v: np.ndarray | None = None
+
+
+@lru_cache(maxsize=16)
+def _slope_operators(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The least-squares quadratic over k samples (unit spacing): the convolution kernel of
+    its slope at the window's middle, and the rows giving its slope at each of the first
+    k // 2 samples from the first k (the window that ends there)."""
+    pos = np.arange(k, dtype=float)
+    V = np.vander(pos, 3)                                   # a x^2 + b x + c
+    P = np.linalg.pinv(V)                                   # (3, k): coefficients from samples
+    slope_rows = np.stack([2 * pos, np.ones(k), np.zeros(k)], 1) @ P   # d/dx at each position
+    half = k // 2
+    return slope_rows[half][::-1].copy(), slope_rows[:half]
+
+
+def quadratic_slope(y: np.ndarray, k: int) -> np.ndarray:
+    """The slope of y (unit spacing) from a least-squares quadratic over ``k`` samples (odd)
+    centred on each; the first and last k // 2 from the quadratic over the first and last k:
+    what ``scipy.signal.savgol_filter(y, k, 2, deriv=1)`` returns (to rounding), without
+    its per-call design of the filter and its edge fits (~1 ms a band tip)."""
+    y = np.asarray(y, float)
+    kernel, edge = _slope_operators(k)
+    half = k // 2
+    out = np.empty_like(y)
+    out[half:y.size - half] = np.convolve(y, kernel, mode="valid")
+    out[:half] = edge @ y[:k]
+    out[y.size - half:] = -(edge @ y[::-1][:k])[::-1]        # the mirrored window: slopes change sign
+    return out
 
 
 def _fail(status: int, message: str) -> BandTip:
@@ -166,7 +194,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # the centreline from the trace's end: the edge moved h along its inward normal
     k = min(len(ve) - (len(ve) + 1) % 2, 11)
     if k >= 5:
-        de = savgol_filter(ve, k, 2, deriv=1) * tip_dir          # d e / d u (u steps by tip_dir)
+        de = quadratic_slope(ve, k) * tip_dir          # d e / d u (u steps by tip_dir)
     else:
         de = np.gradient(ve, ue)
     norm = np.hypot(1.0, de)

@@ -89,3 +89,15 @@ def test_band_width_reads_a_band_of_known_thickness():
     assert band_width(img, xy, nrm, 0.6, 30.0) == pytest.approx(24.0, abs=0.01)
     # fewer than five rows with both edges: no width
     assert np.isnan(band_width(img, xy[:4], nrm[:4], 0.6, 30.0))
+
+
+@pytest.mark.parametrize("n, k", [(11, 11), (12, 11), (60, 11), (9, 5), (7, 7)])
+def test_quadratic_slope_is_savgol_and_exact_on_a_parabola(n, k):
+    from scipy.signal import savgol_filter
+
+    from foldvision.band_tip import quadratic_slope
+    y = np.random.default_rng(n).normal(size=n).cumsum()
+    np.testing.assert_allclose(quadratic_slope(y, k), savgol_filter(y, k, 2, deriv=1), rtol=0, atol=1e-12)
+    # a parabola's slope, exact everywhere including both ends' windows
+    x = np.arange(n, dtype=float)
+    np.testing.assert_allclose(quadratic_slope(0.03 * x**2 - 1.7 * x + 4.0, k), 0.06 * x - 1.7, rtol=0, atol=1e-12)
