@@ -88,8 +88,7 @@ def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, r
     The substrate reads the thickness from the flat layer, whose lower edge can vanish on
     a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px)."""
     offs = np.arange(-reach, reach + 1e-9, 0.25)
-    pts = xy[:, None, :] + offs[None, :, None] * nrm[:, None, :]
-    p = sample(img, pts)
+    p = sample_xy(img, xy[:, None, 0] + offs[None, :] * nrm[:, None, 0], xy[:, None, 1] + offs[None, :] * nrm[:, None, 1])
     mid = len(offs) // 2
     inside = p[:, mid] >= level
     widths = (_first_crossings(p[inside], offs, level, mid, +1)

@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .band_edge import band_level, band_width, sample, signed_image, track_upper_edge, upper_normals
+from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
@@ -91,7 +91,7 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     uu = u_from + tip_dir * np.arange(0.0, reach, du)
     c = 1.0 / np.hypot(1.0, table.slope)
     U, V = np.meshgrid(uu, heights)                       # (n_heights, n_u)
-    p = sample(img, np.stack([(U + V * table.slope) * c, table.row0 + (U * table.slope - V) * c], -1))
+    p = sample_xy(img, (U + V * table.slope) * c, table.row0 + (U * table.slope - V) * c)
     out = np.full(heights.shape, np.nan)
     cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
     has = cross.any(axis=1)
