@@ -29,8 +29,13 @@ FIBRE_BACKOFF_COLUMNS = 6
 def _image_points(table: Table, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Image x, y of points at position u along the table line and height v above it."""
     c = 1.0 / np.hypot(1.0, table.slope)
-    x = (u + v * table.slope) * c
-    y = table.row0 + (u * table.slope - v) * c
+    # each array built in place: the tracker's (columns x heights) grids reach 100-200 kB,
+    # where every freed temporary is handed back to the system (see _along)
+    x = np.add(u, np.multiply(v, table.slope))
+    x *= c
+    y = np.subtract(np.multiply(u, table.slope), v)
+    y *= c
+    y += table.row0
     return x, y
 
 
@@ -82,13 +87,22 @@ def upper_normals(xy: np.ndarray, table: Table) -> np.ndarray:
     return nrm
 
 
+def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    """start[:, None] + offs[None, :] * direction[:, None], in place in one array: a freed
+    temporary of this size (100-200 kB, past malloc's mmap threshold) is handed back to the
+    system and faulted in again for the next one, which cost ~4x the arithmetic."""
+    out = np.multiply(offs[None, :], direction[:, None])
+    out += start[:, None]
+    return out
+
+
 def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float) -> float:
     """The band's thickness (px): median distance between its two half-level crossings
     along the normals at the trace points ``xy``, where both edges face the background.
     The substrate reads the thickness from the flat layer, whose lower edge can vanish on
     a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px)."""
     offs = np.arange(-reach, reach + 1e-9, 0.25)
-    p = sample_xy(img, xy[:, None, 0] + offs[None, :] * nrm[:, None, 0], xy[:, None, 1] + offs[None, :] * nrm[:, None, 1])
+    p = sample_xy(img, _along(xy[:, 0], nrm[:, 0], offs), _along(xy[:, 1], nrm[:, 1], offs))
     mid = len(offs) // 2
     inside = p[:, mid] >= level
     widths = (_first_crossings(p[inside], offs, level, mid, +1)
@@ -123,7 +137,7 @@ def sample_xy(img, x: np.ndarray, y: np.ndarray) -> np.ndarray:
                     borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
     if isinstance(img, SignedFrame) and img.sign < 0:
         np.negative(out, out=out)
-    return out.ravel()[:int(np.prod(shape))].reshape(shape)
+    return out.ravel()[:np.size(x)].reshape(shape)
 
 
 def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -> float:
@@ -151,8 +165,12 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
     x, y = _image_points(table, u_cols[:, None], heights[None, :])
     p = sample_xy(img, x, y)                                     # (columns, heights)
-    ci, hj = np.nonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
-    e = heights[hj] + (p[ci, hj] - level) / (p[ci, hj] - p[ci, hj + 1]) * TRACK_DV
+    # flat indices (np.nonzero's 2-D form cost as much as the remap)
+    f = np.flatnonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
+    ci, hj = np.divmod(f, heights.size - 1)
+    pf = p.ravel()
+    a, b = pf[f + ci], pf[f + ci + 1]                            # p[ci, hj], p[ci, hj + 1]
+    e = heights[hj] + (a - level) / (a - b) * TRACK_DV
     bounds = np.searchsorted(ci, np.arange(len(u_cols) + 1))
     e = e.tolist()
     return [e[bounds[k]:bounds[k + 1]] for k in range(len(u_cols))]

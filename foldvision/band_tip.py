@@ -90,8 +90,13 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     du = 0.25
     uu = u_from + tip_dir * np.arange(0.0, reach, du)
     c = 1.0 / np.hypot(1.0, table.slope)
-    U, V = np.meshgrid(uu, heights)                       # (n_heights, n_u)
-    p = sample_xy(img, (U + V * table.slope) * c, table.row0 + (U * table.slope - V) * c)
+    # (n_heights, n_u) image points, each array built in place (see band_edge._along)
+    x = np.add(uu[None, :], (heights * table.slope)[:, None])
+    x *= c
+    y = np.subtract((uu * table.slope)[None, :], heights[:, None])
+    y *= c
+    y += table.row0
+    p = sample_xy(img, x, y)
     out = np.full(heights.shape, np.nan)
     cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
     has = cross.any(axis=1)
