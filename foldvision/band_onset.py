@@ -238,22 +238,20 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
         x = direction * (u - u0)
-        past = x > 0
+        past = x > 0                 # (the flat rows: zero but for the level and the tilt)
         n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
         J = np.zeros((u.size + n_prior, npar))
+        slope, d_lam, d_kappa, d_nu = _edge_partials(x, lam, kappa, nu, h, kind) * (w * past)
+        J[: u.size, 0] = direction * (w * g + slope)
         J[: u.size, 3] = -w
         if fit_tilt:
             J[: u.size, -1] = -w * x
-        slope, d_lam, d_kappa, d_nu = _edge_partials(x[past], lam, kappa, nu, h, kind)
-        J[: u.size, 0] = w * direction * g
-        J[: u.size][past, 0] += w[past] * direction * slope
-        wp, Jd = w[past], J[: u.size]           # (a view: the data rows)
         if free_kappa:
-            Jd[past, 4] = -wp * d_kappa
+            J[: u.size, 4] = -d_kappa
         else:                                   # kappa = (lambda / l_eg)^3 moves with lambda
-            d_lam = d_lam + d_kappa * 3.0 * lam**2 / l_eg_px**3
-        Jd[past, 1] = -wp * d_lam
-        Jd[past, 2] = -wp * d_nu
+            d_lam = d_lam + d_kappa * (3.0 * lam**2 / l_eg_px**3)
+        J[: u.size, 1] = -d_lam
+        J[: u.size, 2] = -d_nu
         row = u.size
         if nu_sigma:
             J[row, 2] = 1.0 / nu_sigma
@@ -275,10 +273,11 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
     try:
         if solver == "lm":
-            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400)
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                           xtol=1e-6, ftol=1e-6)
         else:
-            # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its
-            # sigma is 0.2-0.65 px) and the fit takes a fifth fewer evaluations
+            # tolerances 1e-6, not 1e-8: the contact moves by under 0.002 px (its sigma is
+            # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (one of 5-7 for the LM)
             res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
                                 xtol=1e-6, ftol=1e-6)
     except ValueError as exc:          # residuals not finite at the start (NaN edge heights)
