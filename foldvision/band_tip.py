@@ -80,6 +80,33 @@ def quadratic_slope(y: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def _line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """The least-squares line y = m x + a: m, a and their covariance scaled by the residuals
+    (what ``np.polyfit(x, y, 1, cov=True)`` returns, to rounding, at a sixth of its cost)."""
+    n = x.size
+    xm, ym = float(np.mean(x)), float(np.mean(y))
+    dx = x - xm
+    sxx = float(dx @ dx)
+    m = float(dx @ (y - ym)) / sxx
+    a = ym - m * xm
+    r = y - (a + m * x)
+    fac = float(r @ r) / (n - 2)
+    cov = fac * np.array([[1.0 / sxx, -xm / sxx], [-xm / sxx, 1.0 / n + xm * xm / sxx]])
+    return m, a, cov
+
+
+def _real_roots(A: float, B: float, C: float) -> np.ndarray:
+    """The real roots of A x^2 + B x + C (one when A is ~0), by the cancellation-free form of
+    the quadratic formula; none when the discriminant is negative."""
+    if abs(A) <= 1e-12:
+        return np.array([-C / B]) if B != 0 else np.empty(0)
+    disc = B * B - 4.0 * A * C
+    if disc < 0:
+        return np.empty(0)
+    q = -0.5 * (B + np.copysign(np.sqrt(disc), B))
+    return np.array([q / A, C / q]) if q != 0 else np.array([0.0, 0.0])
+
+
 def _fail(status: int, message: str) -> BandTip:
     return BandTip(False, status, message)
 
@@ -165,17 +192,16 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     hv, uf = heights[ok], uf[ok]
     keep = np.ones(uf.size, bool)
     for _ in range(3):            # clip specks on the face
-        cf = np.polyfit(hv[keep], uf[keep], 1)
-        r = uf - np.polyval(cf, hv)
+        m, a, _ = _line_fit(hv[keep], uf[keep])
+        r = uf - (a + m * hv)
         mad = 1.4826 * np.median(np.abs(r[keep])) + 0.02
         keep = np.abs(r) < 3.0 * mad
-    cf, cov = np.polyfit(hv[keep], uf[keep], 1, cov=True)
-    m, a = float(cf[0]), float(cf[1])              # u_face(v) = a + m v
+        if keep.sum() < 3:
+            return _fail(2, f"band tip: only {int(keep.sum())} points of the end face lie on one line")
+    m, a, cov = _line_fit(hv[keep], uf[keep])      # u_face(v) = a + m v
     # the corner: u = a + m e(u), with e the edge's quadratic (in x = u - ue[-1])
     x0 = ue[-1]
-    roots = np.roots([-m * cq[0], 1.0 - m * cq[1], x0 - a - m * cq[2]]) if abs(m * cq[0]) > 1e-12 \
-        else np.array([(a + m * cq[2] - x0) / (1.0 - m * cq[1])])
-    roots = roots[np.isreal(roots)].real
+    roots = _real_roots(-m * cq[0], 1.0 - m * cq[1], x0 - a - m * cq[2])
     if roots.size == 0:
         return _fail(3, "band tip: the end face's line never meets the upper edge")
     xc = float(roots[np.argmin(np.abs(roots))])

@@ -101,3 +101,18 @@ def test_quadratic_slope_is_savgol_and_exact_on_a_parabola(n, k):
     # a parabola's slope, exact everywhere including both ends' windows
     x = np.arange(n, dtype=float)
     np.testing.assert_allclose(quadratic_slope(0.03 * x**2 - 1.7 * x + 4.0, k), 0.06 * x - 1.7, rtol=0, atol=1e-12)
+
+
+def test_line_fit_and_real_roots_agree_with_numpy():
+    from foldvision.band_tip import _line_fit, _real_roots
+    rng = np.random.default_rng(5)
+    x = rng.uniform(20.0, 60.0, 40)
+    y = 3.0 - 0.07 * x + rng.normal(0.0, 0.2, 40)
+    m, a, cov = _line_fit(x, y)
+    c, c_cov = np.polyfit(x, y, 1, cov=True)
+    np.testing.assert_allclose([m, a], c, rtol=1e-10)
+    np.testing.assert_allclose(cov, c_cov, rtol=1e-8)
+    for A, B, C in [(1.0, -3.0, 2.0), (-2e-3, 1.1, -40.0), (1e-14, 2.0, -3.0), (1.0, 0.0, 1.0)]:
+        want = np.roots([A, B, C]) if abs(A) > 1e-12 else np.array([-C / B])
+        want = np.sort(want[np.isreal(want)].real)
+        np.testing.assert_allclose(np.sort(_real_roots(A, B, C)), want, rtol=1e-9)
