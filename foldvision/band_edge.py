@@ -77,10 +77,16 @@ def signed_image(gray: np.ndarray, table: Table) -> SignedFrame:
     return SignedFrame(np.ascontiguousarray(gray, np.float32), float(np.sign(table.polarity) or 1.0))
 
 
-def upper_normals(xy: np.ndarray, table: Table) -> np.ndarray:
+def upper_normals(xy: np.ndarray, table: Table, start: int = 0, stop: int | None = None) -> np.ndarray:
     """Unit normals of an ordered trace, each on the side away from the table (the upper
-    edge's side: near either contact the sheet runs at under 90 deg to the table)."""
-    d = np.gradient(np.asarray(xy, float), axis=0)
+    edge's side: near either contact the sheet runs at under 90 deg to the table); of the
+    points ``start:stop`` only, the same numbers as the whole trace's (the differences
+    there read one point either side)."""
+    xy = np.asarray(xy, float)
+    n = len(xy)
+    stop = n if stop is None else min(stop, n)
+    lo, hi = max(start - 1, 0), min(stop + 1, n)
+    d = np.gradient(xy[lo:hi], axis=0)[start - lo:stop - lo]
     nrm = np.stack([-d[:, 1], d[:, 0]], 1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
     up = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
     nrm[nrm @ up < 0] *= -1

@@ -331,8 +331,8 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
                           f"(needs {MIN_THICKNESS_BLURS * s + 4.0:.1f} px at blur {s:.2f} px)", direction), table
     img = signed_image(gray, table)
     xy = np.asarray(xy_path, float)
-    nrm = upper_normals(xy, table)
     near = slice(0, max(10, len(xy) // 3))
+    nrm = upper_normals(xy, table, 0, near.stop)            # (the trace's first third only)
     level = band_level(img, xy[near], nrm[near], 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table

@@ -151,13 +151,12 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
     xy = np.asarray(xy_path, float)
     img = signed_image(gray, table)
-    xy = np.asarray(xy_path, float)
-    nrm = upper_normals(xy, table)
-    tail = slice(len(xy) - max(10, len(xy) // 3), len(xy))
-    level = band_level(img, xy[tail], nrm[tail], 0.5 * t + 3.0 * s + 3.0)
+    tail = slice(max(len(xy) - max(10, len(xy) // 3), 0), len(xy))
+    nrm = upper_normals(xy, table, tail.start)              # (the trace's last third only)
+    level = band_level(img, xy[tail], nrm, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    width = band_width(img, xy[tail][::3], nrm[tail][::3], level, t + 6.0 * s + 6.0)
+    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet
@@ -167,7 +166,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     ang = np.arctan(np.abs(np.gradient(table.height(xy), table.along(xy))))
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
-    edge0 = xy[i0] + h * nrm[i0]
+    edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
     ue, ve = track_upper_edge(img, table, float(table.along(edge0)), float(table.height(edge0)), -tip_dir,
                               level=level, flat_columns=10**6, max_columns=int(6 * t + 80))
     # the last columns before the drop see the corner blurred into them

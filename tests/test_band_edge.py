@@ -116,3 +116,14 @@ def test_line_fit_and_real_roots_agree_with_numpy():
         want = np.roots([A, B, C]) if abs(A) > 1e-12 else np.array([-C / B])
         want = np.sort(want[np.isreal(want)].real)
         np.testing.assert_allclose(np.sort(_real_roots(A, B, C)), want, rtol=1e-9)
+
+
+def test_upper_normals_of_a_part_are_the_whole_traces():
+    from foldvision.band_edge import upper_normals
+    xy = np.random.default_rng(0).normal(size=(50, 2)).cumsum(axis=0)
+    whole = upper_normals(xy, _table())
+    for a, b in [(0, 16), (34, 50), (10, 11), (49, 50), (0, 1)]:
+        np.testing.assert_array_equal(upper_normals(xy, _table(), a, b), whole[a:b])
+    # unit length, on the side away from the table (image y up: -y)
+    np.testing.assert_allclose(np.hypot(*whole.T), 1.0)
+    assert np.all(whole @ np.array([0.0, -1.0]) >= 0)
