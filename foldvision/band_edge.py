@@ -102,17 +102,32 @@ def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.nda
     return out
 
 
-def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float) -> float:
+def band_width(img, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float,
+               inner_reach: float | None = None) -> float:
     """The band's thickness (px): median distance between its two half-level crossings
     along the normals at the trace points ``xy``, where both edges face the background.
     The substrate reads the thickness from the flat layer, whose lower edge can vanish on
-    a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px)."""
+    a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px).
+
+    The profiles run +- ``reach`` px on a 0.25 px grid. With ``inner_reach`` they are read
+    over that shorter span first, and over the whole one only where a walk leaves it:
+    the same crossings (the same samples, walked the same way) from half the samples
+    when the band is about as thick as expected."""
     offs = np.arange(-reach, reach + 1e-9, 0.25)
-    p = sample_xy(img, _along(xy[:, 0], nrm[:, 0], offs), _along(xy[:, 1], nrm[:, 1], offs))
     mid = len(offs) // 2
-    inside = p[:, mid] >= level
-    widths = (_first_crossings(p[inside], offs, level, mid, +1)
-              - _first_crossings(p[inside], offs, level, mid, -1))
+    k = mid if inner_reach is None else min(mid, int(np.ceil(inner_reach / 0.25)) + 1)
+    part = offs[mid - k:mid + k + 1]
+    p = sample_xy(img, _along(xy[:, 0], nrm[:, 0], part), _along(xy[:, 1], nrm[:, 1], part))
+    inside = p[:, k] >= level
+    p = p[inside]
+    up, down = _first_crossings(p, part, level, k, +1), _first_crossings(p, part, level, k, -1)
+    again = np.flatnonzero(np.isnan(up) | np.isnan(down))
+    if k < mid and again.size:
+        rows = np.flatnonzero(inside)[again]
+        q = sample_xy(img, _along(xy[rows, 0], nrm[rows, 0], offs), _along(xy[rows, 1], nrm[rows, 1], offs))
+        up[again] = _first_crossings(q, offs, level, mid, +1)
+        down[again] = _first_crossings(q, offs, level, mid, -1)
+    widths = up - down
     widths = widths[np.isfinite(widths)]
     return float(np.median(widths)) if len(widths) >= 5 else float("nan")
 

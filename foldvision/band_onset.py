@@ -337,7 +337,8 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table
     # the half-thickness from the free band itself (see band_width)
-    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0)   # every 3rd: a median
+    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0,
+                       inner_reach=0.5 * t + 3.0 * s + 4.0)   # every 3rd: a median
     h = 0.5 * (width if np.isfinite(width) else t)
     # the tracker starts on the upper edge next to the trace's first point
     edge0 = xy[0] + h * nrm[0]

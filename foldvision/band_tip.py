@@ -156,7 +156,8 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     level = band_level(img, xy[tail], nrm, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0)
+    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0,
+                       inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet

@@ -87,6 +87,10 @@ def test_band_width_reads_a_band_of_known_thickness():
     xy = np.stack([np.arange(100.0, 500.0, 10.0), np.full(40, ROW0 - 100.0)], 1)
     nrm = np.tile([0.0, -1.0], (40, 1))
     assert band_width(img, xy, nrm, 0.6, 30.0) == pytest.approx(24.0, abs=0.01)
+    # read over a shorter span first: the same number whether the span holds both edges
+    # (16 px) or not (8 px: every profile is read again over the whole span)
+    for inner in (16.0, 8.0):
+        assert band_width(img, xy, nrm, 0.6, 30.0, inner_reach=inner) == band_width(img, xy, nrm, 0.6, 30.0)
     # fewer than five rows with both edges: no width
     assert np.isnan(band_width(img, xy[:4], nrm[:4], 0.6, 30.0))
 
