@@ -22,11 +22,12 @@ in between is the upper edge followed across the bulge, moved h into the band.
 
 Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
 polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 frames ok, all with both
-contacts from the band, b within 0.44% and delta within 0.59% of l_eg, centreline RMS
+contacts from the band, b within 0.42% and delta within 0.60% of l_eg, centreline RMS
 <= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); the other three are
-no_table, no_liftoff and inconsistent_geometry (a substrate read 3.3 px thick under a
-30 px band), none ok and wrong. 30-51 CPU ms a frame (median 36; before the edge tracker
-and this fit's Jacobian were vectorised: 45-154, median 67).
+no_table, table_mismatch and inconsistent_geometry (a substrate read 3.3 px thick under a
+30 px band), none ok and wrong. Median 30 CPU ms a frame, trace included (36 before this
+fit's closed-form Jacobian and small LM and the edge readers' leaner sampling; 67 before
+the edge tracker and the Jacobian were vectorised).
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
@@ -122,7 +123,8 @@ def _edge_partials(x: np.ndarray, lam: float, kappa: float, nu: float, h: float,
                    kind: str = "liftoff") -> np.ndarray:
     """The slope in x and the derivatives in lambda, kappa, nu at fixed x > 0 of the edge
     model np.interp(x, ue, ve) (:func:`_edge_curve`'s nodes, joined by straight pieces):
-    (4, len(x)).
+    (4, len(x)); rows at x <= 0 (the flat layer, where the model is 0) are for the
+    caller to mask.
 
     The family is bilinear in (kappa, nu) within a table cell, so the nodes' derivatives
     are the cell's differences, exact for the interpolant; the offset moves a node by
