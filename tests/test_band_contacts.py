@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from foldvision.band_onset import band_liftoff, fit_band_onset, _edge_curve
+from foldvision.band_model import _edge_curve
+from foldvision.band_onset import band_liftoff, fit_band_onset
 from foldvision.band_tip import band_tip
 from foldvision.centerline import trace_loop
 from foldvision.io import to_gray_float

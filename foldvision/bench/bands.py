@@ -130,7 +130,7 @@ def ab(ref_repo: str, reps: int = 3, range_frames: bool = False) -> list[dict]:
     from .kernel_ab import reference_kernel
     from .vision import WANT, bench_range, load_frames
     cv2.setNumThreads(1)
-    ref = reference_kernel(ref_repo)
+    reference_kernel(ref_repo)                    # imports the checkout as foldvision_ref
     ref_measure = importlib.import_module("foldvision_ref.measure")
     if range_frames:
         frames = [f for sc in bench_range(Path(tempfile.mkdtemp(prefix="bands_ab_"))) for f in load_frames(sc)]
