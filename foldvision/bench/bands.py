@@ -9,7 +9,7 @@ to the truth (px), the area (%), the dead length (px), and CPU ms (one thread; t
 frame carries the onset tables' one-off cost). One row per frame; a frame whose table fit
 raises is a row with its message, not a crash.
 
-``python -m foldvision.bench.bands --ref CHECKOUT [--reps N] [--range]`` times the same
+``python -m foldvision.bench.bands --ref CHECKOUT [--commit C] [--reps N] [--range]`` times the same
 frames (or ``foldvision bench vision``'s range frames) under this kernel and another
 checkout's, alternately in one process as ``bench.kernel_ab`` does: each frame's kernel
 and band-contact (band_liftoff + band_tip) CPU times and every number that differs (on a
@@ -118,7 +118,7 @@ def _band_clock(measure_module, totals: list):
         setattr(measure_module, name, timed)
 
 
-def ab(ref_repo: str, reps: int = 3, range_frames: bool = False) -> list[dict]:
+def ab(ref_repo: str, reps: int = 3, range_frames: bool = False, commit: str = "HEAD") -> list[dict]:
     """This kernel against ``ref_repo``'s on the bench's frames, or on ``foldvision bench
     vision``'s range frames (see the module docstring); with each kernel's band contacts'
     own CPU time (band_liftoff + band_tip, the minimum over the reps like the kernel's)."""
@@ -130,7 +130,7 @@ def ab(ref_repo: str, reps: int = 3, range_frames: bool = False) -> list[dict]:
     from .kernel_ab import reference_kernel
     from .vision import WANT, bench_range, load_frames
     cv2.setNumThreads(1)
-    reference_kernel(ref_repo)                    # imports the checkout as foldvision_ref
+    reference_kernel(ref_repo, commit)            # imports the checkout as foldvision_ref
     ref_measure = importlib.import_module("foldvision_ref.measure")
     if range_frames:
         frames = [f for sc in bench_range(Path(tempfile.mkdtemp(prefix="bands_ab_"))) for f in load_frames(sc)]
@@ -183,6 +183,7 @@ if __name__ == "__main__":
     p.add_argument("out_csv", nargs="?", help="write the per-frame table here")
     p.add_argument("--ref", help="a git checkout: time this kernel against its kernel instead")
     p.add_argument("--reps", type=int, default=3)
+    p.add_argument("--commit", default="HEAD", help="with --ref: the checkout's commit to time")
     p.add_argument("--range", action="store_true", help="with --ref: on bench vision's range frames")
     a = p.parse_args()
-    ab(a.ref, a.reps, a.range) if a.ref else main(a.out_csv)
+    ab(a.ref, a.reps, a.range, a.commit) if a.ref else main(a.out_csv)
