@@ -9,6 +9,8 @@ which puts a straight blurred edge exactly on the crossing whatever its angle.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -27,8 +29,13 @@ FIBRE_BACKOFF_COLUMNS = 6
 def _image_points(table: Table, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Image x, y of points at position u along the table line and height v above it."""
     c = 1.0 / np.hypot(1.0, table.slope)
-    x = (u + v * table.slope) * c
-    y = table.row0 + (u * table.slope - v) * c
+    # each array built in place: the tracker's (columns x heights) grids reach 100-200 kB,
+    # where every freed temporary is handed back to the system (see _along)
+    x = np.add(u, np.multiply(v, table.slope))
+    x *= c
+    y = np.subtract(np.multiply(u, table.slope), v)
+    y *= c
+    y += table.row0
     return x, y
 
 
@@ -54,49 +61,104 @@ def _first_crossings(p: np.ndarray, offs: np.ndarray, level: float, i: int, step
     return out
 
 
-def signed_image(gray: np.ndarray, table: Table) -> np.ndarray:
+@dataclass(frozen=True)
+class SignedFrame:
+    """The frame signed so that the sheet is brighter than its background, without a copy:
+    :func:`sample` reads the frame and flips the samples' sign. Bit for bit what sampling a
+    negated copy gives (the bilinear weights are the same and IEEE rounding is symmetric),
+    without writing a frame-sized array twice a frame (0.75 ms each at 1280 x 1024)."""
+
+    gray: np.ndarray       # float32, C-contiguous
+    sign: float            # +1 or -1
+
+
+def signed_image(gray: np.ndarray, table: Table) -> SignedFrame:
     """The frame as float32, signed so that the sheet is brighter than its background."""
-    return np.float32(table.polarity) * np.asarray(gray, np.float32)
+    return SignedFrame(np.ascontiguousarray(gray, np.float32), float(np.sign(table.polarity) or 1.0))
 
 
-def upper_normals(xy: np.ndarray, table: Table) -> np.ndarray:
+def upper_normals(xy: np.ndarray, table: Table, start: int = 0, stop: int | None = None) -> np.ndarray:
     """Unit normals of an ordered trace, each on the side away from the table (the upper
-    edge's side: near either contact the sheet runs at under 90 deg to the table)."""
-    d = np.gradient(np.asarray(xy, float), axis=0)
+    edge's side: near either contact the sheet runs at under 90 deg to the table); of the
+    points ``start:stop`` only, the same numbers as the whole trace's (the differences
+    there read one point either side)."""
+    xy = np.asarray(xy, float)
+    n = len(xy)
+    stop = n if stop is None else min(stop, n)
+    lo, hi = max(start - 1, 0), min(stop + 1, n)
+    d = np.gradient(xy[lo:hi], axis=0)[start - lo:stop - lo]
     nrm = np.stack([-d[:, 1], d[:, 0]], 1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
     up = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
     nrm[nrm @ up < 0] *= -1
     return nrm
 
 
-def band_width(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float) -> float:
+def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    """start[:, None] + offs[None, :] * direction[:, None], in place in one array: a freed
+    temporary of this size (100-200 kB, past malloc's mmap threshold) is handed back to the
+    system and faulted in again for the next one, which cost ~4x the arithmetic."""
+    out = np.multiply(offs[None, :], direction[:, None])
+    out += start[:, None]
+    return out
+
+
+def band_width(img, xy: np.ndarray, nrm: np.ndarray, level: float, reach: float,
+               inner_reach: float | None = None) -> float:
     """The band's thickness (px): median distance between its two half-level crossings
     along the normals at the trace points ``xy``, where both edges face the background.
     The substrate reads the thickness from the flat layer, whose lower edge can vanish on
-    a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px)."""
+    a table of the sheet's own shade (a 40 px dark band on a dark table read as 26 px).
+
+    The profiles run +- ``reach`` px on a 0.25 px grid. With ``inner_reach`` they are read
+    over that shorter span first, and over the whole one only where a walk leaves it:
+    the same crossings (the same samples, walked the same way) from half the samples
+    when the band is about as thick as expected."""
     offs = np.arange(-reach, reach + 1e-9, 0.25)
-    pts = xy[:, None, :] + offs[None, :, None] * nrm[:, None, :]
-    p = sample(img, pts)
     mid = len(offs) // 2
-    inside = p[:, mid] >= level
-    widths = (_first_crossings(p[inside], offs, level, mid, +1)
-              - _first_crossings(p[inside], offs, level, mid, -1))
+    k = mid if inner_reach is None else min(mid, int(np.ceil(inner_reach / 0.25)) + 1)
+    part = offs[mid - k:mid + k + 1]
+    p = sample_xy(img, _along(xy[:, 0], nrm[:, 0], part), _along(xy[:, 1], nrm[:, 1], part))
+    inside = p[:, k] >= level
+    p = p[inside]
+    up, down = _first_crossings(p, part, level, k, +1), _first_crossings(p, part, level, k, -1)
+    again = np.flatnonzero(np.isnan(up) | np.isnan(down))
+    if k < mid and again.size:
+        rows = np.flatnonzero(inside)[again]
+        q = sample_xy(img, _along(xy[rows, 0], nrm[rows, 0], offs), _along(xy[rows, 1], nrm[rows, 1], offs))
+        up[again] = _first_crossings(q, offs, level, mid, +1)
+        down[again] = _first_crossings(q, offs, level, mid, -1)
+    widths = up - down
     widths = widths[np.isfinite(widths)]
     return float(np.median(widths)) if len(widths) >= 5 else float("nan")
 
 
-def sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``img`` at image points (..., 2) x, y; NaN outside the frame."""
-    pts = np.asarray(pts, np.float32)
-    q = pts.reshape(-1, 2)
-    n, w = len(q), 512                 # remap's maps must stay under 32767 rows
-    rows = -(-n // w)
-    mx = np.zeros(rows * w, np.float32)
-    my = np.zeros(rows * w, np.float32)
-    mx[:n], my[:n] = q[:, 0], q[:, 1]
-    out = cv2.remap(img, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR,
+def sample(img, pts: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``img`` (an array or a :class:`SignedFrame`) at image points
+    (..., 2) x, y; NaN outside the frame."""
+    pts = np.asarray(pts)
+    return sample_xy(img, pts[..., 0], pts[..., 1])
+
+
+def sample_xy(img, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`sample` at image points given as arrays ``x`` and ``y`` of one shape. A 1- or
+    2-D shape is remap's map as it stands (no stacking, casting and padding of a copy);
+    others are laid out in rows of 512 (remap's maps must stay under 32767 rows)."""
+    shape = np.shape(x)
+    mx, my = np.asarray(x, np.float32), np.asarray(y, np.float32)
+    if mx.ndim == 1 and 0 < mx.size < 32767:
+        mx, my = mx.reshape(1, -1), my.reshape(1, -1)
+    elif not (mx.ndim == 2 and 0 < max(shape) < 32767 and min(shape) > 0):
+        n, w = mx.size, 512
+        rows = max(-(-n // w), 1)
+        fx, fy = np.zeros(rows * w, np.float32), np.zeros(rows * w, np.float32)
+        fx[:n], fy[:n] = mx.ravel(), my.ravel()
+        mx, my = fx.reshape(rows, w), fy.reshape(rows, w)
+    src = img.gray if isinstance(img, SignedFrame) else img
+    out = cv2.remap(src, np.ascontiguousarray(mx), np.ascontiguousarray(my), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
-    return out.ravel()[:n].reshape(pts.shape[:-1])
+    if isinstance(img, SignedFrame) and img.sign < 0:
+        np.negative(out, out=out)
+    return out.ravel()[:np.size(x)].reshape(shape)
 
 
 def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -> float:
@@ -123,9 +185,13 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     background (above): one bilinear remap over all the columns' samples."""
     heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
     x, y = _image_points(table, u_cols[:, None], heights[None, :])
-    p = sample(img, np.stack([x, y], -1))                        # (columns, heights)
-    ci, hj = np.nonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
-    e = heights[hj] + (p[ci, hj] - level) / (p[ci, hj] - p[ci, hj + 1]) * TRACK_DV
+    p = sample_xy(img, x, y)                                     # (columns, heights)
+    # flat indices (np.nonzero's 2-D form cost as much as the remap)
+    f = np.flatnonzero((p[:, :-1] >= level) & (p[:, 1:] < level))
+    ci, hj = np.divmod(f, heights.size - 1)
+    pf = p.ravel()
+    a, b = pf[f + ci], pf[f + ci + 1]                            # p[ci, hj], p[ci, hj + 1]
+    e = heights[hj] + (a - level) / (a - b) * TRACK_DV
     bounds = np.searchsorted(ci, np.arange(len(u_cols) + 1))
     e = e.tolist()
     return [e[bounds[k]:bounds[k + 1]] for k in range(len(u_cols))]
@@ -171,11 +237,12 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             lo, hi = pred - reach, pred + reach
             cols = u + move * np.arange(TRACK_CHUNK_COLUMNS, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
-        near = [c for c in cands[k] if abs(c - pred) <= half]
+        col = cands[k]
         k += 1
-        if not near:
+        # the crossing nearest the course (the first of equals), if it is within half of it
+        e = col[0] if len(col) == 1 else min(col, key=lambda c: abs(c - pred)) if col else None
+        if e is None or abs(e - pred) > half:
             break
-        e = min(near, key=lambda c: abs(c - pred))
         if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
             break          # off the edge's own course: another band joins this column
         if towards_rise:
@@ -194,13 +261,14 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             j0 = int(np.argmin(es))
             back = max(0, j0 - FIBRE_BACKOFF_COLUMNS)
             return np.asarray(us[:back]), np.asarray(es[:back])
+        step = e - es[-1] if es else 0.0
         us.append(u)
         es.append(e)
-        lowest = min(lowest, e)
-        step = es[-1] - es[-2] if len(es) >= 2 else 0.0
+        if e < lowest:
+            lowest = e
         pred = e + step
         # the flat layer: the edge stays within a pixel of its running level
-        if np.isfinite(flat_level) and abs(e - flat_level) < 1.0:
+        if abs(e - flat_level) < 1.0:              # (False while flat_level is NaN)
             flat_run += 1
         else:
             flat_run, flat_level = 0, e

@@ -22,11 +22,12 @@ in between is the upper edge followed across the bulge, moved h into the band.
 
 Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
 polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 frames ok, all with both
-contacts from the band, b within 0.44% and delta within 0.59% of l_eg, centreline RMS
+contacts from the band, b within 0.42% and delta within 0.60% of l_eg, centreline RMS
 <= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); the other three are
-no_table, no_liftoff and inconsistent_geometry (a substrate read 3.3 px thick under a
-30 px band), none ok and wrong. 30-51 CPU ms a frame (median 36; before the edge tracker
-and this fit's Jacobian were vectorised: 45-154, median 67).
+no_table, table_mismatch and inconsistent_geometry (a substrate read 3.3 px thick under a
+30 px band), none ok and wrong. Median 30 CPU ms a frame, trace included (36 before this
+fit's closed-form Jacobian and small LM and the edge readers' leaner sampling; 67 before
+the edge tracker and the Jacobian were vectorised).
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
@@ -40,8 +41,10 @@ from scipy.optimize import least_squares
 
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
                         track_upper_edge, upper_normals)
+from .band_model import _edge_curve, _edge_partials
+from .fit.small_lm import small_lm
 from .kernels import Table
-from .onset import _GRIDS, NU_SIGMA, _NU, kappa_from_statics, local_shape, onset_height
+from .onset import _GRIDS, NU_SIGMA, _NU, ONSET_SOLVERS, kappa_from_statics, local_shape, onset_height
 
 #: (the fit uses the edge up to band_edge.BAND_THETA = 1.15 rad, below onset.THETA_MAX = 1.3)
 #: the half-level crossing needs the band's plateau resolved: thickness above this many blur
@@ -104,23 +107,11 @@ def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOn
                      edge_u=u, edge_v=v)
 
 
-def _edge_curve(lam: float, kappa: float, nu: float, h: float, kind: str = "liftoff"):
-    """The upper edge of the local elastica, in px from the contact: along-table distance,
-    height above the flat edge, and the slope d v / d u (the centreline's: an offset curve
-    keeps its tangent), at the family's sigma nodes. (cos and sin of the angle from the
-    slope by one square root: the fit evaluates this ~50 times, trig cost a third of it.)"""
-    X, Y, S = local_shape(kappa, nu, kind)
-    cos = 1.0 / np.sqrt(1.0 + S * S)
-    ue = lam * X - h * (S * cos)
-    ve = lam * Y + h * (cos - 1.0)
-    return np.maximum.accumulate(ue), ve, S
-
-
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
                    nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True,
-                   kind: str = "liftoff") -> BandOnset:
+                   kind: str = "liftoff", solver: str = "lm") -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -132,7 +123,9 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     a column crosses an edge at angle theta with its normal scatter stretched 1/cos(theta).
     Returned u0 is in the input table's coordinates; :func:`band_liftoff` moves it onto the
     layer's line. ``kind="touchdown"``: a resting end's touch-down, on the touch-down's
-    wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why)."""
+    wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why).
+    ``solver``: "lm", the small bounded Levenberg-Marquardt of :mod:`foldvision.fit.small_lm`
+    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
@@ -159,8 +152,6 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # turned by g (heights gain g x; the along-table shift of g v is second order)
         return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
 
-    last = [None, None]          # the last residuals scipy asked for, at which parameters
-
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         r = w * (v - model(p, hh))
@@ -170,37 +161,35 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             extra.append((kappa - mean) / sd)
         return np.append(r, extra) if extra else r
 
-    def fun(p):
-        r = resid(p)
-        last[0], last[1] = np.array(p, float), r
-        return r
-
-    # which parameters the model is linear in, or shifts: u0 (0), c (3), the tilt (last)
-    analytic = [0, 3] + ([npar - 1] if fit_tilt else [])
-    numeric = [i for i in range(npar) if i not in analytic]
-
     def jac(p):
-        """The Jacobian: u0, c and the tilt in closed form (the model shifts along x, or is
-        linear in them), lambda, nu, kappa by forward differences stepped inwards (scipy's
-        differences of every parameter took about half the fit's time on a 40 px band)."""
+        """The Jacobian in closed form: u0, c and the tilt as the model shifts along x or is
+        linear in them; lambda, kappa, nu through the edge's nodes (:func:`_edge_partials`).
+        (Forward differences of those three, under scipy's trust-region solver, took ~10 ms
+        a fit on a 40 px band, most of the band lift-off's time.)"""
         u0, lam, kappa, nu, c = unpack(p)
         g = p[-1] if fit_tilt else 0.0
-        ue, ve, dv_du = _edge_curve(lam, kappa, nu, h, kind)
         x = direction * (u - u0)
-        slope = np.where(x > 0, np.interp(x, ue, dv_du), 0.0)
-        # scipy evaluates the residuals at p just before asking for the Jacobian there
-        r0 = last[1] if last[0] is not None and np.array_equal(last[0], p) else resid(p)
-        J = np.zeros((len(r0), npar))
-        J[: u.size, 0] = w * direction * (g + slope)          # d r / d u0 = -w d model / d u0
+        past = x > 0                 # (the flat rows: zero but for the level and the tilt)
+        n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
+        J = np.zeros((u.size + n_prior, npar))
+        slope, d_lam, d_kappa, d_nu = _edge_partials(x, lam, kappa, nu, h, kind) * (w * past)
+        J[: u.size, 0] = direction * (w * g + slope)
         J[: u.size, 3] = -w
         if fit_tilt:
             J[: u.size, -1] = -w * x
-        for i in numeric:
-            d = 1e-6 * max(1.0, abs(p[i]))
-            d = -d if p[i] + d > hi[i] else d
-            q = np.array(p, float)
-            q[i] += d
-            J[:, i] = (resid(q) - r0) / d
+        if free_kappa:
+            J[: u.size, 4] = -d_kappa
+        else:                                   # kappa = (lambda / l_eg)^3 moves with lambda
+            d_lam = d_lam + d_kappa * (3.0 * lam**2 / l_eg_px**3)
+        J[: u.size, 1] = -d_lam
+        J[: u.size, 2] = -d_nu
+        row = u.size
+        if nu_sigma:
+            J[row, 2] = 1.0 / nu_sigma
+            row += 1
+        if free_kappa and free_length is not None:
+            mean, sd = kappa_from_statics(lam, free_length)
+            J[row, 1], J[row, 4] = -kappa / (lam * sd), 1.0 / sd
         return J
 
     flat = direction * (u - u0_guess) < 0
@@ -211,10 +200,19 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
-    # tolerances 1e-6, not scipy's 1e-8: the contact moves by under 0.002 px (its sigma is
-    # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (7 band fits of 9-40 px)
-    res = least_squares(fun, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
-                        xtol=1e-6, ftol=1e-6)
+    if solver not in ONSET_SOLVERS:
+        raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
+    try:
+        if solver == "lm":
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                           xtol=1e-6, ftol=1e-6)
+        else:
+            # tolerances 1e-6, not 1e-8: the contact moves by under 0.002 px (its sigma is
+            # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (one of 5-7 for the LM)
+            res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
+                                xtol=1e-6, ftol=1e-6)
+    except ValueError as exc:          # residuals not finite at the start (NaN edge heights)
+        return _failed(1, f"band onset fit failed: {exc}", direction, u, v)
     u0, lam, kappa, nu, c = unpack(res.x)
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)
@@ -264,13 +262,14 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
                           f"(needs {MIN_THICKNESS_BLURS * s + 4.0:.1f} px at blur {s:.2f} px)", direction), table
     img = signed_image(gray, table)
     xy = np.asarray(xy_path, float)
-    nrm = upper_normals(xy, table)
     near = slice(0, max(10, len(xy) // 3))
+    nrm = upper_normals(xy, table, 0, near.stop)            # (the trace's first third only)
     level = band_level(img, xy[near], nrm[near], 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table
     # the half-thickness from the free band itself (see band_width)
-    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0)   # every 3rd: a median
+    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0,
+                       inner_reach=0.5 * t + 3.0 * s + 4.0)   # every 3rd: a median
     h = 0.5 * (width if np.isfinite(width) else t)
     # the tracker starts on the upper edge next to the trace's first point
     edge0 = xy[0] + h * nrm[0]

@@ -19,11 +19,11 @@ centreline from the trace's end to there is the edge moved h along its inward no
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-from scipy.signal import savgol_filter
 
-from .band_edge import band_level, band_width, sample, signed_image, track_upper_edge, upper_normals
+from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
@@ -52,6 +52,61 @@ class BandTip:
     centre_v: np.ndarray | None = None
 
 
+@lru_cache(maxsize=16)
+def _slope_operators(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The least-squares quadratic over k samples (unit spacing): the convolution kernel of
+    its slope at the window's middle, and the rows giving its slope at each of the first
+    k // 2 samples from the first k (the window that ends there)."""
+    pos = np.arange(k, dtype=float)
+    V = np.vander(pos, 3)                                   # a x^2 + b x + c
+    P = np.linalg.pinv(V)                                   # (3, k): coefficients from samples
+    slope_rows = np.stack([2 * pos, np.ones(k), np.zeros(k)], 1) @ P   # d/dx at each position
+    half = k // 2
+    return slope_rows[half][::-1].copy(), slope_rows[:half]
+
+
+def quadratic_slope(y: np.ndarray, k: int) -> np.ndarray:
+    """The slope of y (unit spacing) from a least-squares quadratic over ``k`` samples (odd)
+    centred on each; the first and last k // 2 from the quadratic over the first and last k:
+    what ``scipy.signal.savgol_filter(y, k, 2, deriv=1)`` returns (to rounding), without
+    its per-call design of the filter and its edge fits (~1 ms a band tip)."""
+    y = np.asarray(y, float)
+    kernel, edge = _slope_operators(k)
+    half = k // 2
+    out = np.empty_like(y)
+    out[half:y.size - half] = np.convolve(y, kernel, mode="valid")
+    out[:half] = edge @ y[:k]
+    out[y.size - half:] = -(edge @ y[::-1][:k])[::-1]        # the mirrored window: slopes change sign
+    return out
+
+
+def _line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """The least-squares line y = m x + a: m, a and their covariance scaled by the residuals
+    (what ``np.polyfit(x, y, 1, cov=True)`` returns, to rounding, at a sixth of its cost)."""
+    n = x.size
+    xm, ym = float(np.mean(x)), float(np.mean(y))
+    dx = x - xm
+    sxx = float(dx @ dx)
+    m = float(dx @ (y - ym)) / sxx
+    a = ym - m * xm
+    r = y - (a + m * x)
+    fac = float(r @ r) / (n - 2)
+    cov = fac * np.array([[1.0 / sxx, -xm / sxx], [-xm / sxx, 1.0 / n + xm * xm / sxx]])
+    return m, a, cov
+
+
+def _real_roots(A: float, B: float, C: float) -> np.ndarray:
+    """The real roots of A x^2 + B x + C (one when A is ~0), by the cancellation-free form of
+    the quadratic formula; none when the discriminant is negative."""
+    if abs(A) <= 1e-12:
+        return np.array([-C / B]) if B != 0 else np.empty(0)
+    disc = B * B - 4.0 * A * C
+    if disc < 0:
+        return np.empty(0)
+    q = -0.5 * (B + np.copysign(np.sqrt(disc), B))
+    return np.array([q / A, C / q]) if q != 0 else np.array([0.0, 0.0])
+
+
 def _fail(status: int, message: str) -> BandTip:
     return BandTip(False, status, message)
 
@@ -62,8 +117,13 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     du = 0.25
     uu = u_from + tip_dir * np.arange(0.0, reach, du)
     c = 1.0 / np.hypot(1.0, table.slope)
-    U, V = np.meshgrid(uu, heights)                       # (n_heights, n_u)
-    p = sample(img, np.stack([(U + V * table.slope) * c, table.row0 + (U * table.slope - V) * c], -1))
+    # (n_heights, n_u) image points, each array built in place (see band_edge._along)
+    x = np.add(uu[None, :], (heights * table.slope)[:, None])
+    x *= c
+    y = np.subtract((uu * table.slope)[None, :], heights[:, None])
+    y *= c
+    y += table.row0
+    p = sample_xy(img, x, y)
     out = np.full(heights.shape, np.nan)
     cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
     has = cross.any(axis=1)
@@ -91,13 +151,13 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
     xy = np.asarray(xy_path, float)
     img = signed_image(gray, table)
-    xy = np.asarray(xy_path, float)
-    nrm = upper_normals(xy, table)
-    tail = slice(len(xy) - max(10, len(xy) // 3), len(xy))
-    level = band_level(img, xy[tail], nrm[tail], 0.5 * t + 3.0 * s + 3.0)
+    tail = slice(max(len(xy) - max(10, len(xy) // 3), 0), len(xy))
+    nrm = upper_normals(xy, table, tail.start)              # (the trace's last third only)
+    level = band_level(img, xy[tail], nrm, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    width = band_width(img, xy[tail][::3], nrm[tail][::3], level, t + 6.0 * s + 6.0)
+    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0,
+                       inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet
@@ -107,7 +167,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     ang = np.arctan(np.abs(np.gradient(table.height(xy), table.along(xy))))
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
-    edge0 = xy[i0] + h * nrm[i0]
+    edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
     ue, ve = track_upper_edge(img, table, float(table.along(edge0)), float(table.height(edge0)), -tip_dir,
                               level=level, flat_columns=10**6, max_columns=int(6 * t + 80))
     # the last columns before the drop see the corner blurred into them
@@ -132,17 +192,16 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     hv, uf = heights[ok], uf[ok]
     keep = np.ones(uf.size, bool)
     for _ in range(3):            # clip specks on the face
-        cf = np.polyfit(hv[keep], uf[keep], 1)
-        r = uf - np.polyval(cf, hv)
+        m, a, _ = _line_fit(hv[keep], uf[keep])
+        r = uf - (a + m * hv)
         mad = 1.4826 * np.median(np.abs(r[keep])) + 0.02
         keep = np.abs(r) < 3.0 * mad
-    cf, cov = np.polyfit(hv[keep], uf[keep], 1, cov=True)
-    m, a = float(cf[0]), float(cf[1])              # u_face(v) = a + m v
+        if keep.sum() < 3:
+            return _fail(2, f"band tip: only {int(keep.sum())} points of the end face lie on one line")
+    m, a, cov = _line_fit(hv[keep], uf[keep])      # u_face(v) = a + m v
     # the corner: u = a + m e(u), with e the edge's quadratic (in x = u - ue[-1])
     x0 = ue[-1]
-    roots = np.roots([-m * cq[0], 1.0 - m * cq[1], x0 - a - m * cq[2]]) if abs(m * cq[0]) > 1e-12 \
-        else np.array([(a + m * cq[2] - x0) / (1.0 - m * cq[1])])
-    roots = roots[np.isreal(roots)].real
+    roots = _real_roots(-m * cq[0], 1.0 - m * cq[1], x0 - a - m * cq[2])
     if roots.size == 0:
         return _fail(3, "band tip: the end face's line never meets the upper edge")
     xc = float(roots[np.argmin(np.abs(roots))])
@@ -166,7 +225,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # the centreline from the trace's end: the edge moved h along its inward normal
     k = min(len(ve) - (len(ve) + 1) % 2, 11)
     if k >= 5:
-        de = savgol_filter(ve, k, 2, deriv=1) * tip_dir          # d e / d u (u steps by tip_dir)
+        de = quadratic_slope(ve, k) * tip_dir          # d e / d u (u steps by tip_dir)
     else:
         de = np.gradient(ve, ue)
     norm = np.hypot(1.0, de)

@@ -87,5 +87,47 @@ def test_band_width_reads_a_band_of_known_thickness():
     xy = np.stack([np.arange(100.0, 500.0, 10.0), np.full(40, ROW0 - 100.0)], 1)
     nrm = np.tile([0.0, -1.0], (40, 1))
     assert band_width(img, xy, nrm, 0.6, 30.0) == pytest.approx(24.0, abs=0.01)
+    # read over a shorter span first: the same number whether the span holds both edges
+    # (16 px) or not (8 px: every profile is read again over the whole span)
+    for inner in (16.0, 8.0):
+        assert band_width(img, xy, nrm, 0.6, 30.0, inner_reach=inner) == band_width(img, xy, nrm, 0.6, 30.0)
     # fewer than five rows with both edges: no width
     assert np.isnan(band_width(img, xy[:4], nrm[:4], 0.6, 30.0))
+
+
+@pytest.mark.parametrize("n, k", [(11, 11), (12, 11), (60, 11), (9, 5), (7, 7)])
+def test_quadratic_slope_is_savgol_and_exact_on_a_parabola(n, k):
+    from scipy.signal import savgol_filter
+
+    from foldvision.band_tip import quadratic_slope
+    y = np.random.default_rng(n).normal(size=n).cumsum()
+    np.testing.assert_allclose(quadratic_slope(y, k), savgol_filter(y, k, 2, deriv=1), rtol=0, atol=1e-12)
+    # a parabola's slope, exact everywhere including both ends' windows
+    x = np.arange(n, dtype=float)
+    np.testing.assert_allclose(quadratic_slope(0.03 * x**2 - 1.7 * x + 4.0, k), 0.06 * x - 1.7, rtol=0, atol=1e-12)
+
+
+def test_line_fit_and_real_roots_agree_with_numpy():
+    from foldvision.band_tip import _line_fit, _real_roots
+    rng = np.random.default_rng(5)
+    x = rng.uniform(20.0, 60.0, 40)
+    y = 3.0 - 0.07 * x + rng.normal(0.0, 0.2, 40)
+    m, a, cov = _line_fit(x, y)
+    c, c_cov = np.polyfit(x, y, 1, cov=True)
+    np.testing.assert_allclose([m, a], c, rtol=1e-10)
+    np.testing.assert_allclose(cov, c_cov, rtol=1e-8)
+    for A, B, C in [(1.0, -3.0, 2.0), (-2e-3, 1.1, -40.0), (1e-14, 2.0, -3.0), (1.0, 0.0, 1.0)]:
+        want = np.roots([A, B, C]) if abs(A) > 1e-12 else np.array([-C / B])
+        want = np.sort(want[np.isreal(want)].real)
+        np.testing.assert_allclose(np.sort(_real_roots(A, B, C)), want, rtol=1e-9)
+
+
+def test_upper_normals_of_a_part_are_the_whole_traces():
+    from foldvision.band_edge import upper_normals
+    xy = np.random.default_rng(0).normal(size=(50, 2)).cumsum(axis=0)
+    whole = upper_normals(xy, _table())
+    for a, b in [(0, 16), (34, 50), (10, 11), (49, 50), (0, 1)]:
+        np.testing.assert_array_equal(upper_normals(xy, _table(), a, b), whole[a:b])
+    # unit length, on the side away from the table (image y up: -y)
+    np.testing.assert_allclose(np.hypot(*whole.T), 1.0)
+    assert np.all(whole @ np.array([0.0, -1.0]) >= 0)
