@@ -30,6 +30,11 @@ _SQRT_2PI = np.sqrt(2.0 * np.pi)
 #: profiles are sampled every STEP px along and across; neighbouring samples of a bilinear
 #: interpolation share pixels, so a fit's formal variance is scaled by 1 / STEP per axis
 STEP = 0.5
+#: the end's own rows may lie this far off the band's line behind them before the end is
+#: taken to hold something else (a fibre, a speck) and its errors grow by the offset:
+#: twice the largest offset of a clean end in flight on the bench's clips (0.13 px; up to
+#: 3 px with a fibre at the end)
+END_OFFSET_PX = 0.25
 
 
 def core_half(thickness: float, blur: float, spread: float) -> float:
@@ -53,6 +58,7 @@ class EndFit:
     offset: float             # fitted c (residual background beyond the end)
     ok: bool
     reason: str = ""
+    end_offset: float = 0.0   # the end's own rows off the band's line behind them (px)
 
 
 def sample_strip(sig: np.ndarray, origin, d, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -153,25 +159,60 @@ def robust_step(u: np.ndarray, P: np.ndarray, u0: float, s0: float, *, rounds: i
     return p, cov, rms
 
 
+def _trimmed_start(V: np.ndarray, y: np.ndarray, w: np.ndarray, *, keep: float = 0.6,
+                   steps: int = 6) -> np.ndarray:
+    """Least-trimmed-squares start (concentration steps): the weighted fit on the ``keep``
+    fraction of points it fits best, repeated until that set stops changing. A fibre or a
+    speck spoils a contiguous run of rows (seen: 9 of 35, the centroid 1.4 px off there);
+    a plain least-squares start bends towards them, its residual scale grows with the bend
+    and a reweighting started from it no longer tells them apart (the end's lateral
+    position was 1.8 px off)."""
+    n, m = V.shape
+    h = max(m + 3, int(np.ceil(keep * n)))
+    sel = np.ones(n, bool)
+    coef = None
+    for _ in range(steps):
+        sw = np.sqrt(w[sel])
+        coef, *_ = np.linalg.lstsq(V[sel] * sw[:, None], y[sel] * sw, rcond=None)
+        r = np.abs(y - V @ coef)
+        new = np.zeros(n, bool)
+        new[np.argpartition(r, h - 1)[:h]] = True
+        if np.array_equal(new, sel):
+            break
+        sel = new
+    return coef
+
+
 def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, deg: int, *, rounds: int = 3):
     """Weighted polynomial fit of y(x), reweighted (Tukey) while it has outliers: value and
     slope at x = 0, and the value's sigma (weights are relative; the scale comes from the
-    weighted residuals)."""
+    weighted residuals). With outliers, the reweighting starts from a trimmed fit
+    (:func:`_trimmed_start`), not from the least-squares one they bent."""
     V = np.vander(x, deg + 1, increasing=True)
     w0 = w.copy()
-    for k in range(rounds + 1):
-        sw = np.sqrt(w)
-        coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
-        res = y - V @ coef
-        if k == rounds:
-            break
-        scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
-        if not scale > 0 or np.max(np.abs(res)) < 4.0 * scale:
-            break
+    sw = np.sqrt(w)
+    coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
+    res = y - V @ coef
+    for k in range(rounds):
+        if k == 0 and x.size >= 2 * (deg + 4):
+            # outliers are judged against the trimmed fit: the least-squares one can bend
+            # so far towards a run of them that they no longer stand out from its residuals
+            trial = y - V @ _trimmed_start(V, y, w0)
+            scale = 1.4826 * float(np.median(np.abs(trial - np.median(trial))))
+            if not scale > 0 or np.max(np.abs(trial)) < 4.0 * scale:
+                break
+            res = trial
+        else:
+            scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+            if not scale > 0 or np.max(np.abs(res)) < 4.0 * scale:
+                break
         wn = w0 * _tukey(res, scale)
         if (wn > 0).sum() < deg + 4:
             break
         w = wn
+        sw = np.sqrt(w)
+        coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
+        res = y - V @ coef
     s2 = float(np.sum(w * res ** 2)) / max(1, int((w > 0).sum()) - deg - 1)
     try:
         cov = s2 * np.linalg.inv((V * w[:, None]).T @ V)
@@ -179,6 +220,37 @@ def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, deg: int, *, roun
         cov = np.full((deg + 1, deg + 1), np.inf)
     slope = float(coef[1]) if deg >= 1 else 0.0
     return float(coef[0]), slope, float(np.sqrt(max(cov[0, 0], 0.0)))
+
+
+def _typical_rows(mass: np.ndarray, good: np.ndarray, *, floor: float = 0.05) -> np.ndarray:
+    """Rows whose signal across the strip is the sheet's alone. Near its end the sheet is
+    straight and uniform, so every row holds the same signal (thickness x contrast, whatever
+    the blur); a row holding more has something else in it too: a fibre leaving the sheet
+    or crossing the strip (seen: +10 to +35 % over a run of 9 rows), a speck. Kept: rows
+    within 4 robust sigma of the median, or ``floor`` of it, above it; all rows if fewer
+    than half would stay. Rows holding less are kept: near the layer the background filter
+    lowers the sheet's signal unevenly (a test on both sides dropped good rows there)."""
+    m = mass[good]
+    if m.size < 8:
+        return np.ones(mass.size, bool)
+    med = float(np.median(m))
+    tol = max(4.0 * 1.4826 * float(np.median(np.abs(m - med))), floor * med)
+    keep = mass - med <= tol
+    return keep if (keep & good).sum() >= max(8, 0.5 * m.size) else np.ones(mass.size, bool)
+
+
+def _end_rows_offset(S, u, v, rows, u0, off, slope, thr, mass_ref) -> float:
+    """How far the centroid of the end's own rows (``rows``: the step, from which the along
+    fit reads the end) lies from the band's line fitted behind them, px (mass-weighted
+    rms). On a clean end they continue the band; a fibre or a speck at the end itself,
+    where no row of the plateau shows it, pulls them off it."""
+    W = np.clip(S[rows] - thr, 0.0, None)
+    m = W.sum(axis=1)
+    ok = m > 0.25 * mass_ref
+    if ok.sum() < 2:
+        return 0.0
+    r = (W[ok] @ v) / m[ok] - (off + slope * (u[rows][ok] - u0))
+    return float(np.sqrt(np.sum(m[ok] * r * r) / np.sum(m[ok])))
 
 
 def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: float,
@@ -229,7 +301,7 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             why = "out_of_frame" if not rows_ok.all() else "step_outside_window"
             return EndFit(xy, d, np.nan, np.nan, A, s, c, False, why)
         along_err = float(np.sqrt(cov[2, 2] / STEP))
-        off, slope, lat_err = 0.0, 0.0, 0.0
+        off, slope, lat_err, end_off = 0.0, 0.0, 0.0, 0.0
         if lateral:
             body = rows_ok & (u < u0 - 2.0 * s - 1.0) & (u > u0 - back)
             if body.sum() < 6:
@@ -239,6 +311,7 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             Wt = np.clip(Sb - thr, 0.0, None)
             mass = Wt.sum(axis=1)
             good = mass > 0.25 * float(np.mean(mass))
+            good &= _typical_rows(mass, good)
             cen = (Wt @ v) / np.maximum(mass, 1e-12)
             x = u[body][good] - u0
             # a quadratic follows a curved end (a linear fit would leave kappa a b / 2 at the
@@ -246,11 +319,17 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             deg = 2 if x.size > 8 and -x.min() > 10.0 else 1
             off, slope, lat_err = _poly_at_zero(x, cen[good], mass[good], deg)
             lat_err /= np.sqrt(STEP)
+            end_off = _end_rows_offset(S, u, v, rows_ok & (u >= u0 - 2.0 * s - 1.0) & (u <= u0),
+                                       u0, off, slope, thr, float(np.median(mass[good])))
         n = np.array([-d[1], d[0]])
         xy = xy + u0 * d + off * n
         d = d + slope * n
         d /= np.hypot(*d)
-        fit = EndFit(xy.copy(), d.copy(), along_err, lat_err, float(A), float(s), float(c), True)
+        if end_off > END_OFFSET_PX:
+            # something else at the end itself: the end is known to within what it shows
+            along_err, lat_err = float(np.hypot(along_err, end_off)), float(np.hypot(lat_err, end_off))
+        fit = EndFit(xy.copy(), d.copy(), along_err, lat_err, float(A), float(s), float(c), True,
+                     end_offset=end_off)
         if abs(u0) < 0.25 and abs(off) < 0.25 and abs(slope) < 0.01:
             break          # the strip was centred on the end already: another pass changes little
     return fit
