@@ -70,7 +70,7 @@ def test_the_lateral_fit_past_a_run_of_spoiled_rows():
     y = -0.1 + 0.02 * x + 1e-3 * x ** 2 + 0.003 * np.random.default_rng(1).standard_normal(x.size)
     spoiled = y.copy()
     spoiled[12:21] -= 1.5 * np.sin(np.linspace(0.1, np.pi - 0.1, 9))
-    value, slope, err = _poly_at_zero(x, spoiled, np.ones(x.size), 2)
+    value, slope, err, _ = _poly_at_zero(x, spoiled, np.ones(x.size), (0, 1, 2))
     assert abs(value + 0.1) < 0.01 and abs(slope - 0.02) < 0.003
     assert err < 0.01
     # clean rows (a smooth wiggle for noise, no row standing out): the plain weighted least
@@ -79,7 +79,7 @@ def test_the_lateral_fit_past_a_run_of_spoiled_rows():
     w = np.linspace(1.0, 2.0, x.size)
     V = np.vander(x, 3, increasing=True)
     coef = np.linalg.lstsq(V * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)[0]
-    value, slope, _ = _poly_at_zero(x, y, w, 2)
+    value, slope, _, _ = _poly_at_zero(x, y, w, (0, 1, 2))
     assert value == coef[0] and slope == coef[1]
 
 

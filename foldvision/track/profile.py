@@ -183,12 +183,15 @@ def _trimmed_start(V: np.ndarray, y: np.ndarray, w: np.ndarray, *, keep: float =
     return coef
 
 
-def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, deg: int, *, rounds: int = 3):
-    """Weighted polynomial fit of y(x), reweighted (Tukey) while it has outliers: value and
-    slope at x = 0, and the value's sigma (weights are relative; the scale comes from the
-    weighted residuals). With outliers, the reweighting starts from a trimmed fit
+def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, powers=(0, 1), *,
+                  rounds: int = 3):
+    """Weighted fit of y(x) by the monomials x^k, k in ``powers`` (starting 0, 1),
+    reweighted (Tukey) while it has outliers: value and slope at x = 0, the value's sigma
+    (weights are relative; the scale comes from the weighted residuals) and the curved
+    terms' coefficients {k: c_k, k >= 2}. With outliers, the reweighting starts from a trimmed fit
     (:func:`_trimmed_start`), not from the least-squares one they bent."""
-    V = np.vander(x, deg + 1, increasing=True)
+    V = np.stack([x ** k for k in powers], 1)
+    deg = len(powers) - 1
     w0 = w.copy()
     sw = np.sqrt(w)
     coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
@@ -219,7 +222,8 @@ def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, deg: int, *, roun
     except np.linalg.LinAlgError:
         cov = np.full((deg + 1, deg + 1), np.inf)
     slope = float(coef[1]) if deg >= 1 else 0.0
-    return float(coef[0]), slope, float(np.sqrt(max(cov[0, 0], 0.0)))
+    return float(coef[0]), slope, float(np.sqrt(max(cov[0, 0], 0.0))), \
+        {k: float(c) for k, c in zip(powers, coef) if k >= 2}
 
 
 def _typical_rows(mass: np.ndarray, good: np.ndarray, *, floor: float = 0.05) -> np.ndarray:
@@ -239,6 +243,20 @@ def _typical_rows(mass: np.ndarray, good: np.ndarray, *, floor: float = 0.05) ->
     return keep if (keep & good).sum() >= max(8, 0.5 * m.size) else np.ones(mass.size, bool)
 
 
+def _curved_end(x: np.ndarray, y: np.ndarray, w: np.ndarray, *, z: float = 3.0) -> bool:
+    """Whether a + b x + c x^2 (an end with a curvature of its own) fits the centreline
+    better than the free end's a + b x + c x^4 by more than ``z`` sigma of the noise
+    (weighted residual sums; neighbouring samples share pixels, hence / STEP)."""
+    sw = np.sqrt(w)
+
+    def rss(V):
+        coef, *_ = np.linalg.lstsq(V * sw[:, None], y * sw, rcond=None)
+        return float(np.sum(w * (y - V @ coef) ** 2))
+    one = np.ones_like(x)
+    r2, r4 = rss(np.stack([one, x, x * x], 1)), rss(np.stack([one, x, x ** 4], 1))
+    return r4 - r2 > z * z * r2 / max(1, x.size - 3) / STEP
+
+
 def _end_rows_offset(S, u, v, rows, u0, off, slope, thr, mass_ref) -> float:
     """How far the centroid of the end's own rows (``rows``: the step, from which the along
     fit reads the end) lies from the band's line fitted behind them, px (mass-weighted
@@ -251,6 +269,16 @@ def _end_rows_offset(S, u, v, rows, u0, off, slope, thr, mass_ref) -> float:
         return 0.0
     r = (W[ok] @ v) / m[ok] - (off + slope * (u[rows][ok] - u0))
     return float(np.sqrt(np.sum(m[ok] * r * r) / np.sum(m[ok])))
+
+
+def band_template(v: np.ndarray, thickness: float, blur: float, spread: float) -> np.ndarray:
+    """The sheet's signal across itself, expected: a band ``thickness`` wide, smeared by
+    ``spread`` and blurred by ``blur`` (a box of the smeared width with the blur and the
+    smear's spread as one Gaussian edge), peak 1."""
+    h = 0.5 * max(thickness, spread)
+    sig = float(np.hypot(blur, min(thickness, spread) / np.sqrt(12.0)))
+    T = ndtr((v + h) / sig) - ndtr((v - h) / sig)
+    return T / (ndtr(h / sig) - ndtr(-h / sig))
 
 
 def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: float,
@@ -285,13 +313,31 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
     v = np.arange(lo, hi + 1e-9, STEP)
     core = np.abs(v) <= core_half(thickness, blur, spread) if across is None else \
         np.ones(v.size, bool)
+    # the along profile: the strip's rows weighted across by the band's expected signal
+    # (a matched filter: the edges of the core, mostly noise, weigh little), scaled so that
+    # a band of that shape gives the plain sum's level. The blurred square end is
+    # separable (the end's step times the band's profile), so any weights across keep the
+    # step where it is; these lower its noise (along RMS on the 8-bit 3% noise clip 0.049
+    # -> 0.033 px)
+    bend = {}      # the centreline's curved terms from the last pass: the weights follow it
     fit = None
     for _ in range(passes):
         S = sample_strip(sig, xy, d, u, v)
         rows_ok = ~np.isnan(S).any(axis=1)
         if rows_ok.sum() < 0.6 * u.size or not rows_ok[u > 0].any():
             return EndFit(xy, d, np.nan, np.nan, np.nan, np.nan, np.nan, False, "out_of_frame")
-        P = S[rows_ok][:, core].sum(axis=1) * STEP
+        if across is None:
+            # (behind a curved end the band leaves the strip's rows: weights on the rows
+            # would tilt the plateau and pull the step, 0.013 px on a 370 px radius)
+            uc = np.minimum(u[rows_ok], 0.0)
+            shift = sum(c * uc ** k for k, c in bend.items()) if bend else 0.0 * uc
+            # (no farther than the band's half: a bend beyond it is not the sheet's)
+            shift = np.clip(shift, -0.5 * thickness, 0.5 * thickness)
+            Wv = band_template(v[None, :] - shift[:, None], thickness, blur, spread) * core
+            Wv *= (Wv.sum(axis=1) / np.maximum(np.sum(Wv * Wv, axis=1), 1e-12))[:, None]
+            P = np.einsum("ij,ij->i", S[rows_ok], Wv) * STEP
+        else:
+            P = S[rows_ok].sum(axis=1) * STEP
         uu = u[rows_ok]
         p, cov, _ = robust_step(uu, P, 0.0, blur + 0.5)
         c, A, u0, s = p
@@ -314,10 +360,19 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             good &= _typical_rows(mass, good)
             cen = (Wt @ v) / np.maximum(mass, 1e-12)
             x = u[body][good] - u0
-            # a quadratic follows a curved end (a linear fit would leave kappa a b / 2 at the
-            # end for a stretch [a, b] behind it); too short a stretch cannot carry one
-            deg = 2 if x.size > 8 and -x.min() > 10.0 else 1
-            off, slope, lat_err = _poly_at_zero(x, cen[good], mass[good], deg)
+            # the free end carries neither moment nor shear, so near it the curvature grows
+            # as the square of the distance (a distributed load, weight or inertia): the
+            # centreline is a + b x + c x^4 (x from the end). A linear fit would leave the
+            # curvature's offset; a quadratic, used before, extrapolates more noise to the
+            # end (lateral RMS on the 8-bit 3% noise clip 0.056 -> 0.038 px, shipped l22
+            # 0.013 -> 0.009). An end that is curved after all (a sheet with a natural
+            # curvature, or not a free end) shows a significant x^2 term: then it is kept.
+            # Too short a stretch: linear
+            powers = (0, 1) if not (x.size > 8 and -x.min() > 10.0) else \
+                (0, 1, 2) if _curved_end(x, cen[good], mass[good]) else (0, 1, 4)
+            off, slope, lat_err, bend = _poly_at_zero(x, cen[good], mass[good], powers)
+            if 2 not in powers:
+                bend = {}    # a free end is straight at the end: its weights need not bend
             lat_err /= np.sqrt(STEP)
             end_off = _end_rows_offset(S, u, v, rows_ok & (u >= u0 - 2.0 * s - 1.0) & (u <= u0),
                                        u0, off, slope, thr, float(np.median(mass[good])))
