@@ -159,27 +159,26 @@ def robust_step(u: np.ndarray, P: np.ndarray, u0: float, s0: float, *, rounds: i
     return p, cov, rms
 
 
-def _trimmed_start(V: np.ndarray, y: np.ndarray, w: np.ndarray, *, keep: float = 0.6,
-                   steps: int = 6) -> np.ndarray:
+def _trimmed_start(V: np.ndarray, y: np.ndarray, w: np.ndarray, coef: np.ndarray, *,
+                   keep: float = 0.6, steps: int = 6) -> np.ndarray:
     """Least-trimmed-squares start (concentration steps): the weighted fit on the ``keep``
     fraction of points it fits best, repeated until that set stops changing. A fibre or a
     speck spoils a contiguous run of rows (seen: 9 of 35, the centroid 1.4 px off there);
     a plain least-squares start bends towards them, its residual scale grows with the bend
     and a reweighting started from it no longer tells them apart (the end's lateral
-    position was 1.8 px off)."""
+    position was 1.8 px off). ``coef``: the fit on all points, where it starts."""
     n, m = V.shape
     h = max(m + 3, int(np.ceil(keep * n)))
     sel = np.ones(n, bool)
-    coef = None
+    sw = np.sqrt(w)
     for _ in range(steps):
-        sw = np.sqrt(w[sel])
-        coef, *_ = np.linalg.lstsq(V[sel] * sw[:, None], y[sel] * sw, rcond=None)
         r = np.abs(y - V @ coef)
         new = np.zeros(n, bool)
         new[np.argpartition(r, h - 1)[:h]] = True
         if np.array_equal(new, sel):
             break
         sel = new
+        coef, *_ = np.linalg.lstsq(V[sel] * sw[sel, None], y[sel] * sw[sel], rcond=None)
     return coef
 
 
@@ -200,7 +199,7 @@ def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, powers=(0, 1), *,
         if k == 0 and x.size >= 2 * (deg + 4):
             # outliers are judged against the trimmed fit: the least-squares one can bend
             # so far towards a run of them that they no longer stand out from its residuals
-            trial = y - V @ _trimmed_start(V, y, w0)
+            trial = y - V @ _trimmed_start(V, y, w0, coef)
             scale = 1.4826 * float(np.median(np.abs(trial - np.median(trial))))
             if not scale > 0 or np.max(np.abs(trial)) < 4.0 * scale:
                 break
@@ -320,6 +319,8 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
     # step where it is; these lower its noise (along RMS on the 8-bit 3% noise clip 0.049
     # -> 0.033 px)
     bend = {}      # the centreline's curved terms from the last pass: the weights follow it
+    straight = np.where(core, band_template(v, thickness, blur, spread), 0.0)
+    straight *= straight.sum() / np.sum(straight * straight)
     fit = None
     for _ in range(passes):
         S = sample_strip(sig, xy, d, u, v)
@@ -330,12 +331,15 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             # (behind a curved end the band leaves the strip's rows: weights on the rows
             # would tilt the plateau and pull the step, 0.013 px on a 370 px radius)
             uc = np.minimum(u[rows_ok], 0.0)
-            shift = sum(c * uc ** k for k, c in bend.items()) if bend else 0.0 * uc
-            # (no farther than the band's half: a bend beyond it is not the sheet's)
-            shift = np.clip(shift, -0.5 * thickness, 0.5 * thickness)
-            Wv = band_template(v[None, :] - shift[:, None], thickness, blur, spread) * core
-            Wv *= (Wv.sum(axis=1) / np.maximum(np.sum(Wv * Wv, axis=1), 1e-12))[:, None]
-            P = np.einsum("ij,ij->i", S[rows_ok], Wv) * STEP
+            if bend:
+                shift = sum(c * uc ** k for k, c in bend.items())
+                # (no farther than the band's half: a bend beyond it is not the sheet's)
+                shift = np.clip(shift, -0.5 * thickness, 0.5 * thickness)
+                Wv = band_template(v[None, :] - shift[:, None], thickness, blur, spread) * core
+                Wv *= (Wv.sum(axis=1) / np.maximum(np.sum(Wv * Wv, axis=1), 1e-12))[:, None]
+                P = np.einsum("ij,ij->i", S[rows_ok], Wv) * STEP
+            else:
+                P = (S[rows_ok] @ straight) * STEP
         else:
             P = S[rows_ok].sum(axis=1) * STEP
         uu = u[rows_ok]
