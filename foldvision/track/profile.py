@@ -9,10 +9,15 @@ curvature vanishes there), and the renderer's square end, blurred by the optics,
 step: ``P(u) = c + A Phi((u0 - u) / s)``. Its half-level point ``u0`` is the end. Motion blur
 during the exposure averages such steps over the end's positions; for a uniform motion the
 average of symmetric steps is symmetric about the mid-exposure position, so ``u0`` is the
-tip at mid-exposure, whatever the blur length (the fitted ``s`` grows with it). The
-*lateral* position is the centroid of the signal across the sheet, fitted along the last
-stretch of the sheet by a low-order polynomial and read off at ``u0`` (the centroid of a
-motion-blurred band is its mean position over the exposure, again mid-exposure).
+tip at mid-exposure, whatever the blur length (the fitted ``s`` grows with it). The signal
+is summed across with the band's expected profile as weights (a matched filter; the blurred
+square end is separable, so weights across do not move the step). The *lateral* position is
+the centroid of the signal across the sheet, fitted along the last stretch of the sheet by
+the free end's a + b x + c x^4 (no moment nor shear at the end: the curvature grows as x^2),
+or a quadratic if the end is curved after all, and read off at ``u0`` (the centroid of a
+motion-blurred band is its mean position over the exposure, again mid-exposure). Rows that
+hold more signal than the sheet (a fibre, a speck) are left out, the fit is started from a
+trimmed one, and a foreign object at the end itself grows the stated errors.
 
 Why a fit and not a threshold crossing: the fit uses the whole step (tens of samples), so
 its noise is several times lower than that of the two samples bracketing a crossing, and
@@ -32,8 +37,9 @@ _SQRT_2PI = np.sqrt(2.0 * np.pi)
 STEP = 0.5
 #: the end's own rows may lie this far off the band's line behind them before the end is
 #: taken to hold something else (a fibre, a speck) and its errors grow by the offset:
-#: twice the largest offset of a clean end in flight on the bench's clips (0.13 px; up to
-#: 3 px with a fibre at the end)
+#: twice the largest offset of a clean end in flight on the bench's prescribed clips
+#: (0.13 px; 2.5 px with a fibre at the end). Frames of the simulated and the blurred
+#: clips just before the landing reach 0.5-0.8 px: their errors grow too
 END_OFFSET_PX = 0.25
 
 
@@ -187,8 +193,8 @@ def _poly_at_zero(x: np.ndarray, y: np.ndarray, w: np.ndarray, powers=(0, 1), *,
     """Weighted fit of y(x) by the monomials x^k, k in ``powers`` (starting 0, 1),
     reweighted (Tukey) while it has outliers: value and slope at x = 0, the value's sigma
     (weights are relative; the scale comes from the weighted residuals) and the curved
-    terms' coefficients {k: c_k, k >= 2}. With outliers, the reweighting starts from a trimmed fit
-    (:func:`_trimmed_start`), not from the least-squares one they bent."""
+    terms' coefficients {k: c_k, k >= 2}. With outliers, the reweighting starts from a
+    trimmed fit (:func:`_trimmed_start`), not from the least-squares one they bent."""
     V = np.stack([x ** k for k in powers], 1)
     deg = len(powers) - 1
     w0 = w.copy()
@@ -370,8 +376,8 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
             # curvature's offset; a quadratic, used before, extrapolates more noise to the
             # end (lateral RMS on the 8-bit 3% noise clip 0.056 -> 0.038 px, shipped l22
             # 0.013 -> 0.009). An end that is curved after all (a sheet with a natural
-            # curvature, or not a free end) shows a significant x^2 term: then it is kept.
-            # Too short a stretch: linear
+            # curvature, or not a free end) is fitted better by a quadratic, by more than
+            # the noise allows: then the quadratic is kept. Too short a stretch: linear
             powers = (0, 1) if not (x.size > 8 and -x.min() > 10.0) else \
                 (0, 1, 2) if _curved_end(x, cen[good], mass[good]) else (0, 1, 4)
             off, slope, lat_err, bend = _poly_at_zero(x, cen[good], mass[good], powers)
@@ -386,7 +392,8 @@ def refine_end(sig: np.ndarray, xy, d, *, thickness: float, blur: float, back: f
         d /= np.hypot(*d)
         if end_off > END_OFFSET_PX:
             # something else at the end itself: the end is known to within what it shows
-            along_err, lat_err = float(np.hypot(along_err, end_off)), float(np.hypot(lat_err, end_off))
+            along_err = float(np.hypot(along_err, end_off))
+            lat_err = float(np.hypot(lat_err, end_off))
         fit = EndFit(xy.copy(), d.copy(), along_err, lat_err, float(A), float(s), float(c), True,
                      end_offset=end_off)
         if abs(u0) < 0.25 and abs(off) < 0.25 and abs(slope) < 0.01:
