@@ -107,3 +107,19 @@ def test_t_star_band_deepens_only_where_the_clip_cuts_the_peak_band():
         assert abs(pk.t_star - m.peak_time) * FPS < 0.25
         assert -0.002 < pk.v_star / (m.peak_speed * 1e3) - 1 < 0
     assert got == {"peak 9.3 frames in": 2 * PEAK_BAND, "whole": PEAK_BAND}
+
+
+def test_a_peak_the_quadratic_cannot_place_is_the_largest_sample_and_says_so():
+    # a speed that still rises at the clip's last centred frame (the peak after the clip):
+    # the quadratic through the band has no maximum inside it, t* is the largest sample's
+    # time, and the message and t_star_vertex say so
+    t = np.arange(40) / 1000.0
+    x, y = 3e4 * t ** 2, 10.0 * t
+    pk = peak_speed(tip_velocity(t, x, y), n_boot=20)
+    assert pk.success and not pk.t_star_vertex
+    assert pk.t_star in t and "no maximum inside it" in pk.message
+    # a peak inside the clip: its vertex, not a sample
+    t, x, y, t_true = _cubic_motion()
+    pk = peak_speed(tip_velocity(t, x, y), n_boot=20)
+    assert pk.t_star_vertex and pk.t_star not in t and "no maximum" not in pk.message
+    assert abs(pk.t_star - t_true) < 0.25e-3

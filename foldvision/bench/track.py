@@ -192,6 +192,8 @@ def accuracy(folder: Path) -> dict:
         # largest sample sits on a 0.2% ripple; see SimulatedUnfolding.smooth_peak_time)
         "peak_time_err_frames_vs_smooth": float((pk.t_star - _smooth_t_star(scene, t_star)) * fps),
         "peak_time_ci_frames": [float((c - t_star) * fps) for c in pk.t_star_ci],
+        # False: no maximum of the quadratic inside t*'s band (a flat top), t* is a sample's
+        "peak_time_vertex": bool(pk.t_star_vertex),
         "peak_err_pct_exact_positions": float(100 * (pk_exact.v_star / 1e3 / v_star - 1)),
         "peak_time_err_frames_exact_positions": float((pk_exact.t_star - t_star) * fps),
         "fd_peak_err_pct": float(100 * (fd.speed[fd_peak] / 1e3 / v_star - 1)),

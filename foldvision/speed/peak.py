@@ -79,6 +79,8 @@ class Peak:
     n_boot: int = 0
     method: str = ""
     t_star_band: float = NAN         # depth of the band t* was fitted through (relative)
+    t_star_vertex: bool = True       # t* is the quadratic's vertex (False: no maximum inside
+    #                                  its band, a flat top: the largest sample's time)
 
     def as_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v)
@@ -213,16 +215,24 @@ def peak_speed(vel: Velocity, *, rng=None, n_boot: int = 400, level: float = 0.9
     def stretch(ci, by):
         lo, hi = ci
         return (float(min(lo, lo + by)), float(max(hi, hi + by))) if np.isfinite(by) else ci
+    # the quadratic through t*'s band has no maximum inside it (a flat top, or the clip
+    # starting on it: seen on a simulated clip whose speed stays within 0.13% of the
+    # largest from the clip's first frame in flight): t* falls back to the largest sample,
+    # and says so
+    vertex = t_star != float(vel.t[k])
+    flat = "" if vertex else (f"; t*: the quadratic through the {t_band:.0%} band has no "
+                              f"maximum inside it (a flat top), so t* is the time of the "
+                              f"largest sample, known only to its interval")
     if good.sum() < 10:
         return Peak(True, "no_interval", "too few segments to bootstrap; no interval",
                     v_star=v_star, t_star=t_star, index=k, bias_estimate=bias, level=level,
-                    method=vel.method, t_star_band=t_band)
+                    method=vel.method, t_star_band=t_band, t_star_vertex=bool(vertex))
     return Peak(True, "ok", f"largest speed in flight, refined by a quadratic through the "
                             f"speeds within {PEAK_BAND:.0%} of it (t*: {t_band:.0%}); "
-                            f"{n_boot} residual-bootstrap replicates",
+                            f"{n_boot} residual-bootstrap replicates{flat}",
                 v_star=v_star, v_star_err=float(np.std(vs[good], ddof=1)),
                 v_star_ci=stretch(np.percentile(vs[good], q), -bias),
                 t_star=t_star, t_star_err=float(np.std(ts[good], ddof=1)),
                 t_star_ci=stretch(np.percentile(ts[good], q), shift_t), index=k,
                 bias_estimate=bias, level=level, n_boot=n_boot, method=vel.method,
-                t_star_band=t_band)
+                t_star_band=t_band, t_star_vertex=bool(vertex))
