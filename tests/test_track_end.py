@@ -21,7 +21,7 @@ def test_a_free_end_on_noisy_8bit_frames_to_a_twentieth_of_a_pixel_without_bias(
     # a 4 px sheet whose centreline leaves its end's tangent as 2e-6 s^4 (0.32 px at 20 px
     # back), 3% read noise and shot noise, 8 bits: 16 draws. The quadratic of before
     # followed no s^4 and summed the strip's edges with its core: tip RMS 0.102 px,
-    # lateral bias 0.077 px (now 0.049 and 0.003)
+    # lateral bias 0.077 px (now 0.048 and 0.003)
     s = np.linspace(0.0, 120.0, 800)[::-1, None]
     line = END - s * D + 2e-6 * s ** 4 * N
     err = []
