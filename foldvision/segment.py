@@ -31,6 +31,7 @@ per scene (the camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import cv2
@@ -171,36 +172,46 @@ def _thickness_prior(gray, fit, sheet, polarity):
     return (float(t_loop), float(0.25 * t_loop + 0.3))
 
 
-def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
-    """The joint fit with the thickness prior, from the free fit's thickness and from the
-    prior's; returns (fit, "ok") or (None, reason) (the valley in t is long and nearly flat when the bottom edge hides). (Starts
-    with the band a thickness above and below were tried: where only the top edge shows,
-    the cost cannot tell them apart, and they picked the wrong side as often as not.)"""
-    t_starts = [fit.thickness] + ([prior[0]] if abs(prior[0] - fit.thickness) > 0.3 * prior[0] else [])
-    starts = [(fit.a, t0) for t0 in t_starts]
-    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
-                           t_prior=prior) for a0, t0 in starts]
+def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=()):
+    """The joint fit with the thickness prior (None: none), from the free fit's thickness,
+    the prior's and ``t_more``; returns (fit, "ok") or (None, reason) (the valley in t is
+    long and nearly flat when the bottom edge hides). (Starts with the band a thickness
+    above and below were tried: where only the top edge shows, the cost cannot tell them
+    apart, and they picked the wrong side as often as not.)"""
+    t_starts = [fit.thickness]
+    for t0 in ([prior[0]] if prior is not None else []) + [t for t in t_more if np.isfinite(t)]:
+        if all(abs(t0 - u) > 0.3 * t0 for u in t_starts):
+            t_starts.append(float(t0))
+    # with the bare table in the fit its edge, the layer's bottom edge, stays where it is
+    keep = 0.0 if bare is None or not np.any(bare) else 0.5
+    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=fit.a + keep * (fit.thickness - t0),
+                           b0=fit.b, t0=t0, s0=fit.sigma, t_prior=prior, bare=bare)
+            for t0 in t_starts]
     fits = [f for f in fits if f.success] or [fit]
     # a band of the background's grey on the table's edge fits as well as the sheet under
     # it: the sheet is the band that stands out from the background (S clipped to the
-    # frame's greys, so that a sub-blur trade of S against t does not count)
+    # frame's greys, so that a sub-blur trade of S against t does not count); judged on
+    # the layer's columns (the bare table's report S = B)
+    lay = np.ones(len(cols), bool) if bare is None else ~np.asarray(bare, bool)
     lo, hi = np.percentile(Y, [0.1, 99.9])
-    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used, 1]), lo, hi)
-                                  - np.median(f.levels[f.used, 0])) for f in fits])
+    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used & lay, 1]), lo, hi)
+                                  - np.median(f.levels[f.used & lay, 0]))
+                      if (f.used & lay).any() else np.nan for f in fits])
     top = float(np.max(np.where(np.isfinite(stand), stand, -np.inf)))
     if not top > 0:
         # no start puts a band of the sheet's shade on the table's edge (seen on a 20 px
         # dark band, tilt -3 deg, whose loop suggests 57 px and free fit 1.3 px): no line
+        loop = f", the loop above the table suggests {prior[0]:.1f} px" if prior is not None else ""
         return None, (f"no_table: no fit of the lower layer shows a band standing out of the "
-                      f"background (thickness starts {', '.join(f'{t:.1f}' for t in t_starts)} px, "
-                      f"the loop above the table suggests {prior[0]:.1f} px)")
+                      f"background (thickness starts {', '.join(f'{t:.1f}' for t in t_starts)} px"
+                      f"{loop})")
     fits = [f for f, c in zip(fits, stand) if c >= 0.5 * top]
     best = min(fits, key=lambda f: f.cost)
-    log.debug("layer thickness %.3f px (loop: %.3f px)", best.thickness, prior[0])
+    log.debug("layer thickness %.3f px (starts %s)", best.thickness, t_starts)
     return best, "ok"
 
 
-def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
+def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
     """Columns whose own centre agrees with the joint fit's line and whose profile fits as
     well as the reference columns', then the longest run of them (short gaps bridged).
     (Which side of the fold holds the layer is not decided here: a pass-1 run on the bare
@@ -208,11 +219,39 @@ def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
     shift, rms = column_offsets(Y, rows, fit, cols - cm)
     spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
     tol = max(4 * spread, 0.15, 0.25 * fit.thickness)
-    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol)
+    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol) & allowed
     if agree.sum() < 6:
         return ref
     lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
     return agree & (cols >= lo) & (cols <= hi)
+
+
+def _layer_columns(sheet, w: int) -> tuple[float, float]:
+    """The columns where the lower layer can lie, from the loop's shape: on the layer's
+    side (:func:`foldvision.sheet_above._layer_side`) up to the middle of the loop's span.
+    The lift-off is past that middle (the bulb overhangs the lift-off by about its radius,
+    under H / 2, and b >= 2 H), and beyond the bulb is the bare table, whose edge lies a
+    thickness off the layer's centre. Every column when the side is not known."""
+    if sheet.layer_side == 0:
+        return -np.inf, np.inf
+    mid = 0.5 * (sheet.loop_span[0] + sheet.loop_span[1])
+    return (-np.inf, mid) if sheet.layer_side < 0 else (mid, np.inf)
+
+
+def _bare_columns(cols: np.ndarray, sheet, margin: float) -> np.ndarray:
+    """Columns of the bare table: past the loop's bulb, on the side away from the layer,
+    ``margin`` px clear of the loop (its blurred flank and the profile window's reach)."""
+    x0, x1 = sheet.loop_span
+    if sheet.layer_side < 0:
+        return cols > x1 + margin
+    if sheet.layer_side > 0:
+        return cols < x0 - margin
+    return np.zeros(len(cols), bool)
+
+
+def _layer_only(fit, keep: np.ndarray):
+    """``fit`` with only the columns ``keep`` marked used (levels of the layer alone)."""
+    return dataclasses.replace(fit, used=fit.used & keep)
 
 
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
@@ -238,66 +277,111 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     polarity, width = sheet.polarity, sheet.width
     first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
                              polarity, width)
-    if isinstance(first, str):
-        return None, first
-    a, b, good_cols, t_med, s_med = first
-    r_mid, slope = a + b * cm, b
+    if not isinstance(first, str):
+        a, b, good_cols, t_med, s_med = first
+        r_mid, slope = a + b * cm, b
     # the loop's cross-section once more, above the refined line (the coarse edge vote can
     # be pixels off, and then the table's own edge is taken for the loop)
     sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
-    # the lower layer is one stretch of columns (from an edge of the frame to the
-    # lift-off point): the longest run of good columns, bridging short gaps
-    run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
+    lo, hi = _layer_columns(sheet, w)
+    if not isinstance(first, str):
+        good_cols = good_cols[(good_cols >= lo) & (good_cols <= hi)]
+    if isinstance(first, str) or good_cols.size < 6:
+        # no band on the layer's side: a sheet of the table's grey, or lighter than the table
+        # (a stair, no band), shows only its top edge there; the joint fit below, with the
+        # loop's thickness, still places the line, on the columns the loop's shape assigns
+        # to the layer (from the frame's edge to the free end)
+        if sheet.layer_side == 0:
+            return None, (first if isinstance(first, str) else
+                          "no_table: no column of the lower layer's side shows it")
+        x0, x1 = sheet.loop_span
+        run = (0.0, x0 - 16.0) if sheet.layer_side < 0 else (x1 + 16.0, w - 1.0)
+        if run[1] - run[0] < 0.1 * w:
+            run = (lo, hi)
+        t_med, s_med = float(sheet.width), 1.0
+    else:
+        # the lower layer is one stretch of columns (from an edge of the frame to the
+        # lift-off point): the longest run of good columns, bridging short gaps
+        run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
     # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
     hw = int(np.ceil(t_med + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
+    in_run &= (c_all >= lo) & (c_all <= hi)
     if in_run.sum() < 6:
         return None, "no_table: too few columns on the lower layer inside the frame"
+    # the bare table beyond the loop's bulb: its edge is the layer's bottom edge (the sheet
+    # lies on the table), so these columns fix the bottom edge that a sheet of the table's
+    # grey hides (without them the line slid a thickness along its valley in t)
+    bare_all = _bare_columns(c_all, sheet, hw)
+    if bare_all.sum() < 6:
+        bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
-    fit = fit_layer_line(Y_all[in_run], rr_all[in_run], c_all[in_run], x_mid=cm, a0=r_mid,
-                         b0=slope, t0=t_med, s0=s_med, iterations=12)
-    prior = _thickness_prior(gray, fit, sheet, polarity) if fit.success else None
-    if prior is None and fit.success:
-        # no loop to measure: where the bottom edge hides, the per-column fits' median
-        # thickness is the only bound there is on the slide along t
-        Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
-        if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
-            prior = (t_med, 0.25 * t_med + 0.3)
+    sel = in_run | bare_all
+    fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
+                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel])
+    layer_fit = _layer_only(fit, ~bare_all[sel])
+    prior = None
+    if not bare_all.any():
+        prior = _thickness_prior(gray, layer_fit, sheet, polarity) if fit.success else None
+        if prior is None and fit.success:
+            # no loop to measure: where the bottom edge hides, the per-column fits' median
+            # thickness is the only bound there is on the slide along t
+            Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+            if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
+                prior = (t_med, 0.25 * t_med + 0.3)
     if prior is not None:
-        fit, msg = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
+        fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
                                     polarity)
+        if fit is None:
+            return None, msg
+    elif bare_all.any() and fit.success:
+        # with the bottom edge fixed by the bare table, t needs no prior, but the fit can
+        # still end in the valley's other minimum (the layer's step taken as a band of the
+        # background's grey): restarted from the loop's thickness (its signal over the
+        # contrast of the sheet, or of the table where the sheet has the table's grey)
+        Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
+        t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
+                  if c > 0]
+        fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, None,
+                                    polarity, bare_all[sel], t_more=t_loop + [t_med])
         if fit is None:
             return None, msg
     # the run from pass 1 can be short, or the bare table beside the fold: every column is
     # checked against the joint fit, and the fit repeated on the longest run that agrees
     # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
     # or a speck fits badly)
-    sel = in_run
     if fit.success:
         ref = in_run.copy()
-        ref[in_run] = fit.used
-        sel = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w)
-        if sel.sum() >= 6 and not np.array_equal(sel, ref):
-            shift, _ = column_offsets(Y_all[sel], rr_all[sel], fit, c_all[sel] - cm)
-            fit2 = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm,
+        ref[sel] = fit.used & ~bare_all[sel]
+        full = np.zeros(len(c_all), bool)
+        full[sel] = True
+        lay = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w,
+                            (c_all >= lo) & (c_all <= hi) & ~bare_all)
+        if lay.sum() >= 6 and not np.array_equal(lay, ref):
+            sel2 = lay | bare_all
+            shift, _ = column_offsets(Y_all[lay], rr_all[lay], fit, c_all[lay] - cm)
+            fit2 = fit_layer_line(Y_all[sel2], rr_all[sel2], c_all[sel2], x_mid=cm,
                                   a0=fit.a + float(np.median(shift)), b0=fit.b,
-                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
-            fit = fit2 if fit2.success else fit
-        else:
-            sel = in_run
-    c_ok, rr, Y = c_all[sel], rr_all[sel], Y_all[sel]
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior,
+                                  bare=bare_all[sel2])
+            if fit2.success:
+                fit, sel = fit2, sel2
+    c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
-    Bv, Sv, Tv = fit.levels[fit.used].T
+    on_layer = fit.used & ~bare
+    if on_layer.sum() < 3:
+        return None, "no_table: the joint fit kept too few columns of the lower layer"
+    Bv, Sv, Tv = fit.levels[on_layer].T
     cos_a = 1.0 / np.hypot(1.0, fit.b)
-    used_cols = c_ok[fit.used]
+    used_cols = c_ok[on_layer]
     table = Table(row0=float(fit.a - fit.b * cm), slope=float(fit.b),
                   thickness_px=fit.thickness * cos_a, blur_px=fit.sigma * cos_a,
                   polarity=polarity, rms_px=centre_scatter(Y[fit.used], rr[fit.used], fit,
-                                                           used_cols - cm),
+                                                           c_ok[fit.used] - cm, bare[fit.used]),
                   levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
                   layer_columns=(float(used_cols.min()), float(used_cols.max())))
     return table, "ok"

@@ -19,6 +19,8 @@ class SheetAbove:
     polarity: int          # +1 brighter, -1 darker than the background
     width: float           # rough thickness, px: twice the median distance to the mask's edge
     mass_per_px: float     # integrated signal across the loop per px of its length (grey x px)
+    loop_span: tuple = (np.nan, np.nan)   # first and last column of the loop (full resolution)
+    layer_side: int = 0    # -1: the lower layer runs to the left of the loop, +1 right, 0 unknown
 
 
 def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) -> SheetAbove:
@@ -62,7 +64,8 @@ def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) ->
     free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
     far = rows < above[None, :] - 4
     res2 = np.where(far, polarity * (small - _masked_background(small, free)), 0.0)
-    return SheetAbove(polarity, width, _mass_per_length(res2, mask & far, far, f))
+    mass, span, side = _mass_per_length(res2, mask & far, far, f, above - 4)
+    return SheetAbove(polarity, width, mass, span, side)
 
 
 def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -78,17 +81,47 @@ def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
                       interpolation=cv2.INTER_LINEAR)
 
 
-def _mass_per_length(res, mask, region, f) -> float:
+def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray) -> int:
+    """Which side of the loop the lower layer runs to: -1 left, +1 right, 0 unclear.
+
+    The fold's bulb, at the lift-off, is the loop's tallest part (it rises to H); the free
+    end comes down onto the lower layer, so the loop is low at the layer's end of its span.
+    Compared: the loop's greatest height over the outer quarter of its span at each end
+    (``comp`` the loop's pixels in a crop starting at column ``x0``, ``base`` the row of
+    the table line per column of the frame, both at half resolution). A 2:1 ratio or
+    nothing is decided (a sheet rising straight up, as in an unfolding clip, is not a fold)."""
+    rr, cc = np.nonzero(comp)
+    if cc.size < 20:
+        return 0
+    height = np.zeros(comp.shape[1])
+    np.maximum.at(height, cc, base[np.clip(cc + x0, 0, base.size - 1)] - rr)
+    cols = np.flatnonzero(height > 0)
+    first, last = cols[0], cols[-1]
+    q = max(1, (last - first) // 4)
+    left, right = height[first:first + q + 1].max(), height[last - q:last + 1].max()
+    if left > 2.0 * right:
+        return +1
+    if right > 2.0 * left:
+        return -1
+    return 0
+
+
+def _mass_per_length(res, mask, region, f, base):
     """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
-    its skeleton's length, in full-resolution units; NaN when there is no clear loop."""
+    its skeleton's length, in full-resolution units (NaN when there is no clear loop), the
+    component's first and last column (full resolution) and the layer's side
+    (:func:`_layer_side`; ``base`` the table line's row per column, half resolution)."""
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
-        return np.nan
+        return np.nan, (np.nan, np.nan), 0
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     x0, y0, bw, bh = stats[k, :4]
     g = 4
     sl = (slice(max(0, y0 - g), y0 + bh + g), slice(max(0, x0 - g), x0 + bw + g))
     comp = (lab[sl] == k).astype(np.uint8)
+    # rows of the crop are frame rows minus the crop's first row
+    side = _layer_side(comp, sl[1].start, np.asarray(base, float) - sl[0].start)
+    span = (float(f * x0), float(f * (x0 + bw - 1) + f - 1))
     grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
     skel = thin(comp.astype(bool)).astype(np.uint8)
     # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
@@ -102,5 +135,5 @@ def _mass_per_length(res, mask, region, f) -> float:
     length = (right.sum() + down.sum()
               + np.sqrt(2.0) * ((d1 & ~corner1).sum() + (d2 & ~corner2).sum()))
     if length < 20:
-        return np.nan
-    return float(f * np.sum(res[sl][grown]) / length)
+        return np.nan, span, side
+    return float(f * np.sum(res[sl][grown]) / length), span, side

@@ -41,11 +41,25 @@ class LayerFit:
     cost: float = np.inf     # final sum of squares over the used columns (with the prior)
 
 
-def _design(r: np.ndarray, centre: np.ndarray, t: float, s: float) -> np.ndarray:
-    """(n_cols, n_r, 3) basis of B, S, T for band centres ``centre`` (n_cols,)."""
+def _design(r: np.ndarray, centre: np.ndarray, t: float, s: float,
+            bare: np.ndarray | None = None) -> np.ndarray:
+    """(n_cols, n_r, 3) basis of B, S, T for band centres ``centre`` (n_cols,). In the
+    ``bare`` columns (the table beside the fold) there is no band: the background meets
+    the table at the layer's bottom edge, and the S basis is zero."""
     pt = ndtr((r - (centre[:, None] - 0.5 * t)) / s)
     pb = ndtr((r - (centre[:, None] + 0.5 * t)) / s)
+    if bare is not None and bare.any():
+        pt = np.where(bare[:, None], pb, pt)
     return np.stack([1.0 - pt, pt - pb, pb], axis=-1)
+
+
+def _bare_levels(lv: np.ndarray, bare: np.ndarray | None) -> np.ndarray:
+    """Levels with S := B in the bare columns (no band there; the model is then
+    B (1 - Phi_b) + T Phi_b, and its derivatives follow from the band's with S = B)."""
+    if bare is not None and bare.any():
+        lv = lv.copy()
+        lv[bare, 1] = lv[bare, 0]
+    return lv
 
 
 def _project(Y: np.ndarray, X: np.ndarray, s_range: tuple[float, float] | None = None):
@@ -71,7 +85,8 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
                    a0: float, b0: float, t0: float, s0: float, iterations: int = 30,
                    outlier_factor: float = 3.0,
                    t_prior: tuple[float, float] | None = None,
-                   s_range: tuple[float, float] | None = None) -> LayerFit:
+                   s_range: tuple[float, float] | None = None,
+                   bare: np.ndarray | None = None) -> LayerFit:
     """Fit the band-on-step profile of every column jointly.
 
     ``Y`` (n_cols, n_r) are grey profiles down the columns ``cols`` at absolute rows
@@ -84,10 +99,15 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
     thickness for contrast along a nearly flat valley, and without a bound it slides to a
     grey no pixel of the frame has (measured: a 1.83 px layer read as 0.55 px at S = -0.48
     on a 0..1 frame, its centre 0.16 px off; bounded, 0.01 px).
+    ``bare`` marks columns of the bare table beside the fold: the table's surface there is
+    the same line as the layer's bottom edge (the sheet lies on it), a plain step at
+    centre + t / 2. They fix the bottom edge where the sheet's grey is the table's and the
+    layer's own columns show only its top edge (their levels report S = B).
     """
     Y = np.asarray(Y, float)
     rows = np.asarray(rows, float)
     xc = np.asarray(cols, float) - x_mid
+    bare = np.zeros(len(xc), bool) if bare is None else np.asarray(bare, bool)
     used = np.ones(len(xc), bool)
     p = np.array([a0, b0, max(t0, 0.2), max(s0, 0.3)], float)
 
@@ -95,7 +115,7 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
 
     def residual(q, m):
         centre = q[0] + q[1] * xc[m]
-        X = _design(rows[m], centre, q[2], q[3])
+        X = _design(rows[m], centre, q[2], q[3], bare[m])
         lv, res = _project(Y[m], X, s_range)
         if t_prior is not None:
             if noise[0] is None:
@@ -112,7 +132,7 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
         _, res = residual(p, used)
         cost = float(np.sum(res * res))
         for _ in range(iterations):
-            J = _jacobian(Y[used], rows[used], xc[used], p, s_range)
+            J = _jacobian(Y[used], rows[used], xc[used], p, s_range, bare[used])
             if t_prior is not None:
                 prior_row = np.zeros((1, 4))
                 prior_row[0, 2] = noise[0] * np.sqrt(used.sum()) / t_prior[1]
@@ -147,7 +167,8 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
         idx = np.flatnonzero(used)
         used[idx[~keep]] = False
     centre = p[0] + p[1] * xc
-    lv_all, res_all = _project(Y, _design(rows, centre, p[2], p[3]), s_range)
+    lv_all, res_all = _project(Y, _design(rows, centre, p[2], p[3], bare), s_range)
+    lv_all = _bare_levels(lv_all, bare)
     rms = np.sqrt(np.mean(res_all * res_all, axis=1))
     ok = bool(np.all(np.isfinite(p)) and used.sum() >= 6)
     return LayerFit(success=ok, message=message if ok else "too few columns or a non-finite fit",
@@ -155,7 +176,7 @@ def fit_layer_line(Y: np.ndarray, rows: np.ndarray, cols: np.ndarray, *, x_mid: 
                     levels=lv_all, rms=rms, used=used, cost=cost)
 
 
-def _jacobian(Y, rows, xc, p, s_range) -> np.ndarray:
+def _jacobian(Y, rows, xc, p, s_range, bare=None) -> np.ndarray:
     """Jacobian of the projected residual in (a, b, t, sigma), Kaufman's approximation:
     the model's derivative at fixed levels, with its part inside each column's span of
     (B, S, T) basis projected out (one analytic pass instead of four finite differences)."""
@@ -165,8 +186,12 @@ def _jacobian(Y, rows, xc, p, s_range) -> np.ndarray:
     zb = (rows - (centre[:, None] + 0.5 * t)) / s
     gt = np.exp(-0.5 * zt * zt) / (np.sqrt(2 * np.pi) * s)
     gb = np.exp(-0.5 * zb * zb) / (np.sqrt(2 * np.pi) * s)
+    if bare is not None and bare.any():
+        zt = np.where(bare[:, None], zb, zt)
+        gt = np.where(bare[:, None], gb, gt)
     X = np.stack([1.0 - ndtr(zt), ndtr(zt) - ndtr(zb), ndtr(zb)], axis=-1)
     lv, _ = _project(Y, X, s_range)
+    lv = _bare_levels(lv, bare)
     kt = (lv[:, 1] - lv[:, 0])[:, None]          # dI/dPhi_t = S - B
     kb = (lv[:, 2] - lv[:, 1])[:, None]          # dI/dPhi_b = T - S
     dc = -(kt * gt + kb * gb)                    # d model / d centre
@@ -179,20 +204,23 @@ def _jacobian(Y, rows, xc, p, s_range) -> np.ndarray:
     return -(D - proj).reshape(-1, 4)
 
 
-def column_offsets(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray):
+def column_offsets(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray,
+                   bare: np.ndarray | None = None):
     """Each column's centre offset from the fitted line (one Gauss-Newton step on that
-    column's centre alone, thickness and blur held at the joint fit) and its residual rms."""
+    column's centre alone, thickness and blur held at the joint fit) and its residual rms
+    (``bare`` columns as in :func:`fit_layer_line`)."""
     centre = fit.a + fit.b * np.asarray(xc, float)
-    X0 = _design(rows, centre, fit.thickness, fit.sigma)
+    X0 = _design(rows, centre, fit.thickness, fit.sigma, bare)
     lv, res = _project(Y, X0)
     h = 0.01
-    X1 = _design(rows, centre + h, fit.thickness, fit.sigma)
+    X1 = _design(rows, centre + h, fit.thickness, fit.sigma, bare)
     d = ((X1 - X0) @ lv[..., None])[..., 0] / h
     shift = np.sum(d * res, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-12)
     return shift, np.sqrt(np.mean(res * res, axis=1))
 
 
-def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray) -> float:
+def centre_scatter(Y: np.ndarray, rows: np.ndarray, fit: LayerFit, xc: np.ndarray,
+                   bare: np.ndarray | None = None) -> float:
     """RMS of the per-column centre offsets from the fitted line (:func:`column_offsets`)."""
-    shift, _ = column_offsets(Y, rows, fit, xc)
+    shift, _ = column_offsets(Y, rows, fit, xc, bare)
     return float(np.sqrt(np.mean(shift**2)))
