@@ -172,7 +172,8 @@ def _thickness_prior(gray, fit, sheet, polarity):
     return (float(t_loop), float(0.25 * t_loop + 0.3))
 
 
-def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=()):
+def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=(),
+                     t_max=np.inf):
     """The joint fit with the thickness prior (None: none), from the free fit's thickness,
     the prior's and ``t_more``; returns (fit, "ok") or (None, reason) (the valley in t is
     long and nearly flat when the bottom edge hides). (Starts with the band a thickness
@@ -182,12 +183,22 @@ def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=
     for t0 in ([prior[0]] if prior is not None else []) + [t for t in t_more if np.isfinite(t)]:
         if all(abs(t0 - u) > 0.3 * t0 for u in t_starts):
             t_starts.append(float(t0))
-    # with the bare table in the fit its edge, the layer's bottom edge, stays where it is
-    keep = 0.0 if bare is None or not np.any(bare) else 0.5
-    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=fit.a + keep * (fit.thickness - t0),
-                           b0=fit.b, t0=t0, s0=fit.sigma, t_prior=prior, bare=bare)
-            for t0 in t_starts]
-    fits = [f for f in fits if f.success] or [fit]
+    starts = [(fit.a, t0) for t0 in t_starts]
+    if bare is not None and np.any(bare):
+        # with the bare table in the fit: its edge, the layer's bottom edge, kept where it
+        # is; or the step the fit put at the bottom edge taken for the layer's top edge
+        # (a band of the background's grey, its bottom edge on the layer's top, fits as well
+        # when the line tilts by t between the layer's columns and the bare table's)
+        starts = [(fit.a + 0.5 * (fit.thickness + sgn * t0), t0) for t0 in t_starts
+                  for sgn in (-1, 1)]
+    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
+                           t_prior=prior, bare=bare) for a0, t0 in starts]
+    fits = [f for f in fits if f.success]
+    if fits and all(f.thickness > t_max for f in fits):
+        return None, (f"no_table: every fit of the lower layer is thicker "
+                      f"({min(f.thickness for f in fits):.1f} px) than the loop above the table "
+                      f"allows ({t_max:.1f} px)")
+    fits = [f for f in fits if f.thickness <= t_max] or [fit]
     # a band of the background's grey on the table's edge fits as well as the sheet under
     # it: the sheet is the band that stands out from the background (S clipped to the
     # frame's greys, so that a sub-blur trade of S against t does not count); judged on
@@ -247,6 +258,50 @@ def _bare_columns(cols: np.ndarray, sheet, margin: float) -> np.ndarray:
     if sheet.layer_side > 0:
         return cols < x0 - margin
     return np.zeros(len(cols), bool)
+
+
+def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_starts, t_max):
+    """(fit, columns) of the layer's run from the frame's edge (see :func:`find_table`).
+
+    The outer half of the stretch between the frame's edge and the loop, with the bare
+    table, is fitted first; each layer column is then checked against that fit (its own
+    centre within max(4 spread, 0.15 px, t / 4), its residual within 3 times the seed's
+    median), and the run followed inwards from the edge until three columns in a row
+    disagree. The final fit is of that run and the bare table. Both fits start from
+    ``t_starts`` too and keep a band standing out of the background (:func:`_fit_from_starts`:
+    with the layer's columns at one end of the frame and the bare table's at the other, a
+    band of the background's grey, its bottom edge on the layer's top, fits as well with
+    the line tilted by t over the frame's width)."""
+    x0, x1 = sheet.loop_span
+    layer = sel & ~bare
+    dist = cols if sheet.layer_side < 0 else (w - 1) - cols
+    reach = (x0 if sheet.layer_side < 0 else (w - 1) - x1)
+    seed = layer & (dist <= 0.5 * reach)
+    if seed.sum() < 8:
+        seed = layer & (dist <= np.sort(dist[layer])[min(7, layer.sum() - 1)])
+    both = seed | bare
+    f0, _ = _fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
+                             bare[both], t_more=t_starts, t_max=t_max)
+    if f0 is None or not f0.success:
+        return fit, sel
+    idx = np.flatnonzero(layer)
+    idx = idx[np.argsort(dist[idx])]
+    shift, rms = column_offsets(Y[idx], rows[idx], f0, cols[idx] - cm)
+    ref = np.isin(idx, np.flatnonzero(both)[f0.used])
+    spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
+    tol = max(4 * spread, 0.15, 0.25 * f0.thickness)
+    agree = (np.abs(shift) < tol) & (rms < 3.0 * np.median(rms[ref]))
+    bad = np.convolve(~agree, np.ones(3), "valid") >= 3       # three in a row
+    stop = int(np.argmax(bad)) if bad.any() else idx.size
+    run = np.zeros(len(cols), bool)
+    run[idx[:stop]] = True
+    run &= np.isin(np.arange(len(cols)), idx[agree])
+    if run.sum() < 6:
+        return fit, sel
+    sel2 = run | bare
+    f1, _ = _fit_from_starts(Y[sel2], rows[sel2], cols[sel2], cm, f0, None, polarity,
+                             bare[sel2], t_more=t_starts, t_max=t_max)
+    return (f1, sel2) if f1 is not None and f1.success else (fit, sel)
 
 
 def _layer_only(fit, keep: np.ndarray):
@@ -332,6 +387,10 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
             Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
             if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
                 prior = (t_med, 0.25 * t_med + 0.3)
+    # the lower layer is the loop's sheet: no thicker than the loop looks (its half-resolution
+    # width reads thick bands 0.27-0.48 of their thickness, thin ones 1.1-7 times), nor
+    # than the profile window
+    t_max = min(4.0 * sheet.width + 4.0, 2.0 * hw) if bare_all.any() else np.inf
     if prior is not None:
         fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
                                     polarity)
@@ -346,29 +405,33 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
                   if c > 0]
         fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, None,
-                                    polarity, bare_all[sel], t_more=t_loop + [t_med])
+                                    polarity, bare_all[sel], t_more=t_loop + [t_med],
+                                    t_max=t_max)
         if fit is None:
             return None, msg
-    # the run from pass 1 can be short, or the bare table beside the fold: every column is
-    # checked against the joint fit, and the fit repeated on the longest run that agrees
-    # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
-    # or a speck fits badly)
-    if fit.success:
-        ref = in_run.copy()
-        ref[sel] = fit.used & ~bare_all[sel]
-        full = np.zeros(len(c_all), bool)
-        full[sel] = True
+    if fit.success and bare_all.any():
+        # the side is known: the lower layer alone shows from the frame's edge inwards, up
+        # to where the free end comes down near it (a resting end doubles it; the tail just
+        # above it pulls the line up, 0.7 px on a 0.7 px sheet): refitted on the run of
+        # columns, from the edge, that agree with a fit of the outer half of that stretch
+        fit, sel = _from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
+                                  polarity, t_loop + [t_med], t_max)
+    elif fit.success:
+        # the run from pass 1 can be short, or the bare table beside the fold: every column
+        # is checked against the joint fit, and the fit repeated on the longest run that
+        # agrees with it (a bare table edge sits a thickness off the layer's centre, a foot
+        # of the loop or a speck fits badly)
+        ref = np.zeros(len(c_all), bool)
+        ref[sel] = fit.used
         lay = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w,
-                            (c_all >= lo) & (c_all <= hi) & ~bare_all)
+                            (c_all >= lo) & (c_all <= hi))
         if lay.sum() >= 6 and not np.array_equal(lay, ref):
-            sel2 = lay | bare_all
             shift, _ = column_offsets(Y_all[lay], rr_all[lay], fit, c_all[lay] - cm)
-            fit2 = fit_layer_line(Y_all[sel2], rr_all[sel2], c_all[sel2], x_mid=cm,
+            fit2 = fit_layer_line(Y_all[lay], rr_all[lay], c_all[lay], x_mid=cm,
                                   a0=fit.a + float(np.median(shift)), b0=fit.b,
-                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior,
-                                  bare=bare_all[sel2])
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
             if fit2.success:
-                fit, sel = fit2, sel2
+                fit, sel = fit2, lay
     c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
