@@ -189,10 +189,21 @@ def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=
         # is; or the step the fit put at the bottom edge taken for the layer's top edge
         # (a band of the background's grey, its bottom edge on the layer's top, fits as well
         # when the line tilts by t between the layer's columns and the bare table's)
-        starts = [(fit.a + 0.5 * (fit.thickness + sgn * t0), t0) for t0 in t_starts
-                  for sgn in (-1, 1)]
-    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
-                           t_prior=prior, bare=bare) for a0, t0 in starts]
+        bare = np.asarray(bare, bool)
+        xl, xb = np.mean(cols[~bare]) - cm, np.mean(cols[bare]) - cm
+        starts = []
+        for t0 in t_starts:
+            starts.append((fit.a + 0.5 * (fit.thickness - t0), fit.b, t0))
+            # the layer's step as its top edge, the bare table's as the bottom edge: the
+            # line through the two groups moved accordingly (its tilt too)
+            cl = fit.a + fit.b * xl + 0.5 * (fit.thickness + t0)
+            cb = fit.a + fit.b * xb + 0.5 * (fit.thickness - t0)
+            b0 = (cb - cl) / (xb - xl) if xb != xl else fit.b
+            starts.append((cl - b0 * xl, b0, t0))
+    else:
+        starts = [(a0, fit.b, t0) for a0, t0 in starts]
+    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=b0, t0=t0, s0=fit.sigma,
+                           t_prior=prior, bare=bare) for a0, b0, t0 in starts]
     fits = [f for f in fits if f.success]
     if fits and all(f.thickness > t_max for f in fits):
         return None, (f"no_table: every fit of the lower layer is thicker "
@@ -304,6 +315,21 @@ def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_star
     return (f1, sel2) if f1 is not None and f1.success else (fit, sel)
 
 
+def _stands_out(fit, layer: np.ndarray, Y: np.ndarray, polarity: int, loop_mass: float) -> bool:
+    """Whether the layer's band, over the columns ``layer``, is the sheet: its
+    cross-section signal t (S - B) at least 0.4 of the loop's (``loop_mass``; the same
+    sheet, and the product is conserved under blur where t and S trade), or, with no loop
+    measured, its grey (clipped to the frame's) beyond the background's by a quarter of the
+    table's step. A band of the background's grey is no layer."""
+    if not layer.any():
+        return False
+    B, S, T = np.median(fit.levels[layer], axis=0)
+    if np.isfinite(loop_mass) and loop_mass > 0:
+        return bool(fit.thickness * polarity * (S - B) > 0.4 * loop_mass)
+    lo, hi = np.percentile(Y, [0.1, 99.9])
+    return bool(polarity * (np.clip(S, lo, hi) - B) > 0.25 * abs(T - B))
+
+
 def _layer_only(fit, keep: np.ndarray):
     """``fit`` with only the columns ``keep`` marked used (levels of the layer alone)."""
     return dataclasses.replace(fit, used=fit.used & keep)
@@ -404,11 +430,12 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
         t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
                   if c > 0]
-        fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, None,
-                                    polarity, bare_all[sel], t_more=t_loop + [t_med],
-                                    t_max=t_max)
-        if fit is None:
-            return None, msg
+        fit_s, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, None,
+                                      polarity, bare_all[sel], t_more=t_loop + [t_med],
+                                      t_max=t_max)
+        # (a miss here is not final: the run from the frame's edge below leaves out the
+        # free end's tail, which can be what pulled every start)
+        fit = fit_s if fit_s is not None else fit
     if fit.success and bare_all.any():
         # the side is known: the lower layer alone shows from the frame's edge inwards, up
         # to where the free end comes down near it (a resting end doubles it; the tail just
@@ -436,6 +463,10 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
     on_layer = fit.used & ~bare
+    if bare.any() and not _stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
+        return None, ("no_table: no fit of the lower layer shows a band standing out of the "
+                      f"background (last: {fit.thickness:.2f} px thick, levels "
+                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})")
     if on_layer.sum() < 3:
         return None, "no_table: the joint fit kept too few columns of the lower layer"
     Bv, Sv, Tv = fit.levels[on_layer].T
