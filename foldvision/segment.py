@@ -310,9 +310,9 @@ def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_star
     if run.sum() < 6:
         return fit, sel
     sel2 = run | bare
-    f1, _ = _fit_from_starts(Y[sel2], rows[sel2], cols[sel2], cm, f0, None, polarity,
-                             bare[sel2], t_more=t_starts, t_max=t_max)
-    return (f1, sel2) if f1 is not None and f1.success else (fit, sel)
+    f1 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=f0.a, b0=f0.b,
+                        t0=f0.thickness, s0=f0.sigma, bare=bare[sel2])
+    return (f1, sel2) if f1.success and f1.thickness <= t_max else (f0, both)
 
 
 def _stands_out(fit, layer: np.ndarray, Y: np.ndarray, polarity: int, loop_mass: float) -> bool:
@@ -422,25 +422,18 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
                                     polarity)
         if fit is None:
             return None, msg
-    elif bare_all.any() and fit.success:
-        # with the bottom edge fixed by the bare table, t needs no prior, but the fit can
-        # still end in the valley's other minimum (the layer's step taken as a band of the
-        # background's grey): restarted from the loop's thickness (its signal over the
-        # contrast of the sheet, or of the table where the sheet has the table's grey)
-        Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
-        t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
-                  if c > 0]
-        fit_s, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, None,
-                                      polarity, bare_all[sel], t_more=t_loop + [t_med],
-                                      t_max=t_max)
-        # (a miss here is not final: the run from the frame's edge below leaves out the
-        # free end's tail, which can be what pulled every start)
-        fit = fit_s if fit_s is not None else fit
     if fit.success and bare_all.any():
         # the side is known: the lower layer alone shows from the frame's edge inwards, up
         # to where the free end comes down near it (a resting end doubles it; the tail just
         # above it pulls the line up, 0.7 px on a 0.7 px sheet): refitted on the run of
-        # columns, from the edge, that agree with a fit of the outer half of that stretch
+        # columns, from the edge, that agree with a fit of the outer half of that stretch.
+        # With the bottom edge fixed by the bare table t needs no prior, but a fit can end
+        # in the valley's other minimum (the layer's step taken as a band of the
+        # background's grey): restarts from the loop's thickness too (its signal over the
+        # contrast of the sheet, or of the table where the sheet has the table's grey)
+        Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
+        t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
+                  if c > 0]
         fit, sel = _from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
                                   polarity, t_loop + [t_med], t_max)
     elif fit.success:
