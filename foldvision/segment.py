@@ -359,11 +359,36 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
                              polarity, width)
     if not isinstance(first, str):
-        a, b, good_cols, t_med, s_med = first
+        a, b = first[:2]
         r_mid, slope = a + b * cm, b
     # the loop's cross-section once more, above the refined line (the coarse edge vote can
     # be pixels off, and then the table's own edge is taken for the loop)
     sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
+    table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step)
+    if table is not None and sheet.layer_side != 0:
+        # the loop's span was read above pass 1's line, which can be a few pixels off at
+        # the frame's ends (a 0.5 px sheet: 2 px, and the loop came out as a 59 px piece
+        # of itself, so the bare table's columns took in the layer and the loop's feet):
+        # read again above the fitted line, and the fit redone if the span moved
+        cols_w = np.arange(w)
+        again = sheet_above_table(gray, table.row0 + table.slope * cols_w - 3)
+        moved = (again.layer_side != sheet.layer_side
+                 or not np.allclose(again.loop_span, sheet.loop_span, atol=column_step))
+        if moved and again.layer_side != 0:
+            t2, m2 = _table_on(gray, again, first, table.row0 + table.slope * cm, table.slope,
+                               polarity, column_step)
+            if t2 is not None:
+                return t2, m2
+    return table, msg
+
+
+def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
+    """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
+    result (``first``: its tuple, or the reason it found no band)."""
+    h, w = gray.shape
+    cm = 0.5 * (w - 1)
+    if not isinstance(first, str):
+        _, _, good_cols, t_med, s_med = first
     lo, hi = _layer_columns(sheet, w)
     if not isinstance(first, str):
         good_cols = good_cols[(good_cols >= lo) & (good_cols <= hi)]
