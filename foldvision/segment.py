@@ -272,17 +272,19 @@ def _bare_columns(cols: np.ndarray, sheet, margin: float) -> np.ndarray:
 
 
 def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_starts, t_max):
-    """(fit, columns) of the layer's run from the frame's edge (see :func:`find_table`).
+    """(fit, columns) of the layer from the frame's edge inwards (see :func:`find_table`).
 
-    The outer half of the stretch between the frame's edge and the loop, with the bare
-    table, is fitted first; each layer column is then checked against that fit (its own
-    centre within max(4 spread, 0.15 px, t / 4), its residual within 3 times the seed's
-    median), and the run followed inwards from the edge until three columns in a row
-    disagree. The final fit is of that run and the bare table. Both fits start from
-    ``t_starts`` too and keep a band standing out of the background (:func:`_fit_from_starts`:
-    with the layer's columns at one end of the frame and the bare table's at the other, a
-    band of the background's grey, its bottom edge on the layer's top, fits as well with
-    the line tilted by t over the frame's width)."""
+    The outer half of the stretch between the frame's edge and the loop (at least 8
+    columns), with the bare table, is fitted first, from ``t_starts`` too, keeping a band
+    that stands out of the background (:func:`_fit_from_starts`: with the layer's columns
+    at one end of the frame and the bare table's at the other, a band of the background's
+    grey, its bottom edge on the layer's top, fits as well with the line tilted by t over
+    the frame's width). Where that seed is short (a free end near the frame's edge), the
+    fit of every column is the reference instead, if it is a band of the sheet. Each layer column is checked against the reference (its own centre within
+    max(4 spread, 0.15 px, t / 4), its residual within 3 times the reference columns'
+    median), and the final fit is of the columns that agree and the bare table. (Following
+    the run inwards only until three columns in a row disagreed lost the layer where the
+    free end lies near the frame's edge: sweep_pet_075um frame 0, 9 columns, b 4% off.)"""
     x0, x1 = sheet.loop_span
     layer = sel & ~bare
     dist = cols if sheet.layer_side < 0 else (w - 1) - cols
@@ -293,26 +295,36 @@ def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_star
     both = seed | bare
     f0, _ = _fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
                              bare[both], t_more=t_starts, t_max=t_max)
-    if f0 is None or not f0.success:
+
+    def sheet_band(f, cols_sel):
+        return (f is not None and f.success and f.thickness <= t_max
+                and _stands_out(f, f.used & ~bare[cols_sel], Y[cols_sel], polarity,
+                                sheet.mass_per_px))
+
+    # a seed of fewer than 16 columns (128 px) does not pin the line's tilt against the bare
+    # table's far off (sweep_pet_040um frame 0: 8 columns, the line 2.5 px off): the fit of
+    # every column comes first then
+    order = [(f0, both), (fit, sel)] if seed.sum() >= 16 else [(fit, sel), (f0, both)]
+    good = [(f, c) for f, c in order if sheet_band(f, c)]
+    if not good:
         return fit, sel
+    ref_fit, ref_sel = good[0]
     idx = np.flatnonzero(layer)
-    idx = idx[np.argsort(dist[idx])]
-    shift, rms = column_offsets(Y[idx], rows[idx], f0, cols[idx] - cm)
-    ref = np.isin(idx, np.flatnonzero(both)[f0.used])
+    shift, rms = column_offsets(Y[idx], rows[idx], ref_fit, cols[idx] - cm)
+    ref = np.isin(idx, np.flatnonzero(ref_sel)[ref_fit.used])
+    if ref.sum() < 3:
+        return ref_fit, ref_sel
     spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
-    tol = max(4 * spread, 0.15, 0.25 * f0.thickness)
+    tol = max(4 * spread, 0.15, 0.25 * ref_fit.thickness)
     agree = (np.abs(shift) < tol) & (rms < 3.0 * np.median(rms[ref]))
-    bad = np.convolve(~agree, np.ones(3), "valid") >= 3       # three in a row
-    stop = int(np.argmax(bad)) if bad.any() else idx.size
     run = np.zeros(len(cols), bool)
-    run[idx[:stop]] = True
-    run &= np.isin(np.arange(len(cols)), idx[agree])
+    run[idx[agree]] = True
     if run.sum() < 6:
-        return fit, sel
+        return ref_fit, ref_sel
     sel2 = run | bare
-    f1 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=f0.a, b0=f0.b,
-                        t0=f0.thickness, s0=f0.sigma, bare=bare[sel2])
-    return (f1, sel2) if f1.success and f1.thickness <= t_max else (f0, both)
+    f1 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=ref_fit.a, b0=ref_fit.b,
+                        t0=ref_fit.thickness, s0=ref_fit.sigma, bare=bare[sel2])
+    return (f1, sel2) if sheet_band(f1, sel2) else (ref_fit, ref_sel)
 
 
 def _stands_out(fit, layer: np.ndarray, Y: np.ndarray, polarity: int, loop_mass: float) -> bool:

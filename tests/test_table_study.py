@@ -1,8 +1,11 @@
 """The table-only study: each miss gets its cause, and a frame's line is compared with the
 renderer's truth."""
 import numpy as np
+import pytest
 
 from foldvision.bench.table_study import classify, run_table_study
+from foldvision.bench.vision_study import draw_case, render_case
+from foldvision.segment import find_table
 
 BASE = {"status": "ok", "thickness_px": 3.0, "thickness_read_px": 3.1, "line_off_px": 0.05,
         "first_column": 4.0, "last_column": 700.0, "liftoff_x_px": 720.0, "tip_x_px": 450.0}
@@ -38,5 +41,13 @@ def test_the_study_frame_is_measured_against_its_truth(tmp_path):
     assert row.status == "ok" and row.cause == "ok"
     # seed 0's first draw: a 1.63 px bright sheet at 4.6% noise; the line within 0.3 px
     assert abs(row.line_off_px) < 0.3
-    assert abs(row.thickness_read_px - row.thickness_px) < 0.3 + 0.1 * row.thickness_px
+    # the row is find_table's own reading of that frame, against the renderer's truth
+    frame = render_case(draw_case(np.random.default_rng(0)))
+    table, _ = find_table(frame["gray"])
+    x = 0.5 * (table.layer_columns[0] + table.layer_columns[1])
+    truth = frame["truth"]
+    assert row.line_off_px == pytest.approx(
+        table.row0 + table.slope * x - (truth.table_row_at_col0_px + truth.table_slope * x), abs=1e-9)
+    assert row.thickness_read_px == pytest.approx(table.thickness_px, abs=1e-12)
+    assert row.thickness_px == pytest.approx(truth.thickness_px, rel=1e-9)
     assert np.isfinite(row.table_cpu_ms)
