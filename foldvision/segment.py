@@ -12,37 +12,43 @@ with the exact picture, a blurred band on a blurred step:
 (B background, S sheet, T table; r_t, r_b the band's top and bottom edges, the bottom one
 being the table's surface). Pass 1 fits each sampled column on its own (batched
 Levenberg-Marquardt) to find the polarity's band, rough levels and the stretch of columns
-where the layer lies; then one joint fit of every column of that stretch shares the line,
-the thickness and the blur (:mod:`foldvision.substrate`), the columns are checked against
-it and the fit repeated on the longest run that agrees. Where the sheet's grey is the
-table's, the layer's bottom edge hides and its thickness comes from the loop above the
-table (its cross-section signal over its contrast), as a prior.
+where the layer lies; then one joint fit shares the line, the thickness and the blur over
+many columns (:mod:`foldvision.substrate`).
 
-Measured (``foldvision bench vision``, 1280 x 1024 range frames, 0.5 to 40 px, both
-polarities, tilts to 5 deg, noise to 5%, blur to 1.5 px): the line at the frame's centre
-within 0.001 to 0.04 px of the truth (a line through per-column centres, before: 0.01 to
-4.2 px, the worst a 2.2 px dark sheet on a table of nearly its grey). Known failures,
-kept in view: which side of the fold holds the layer is taken from pass 1's run, and a
-run on the bare table beside a sub-pixel sheet can leave the line a thickness off (seen
-on a frame shifted by 32 columns, not on the bench's); the thinnest sheet's fit depends
-on pass 1's twenty iterations (ten put a 0.5 px layer 2.7 px off). Cost 70-200 CPU ms
-a frame (more than the per-column fit's 60-130), so the pipeline finds the table once
-per scene (the camera and table are fixed) and reuses it for every frame.
+Which columns: the loop above the table says on which side of it the layer runs (the
+fold's bulb, at the lift-off, is the loop's tall end; the free end comes down onto the
+layer: :func:`foldvision.sheet_above._layer_side`). The layer's columns are those on that
+side up to the middle of the loop's span; the bare table beyond the bulb joins the fit as
+a plain step at the layer's bottom edge (the sheet lies on the table: one surface). That
+step fixes the bottom edge where the sheet's grey is the table's, or lies between the
+background's and the table's (a stair, no band: pass 1 finds nothing and the layer's
+columns come from the loop's shape alone). Each layer column is then checked against a fit
+of the outer half of the stretch between the frame's edge and the loop (the free end's
+tail and a resting end lie on or just above the layer nearer the loop), and a band that
+does not carry the loop's cross-section signal t (S - B) is no layer (``no_table``).
+Where the side is not known (no clear loop, as in an unfolding clip) the longest run of
+pass-1 columns that agree with the joint fit is used, with the loop's thickness as a prior
+where the bottom edge hides.
+
+Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
+--n 200 --seed 0``): 185 lines right (within 0.3 px, thickness not collapsed or over-read;
+150 before the side and the bare table), 4 no_table; line |offset| median 0.02 px. Cost
+70-700 CPU ms a frame (median 130), so the pipeline finds the table once per scene (the
+camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
 import dataclasses
-import logging
 
 import cv2
 import numpy as np
 
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
+from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
-log = logging.getLogger(__name__)
 
 def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, float]:
     """Angle and row (at the centre column) of the strongest long near-horizontal edge
@@ -172,67 +178,6 @@ def _thickness_prior(gray, fit, sheet, polarity):
     return (float(t_loop), float(0.25 * t_loop + 0.3))
 
 
-def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=(),
-                     t_max=np.inf):
-    """The joint fit with the thickness prior (None: none), from the free fit's thickness,
-    the prior's and ``t_more``; returns (fit, "ok") or (None, reason) (the valley in t is
-    long and nearly flat when the bottom edge hides). (Starts with the band a thickness
-    above and below were tried: where only the top edge shows, the cost cannot tell them
-    apart, and they picked the wrong side as often as not.)"""
-    t_starts = [fit.thickness]
-    for t0 in ([prior[0]] if prior is not None else []) + [t for t in t_more if np.isfinite(t)]:
-        if all(abs(t0 - u) > 0.3 * t0 for u in t_starts):
-            t_starts.append(float(t0))
-    starts = [(fit.a, t0) for t0 in t_starts]
-    if bare is not None and np.any(bare):
-        # with the bare table in the fit: its edge, the layer's bottom edge, kept where it
-        # is; or the step the fit put at the bottom edge taken for the layer's top edge
-        # (a band of the background's grey, its bottom edge on the layer's top, fits as well
-        # when the line tilts by t between the layer's columns and the bare table's)
-        bare = np.asarray(bare, bool)
-        xl, xb = np.mean(cols[~bare]) - cm, np.mean(cols[bare]) - cm
-        starts = []
-        for t0 in t_starts:
-            starts.append((fit.a + 0.5 * (fit.thickness - t0), fit.b, t0))
-            # the layer's step as its top edge, the bare table's as the bottom edge: the
-            # line through the two groups moved accordingly (its tilt too)
-            cl = fit.a + fit.b * xl + 0.5 * (fit.thickness + t0)
-            cb = fit.a + fit.b * xb + 0.5 * (fit.thickness - t0)
-            b0 = (cb - cl) / (xb - xl) if xb != xl else fit.b
-            starts.append((cl - b0 * xl, b0, t0))
-    else:
-        starts = [(a0, fit.b, t0) for a0, t0 in starts]
-    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=b0, t0=t0, s0=fit.sigma,
-                           t_prior=prior, bare=bare) for a0, b0, t0 in starts]
-    fits = [f for f in fits if f.success]
-    if fits and all(f.thickness > t_max for f in fits):
-        return None, (f"no_table: every fit of the lower layer is thicker "
-                      f"({min(f.thickness for f in fits):.1f} px) than the loop above the table "
-                      f"allows ({t_max:.1f} px)")
-    fits = [f for f in fits if f.thickness <= t_max] or [fit]
-    # a band of the background's grey on the table's edge fits as well as the sheet under
-    # it: the sheet is the band that stands out from the background (S clipped to the
-    # frame's greys, so that a sub-blur trade of S against t does not count); judged on
-    # the layer's columns (the bare table's report S = B)
-    lay = np.ones(len(cols), bool) if bare is None else ~np.asarray(bare, bool)
-    lo, hi = np.percentile(Y, [0.1, 99.9])
-    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used & lay, 1]), lo, hi)
-                                  - np.median(f.levels[f.used & lay, 0]))
-                      if (f.used & lay).any() else np.nan for f in fits])
-    top = float(np.max(np.where(np.isfinite(stand), stand, -np.inf)))
-    if not top > 0:
-        # no start puts a band of the sheet's shade on the table's edge (seen on a 20 px
-        # dark band, tilt -3 deg, whose loop suggests 57 px and free fit 1.3 px): no line
-        loop = f", the loop above the table suggests {prior[0]:.1f} px" if prior is not None else ""
-        return None, (f"no_table: no fit of the lower layer shows a band standing out of the "
-                      f"background (thickness starts {', '.join(f'{t:.1f}' for t in t_starts)} px"
-                      f"{loop})")
-    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * top]
-    best = min(fits, key=lambda f: f.cost)
-    log.debug("layer thickness %.3f px (starts %s)", best.thickness, t_starts)
-    return best, "ok"
-
-
 def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
     """Columns whose own centre agrees with the joint fit's line and whose profile fits as
     well as the reference columns', then the longest run of them (short gaps bridged).
@@ -246,100 +191,6 @@ def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
         return ref
     lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
     return agree & (cols >= lo) & (cols <= hi)
-
-
-def _layer_columns(sheet, w: int) -> tuple[float, float]:
-    """The columns where the lower layer can lie, from the loop's shape: on the layer's
-    side (:func:`foldvision.sheet_above._layer_side`) up to the middle of the loop's span.
-    The lift-off is past that middle (the bulb overhangs the lift-off by about its radius,
-    under H / 2, and b >= 2 H), and beyond the bulb is the bare table, whose edge lies a
-    thickness off the layer's centre. Every column when the side is not known."""
-    if sheet.layer_side == 0:
-        return -np.inf, np.inf
-    mid = 0.5 * (sheet.loop_span[0] + sheet.loop_span[1])
-    return (-np.inf, mid) if sheet.layer_side < 0 else (mid, np.inf)
-
-
-def _bare_columns(cols: np.ndarray, sheet, margin: float) -> np.ndarray:
-    """Columns of the bare table: past the loop's bulb, on the side away from the layer,
-    ``margin`` px clear of the loop (its blurred flank and the profile window's reach)."""
-    x0, x1 = sheet.loop_span
-    if sheet.layer_side < 0:
-        return cols > x1 + margin
-    if sheet.layer_side > 0:
-        return cols < x0 - margin
-    return np.zeros(len(cols), bool)
-
-
-def _from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_starts, t_max):
-    """(fit, columns) of the layer from the frame's edge inwards (see :func:`find_table`).
-
-    The outer half of the stretch between the frame's edge and the loop (at least 8
-    columns), with the bare table, is fitted first, from ``t_starts`` too, keeping a band
-    that stands out of the background (:func:`_fit_from_starts`: with the layer's columns
-    at one end of the frame and the bare table's at the other, a band of the background's
-    grey, its bottom edge on the layer's top, fits as well with the line tilted by t over
-    the frame's width). Where that seed is short (a free end near the frame's edge), the
-    fit of every column is the reference instead, if it is a band of the sheet. Each layer column is checked against the reference (its own centre within
-    max(4 spread, 0.15 px, t / 4), its residual within 3 times the reference columns'
-    median), and the final fit is of the columns that agree and the bare table. (Following
-    the run inwards only until three columns in a row disagreed lost the layer where the
-    free end lies near the frame's edge: sweep_pet_075um frame 0, 9 columns, b 4% off.)"""
-    x0, x1 = sheet.loop_span
-    layer = sel & ~bare
-    dist = cols if sheet.layer_side < 0 else (w - 1) - cols
-    reach = (x0 if sheet.layer_side < 0 else (w - 1) - x1)
-    seed = layer & (dist <= 0.5 * reach)
-    if seed.sum() < 8:
-        seed = layer & (dist <= np.sort(dist[layer])[min(7, layer.sum() - 1)])
-    both = seed | bare
-    f0, _ = _fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
-                             bare[both], t_more=t_starts, t_max=t_max)
-
-    def sheet_band(f, cols_sel):
-        return (f is not None and f.success and f.thickness <= t_max
-                and _stands_out(f, f.used & ~bare[cols_sel], Y[cols_sel], polarity,
-                                sheet.mass_per_px))
-
-    # a seed of fewer than 16 columns (128 px) does not pin the line's tilt against the bare
-    # table's far off (sweep_pet_040um frame 0: 8 columns, the line 2.5 px off): the fit of
-    # every column comes first then
-    order = [(f0, both), (fit, sel)] if seed.sum() >= 16 else [(fit, sel), (f0, both)]
-    good = [(f, c) for f, c in order if sheet_band(f, c)]
-    if not good:
-        return fit, sel
-    ref_fit, ref_sel = good[0]
-    idx = np.flatnonzero(layer)
-    shift, rms = column_offsets(Y[idx], rows[idx], ref_fit, cols[idx] - cm)
-    ref = np.isin(idx, np.flatnonzero(ref_sel)[ref_fit.used])
-    if ref.sum() < 3:
-        return ref_fit, ref_sel
-    spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
-    tol = max(4 * spread, 0.15, 0.25 * ref_fit.thickness)
-    agree = (np.abs(shift) < tol) & (rms < 3.0 * np.median(rms[ref]))
-    run = np.zeros(len(cols), bool)
-    run[idx[agree]] = True
-    if run.sum() < 6:
-        return ref_fit, ref_sel
-    sel2 = run | bare
-    f1 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=ref_fit.a, b0=ref_fit.b,
-                        t0=ref_fit.thickness, s0=ref_fit.sigma, bare=bare[sel2])
-    return (f1, sel2) if sheet_band(f1, sel2) else (ref_fit, ref_sel)
-
-
-def _stands_out(fit, layer: np.ndarray, Y: np.ndarray, polarity: int, loop_mass: float) -> bool:
-    """Whether the layer's band, over the columns ``layer``, is the sheet: its
-    cross-section signal t (S - B) at least 0.4 of the loop's (``loop_mass``; the same
-    sheet, and the product is conserved under blur where t and S trade), or, with no loop
-    measured, its grey (clipped to the frame's) beyond the background's by a quarter of the
-    table's step. A band of the background's grey is no layer."""
-    if not layer.any():
-        return False
-    B, S, T = np.median(fit.levels[layer], axis=0)
-    if np.isfinite(loop_mass) and loop_mass > 0:
-        return bool(fit.thickness * polarity * (S - B) > 0.4 * loop_mass)
-    lo, hi = np.percentile(Y, [0.1, 99.9])
-    return bool(polarity * (np.clip(S, lo, hi) - B) > 0.25 * abs(T - B))
 
 
 def _layer_only(fit, keep: np.ndarray):
@@ -401,7 +252,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     cm = 0.5 * (w - 1)
     if not isinstance(first, str):
         _, _, good_cols, t_med, s_med = first
-    lo, hi = _layer_columns(sheet, w)
+    lo, hi = layer_columns(sheet, w)
     if not isinstance(first, str):
         good_cols = good_cols[(good_cols >= lo) & (good_cols <= hi)]
     if isinstance(first, str) or good_cols.size < 6:
@@ -433,7 +284,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     # the bare table beyond the loop's bulb: its edge is the layer's bottom edge (the sheet
     # lies on the table), so these columns fix the bottom edge that a sheet of the table's
     # grey hides (without them the line slid a thickness along its valley in t)
-    bare_all = _bare_columns(c_all, sheet, hw)
+    bare_all = bare_columns(c_all, sheet, hw)
     if bare_all.sum() < 6:
         bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
@@ -455,7 +306,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     # than the profile window
     t_max = min(4.0 * sheet.width + 4.0, 2.0 * hw) if bare_all.any() else np.inf
     if prior is not None:
-        fit, msg = _fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
+        fit, msg = fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
                                     polarity)
         if fit is None:
             return None, msg
@@ -471,7 +322,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
         t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
                   if c > 0]
-        fit, sel = _from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
+        fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
                                   polarity, t_loop + [t_med], t_max)
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
@@ -493,7 +344,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
     on_layer = fit.used & ~bare
-    if bare.any() and not _stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
+    if bare.any() and not stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
         return None, ("no_table: no fit of the lower layer shows a band standing out of the "
                       f"background (last: {fit.thickness:.2f} px thick, levels "
                       f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})")

@@ -6,7 +6,8 @@ import pytest
 from scipy.special import ndtr
 
 from foldvision.io import to_gray_float
-from foldvision.segment import _stands_out, find_table
+from foldvision.layer_fits import stands_out
+from foldvision.segment import find_table
 from foldvision.sheet_above import _layer_side, sheet_above_table
 from foldvision.substrate import LayerFit, fit_layer_line
 from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
@@ -103,8 +104,8 @@ def test_a_band_without_the_loops_signal_is_no_layer():
     Y = np.linspace(0.4, 0.8, 100)
     # a dark loop carrying 0.72 grey px per px of length: a 2 px band at 0.02 below the
     # background carries 0.04 -> not the sheet; at 0.36 below, 0.72 -> the sheet
-    assert not _stands_out(fit, layer, Y, -1, 0.72)
+    assert not stands_out(fit, layer, Y, -1, 0.72)
     sheet = LayerFit(True, "converged", 100.0, 0.0, 2.0, 1.0,
                      levels=np.tile([0.78, 0.42, 0.42], (10, 1)), rms=np.zeros(10),
                      used=np.ones(10, bool))
-    assert _stands_out(sheet, layer, Y, -1, 0.72)
+    assert stands_out(sheet, layer, Y, -1, 0.72)
