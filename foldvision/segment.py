@@ -245,6 +245,23 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     return table, msg
 
 
+def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
+    """A rough thickness for the profile window: the loop's cross-section signal over the
+    table's step (the sheet's own contrast is not known yet; it is 0.7 to 1.5 times the
+    step on the renderer's range). Pass 1's thickness can be a blur's width on a thick band
+    whose edges the per-column fits split (a 40 px band read 3 px: the window held one
+    edge and the fit took it for the layer). 0 with no loop measured."""
+    if not np.isfinite(sheet.mass_per_px):
+        return 0.0
+    h, w = gray.shape
+    cols = np.arange(8, w, 16)
+    line = r_mid + slope * (cols - 0.5 * (w - 1))
+    above = gray[np.clip(np.round(line - 60).astype(int), 0, h - 1), cols]
+    below = gray[np.clip(np.round(line + 60).astype(int), 0, h - 1), cols]
+    step = abs(float(np.median(above)) - float(np.median(below)))
+    return float(min(sheet.mass_per_px / step, 0.5 * h)) if step > 0 else 0.0
+
+
 def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
     result (``first``: its tuple, or the reason it found no band)."""
@@ -263,18 +280,21 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         if sheet.layer_side == 0:
             return None, (first if isinstance(first, str) else
                           "no_table: no column of the lower layer's side shows it")
-        x0, x1 = sheet.loop_span
-        run = (0.0, x0 - 16.0) if sheet.layer_side < 0 else (x1 + 16.0, w - 1.0)
-        if run[1] - run[0] < 0.1 * w:
-            run = (lo, hi)
         t_med, s_med = float(sheet.width), 1.0
+    if sheet.layer_side != 0:
+        # every column of the layer's side: under the loop, where it stands high, the layer
+        # shows clear of it and pins the tilt (pass 1's run, or the columns up to the loop's
+        # start, left 10 to 14 columns where the free end lies near the frame's edge:
+        # sweep_pet_125um frame 0, b 1.7% off); the free end's tail is weeded out column
+        # by column (from_the_edge)
+        run = (max(lo, 0.0), min(hi, w - 1.0))
     else:
         # the lower layer is one stretch of columns (from an edge of the frame to the
         # lift-off point): the longest run of good columns, bridging short gaps
         run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
     # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
-    hw = int(np.ceil(t_med + 6 * s_med + 6))
+    hw = int(np.ceil(max(t_med, _thickness_from_loop(gray, sheet, r_mid, slope)) + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
