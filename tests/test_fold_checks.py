@@ -1,5 +1,6 @@
 """A fold's numbers must agree with each other (foldvision.fold_checks), and a frame whose
 substrate fit cannot find the layer gets a status, never an exception (foldvision.segment)."""
+import dataclasses
 import math
 
 import numpy as np
@@ -81,25 +82,31 @@ def test_checked_rejects_contradicting_numbers_and_keeps_them_in_view():
 
 
 def test_a_layer_read_a_tenth_as_thick_is_reported_not_ok():
-    # a 30 px dark band on a dark table: the substrate reads the layer 3.3 px thick, and
-    # the fold came back ok with b = -334% of l_eg; now its numbers contradict each other
+    # a 30 px dark band on a dark table: the substrate read the layer 3.3 px thick, and the
+    # fold came back ok with b = -334% of l_eg (then inconsistent_geometry). The substrate
+    # reads it now (the bare table beside the fold fixes the layer's bottom edge); a layer
+    # read a tenth as thick, its top edge where it is, still never gives an ok fold
     g, row, _ = _render(30.0, "dark", 2.0, 1.5)
     table, msg = find_table(g)
-    assert msg == "ok" and table.thickness_px < 10      # the substrate's failure, still there
+    assert msg == "ok" and table.thickness_px == pytest.approx(30.0, rel=0.02)
     r = measure_fold_frame(g, want={"b", "delta"}, table=table)
-    assert not r.ok and r.status == INCONSISTENT, (r.status, r.b_px * MPP / L_EG)
-    assert "were traced in the frame" in r.message and math.isnan(r.b_px)
+    assert r.ok and abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
+    thin = dataclasses.replace(table, thickness_px=table.thickness_px / 10,
+                               row0=table.row0 - 0.45 * table.thickness_px)
+    r = measure_fold_frame(g, want={"b", "delta"}, table=thin)
+    assert not r.ok and math.isnan(r.b_px), (r.status, r.message)
 
 
-def test_find_table_reports_a_layer_it_cannot_find_instead_of_raising():
-    # a 20 px dark band, tilt -3 deg, gap 2.0: no start of the joint layer fit gives a band
-    # standing out of the background (this raised ValueError from min() on an empty list)
-    g, _, _ = _render(20.0, "dark", -3.0, 2.0)
+def test_a_dark_band_no_start_found_is_measured():
+    # a 20 px dark band, tilt -3 deg, gap 2.0: no start of the joint layer fit gave a band
+    # standing out of the background (no_table; before that, a ValueError from min() on an
+    # empty list); with the bare table in the fit the layer is read and the fold measured
+    g, row, _ = _render(20.0, "dark", -3.0, 2.0)
     table, msg = find_table(g)
-    assert table is None and msg.startswith("no_table: no fit of the lower layer")
+    assert msg == "ok" and table.thickness_px == pytest.approx(20.0, rel=0.02)
     r = measure_fold_frame(g, want={"b", "delta"})
-    assert r.status == "no_table" and not r.ok and r.message == msg
-    assert np.isnan(r.b_px)
+    assert r.ok, r.message
+    assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
 
 
 def test_a_fold_mostly_modelled_not_seen_fails():
