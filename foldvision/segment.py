@@ -294,7 +294,10 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
     # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
-    hw = int(np.ceil(max(t_med, _thickness_from_loop(gray, sheet, r_mid, slope)) + 6 * s_med + 6))
+    # (with the side known; without it the old window, whose failures the fold's checks
+    # already name: a 40 px dark band read 25.7 px is table_mismatch, read 52 px no_liftoff)
+    t_win = _thickness_from_loop(gray, sheet, r_mid, slope) if sheet.layer_side != 0 else 0.0
+    hw = int(np.ceil(max(t_med, t_win) + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
