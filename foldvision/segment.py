@@ -31,10 +31,11 @@ pass-1 columns that agree with the joint fit is used, with the loop's thickness 
 where the bottom edge hides.
 
 Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
---n 200 --seed 0``): 185 lines right (within 0.3 px, thickness not collapsed or over-read;
-150 before the side and the bare table), 4 no_table; line |offset| median 0.02 px. Cost
-70-700 CPU ms a frame (median 130), so the pipeline finds the table once per scene (the
-camera and table are fixed) and reuses it for every frame.
+--n 200 --seed 0``): 187 lines right (within 0.3 px, thickness neither collapsed nor
+over-read; 150 before the side and the bare table), 5 no_table; |line offset| median
+0.011 px, p90 0.061 px over the 195 fitted. Cost 60-710 CPU ms a frame (median 145), so
+the pipeline finds the table once per scene (the camera and table are fixed) and reuses
+it for every frame.
 """
 from __future__ import annotations
 
