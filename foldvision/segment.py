@@ -12,36 +12,44 @@ with the exact picture, a blurred band on a blurred step:
 (B background, S sheet, T table; r_t, r_b the band's top and bottom edges, the bottom one
 being the table's surface). Pass 1 fits each sampled column on its own (batched
 Levenberg-Marquardt) to find the polarity's band, rough levels and the stretch of columns
-where the layer lies; then one joint fit of every column of that stretch shares the line,
-the thickness and the blur (:mod:`foldvision.substrate`), the columns are checked against
-it and the fit repeated on the longest run that agrees. Where the sheet's grey is the
-table's, the layer's bottom edge hides and its thickness comes from the loop above the
-table (its cross-section signal over its contrast), as a prior.
+where the layer lies; then one joint fit shares the line, the thickness and the blur over
+many columns (:mod:`foldvision.substrate`).
 
-Measured (``foldvision bench vision``, 1280 x 1024 range frames, 0.5 to 40 px, both
-polarities, tilts to 5 deg, noise to 5%, blur to 1.5 px): the line at the frame's centre
-within 0.001 to 0.04 px of the truth (a line through per-column centres, before: 0.01 to
-4.2 px, the worst a 2.2 px dark sheet on a table of nearly its grey). Known failures,
-kept in view: which side of the fold holds the layer is taken from pass 1's run, and a
-run on the bare table beside a sub-pixel sheet can leave the line a thickness off (seen
-on a frame shifted by 32 columns, not on the bench's); the thinnest sheet's fit depends
-on pass 1's twenty iterations (ten put a 0.5 px layer 2.7 px off). Cost 70-200 CPU ms
-a frame (more than the per-column fit's 60-130), so the pipeline finds the table once
-per scene (the camera and table are fixed) and reuses it for every frame.
+Which columns: the loop above the table says on which side of it the layer runs (the
+fold's bulb, at the lift-off, is the loop's tall end; the free end comes down onto the
+layer: :func:`foldvision.sheet_above._layer_side`). The layer's columns are those on that
+side up to the middle of the loop's span; the bare table beyond the bulb joins the fit as
+a plain step at the layer's bottom edge (the sheet lies on the table: one surface). That
+step fixes the bottom edge where the sheet's grey is the table's, or lies between the
+background's and the table's (a stair, no band: pass 1 finds nothing and the layer's
+columns come from the loop's shape alone). Each layer column is then checked against a fit
+of the outer half of the stretch between the frame's edge and the loop (the free end's
+tail and a resting end lie on or just above the layer nearer the loop), and a band that
+does not carry the loop's cross-section signal t (S - B) is no layer (``no_table``).
+Where the side is not known (no clear loop, as in an unfolding clip) the longest run of
+pass-1 columns that agree with the joint fit is used, with the loop's thickness as a prior
+where the bottom edge hides.
+
+Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
+--n 200 --seed 0``): 187 lines right (within 0.3 px, thickness neither collapsed nor
+over-read; 150 before the side and the bare table), 5 no_table; |line offset| median
+0.011 px, p90 0.061 px over the 195 fitted. Cost 60-710 CPU ms a frame (median 145), so
+the pipeline finds the table once per scene (the camera and table are fixed) and reuses
+it for every frame.
 """
 from __future__ import annotations
 
-import logging
+import dataclasses
 
 import cv2
 import numpy as np
 
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
+from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
-log = logging.getLogger(__name__)
 
 def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, float]:
     """Angle and row (at the centre column) of the strongest long near-horizontal edge
@@ -171,36 +179,7 @@ def _thickness_prior(gray, fit, sheet, polarity):
     return (float(t_loop), float(0.25 * t_loop + 0.3))
 
 
-def _fit_from_starts(Y, rows, cols, cm, fit, prior, polarity):
-    """The joint fit with the thickness prior, from the free fit's thickness and from the
-    prior's; returns (fit, "ok") or (None, reason) (the valley in t is long and nearly flat when the bottom edge hides). (Starts
-    with the band a thickness above and below were tried: where only the top edge shows,
-    the cost cannot tell them apart, and they picked the wrong side as often as not.)"""
-    t_starts = [fit.thickness] + ([prior[0]] if abs(prior[0] - fit.thickness) > 0.3 * prior[0] else [])
-    starts = [(fit.a, t0) for t0 in t_starts]
-    fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=fit.b, t0=t0, s0=fit.sigma,
-                           t_prior=prior) for a0, t0 in starts]
-    fits = [f for f in fits if f.success] or [fit]
-    # a band of the background's grey on the table's edge fits as well as the sheet under
-    # it: the sheet is the band that stands out from the background (S clipped to the
-    # frame's greys, so that a sub-blur trade of S against t does not count)
-    lo, hi = np.percentile(Y, [0.1, 99.9])
-    stand = np.array([polarity * (np.clip(np.median(f.levels[f.used, 1]), lo, hi)
-                                  - np.median(f.levels[f.used, 0])) for f in fits])
-    top = float(np.max(np.where(np.isfinite(stand), stand, -np.inf)))
-    if not top > 0:
-        # no start puts a band of the sheet's shade on the table's edge (seen on a 20 px
-        # dark band, tilt -3 deg, whose loop suggests 57 px and free fit 1.3 px): no line
-        return None, (f"no_table: no fit of the lower layer shows a band standing out of the "
-                      f"background (thickness starts {', '.join(f'{t:.1f}' for t in t_starts)} px, "
-                      f"the loop above the table suggests {prior[0]:.1f} px)")
-    fits = [f for f, c in zip(fits, stand) if c >= 0.5 * top]
-    best = min(fits, key=lambda f: f.cost)
-    log.debug("layer thickness %.3f px (loop: %.3f px)", best.thickness, prior[0])
-    return best, "ok"
-
-
-def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
+def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
     """Columns whose own centre agrees with the joint fit's line and whose profile fits as
     well as the reference columns', then the longest run of them (short gaps bridged).
     (Which side of the fold holds the layer is not decided here: a pass-1 run on the bare
@@ -208,11 +187,16 @@ def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w):
     shift, rms = column_offsets(Y, rows, fit, cols - cm)
     spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
     tol = max(4 * spread, 0.15, 0.25 * fit.thickness)
-    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol)
+    agree = (rms < 3.0 * np.median(rms[ref])) & (np.abs(shift) < tol) & allowed
     if agree.sum() < 6:
         return ref
     lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
     return agree & (cols >= lo) & (cols <= hi)
+
+
+def _layer_only(fit, keep: np.ndarray):
+    """``fit`` with only the columns ``keep`` marked used (levels of the layer alone)."""
+    return dataclasses.replace(fit, used=fit.used & keep)
 
 
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
@@ -238,66 +222,165 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     polarity, width = sheet.polarity, sheet.width
     first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
                              polarity, width)
-    if isinstance(first, str):
-        return None, first
-    a, b, good_cols, t_med, s_med = first
-    r_mid, slope = a + b * cm, b
+    if not isinstance(first, str):
+        a, b = first[:2]
+        r_mid, slope = a + b * cm, b
     # the loop's cross-section once more, above the refined line (the coarse edge vote can
     # be pixels off, and then the table's own edge is taken for the loop)
     sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
-    # the lower layer is one stretch of columns (from an edge of the frame to the
-    # lift-off point): the longest run of good columns, bridging short gaps
-    run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
+    table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step)
+    if table is not None and sheet.layer_side != 0:
+        # the loop's span was read above pass 1's line, which can be a few pixels off at
+        # the frame's ends (a 0.5 px sheet: 2 px, and the loop came out as a 59 px piece
+        # of itself, so the bare table's columns took in the layer and the loop's feet):
+        # read again above the fitted line, and the fit redone if the span moved
+        cols_w = np.arange(w)
+        again = sheet_above_table(gray, table.row0 + table.slope * cols_w - 3)
+        moved = (again.layer_side != sheet.layer_side
+                 or not np.allclose(again.loop_span, sheet.loop_span, atol=column_step))
+        if moved and again.layer_side != 0:
+            t2, m2 = _table_on(gray, again, first, table.row0 + table.slope * cm, table.slope,
+                               polarity, column_step)
+            if t2 is not None:
+                return t2, m2
+    return table, msg
+
+
+def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
+    """A rough thickness for the profile window: the loop's cross-section signal over the
+    table's step (the sheet's own contrast is not known yet; it is 0.7 to 1.5 times the
+    step on the renderer's range). Pass 1's thickness can be a blur's width on a thick band
+    whose edges the per-column fits split (a 40 px band read 3 px: the window held one
+    edge and the fit took it for the layer). 0 with no loop measured."""
+    if not np.isfinite(sheet.mass_per_px):
+        return 0.0
+    h, w = gray.shape
+    cols = np.arange(8, w, 16)
+    line = r_mid + slope * (cols - 0.5 * (w - 1))
+    above = gray[np.clip(np.round(line - 60).astype(int), 0, h - 1), cols]
+    below = gray[np.clip(np.round(line + 60).astype(int), 0, h - 1), cols]
+    step = abs(float(np.median(above)) - float(np.median(below)))
+    return float(min(sheet.mass_per_px / step, 0.5 * h)) if step > 0 else 0.0
+
+
+def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
+    """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
+    result (``first``: its tuple, or the reason it found no band)."""
+    h, w = gray.shape
+    cm = 0.5 * (w - 1)
+    if not isinstance(first, str):
+        _, _, good_cols, t_med, s_med = first
+    lo, hi = layer_columns(sheet, w)
+    if not isinstance(first, str):
+        good_cols = good_cols[(good_cols >= lo) & (good_cols <= hi)]
+    if isinstance(first, str) or good_cols.size < 6:
+        # no band on the layer's side: a sheet of the table's grey, or lighter than the table
+        # (a stair, no band), shows only its top edge there; the joint fit below, with the
+        # loop's thickness, still places the line, on the columns the loop's shape assigns
+        # to the layer (from the frame's edge to the free end)
+        if sheet.layer_side == 0:
+            return None, (first if isinstance(first, str) else
+                          "no_table: no column of the lower layer's side shows it")
+        t_med, s_med = float(sheet.width), 1.0
+    if sheet.layer_side != 0:
+        # every column of the layer's side: under the loop, where it stands high, the layer
+        # shows clear of it and pins the tilt (pass 1's run, or the columns up to the loop's
+        # start, left 10 to 14 columns where the free end lies near the frame's edge:
+        # sweep_pet_125um frame 0, b 1.7% off); the free end's tail is weeded out column
+        # by column (from_the_edge)
+        run = (max(lo, 0.0), min(hi, w - 1.0))
+    else:
+        # the lower layer is one stretch of columns (from an edge of the frame to the
+        # lift-off point): the longest run of good columns, bridging short gaps
+        run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
     # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
-    hw = int(np.ceil(t_med + 6 * s_med + 6))
+    # (with the side known; without it the old window, whose failures the fold's checks
+    # already name: a 40 px dark band read 25.7 px is table_mismatch, read 52 px no_liftoff)
+    t_win = _thickness_from_loop(gray, sheet, r_mid, slope) if sheet.layer_side != 0 else 0.0
+    hw = int(np.ceil(max(t_med, t_win) + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
+    in_run &= (c_all >= lo) & (c_all <= hi)
     if in_run.sum() < 6:
         return None, "no_table: too few columns on the lower layer inside the frame"
+    # the bare table beyond the loop's bulb: its edge is the layer's bottom edge (the sheet
+    # lies on the table), so these columns fix the bottom edge that a sheet of the table's
+    # grey hides (without them the line slid a thickness along its valley in t)
+    bare_all = bare_columns(c_all, sheet, hw)
+    if bare_all.sum() < 6:
+        bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
-    fit = fit_layer_line(Y_all[in_run], rr_all[in_run], c_all[in_run], x_mid=cm, a0=r_mid,
-                         b0=slope, t0=t_med, s0=s_med, iterations=12)
-    prior = _thickness_prior(gray, fit, sheet, polarity) if fit.success else None
-    if prior is None and fit.success:
-        # no loop to measure: where the bottom edge hides, the per-column fits' median
-        # thickness is the only bound there is on the slide along t
-        Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
-        if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
-            prior = (t_med, 0.25 * t_med + 0.3)
+    sel = in_run | bare_all
+    fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
+                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel])
+    layer_fit = _layer_only(fit, ~bare_all[sel])
+    prior = None
+    if not bare_all.any():
+        prior = _thickness_prior(gray, layer_fit, sheet, polarity) if fit.success else None
+        if prior is None and fit.success:
+            # no loop to measure: where the bottom edge hides, the per-column fits' median
+            # thickness is the only bound there is on the slide along t
+            Bm, Sm, Tm = np.median(fit.levels[fit.used], axis=0)
+            if abs(Sm - Tm) < 0.25 * abs(Sm - Bm):
+                prior = (t_med, 0.25 * t_med + 0.3)
+    # the lower layer is the loop's sheet: no thicker than the loop looks (its half-resolution
+    # width reads thick bands 0.27-0.48 of their thickness, thin ones 1.1-7 times), nor
+    # than the profile window
+    t_max = min(4.0 * sheet.width + 4.0, 2.0 * hw) if bare_all.any() else np.inf
     if prior is not None:
-        fit, msg = _fit_from_starts(Y_all[in_run], rr_all[in_run], c_all[in_run], cm, fit, prior,
+        fit, msg = fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
                                     polarity)
         if fit is None:
             return None, msg
-    # the run from pass 1 can be short, or the bare table beside the fold: every column is
-    # checked against the joint fit, and the fit repeated on the longest run that agrees
-    # with it (a bare table edge sits a thickness off the layer's centre, a foot of the loop
-    # or a speck fits badly)
-    sel = in_run
-    if fit.success:
-        ref = in_run.copy()
-        ref[in_run] = fit.used
-        sel = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w)
-        if sel.sum() >= 6 and not np.array_equal(sel, ref):
-            shift, _ = column_offsets(Y_all[sel], rr_all[sel], fit, c_all[sel] - cm)
-            fit2 = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm,
+    if fit.success and bare_all.any():
+        # the side is known: the lower layer alone shows from the frame's edge inwards, up
+        # to where the free end comes down near it (a resting end doubles it; the tail just
+        # above it pulls the line up, 0.7 px on a 0.7 px sheet): refitted on the run of
+        # columns, from the edge, that agree with a fit of the outer half of that stretch.
+        # With the bottom edge fixed by the bare table t needs no prior, but a fit can end
+        # in the valley's other minimum (the layer's step taken as a band of the
+        # background's grey): restarts from the loop's thickness too (its signal over the
+        # contrast of the sheet, or of the table where the sheet has the table's grey)
+        Bm, Sm, Tm = np.median(layer_fit.levels[layer_fit.used], axis=0)
+        t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
+                  if c > 0]
+        fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
+                                  polarity, t_loop + [t_med], t_max)
+    elif fit.success:
+        # the run from pass 1 can be short, or the bare table beside the fold: every column
+        # is checked against the joint fit, and the fit repeated on the longest run that
+        # agrees with it (a bare table edge sits a thickness off the layer's centre, a foot
+        # of the loop or a speck fits badly)
+        ref = np.zeros(len(c_all), bool)
+        ref[sel] = fit.used
+        lay = _agreeing_run(Y_all, rr_all, c_all, cm, fit, ref, column_step, w,
+                            (c_all >= lo) & (c_all <= hi))
+        if lay.sum() >= 6 and not np.array_equal(lay, ref):
+            shift, _ = column_offsets(Y_all[lay], rr_all[lay], fit, c_all[lay] - cm)
+            fit2 = fit_layer_line(Y_all[lay], rr_all[lay], c_all[lay], x_mid=cm,
                                   a0=fit.a + float(np.median(shift)), b0=fit.b,
                                   t0=fit.thickness, s0=fit.sigma, t_prior=prior)
-            fit = fit2 if fit2.success else fit
-        else:
-            sel = in_run
-    c_ok, rr, Y = c_all[sel], rr_all[sel], Y_all[sel]
+            if fit2.success:
+                fit, sel = fit2, lay
+    c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]
     if not fit.success:
         return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
-    Bv, Sv, Tv = fit.levels[fit.used].T
+    on_layer = fit.used & ~bare
+    if bare.any() and not stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
+        return None, ("no_table: no fit of the lower layer shows a band standing out of the "
+                      f"background (last: {fit.thickness:.2f} px thick, levels "
+                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})")
+    if on_layer.sum() < 3:
+        return None, "no_table: the joint fit kept too few columns of the lower layer"
+    Bv, Sv, Tv = fit.levels[on_layer].T
     cos_a = 1.0 / np.hypot(1.0, fit.b)
-    used_cols = c_ok[fit.used]
+    used_cols = c_ok[on_layer]
     table = Table(row0=float(fit.a - fit.b * cm), slope=float(fit.b),
                   thickness_px=fit.thickness * cos_a, blur_px=fit.sigma * cos_a,
                   polarity=polarity, rms_px=centre_scatter(Y[fit.used], rr[fit.used], fit,
-                                                           used_cols - cm),
+                                                           c_ok[fit.used] - cm, bare[fit.used]),
                   levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
                   layer_columns=(float(used_cols.min()), float(used_cols.max())))
     return table, "ok"
