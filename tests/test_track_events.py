@@ -233,9 +233,18 @@ def test_every_frame_of_a_bounce_searched_without_a_prediction(clip):
     truth = pd.read_csv(clip / "truth.csv")
     table = find_unfold_table([frames[0].image, frames[-1].image])[0]
     h = _height_px(truth)
+    # the end's travel during the exposure: at the impact (1.02 m/s) it is 2.7 px of the fall,
+    # and the end seen is that smear's, above the mid-exposure truth on the table
+    smear = truth.tip_speed_m_s.to_numpy() * 1e3 * IMAGING.exposure / FPS / IMAGING.mm_per_px
+    impact = (smear > 2.0) & (h < 0.5 * smear)   # the exposure reaches the table
+    assert impact.sum() == 1
     for k, f in enumerate(frames):
         r = locate_tip(f.image, table)
         assert r.ok, (k, r)
         e = np.hypot(r.xy[0] - truth.tip_x_px[k], r.xy[1] - truth.tip_y_px[k])
-        # off by no more than the lift where the end's band overlaps the layer's
-        assert e <= max(h[k], 0.0) + 0.3, (k, e, h[k], r)
+        if impact[k]:
+            # there the stated error must cover the miss
+            assert e <= 2.0 * np.hypot(*r.err), (k, e, r)
+        else:
+            # off by no more than the lift where the end's band overlaps the layer's
+            assert e <= max(h[k], 0.0) + 0.3, (k, e, h[k], r)
