@@ -106,19 +106,23 @@ def check_fold_geometry(*, H: float, b: float, delta: float, t_end: float, dead_
     return GeometryCheck(True, "ok", "ok")
 
 
-def checked(result: FoldFrameResult, *, observed_px: float | None = None) -> FoldFrameResult:
+def checked(result: FoldFrameResult, *, observed_px: float | None = None, tip=None) -> FoldFrameResult:
     """``result`` when it is not ``ok`` or passes :func:`check_fold_geometry` (the end's
     height: the layer's thickness from ``result.table``; ``observed_px``: the traced arc
-    length); otherwise a result with status
-    INCONSISTENT, the numbers in its message and in ``extras["rejected"]``, the table kept
-    and every measured field NaN (a frame's numbers that contradict each other are not a
-    measurement)."""
+    length) and ``tip`` (a :class:`foldvision.tip_check.TipCheck` of the image at the
+    reported tip, None: not checked) succeeded; otherwise a result with the failed check's
+    status (INCONSISTENT, or the tip check's), the numbers in its message and in
+    ``extras["rejected"]``, the table kept and every measured field NaN (a frame's numbers
+    that contradict each other or the image are not a measurement)."""
     if not result.ok:
         return result
     t = result.table.thickness_px if result.table is not None else float("nan")
-    chk = check_fold_geometry(H=result.H_px, b=result.b_px, delta=result.delta_px, t_end=t,
-                              dead_length=result.dead_length_px, H_err=result.H_err, b_err=result.b_err,
-                              delta_err=result.delta_err, observed_px=observed_px)
+    if tip is not None and not tip.success:
+        chk = GeometryCheck(False, tip.status, tip.message, (tip.message,))
+    else:
+        chk = check_fold_geometry(H=result.H_px, b=result.b_px, delta=result.delta_px, t_end=t,
+                                  dead_length=result.dead_length_px, H_err=result.H_err,
+                                  b_err=result.b_err, delta_err=result.delta_err, observed_px=observed_px)
     if chk.success:
         return result
     rejected = {"H_px": result.H_px, "b_px": result.b_px, "delta_px": result.delta_px, "t_end_px": t,

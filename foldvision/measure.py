@@ -66,6 +66,7 @@ from .loop_top import loop_top
 from .onset import fit_elastica_onset
 from .resting_end import resting_end
 from .segment import find_table
+from .tip_check import check_tip
 
 log = logging.getLogger(__name__)
 
@@ -469,6 +470,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     gain = getattr(on, "offset_gain", float("nan"))
     if liftoff == "elastica" and np.isfinite(gain):
         lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
+    # the sheet's signal must stop at the tip (tip_check: a lost resting end, delta 20-50%
+    # short, passed every fit), against the bare layer under the traced loop
+    B, S, _ = table.levels
+    tip_ok = check_tip(gray, row0=table.row0, slope=table.slope, contrast=S - B, thickness_px=t,
+                       blur_px=table.blur_px, u_tip=u_tip, tip_dir=tip_dir, width=gray.shape[1],
+                       trace_u=u, trace_v=v)
     # numbers that contradict each other (b shorter than the loop's rise and fall, most
     # of b not seen, ...) are not a measurement, whatever the fits said: fold_checks
     return fold_checks.checked(FoldFrameResult(
@@ -488,4 +495,4 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
                 "layer_level": None if level is None else {
                     "source": level.source, "sigma_px": level.sigma_px,
                     "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px}},
-    ), observed_px=float(np.sum(np.hypot(*np.diff(trace.xy, axis=0).T))))
+    ), observed_px=float(np.sum(np.hypot(*np.diff(trace.xy, axis=0).T))), tip=tip_ok)

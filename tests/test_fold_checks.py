@@ -109,3 +109,102 @@ def test_a_fold_mostly_modelled_not_seen_fails():
     assert check_fold_geometry(observed_px=150.0, **kw).success
     r = check_fold_geometry(observed_px=30.0, **kw)
     assert not r.success and "only 30.0 px of the b = 200.00 px" in r.message
+
+
+# --- the sheet's signal must stop at the reported tip (foldvision.tip_check) -------------
+
+from foldvision.tip_check import TIP_NOT_END, check_tip  # noqa: E402
+
+_ROW0, _B, _S, _T = 150.0, 0.5, 0.9, 0.2
+
+
+def _layer_image(t=2.0, end_x=250, rest_from=150, blur=1.0, noise=0.02, seed=0):
+    """A horizontal layer (centre on row 150, thickness t) on a table, a resting end of the
+    same sheet on it (one thickness up) from x = rest_from to end_x, blurred, with noise;
+    drawn 8x finer then averaged (the renderer's flux-preserving area sampling)."""
+    import cv2
+    k = 8
+    rows = (np.arange(200 * k) + 0.5) / k - 0.5           # pixel-centre coordinates
+    cols = (np.arange(400 * k) + 0.5) / k - 0.5
+    v = _ROW0 - rows[:, None]                              # height above the layer's centre
+    img = np.where(v < -0.5 * t, _T, _B) * np.ones((1, cols.size))
+    img = np.where(np.abs(v) <= 0.5 * t, _S, img)
+    resting = (np.abs(v - t) <= 0.5 * t) & (cols[None, :] >= rest_from) & (cols[None, :] < end_x)
+    img = np.where(resting, _S, img)
+    img = img.reshape(200, k, 400, k).mean(axis=(1, 3))
+    img = cv2.GaussianBlur(img, (0, 0), blur)
+    return img + noise * (_S - _B) * np.random.default_rng(seed).standard_normal(img.shape)
+
+
+def _loop_trace():
+    # a loop's centreline high above the layer between x = 60 and 140 (bare layer below it)
+    u = np.linspace(60.0, 140.0, 81)
+    return u, 40.0 + 30.0 * np.sin(np.pi * (u - 60.0) / 80.0)
+
+
+def _check(img, u_tip, t=2.0, trace=None, contrast=_S - _B):
+    tu, tv = _loop_trace() if trace is None else trace
+    return check_tip(img, row0=_ROW0, slope=0.0, contrast=contrast, thickness_px=t, blur_px=1.0,
+                     u_tip=u_tip, tip_dir=+1, trace_u=tu, trace_v=tv, width=img.shape[1])
+
+
+def test_a_real_end_passes_and_reads_the_sheets_thickness_before_it():
+    # the summed contrast is the sheet's thickness (blur conserves intensity): 2 px of
+    # resting sheet before the end, none past it
+    r = _check(_layer_image(), 250.0)
+    assert r.success and r.status == "ok"
+    assert r.excess_before == pytest.approx(2.0, abs=0.15)
+    assert abs(r.excess_after) < 0.15
+
+
+@pytest.mark.parametrize("t", [1.0, 3.0])
+def test_a_tip_short_of_the_end_is_not_the_end(t):
+    # the resting stretch goes on 40 px past the reported tip: the frame is not a measurement
+    r = _check(_layer_image(t=t), 210.0, t=t)
+    assert not r.success and r.status == TIP_NOT_END
+    assert r.excess_after == pytest.approx(t, abs=0.2) and r.excess_after > 4 * r.excess_se
+    assert "goes on past the reported tip" in r.message
+
+
+def test_an_over_read_thickness_does_not_hide_a_lost_end():
+    # a 1 px sheet whose layer was read 2.6 px thick (the flat-ends bench's three cases):
+    # the window grows, the summed contrast does not change
+    r = _check(_layer_image(t=1.0), 210.0, t=2.6)
+    assert r.status == TIP_NOT_END and r.excess_after == pytest.approx(1.0, abs=0.2)
+    assert _check(_layer_image(t=1.0), 250.0, t=2.6).success
+
+
+def test_a_tip_at_a_fraction_of_a_pixel_from_the_end_passes():
+    for u in (249.0, 250.5):
+        assert _check(_layer_image(), u).success
+
+
+def test_a_loop_overhanging_the_end_is_not_taken_for_its_continuation():
+    # a teardrop's loop passing low (6 px up) over the bare layer past a real end at x = 250:
+    # read as the sheet going on unless its traced columns are left out (then too few are
+    # left, and the check says it could not look)
+    img = _layer_image()
+    over = _layer_image(t=2.0, end_x=300, rest_from=252, noise=0.0) - _layer_image(t=2.0, end_x=0, noise=0.0)
+    img = img + np.roll(over, -4, axis=0)                   # the sheet 4 px higher: 6 px up
+    tu = np.concatenate([_loop_trace()[0], np.arange(252.0, 300.0)])
+    tv = np.concatenate([_loop_trace()[1], np.full(48, 6.0)])
+    r = _check(img, 250.0, trace=(tu, tv))
+    assert r.success and "not checked" in r.message
+    assert _check(img, 250.0).status == TIP_NOT_END         # the same columns, not left out
+
+
+def test_no_contrast_is_not_checked_rather_than_guessed():
+    r = _check(_layer_image(), 210.0, contrast=float("nan"))
+    assert r.success and "not checked" in r.message
+
+
+def test_checked_demotes_a_frame_whose_tip_is_not_the_end():
+    table = Table(row0=_ROW0, slope=0.0, thickness_px=2.0, blur_px=1.0, polarity=1,
+                  rms_px=0.1, levels=(_B, _S, _T))
+    res = FoldFrameResult(status="ok", message="ok", table=table, H_px=100.0, H_err=0.5, b_px=300.0,
+                          b_err=1.0, delta_px=80.0, delta_err=1.0)
+    tip = _check(_layer_image(), 210.0)
+    out = checked(res, tip=tip)
+    assert out.status == TIP_NOT_END and out.message == tip.message
+    assert math.isnan(out.b_px) and out.extras["rejected"]["delta_px"] == 80.0
+    assert checked(res, tip=_check(_layer_image(), 250.0)) is res
