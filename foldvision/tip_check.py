@@ -115,8 +115,11 @@ def check_tip(gray, *, row0, slope, contrast, thickness_px, blur_px, u_tip, tip_
         cols = {k: v[(xs[k] > 2) & (xs[k] < width - 3)] for k, v in cols.items()}
     if min(c.size for c in cols.values()) < 5:
         return TipCheck(True, "ok", "not checked (too few columns in the frame)", np.nan, np.nan, np.nan)
-    f = {k: _robust(summed_contrast(gray, row0=row0, slope=slope, u_cols=v, height=height, contrast=contrast))
-         for k, v in cols.items()}
+    # one sampling pass for the three stretches
+    summed = summed_contrast(gray, row0=row0, slope=slope, u_cols=np.concatenate(list(cols.values())),
+                             height=height, contrast=contrast)
+    parts = np.split(summed, np.cumsum([c.size for c in cols.values()])[:-1])
+    f = {k: _robust(x) for k, x in zip(cols, parts)}
     bare, bare_se = f["bare"]
     ex_b = f["before"][0] - bare
     ex_a = f["after"][0] - bare
