@@ -41,7 +41,10 @@ table whose thickness was read 2.5-2.6 px for 1 px (the column model's upper ban
 sit lower than one read thickness above the layer, so the resting stretch reads as bare
 layer), one (dark, gap 2.6) where the resting stretch's amplitude sags to half the free
 sheet's and the first fall under half the plateau lies 70 px before the end (a search
-for the last fall instead, tried, broke 5-7 of the study's thin frames: not kept).
+for the last fall instead, tried, broke 5-7 of the study's thin frames: not kept). The
+sheet's summed contrast past such a tip says it goes on (:mod:`foldvision.tip_check`):
+those four, three of the study's (delta 19-62% short) and none of its good frames are
+``tip_not_end``, never ``ok``.
 Short of the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts
 the level half that off, which the local check cannot see), thick bands resting past
 delta_+ (band_tip's touch-down: b up to 10% of l_eg on the true-table study), and frames

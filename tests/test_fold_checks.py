@@ -208,3 +208,15 @@ def test_checked_demotes_a_frame_whose_tip_is_not_the_end():
     assert out.status == TIP_NOT_END and out.message == tip.message
     assert math.isnan(out.b_px) and out.extras["rejected"]["delta_px"] == 80.0
     assert checked(res, tip=_check(_layer_image(), 250.0)) is res
+
+
+def test_the_flat_ends_lost_resting_end_is_reported_not_measured():
+    # the flat-ends bench's 1 px bright end at gap 2.6 l_eg: its layer read 2.6 px thick, the
+    # tip found 67 px short of the end (delta 36% of l_eg short) and reported ok before the
+    # tip check; a 2 px end of the same look stays ok, its delta within 1% of l_eg
+    from foldvision.bench.flat_ends import run_case
+    lost = run_case(1.0, 2.6, ("bright", -2.0))
+    assert {r["status"] for r in lost} == {TIP_NOT_END}
+    assert "goes on past the reported tip" in lost[0]["message"]
+    found = [r for r in run_case(2.0, 2.6, ("bright", -2.0)) if r["method"] == "elastica"][0]
+    assert found["status"] == "ok" and abs(found["delta_err_pct_l"]) < 1.0
