@@ -25,9 +25,12 @@ TIP_NOT_END = "tip_not_end"
 #: the stretch past the tip that is checked, in blur widths (beyond the end's blurred cap)
 STRETCH_BLURS = 8.0
 #: past the tip, the excess over the bare layer may be at most this share of the excess
-#: just before it (a real end drops to ~0; the sagging resting stretch keeps ~0.6)
+#: just before it: a resting end that goes on carries the sheet's whole thickness (share ~1),
+#: half of it where its amplitude sags; a real end, none. On the flat-ends bench (seeds 11
+#: and 12) real ends kept -0.15..0.19 of it, lost ones 0.90-1.02 and the sagging one 0.55
 CONTINUE_SHARE = 0.4
-#: and the continuation must stand this many standard errors above the bare layer
+#: and the continuation must stand this many standard errors above the bare layer (the
+#: share alone would act on noise where the sheet before the tip reads faint)
 N_SIGMA = 4.0
 
 
