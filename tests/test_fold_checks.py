@@ -218,12 +218,36 @@ def test_checked_demotes_a_frame_whose_tip_is_not_the_end():
 
 
 def test_the_flat_ends_lost_resting_end_is_reported_not_measured():
-    # the flat-ends bench's 1 px bright end at gap 2.6 l_eg: its layer read 2.6 px thick, the
-    # tip found 67 px short of the end (delta 36% of l_eg short) and reported ok before the
-    # tip check; a 2 px end of the same look stays ok, its delta within 1% of l_eg
-    from foldvision.bench.flat_ends import run_case
-    lost = run_case(1.0, 2.6, ("bright", -2.0))
-    assert {r["status"] for r in lost} == {TIP_NOT_END}
-    assert "goes on past the reported tip" in lost[0]["message"]
-    found = [r for r in run_case(2.0, 2.6, ("bright", -2.0)) if r["method"] == "elastica"][0]
-    assert found["status"] == "ok" and abs(found["delta_err_pct_l"]) < 1.0
+    # the flat-ends bench's 1 px bright end at gap 2.6 l_eg: its layer read 2.6 px thick by the
+    # table fit before session 4, the tip was found 67 px short of the end (delta 36% of l_eg
+    # short) and reported ok. The table fit now reads it right, so misreadings are put in by
+    # hand: whatever the thickness read, the frame is either not ok or right, and the
+    # misreadings that lose the end (1.8 and 2.2 px here) are reported tip_not_end
+    from dataclasses import replace
+
+    from foldvision.bench import flat_ends as fe
+    from foldvision.io import to_gray_float
+    from foldvision.measure import measure_fold_frame
+    from foldvision.segment import find_table
+    from foldvision.synth.imaging import Imaging
+    from foldvision.synth.fold_scenes import render_fold_frame
+
+    im = Imaging(size=(640, 1000), mm_per_px=fe.MPP, thickness_px=1.0, polarity="bright",
+                 tilt_deg=-2.0, noise_pct=3.0, psf_sigma_px=1.0, background=0.55, contrast=0.4,
+                 dust=2)
+    img, row, _ = render_fold_frame(fold_for_gap(2.6, fe.MPP / fe.L_EG), fe.L_EG, im,
+                                    thickness_mm=fe.MPP, rng=11)
+    g = to_gray_float(img)
+    table, _ = find_table(g)
+    assert abs(table.thickness_px - 1.0) < 0.5
+    right = measure_fold_frame(g, want={"b", "delta"}, table=table)
+    assert right.ok and abs(100 * (right.delta_px * fe.MPP - row["delta_mm"]) / fe.L_EG) < 1.0
+    statuses = []
+    for thickness in (1.5, 1.8, 2.2, 2.6, 3.0):
+        r = measure_fold_frame(g, want={"b", "delta"}, table=replace(table, thickness_px=thickness))
+        statuses.append(r.status)
+        if r.ok:
+            assert abs(100 * (r.delta_px * fe.MPP - row["delta_mm"]) / fe.L_EG) < 1.0, thickness
+        else:
+            assert r.status == TIP_NOT_END and "goes on past the reported tip" in r.message
+    assert TIP_NOT_END in statuses
