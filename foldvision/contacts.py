@@ -55,8 +55,16 @@ def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
                 steps = np.subtract.outer(-round(mc) * np.arange(len(cands)), -round(mr) * np.arange(len(r)))
                 lo = int(steps.min())
                 grid = (r[0] - cands[0]) + g * np.arange(lo, int(steps.max()) + 1)
-                return profile(grid)[..., steps - lo]
+                return np.take(profile(grid), steps - lo, axis=-1)      # (faster than [..., idx])
     return profile(r[None, :] - cands[:, None])
+
+
+def _geomspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``np.geomspace(start, stop, num)`` for positive floats: the same logspace and the same
+    exact ends, without its ~45 us of sign and dtype handling."""
+    out = np.power(10.0, np.linspace(np.log10(start), np.log10(stop), num))
+    out[0], out[-1] = start, stop
+    return out
 
 
 @dataclass(frozen=True)
@@ -391,7 +399,7 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     if x.size < 8:
         return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
     ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * half_window, 0.1)
-    widths = np.geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
+    widths = _geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
     # ndtr((e - x) / w) for every end, width and column (n_e, n_w, n_x); on uniform column
     # and end grids it is gathered from one 1-D evaluation per width
     # (gathered as (n_w, n_x, n_e): the sums over the columns run along its middle axis,

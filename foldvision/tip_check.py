@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .fastmedian import median
+
 #: status of a frame whose sheet's signal goes on past the reported tip
 TIP_NOT_END = "tip_not_end"
 #: the stretch past the tip that is checked, in blur widths (beyond the end's blurred cap)
@@ -59,8 +61,11 @@ def summed_contrast(gray, *, row0, slope, u_cols, height, contrast, step=0.5):
     the 4 px above the window), over ``contrast`` (sheet minus background): px of sheet."""
     u_cols = np.asarray(u_cols, float)
     r = np.arange(0.0, height, step)
-    Y = _profiles(gray, row0, slope, u_cols, r)
-    bg = np.median(_profiles(gray, row0, slope, u_cols, np.arange(height + 1.0, height + 5.0, step)), axis=1)
+    # the window and the background rows in one sampling pass (and one float copy of the
+    # frame): remap reads each point on its own, so the values are those of two passes
+    Yall = _profiles(gray, row0, slope, u_cols, np.concatenate([r, np.arange(height + 1.0, height + 5.0, step)]))
+    Y = Yall[:, :r.size]
+    bg = np.median(Yall[:, r.size:], axis=1)
     return (Y - bg[:, None]).sum(axis=1) * step / contrast
 
 
@@ -69,8 +74,8 @@ def _robust(x):
     x = x[np.isfinite(x)]
     if x.size < 3:
         return np.nan, np.nan
-    m = float(np.median(x))
-    se = 1.4826 * float(np.median(np.abs(x - m))) * 1.2533 / np.sqrt(x.size)   # the median's error
+    m = median(x)
+    se = 1.4826 * median(np.abs(x - m)) * 1.2533 / np.sqrt(x.size)   # the median's error
     return m, se
 
 
