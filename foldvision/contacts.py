@@ -19,11 +19,14 @@ mirror image of a lift-off, fitted the same way.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import Callable
 
 import cv2
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 from scipy.special import ndtr
 
 from .kernels import Table
@@ -52,11 +55,32 @@ def _shifted(profile, r: np.ndarray, cands: np.ndarray) -> np.ndarray:
             mr, mc = dr / g, dc / g
             if abs(mr - round(mr)) < 1e-9:
                 # r_i - c_j = r_0 - c_0 + g (i mr - j mc): integer offsets on one grid
-                steps = np.subtract.outer(-round(mc) * np.arange(len(cands)), -round(mr) * np.arange(len(r)))
-                lo = int(steps.min())
-                grid = (r[0] - cands[0]) + g * np.arange(lo, int(steps.max()) + 1)
-                return np.take(profile(grid), steps - lo, axis=-1)      # (faster than [..., idx])
+                ir, ic = round(mr), round(mc)
+                nr, nc = len(r), len(cands)
+                lo = min(0, -ic * (nc - 1)) + min(0, ir * (nr - 1))
+                hi = max(0, -ic * (nc - 1)) + max(0, ir * (nr - 1))
+                grid = (r[0] - cands[0]) + g * np.arange(lo, hi + 1)
+                return _gather(profile(grid), ir, ic, nr, nc, lo)
     return profile(r[None, :] - cands[:, None])
+
+
+#: above this many gathered values a strided view's copy beats np.take's index array
+#: (fit_tip_step's 16 x 36 x 216 scan: ~50 us against ~135; under it the view costs more)
+_VIEW_GATHER_MIN = 16384
+
+
+def _gather(prof: np.ndarray, ir: int, ic: int, nr: int, nc: int, lo: int) -> np.ndarray:
+    """``prof[..., ir * i - ic * j - lo]`` as a C-ordered (..., nc, nr) array: the same values
+    whichever way they are copied."""
+    if nr * nc * (prof.size // prof.shape[-1]) >= _VIEW_GATHER_MIN:
+        st = prof.strides[-1]
+        # element (j, i) lies ir i - ic j places from (0, 0), which lies at -lo: every one of
+        # them inside prof, as lo and the grid's length were taken from the same offsets
+        view = as_strided(prof[..., -lo:], shape=prof.shape[:-1] + (nc, nr),
+                          strides=prof.strides[:-1] + (-ic * st, ir * st), writeable=False)
+        return np.ascontiguousarray(view)
+    steps = np.subtract.outer(-ic * np.arange(nc), -ir * np.arange(nr))
+    return np.take(prof, steps - lo, axis=-1)            # (faster than prof[..., idx])
 
 
 def _geomspace(start: float, stop: float, num: int) -> np.ndarray:
@@ -73,7 +97,14 @@ class ColumnHeights:
     v: np.ndarray          # fitted band height above the layer's centreline, px
     amplitude: np.ndarray  # fitted band amplitude relative to the sheet's contrast
     rms: np.ndarray        # fit residual per column
-    lower_amplitude: np.ndarray | None = None   # the lower layer's band, when fitted
+    # the lower layer's band amplitude, solved for only when asked (the kernel never reads
+    # it, and its back-substitution over every column was ~8% of column_heights' time)
+    _lower: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def lower_amplitude(self) -> np.ndarray | None:
+        """The lower layer's band, relative to the sheet's contrast, when it was fitted."""
+        return None if self._lower is None else self._lower()
 
 
 def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max: float,
@@ -85,19 +116,19 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     the substrate; c is scanned at 0.2 px and refined by a parabola.
     """
     t, s = table.thickness_px, max(table.blur_px, 0.3)
-    n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)     # unit normal, up
-    tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
+    hyp = np.hypot(1.0, table.slope)
+    n0, n1 = table.slope / hyp, -1.0 / hyp             # unit normal, up
     r = np.arange(-(t + 4 * s + 4), v_max + 4 * s + 2, 0.5)
-    # point at height v above the layer and position u along it (u measured as in along())
-    base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)   # foot at height 0
-    px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
-    py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
+    # point at height v above the layer and position u along it (u measured as in along()),
+    # from the foot at height 0
+    px = ((u_cols * (1.0 / hyp))[:, None] + r[None, :] * n0).astype(np.float32)
+    py = ((table.row0 + u_cols * (table.slope / hyp))[:, None] + r[None, :] * n1).astype(np.float32)
     Y = cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
     lo = t + 0.05 if with_lower_layer else (-0.6 * t if v_min is None else v_min)
     cands = np.arange(lo, v_max, 0.2)
     edge = ndtr((-r - 0.5 * t) / s)                 # table below the layer's bottom surface
     lv = table.levels
-    known = all(np.isfinite(lv))
+    known = all(math.isfinite(x) for x in lv)
     B, S, T = lv if known else (0.0, 1.0, 0.0)
     # the table edge and a band lifted by a fraction of a pixel look almost alike; their
     # contrasts (T - B, S - B) are known from the substrate, so the lift-off side ties the
@@ -124,24 +155,23 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     rss_all = np.sum(Yp * Yp, axis=0)[None, :] - LY * LY / ll[:, None]
     k = np.argmin(rss_all, axis=0)
     kk = np.minimum(np.maximum(k, 1), len(cands) - 2)      # (np.clip's overhead exceeds the work here)
-    y0, y1, y2 = (rss_all[kk - 1, np.arange(len(u_cols))], rss_all[kk, np.arange(len(u_cols))],
-                  rss_all[kk + 1, np.arange(len(u_cols))])
+    idx = np.arange(len(u_cols))
+    y0, y1, y2 = rss_all[kk - 1, idx], rss_all[kk, idx], rss_all[kk + 1, idx]
     denom = y0 - 2 * y1 + y2
     frac = np.where(denom > 0, 0.5 * (y0 - y2) / np.where(denom > 0, denom, 1), 0.0)
     v = cands[kk] + 0.2 * np.minimum(np.maximum(frac, -1), 1)
     contrast = (S - B) if known else 1.0
-    idx = np.arange(len(u_cols))
     a_last = LY[k, idx] / ll[k]                                              # (n_cols,)
-    rest = Y.T - last[k].T * a_last[None, :]                                 # (n_r, n_cols)
-    coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                              # (n_cols, k_f)
-    coef = np.concatenate([coef_f, a_last[:, None]], axis=1)
-    amp = (coef[:, -1] * (S - B) if tie else coef[:, -1]) / contrast
+    amp = (a_last * (S - B) if tie else a_last) / contrast
     rms = np.sqrt(np.maximum(rss_all[k, idx], 0) / len(r))
+    low = None
     if with_lower_layer:
-        low = (coef[:, 1] * (S - B) if known else coef[:, 2]) / contrast
-    else:
-        low = None
-    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, lower_amplitude=low)
+        def low():
+            # the fixed columns' coefficients with the band's share taken out
+            rest = Y.T - last[k].T * a_last[None, :]                         # (n_r, n_cols)
+            coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                      # (n_cols, k_f)
+            return (coef_f[:, 1] * (S - B) if known else coef_f[:, 2]) / contrast
+    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, _lower=low)
 
 
 def with_thickness(table: Table, thickness_px: float) -> Table:
@@ -214,12 +244,10 @@ def layer_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, reach: 
 
 def _layer_profiles(gray, table, u_cols, half):
     """Grey profiles across the table line at ``u_cols``, from -``half`` to ``half`` px."""
-    n = np.array([table.slope, -1.0]) / np.hypot(1.0, table.slope)
-    tang = np.array([1.0, table.slope]) / np.hypot(1.0, table.slope)
+    hyp = np.hypot(1.0, table.slope)
     r = np.arange(-half, half, 0.5)
-    base = np.stack([u_cols * tang[0], table.row0 + u_cols * tang[1]], 1)
-    px = (base[:, 0:1] + r[None, :] * n[0]).astype(np.float32)
-    py = (base[:, 1:2] + r[None, :] * n[1]).astype(np.float32)
+    px = ((u_cols * (1.0 / hyp))[:, None] + r[None, :] * (table.slope / hyp)).astype(np.float32)
+    py = ((table.row0 + u_cols * (table.slope / hyp))[:, None] + r[None, :] * (-1.0 / hyp)).astype(np.float32)
     return r, cv2.remap(gray, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 

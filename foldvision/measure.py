@@ -84,9 +84,8 @@ CONTACT_OUTPUTS = frozenset({"contacts", "b", "delta", "area", "end_angle", "las
 
 def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     c = 1.0 / np.hypot(1.0, table.slope)
-    tang = np.array([1.0, table.slope]) * c
-    nrm = np.array([table.slope, -1.0]) * c
-    return np.stack([u * tang[0] + v * nrm[0], table.row0 + u * tang[1] + v * nrm[1]], -1)
+    sc = table.slope * c                   # tangent (c, sc), normal (sc, -c)
+    return np.stack([u * c + v * sc, table.row0 + u * sc + v * -c], -1)
 
 
 LIFTOFF_METHODS = ("elastica", "quintic")
