@@ -90,15 +90,21 @@ def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
     for _ in range(3):
         if keep.sum() < 5:
             break
-        med = median(y[keep])
-        mad = 1.4826 * median(np.abs(y[keep] - med)) + 1e-3
+        yk = y[keep]
+        med = median(yk)
+        mad = 1.4826 * median(np.abs(yk - med)) + 1e-3
         keep &= np.abs(y - med) < 3 * mad
     n = int(keep.sum())
     if n < 5:
         return float("nan"), float("inf"), keep
-    m = float(np.mean(y[keep]))
+    # np.mean and np.std(ddof=1)'s own arithmetic (the same pairwise sums), without their
+    # argument handling
+    yk = y[keep]
+    mean = yk.sum() / n
+    d = yk - mean
+    m = float(mean)
     # neighbouring columns share the blur and the table's texture: count every third
-    se = float(np.std(y[keep], ddof=1) / np.sqrt(max(n / 3.0, 1.0)))
+    se = float(np.sqrt((d * d).sum() / (n - 1)) / np.sqrt(max(n / 3.0, 1.0)))
     return m, se, keep
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from .fastmedian import median
-from .fastpoly import polyfit, polyval
 
 
 #: the loop's top is fitted where it lies within this of its highest point: the top's
@@ -30,10 +29,10 @@ def loop_top(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         hi += 1
     x, y = u[lo:hi + 1] - u[j], v[lo:hi + 1]
     if x.size >= 7:
-        cq, cov = polyfit(x, y, 2, cov=True)
+        cq, cov = np.polyfit(x, y, 2, cov=True)
         xv = -cq[1] / (2 * cq[0]) if cq[0] < 0 else np.nan
         if np.isfinite(xv) and x.min() <= xv <= x.max():
-            H = float(polyval(cq, xv))
+            H = float(np.polyval(cq, xv))
             # the vertex's variance, at the vertex, from the fit's covariance
             g = np.array([xv**2, xv, 1.0])
             return H, float(np.sqrt(max(g @ cov @ g, 0.0)) + 0.02)

@@ -64,7 +64,6 @@ from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
-from .fastpoly import polyfit, polyval
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .loop_top import loop_top
 from .onset import fit_elastica_onset
@@ -213,8 +212,8 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
     for _ in range(3):                 # clip fibres and specks lying on the layer
         if keep.sum() < 10:
             return np.zeros(2)
-        c = polyfit(x[keep], y[keep], 1)
-        r = y - polyval(c, x)
+        c = np.polyfit(x[keep], y[keep], 1)
+        r = y - np.polyval(c, x)
         mad = 1.4826 * median(np.abs(r[keep])) + 1e-3
         keep &= np.abs(r) < 3 * mad
     return c
@@ -235,8 +234,8 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
     for _ in range(3):
         if keep.sum() < 5:
             break
-        c = polyfit(x[keep], y[keep], 2)
-        res = np.abs(y - polyval(c, x))
+        c = np.polyfit(x[keep], y[keep], 2)
+        res = np.abs(y - np.polyval(c, x))
         keep = res < max(tol, 3 * 1.4826 * median(res[keep]))
     ok = keep[n:]
     # walking towards the end, a column goes when it lies above the lowest kept before it
@@ -459,7 +458,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         H_err = float(np.hypot(H_err, max(level_sigmas)))
     end = max(3, min(15, len(ut) // 3))
     if len(ut) >= 4:
-        k = polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
+        k = np.polyfit(ut[-end:], vt[-end:], 1)[0] if seg_t.sum() >= 4 else np.nan
     else:
         k = np.nan
     end_angle = float(np.degrees(np.pi + np.arctan(abs(k)))) if np.isfinite(k) else NAN
