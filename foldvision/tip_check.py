@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .fastmedian import median
+
 #: status of a frame whose sheet's signal goes on past the reported tip
 TIP_NOT_END = "tip_not_end"
 #: the stretch past the tip that is checked, in blur widths (beyond the end's blurred cap)
@@ -53,14 +55,28 @@ def _profiles(gray, row0, slope, u_cols, r):
                      borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 
+def _row_median(X: np.ndarray) -> np.ndarray:
+    """``np.median(X, axis=1)`` for a 2-D float array: the same partial sort and the same
+    mean of the middle two, NaN for a row holding one, without its ~100 us of overhead."""
+    n = X.shape[1]
+    h = n // 2
+    part = np.partition(X, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1), axis=1)
+    med = (part[:, h - 1] + part[:, h]) / 2 if n % 2 == 0 else part[:, h].copy()
+    med[np.isnan(part[:, -1])] = np.nan
+    return med
+
+
 def summed_contrast(gray, *, row0, slope, u_cols, height, contrast, step=0.5):
     """Per column at ``u_cols`` (px along the line ``row0 + slope x``), the image summed from
     the line up to ``height`` px above it, less the column's own background (the median of
     the 4 px above the window), over ``contrast`` (sheet minus background): px of sheet."""
     u_cols = np.asarray(u_cols, float)
     r = np.arange(0.0, height, step)
-    Y = _profiles(gray, row0, slope, u_cols, r)
-    bg = np.median(_profiles(gray, row0, slope, u_cols, np.arange(height + 1.0, height + 5.0, step)), axis=1)
+    # the window and the background rows in one sampling pass (and one float copy of the
+    # frame): remap reads each point on its own, so the values are those of two passes
+    Yall = _profiles(gray, row0, slope, u_cols, np.concatenate([r, np.arange(height + 1.0, height + 5.0, step)]))
+    Y = Yall[:, :r.size]
+    bg = _row_median(Yall[:, r.size:])
     return (Y - bg[:, None]).sum(axis=1) * step / contrast
 
 
@@ -69,8 +85,8 @@ def _robust(x):
     x = x[np.isfinite(x)]
     if x.size < 3:
         return np.nan, np.nan
-    m = float(np.median(x))
-    se = 1.4826 * float(np.median(np.abs(x - m))) * 1.2533 / np.sqrt(x.size)   # the median's error
+    m = median(x)
+    se = 1.4826 * median(np.abs(x - m)) * 1.2533 / np.sqrt(x.size)   # the median's error
     return m, se
 
 
@@ -121,8 +137,8 @@ def check_tip(gray, *, row0, slope, contrast, thickness_px, blur_px, u_tip, tip_
     # one sampling pass for the three stretches
     summed = summed_contrast(gray, row0=row0, slope=slope, u_cols=np.concatenate(list(cols.values())),
                              height=height, contrast=contrast)
-    parts = np.split(summed, np.cumsum([c.size for c in cols.values()])[:-1])
-    f = {k: _robust(x) for k, x in zip(cols, parts)}
+    ends = np.cumsum([0] + [c.size for c in cols.values()])
+    f = {k: _robust(summed[a:b]) for k, a, b in zip(cols, ends[:-1], ends[1:])}
     bare, bare_se = f["bare"]
     ex_b = f["before"][0] - bare
     ex_a = f["after"][0] - bare
