@@ -28,3 +28,14 @@ def median(x) -> float:
     if n % 2:
         return float(part[h])
     return float((part[h - 1] + part[h]) / 2)
+
+
+def row_median(X: np.ndarray) -> np.ndarray:
+    """``np.median(X, axis=1)`` for a 2-D float array: the same partial sort and the same
+    mean of the middle two, NaN for a row holding one, without its ~100 us of overhead."""
+    n = X.shape[1]
+    h = n // 2
+    part = np.partition(X, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1), axis=1)
+    med = (part[:, h - 1] + part[:, h]) / 2 if n % 2 == 0 else part[:, h].copy()
+    med[np.isnan(part[:, -1])] = np.nan
+    return med

@@ -37,6 +37,13 @@ class Table:
         xy = np.asarray(xy, float)
         return (xy[..., 0] + self.slope * (xy[..., 1] - self.row0)) / np.hypot(1.0, self.slope)
 
+    def point(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The image point (x, y) at ``u`` along the line and ``v`` above it: the inverse of
+        :meth:`along` and :meth:`height`."""
+        c = 1.0 / np.hypot(1.0, self.slope)
+        sc = self.slope * c                    # tangent (c, sc), normal (sc, -c)
+        return np.stack([u * c + v * sc, self.row0 + u * sc + v * -c], -1)
+
 
 @dataclass(frozen=True)
 class FoldFrameResult:

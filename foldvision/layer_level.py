@@ -189,15 +189,10 @@ def _relevelled(gray: np.ndarray, table: Table, flat_u: np.ndarray) -> Table | N
     return replace(table, levels=(float(B), float(S), float(T)))
 
 
-def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    c = 1.0 / np.hypot(1.0, table.slope)
-    return np.stack([u * c + v * table.slope * c, table.row0 + u * table.slope * c - v * c], -1)
-
-
 def table_along_layer(table: Table, base: np.ndarray, u_ref: float) -> Table:
     """The table line moved onto the layer's own line near ``u_ref`` (``base`` = slope and
     offset of the layer's height above the old line, against u - u_ref)."""
-    pts = _to_image(table, np.array([u_ref, u_ref + 100.0]),
+    pts = table.point(np.array([u_ref, u_ref + 100.0]),
                     np.array([base[1], base[1] + 100.0 * base[0]]))
     slope = (pts[1, 1] - pts[0, 1]) / (pts[1, 0] - pts[0, 0])
     return replace(table, slope=float(slope), row0=float(pts[0, 1] - slope * pts[0, 0]))

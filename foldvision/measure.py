@@ -81,12 +81,6 @@ CONTACT_OUTPUTS = frozenset({"contacts", "b", "delta", "area", "end_angle", "las
                              "centerline", "curvature", "l_eg"})
 
 
-def _to_image(table: Table, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    c = 1.0 / np.hypot(1.0, table.slope)
-    sc = table.slope * c                   # tangent (c, sc), normal (sc, -c)
-    return np.stack([u * c + v * sc, table.row0 + u * sc + v * -c], -1)
-
-
 LIFTOFF_METHODS = ("elastica", "quintic")
 #: what the contact_method column says for each lift-off method
 CONTACT_METHODS = {
@@ -343,10 +337,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # and on the layer's own line under the loop and past the end: a tilt read a few
     # hundredths off puts the line pixels off at the tip, and the two-band model then
     # finds an "upper band" on bare layer
-    lift_u = float(table.along(_to_image(lift_table, np.array(on.u0), np.array(0.0))))
+    lift_u = float(table.along(lift_table.point(np.array(on.u0), np.array(0.0))))
     span = np.arange(lift_u + tip_dir * 15.0, u[-1] + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 3.0)
     w_img = gray.shape[1]
-    xs = _to_image(table, span, np.zeros_like(span))[:, 0]
+    xs = table.point(span, np.zeros_like(span))[:, 0]
     span = span[(xs > 2) & (xs < w_img - 3)]
     tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line)
     if tip_level.table is not table:
@@ -410,12 +404,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # line there (the lift-off's table), then read in the frame's table like the rest
     u_first = float(lift_table.along(xy_path[0]))
     lift_s = np.linspace(on.u0, u_first, max(3, int(abs(u_first - on.u0))))
-    lift_xy = _to_image(lift_table, lift_s, on.height(lift_s))
+    lift_xy = lift_table.point(lift_s, on.height(lift_s))
     if isinstance(on, BandOnset) and on.bridge_xy is not None:
         # a band whose trace starts past the model's window: the model up to it, then the
         # centreline read off the upper edge (band_onset), then the trace's first point
         lift_s = np.linspace(on.u0, on.model_end_u, max(3, int(abs(on.model_end_u - on.u0))))
-        lift_xy = np.vstack([_to_image(lift_table, lift_s, on.height(lift_s)), on.bridge_xy, xy_path[:1]])
+        lift_xy = np.vstack([lift_table.point(lift_s, on.height(lift_s)), on.bridge_xy, xy_path[:1]])
     lift_u, lift_v = table.along(lift_xy), table.height(lift_xy)
     seg_t = tip_dir * (ut - u[-1]) > 0
     # the free part ends at the touch-down: past it the end rests on the layer (dead
@@ -434,7 +428,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         tip_u, tip_v = bt.centre_u, bt.centre_v
     uu = np.concatenate([lift_u[:-1], u, tip_u])
     vv = np.concatenate([lift_v[:-1], v, tip_v])
-    pts = _to_image(table, uu, vv)
+    pts = table.point(uu, vv)
     # a fixed bandwidth, not one growing with the thickness: (2 t)^4 cut the loop's
     # corners on thick bands (40 px band: b 56% of l_eg short; 9 px: centreline RMS 0.18
     # -> 0.09 px; foldvision bench vision)
@@ -443,7 +437,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # the resampled spline stops up to one step short of its end: add the remainder, or b
     # comes out in whole pixels, ~0.5 px short on average
     b = float(s[-1] + np.hypot(*(pts[-1] - xy[-1])))
-    lift_pt = _to_image(lift_table, np.array(on.u0), np.array(0.0))
+    lift_pt = lift_table.point(np.array(on.u0), np.array(0.0))
     delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
     # H from the traced loop's own top, which never depends on the contact models; above
@@ -489,8 +483,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         end_angle_deg=end_angle, dead_length_px=dead,
         liftoff_xy=tuple(lift_pt),
         liftoff_err=lift_err,
-        touchdown_xy=tuple(_to_image(table, np.array(touch_u), np.array(t))), touchdown_err=touch_err,
-        tip_xy=tuple(_to_image(table, np.array(u_tip), np.array(t))),
+        touchdown_xy=tuple(table.point(np.array(touch_u), np.array(t))), touchdown_err=touch_err,
+        tip_xy=tuple(table.point(np.array(u_tip), np.array(t))),
         contact_method=_band_method(CONTACT_METHODS[liftoff], isinstance(on, BandOnset),
                                     bt is not None and bt.success),
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction,

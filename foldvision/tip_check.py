@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .fastmedian import median
+from .fastmedian import median, row_median
 
 #: status of a frame whose sheet's signal goes on past the reported tip
 TIP_NOT_END = "tip_not_end"
@@ -55,17 +55,6 @@ def _profiles(gray, row0, slope, u_cols, r):
                      borderMode=cv2.BORDER_REPLICATE).astype(float)
 
 
-def _row_median(X: np.ndarray) -> np.ndarray:
-    """``np.median(X, axis=1)`` for a 2-D float array: the same partial sort and the same
-    mean of the middle two, NaN for a row holding one, without its ~100 us of overhead."""
-    n = X.shape[1]
-    h = n // 2
-    part = np.partition(X, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1), axis=1)
-    med = (part[:, h - 1] + part[:, h]) / 2 if n % 2 == 0 else part[:, h].copy()
-    med[np.isnan(part[:, -1])] = np.nan
-    return med
-
-
 def summed_contrast(gray, *, row0, slope, u_cols, height, contrast, step=0.5):
     """Per column at ``u_cols`` (px along the line ``row0 + slope x``), the image summed from
     the line up to ``height`` px above it, less the column's own background (the median of
@@ -76,7 +65,7 @@ def summed_contrast(gray, *, row0, slope, u_cols, height, contrast, step=0.5):
     # frame): remap reads each point on its own, so the values are those of two passes
     Yall = _profiles(gray, row0, slope, u_cols, np.concatenate([r, np.arange(height + 1.0, height + 5.0, step)]))
     Y = Yall[:, :r.size]
-    bg = _row_median(Yall[:, r.size:])
+    bg = row_median(Yall[:, r.size:])
     return (Y - bg[:, None]).sum(axis=1) * step / contrast
 
 
