@@ -2,7 +2,6 @@
 (foldvision.band_onset, foldvision.band_tip), against the renderer's exact truth."""
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 from foldvision.band_model import _edge_curve
 from foldvision.band_onset import band_liftoff, fit_band_onset
@@ -13,6 +12,7 @@ from foldvision.measure import measure_fold_frame
 from foldvision.segment import find_table
 from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
 from foldvision.synth.imaging import Imaging
+from foldvision.bench.vision import rms_to_truth
 
 MPP, L_EG = 0.2, 37.1          # l_eg = 185.5 px, the bench's scale
 L_PX = L_EG / MPP
@@ -25,13 +25,6 @@ def _render(t_px, polarity, tilt, gap, *, fibres=0, psf=1.0, noise=3.0, seed=7):
     img, row, cl = render_fold_frame(fold_for_gap(gap, t_px * MPP / L_EG), L_EG, im,
                                      thickness_mm=t_px * MPP, rng=seed)
     return to_gray_float(img), row, np.stack([cl["x_px"], cl["y_px"]], 1)
-
-
-def _rms(truth, xy):
-    seg = np.linspace(0.0, 1.0, 40)[:, None]
-    dense = (truth[:-1, None, :] * (1 - seg) + truth[1:, None, :] * seg).reshape(-1, 2)
-    d, _ = cKDTree(dense).query(xy)
-    return float(np.sqrt(np.mean(d * d)))
 
 
 @pytest.mark.parametrize("t_px, polarity, tilt, gap, fibres", [
@@ -51,7 +44,7 @@ def test_thick_band_contacts_b_and_delta_within_the_issue_figures(t_px, polarity
     assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
     assert abs(r.area_px2 * MPP**2 - row["area_mm2"]) / row["area_mm2"] < 0.01
-    assert _rms(truth, r.centerline) < 0.5
+    assert rms_to_truth(truth, r.centerline) < 0.5
     # each contact within three of its own sigmas (plus the truth's 0.1 px rendering) and
     # the sigmas below a pixel: an honest, useful uncertainty
     lift = np.hypot(r.liftoff_xy[0] - row["liftoff_x_px"], r.liftoff_xy[1] - row["liftoff_y_px"])
@@ -149,7 +142,7 @@ def test_a_trace_starting_past_the_bulge_is_bridged_along_the_upper_edge():
     g, row, truth = _render(40.0, "dark", 1.0, 2.3)
     r = measure_fold_frame(g, want={"b", "delta"})
     assert r.ok, r.message
-    assert _rms(truth, r.centerline) < 0.5
+    assert rms_to_truth(truth, r.centerline) < 0.5
     assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
 

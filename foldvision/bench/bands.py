@@ -24,26 +24,19 @@ import time
 import cv2
 import numpy as np
 import pandas as pd
-from scipy.spatial import cKDTree
 
 from ..io import to_gray_float
 from ..measure import measure_fold_frame
 from ..segment import find_table
 from ..synth.fold_scenes import fold_for_gap, render_fold_frame
 from ..synth.imaging import Imaging
+from .vision import rms_to_truth
 
 MPP, L_EG = 0.2, 37.1
 THICKNESSES = (9.0, 12.0, 20.0, 30.0, 40.0)
 CASES = [(t, pol, tilt, gap) for t, pol, tilt, gap in
          itertools.product(THICKNESSES, ("bright", "dark"), (-3.0, 2.0), (1.5, 2.0))]
 CASES += [(t, pol, 1.0, 2.6) for t in (12.0, 20.0, 40.0) for pol in ("bright", "dark")]
-
-
-def _rms(truth, xy):
-    seg = np.linspace(0.0, 1.0, 40)[:, None]
-    dense = (truth[:-1, None, :] * (1 - seg) + truth[1:, None, :] * seg).reshape(-1, 2)
-    d, _ = cKDTree(dense).query(xy)
-    return float(np.sqrt(np.mean(d * d)))
 
 
 def render_case(t_px, polarity, tilt, gap, seed=7):
@@ -76,7 +69,7 @@ def run_case(t_px, polarity, tilt, gap, seed=7) -> dict:
             liftoff_sigma_px=r.liftoff_err,
             tip_err_px=float(np.hypot(r.tip_xy[0] - row["tip_x_px"], r.tip_xy[1] - row["tip_y_px"])),
             tip_sigma_px=r.delta_err,
-            centreline_rms_px=_rms(truth, r.centerline),
+            centreline_rms_px=rms_to_truth(truth, r.centerline),
             area_err_pct=100 * (r.area_px2 * MPP**2 - row["area_mm2"]) / row["area_mm2"],
             dead_px=r.dead_length_px, true_dead_px=row["dead_length_mm"] / MPP,
             band_contacts="band's upper edge" in r.contact_method)

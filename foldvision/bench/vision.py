@@ -82,7 +82,7 @@ def bench_range(out: Path, *, l_eg_mm: float = 37.1, mm_per_px: float = 0.2) -> 
     return paths
 
 
-def _rms_to(truth_xy: np.ndarray, xy: np.ndarray | None) -> float:
+def rms_to_truth(truth_xy: np.ndarray, xy: np.ndarray | None) -> float:
     """RMS distance of points to the true centreline (a dense polyline through it)."""
     if xy is None or len(xy) == 0:
         return np.nan
@@ -120,8 +120,8 @@ def bench_frame(f: dict, table, opts: dict) -> dict:
     if f["centreline"] is not None:
         trace_opts = {k: v for k, v in opts.items() if k in ("roi_factor", "refine_iterations", "ridge", "coarse_order")}
         trace, _ = trace_loop(f["gray"], table, **trace_opts) if table is not None else (None, "")
-        row["trace_rms_px"] = _rms_to(f["centreline"], None if trace is None else trace.xy)
-        row["centreline_rms_px"] = _rms_to(f["centreline"], r.centerline) if r.ok else np.nan
+        row["trace_rms_px"] = rms_to_truth(f["centreline"], None if trace is None else trace.xy)
+        row["centreline_rms_px"] = rms_to_truth(f["centreline"], r.centerline) if r.ok else np.nan
     if r.ok:
         row.update({
             "H_err_pct_l": 100 * (r.H_px * mpp - t.H_mm) / l_eg,
