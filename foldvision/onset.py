@@ -230,6 +230,9 @@ class ElasticaOnset:
     n: int
     offset_gain: float = float("nan")   # |d u0 / d layer level|: px of contact per px of height
     kind: str = "liftoff"                # which contact's table ("liftoff", "touchdown")
+    #: the contact's shift (px) when the layer's level is moved by -sigma and +sigma and the
+    #: onset refitted (:func:`level_shifts`); NaN until measured
+    level_shift: tuple = (float("nan"), float("nan"))
 
     @property
     def l_eg_px(self) -> float:
@@ -245,7 +248,8 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
                        u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                        free_offset: bool = False, weights: np.ndarray | None = None,
                        nu_sigma: float | None = NU_SIGMA,
-                       free_length: float | None = None, solver: str = "lm") -> ElasticaOnset:
+                       free_length: float | None = None, solver: str = "lm",
+                       start: ElasticaOnset | None = None) -> ElasticaOnset:
     """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
     positions ``u`` along the table; the sheet rises towards ``direction * u``.
 
@@ -258,10 +262,14 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     the loop's statics (:func:`kappa_from_statics`, evaluated at the current lambda).
     ``solver``: "lm", a small bounded Levenberg-Marquardt (:mod:`foldvision.fit.small_lm`,
     the default: same fits, a fraction of the time), or "trf", scipy's least_squares.
+    ``start``: a previous fit of the same points to start from (its u0, lambda, nu, kappa;
+    the bounds and scales still come from ``lam_guess``): a refit of slightly moved heights
+    (:func:`level_refits`) then converges in a few steps.
     """
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
-                      free_length=free_length, solver=solver, kind="liftoff", kappa_guess=0.15)
+                      free_length=free_length, solver=solver, kind="liftoff", kappa_guess=0.15,
+                      start=start)
 
 
 def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
@@ -297,7 +305,7 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
 
 
 def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,
-               free_length, solver, kind, kappa_guess) -> ElasticaOnset:
+               free_length, solver, kind, kappa_guess, start=None) -> ElasticaOnset:
     """The fit of :func:`fit_elastica_onset` on the table of ``kind``."""
     if solver not in ONSET_SOLVERS:
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
@@ -361,6 +369,9 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
 
     kappas = _GRIDS[kind]
     p0 = [u0_guess, lam_guess, 0.0] + ([kappa_guess] if l_eg_px is None else []) + ([0.0] if free_offset else [])
+    if start is not None and start.success:
+        p0 = [start.u0, start.lam, start.nu] + ([start.kappa] if l_eg_px is None else []) + (
+            [start.offset] if free_offset else [])
     lo = [-np.inf, 0.05 * lam_guess, _NU[0]] + ([kappas[0]] if l_eg_px is None else []) + ([-np.inf] if free_offset else [])
     hi = [np.inf, 20 * lam_guess, _NU[-1]] + ([kappas[-1]] if l_eg_px is None else []) + ([np.inf] if free_offset else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
@@ -396,6 +407,26 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
     return ElasticaOnset(success=status == 0, status=status, message=msg, u0=float(u0), u0_err=err,
                          direction=direction, lam=float(lam), kappa=float(kappa), nu=float(nu),
                          offset=float(off), rms=rms, n=int(u.size), offset_gain=offset_gain, kind=kind)
+
+
+def level_shifts(u: np.ndarray, v: np.ndarray, direction: int, on: ElasticaOnset, level_sigma: float,
+                 **fit_options) -> tuple[float, float]:
+    """How far the contact of ``on`` moves when the layer's level is moved by -level_sigma and
+    +level_sigma (px; heights above it then v + sigma and v - sigma) and the onset refitted
+    from ``on`` (``fit_options``: those of the first fit, without ``start``).
+
+    Why refit rather than ``offset_gain * sigma``: a level that sits above the sheet's lowest
+    heights, or one that pushes a shape parameter to its bound, moves the contact by more
+    than the linearised response says, and the refit sees that (on the theory's exact rises
+    the two agree to 3% out to 1 px and 15% out to 3 px: tests/test_onset.py). NaN where a refit fails."""
+    if not (on.success and np.isfinite(level_sigma) and level_sigma > 0):
+        return float("nan"), float("nan")
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    out = []
+    for dv in (-level_sigma, level_sigma):
+        r = fit_elastica_onset(u, v - dv, direction, start=on, **fit_options)
+        out.append(float(r.u0 - on.u0) if np.isfinite(r.u0) else float("nan"))
+    return out[0], out[1]
 
 
 #: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and

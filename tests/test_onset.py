@@ -9,7 +9,7 @@ import pytest
 
 from foldvision.contacts import fit_onset
 from foldvision.onset import (END_REACTION_FRACTION, NU_SIGMA, fit_elastica_onset,
-                              kappa_from_statics, onset_height)
+                              kappa_from_statics, level_shifts, onset_height)
 from foldvision.theory import solve_fold
 
 L = 185.0          # l_eg in px, as in the bench's scenes
@@ -126,6 +126,30 @@ def test_claimed_uncertainty_matches_the_scatter_under_noise():
     assert abs(u0.mean()) < 3 * u0.std() / np.sqrt(u0.size) + 0.1     # unbiased
     assert 0.5 < claimed / u0.std() < 2.0                               # honest error bar
     assert all(f.offset_gain > 0 for f in fits)
+
+
+def test_a_level_error_moves_the_contact_linearly_as_the_gain_says():
+    # the lift-off's level error is propagated through offset_gain below
+    # measure.REFIT_LEVEL_SIGMA_PX and by refits above it: on exact rises (heights read
+    # from 1.5 and from 4 px up) the refitted shift is the gain's to 1% at 0.1 px of level,
+    # 3% out to 1 px and 15% out to 3 px (a shape parameter then at its bound), symmetric,
+    # the contact moving back as the level drops
+    sol = solve_fold(delta=1.55)
+    for vmin in (1.5, 4.0):
+        u, v = _columns(sol, vmin=vmin)
+        w = np.full(u.size, 1 / 0.15)
+        opts = dict(u0_guess=3.0, lam_guess=0.5 * L, free_length=sol.b * L, weights=w)
+        on = fit_elastica_onset(u, v, 1, **opts)
+        assert on.success
+        for sigma, tol in ((0.1, 0.01), (1.0, 0.03), (3.0, 0.15)):
+            lo, hi = level_shifts(u, v, 1, on, sigma, **opts)
+            assert lo < 0 < hi
+            assert abs(hi) == pytest.approx(on.offset_gain * sigma, rel=tol)
+            assert abs(lo) == pytest.approx(on.offset_gain * sigma, rel=tol)
+        # a refit from the fit itself at the same level stays where it is
+        again = fit_elastica_onset(u, v, 1, start=on, **opts)
+        assert again.u0 == pytest.approx(on.u0, abs=1e-6)
+    assert np.all(np.isnan(level_shifts(u, v, 1, on, float("inf"), **opts)))
 
 
 def test_too_few_points_is_a_status():
