@@ -22,14 +22,20 @@ visible layer, a table fitted on the wrong stretch), the local stretch is re-rea
 own: thickness, level and tilt.
 
 The level's one-sigma error goes with the result, per frame, into the lift-off's error:
-the joint line's measured scatter, the check's standard error and the two reads'
-difference. What it does not see: a joint thickness misread by a pixel or more (the level
-then (t_read - t) / 2 off, and the local read, with the same template, agreeing with it).
+the joint line's measured scatter, the check's standard error, the two reads' difference,
+and a joint thickness the free loop contradicts. The check cannot see that last one: where
+the sheet's grey is the table's the layer's bottom edge is lost, the template is placed by
+its top edge, its centre is (t_read - t) / 2 off, and the local read, with the same
+template, agrees with it to a few tenths of a pixel (the study's cases 69 and 193: the line
+1.8 and 3.1 px off, the check 0.21 and 0.31 px, the lift-off 7.7 and 15.9 px off with 1.0
+and 1.7 px stated). The loop's cross-section signal t |S - B| is blur-invariant and tells
+the thickness (:func:`loop_signal`, :func:`thickness_level_sigma`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 from scipy.special import ndtr
 
@@ -45,7 +51,10 @@ JOINT_LEVEL_SIGMA_PX = 0.06
 LOCAL_LEVEL_SIGMA_PX = 0.25
 #: the local check accepts the joint line when its mean offset there is under this many
 #: standard errors of the local read, or under LEVEL_TOLERANCE_PX (the tied template's own
-#: bias on a short stretch: means 0.03-0.26 px off with the joint line within 0.11 px)
+#: bias on a short stretch: means 0.03-0.26 px off with the joint line within 0.11 px on the
+#: range frames; on the random study's 130 frames whose line is within 0.1 px of the truth,
+#: |offset| median 0.016, p99 0.079, max 0.097 px). An accepted offset is not a pass: it
+#: enters the level's sigma in full (layer_reference), and so the lift-off's error
 CHECK_SIGMAS = 4.0
 LEVEL_TOLERANCE_PX = 0.35
 #: the table's template does not describe the flat layer at all when its fit there leaves
@@ -69,6 +78,70 @@ def unresolved_level_sigma(table: Table) -> float:
     for a layer thicker than its blur."""
     s = max(table.blur_px, 0.3)
     return float(UNRESOLVED_LEVEL_SIGMA * s) if table.thickness_px < s else 0.0
+
+
+#: the loop's thickness (cross-section signal over the template's contrast) is good to this
+#: fraction plus LOOP_THICKNESS_SD_PX, one sigma: over the true contrast it lies within 0.9-1.1
+#: of the truth on the study's sound frames (0.5-40 px); over a fitted contrast the sub-blur
+#: trade of S against t adds to it (the ratio to the template's own t: 0.73-1.33 on the
+#: study's frames whose t is right; the width of find_table's prior from the loop)
+LOOP_THICKNESS_SD = 0.25
+LOOP_THICKNESS_SD_PX = 0.3
+
+
+def loop_signal(residual: np.ndarray, origin, xy: np.ndarray, table: Table,
+                n_points: int = 40) -> float:
+    """The free loop's cross-section signal t |S - B| (grey x px), which the blur does not
+    change; NaN where too little of the loop stands clear of the layer.
+
+    ``residual``: the sheet's signal image (polarity-corrected, background removed; a crop
+    whose pixel (0, 0) is the frame's ``origin``), ``xy``: the traced loop (frame px). The
+    signal is summed along the normals at up to ``n_points`` trace points well above the
+    layer (above 0.3 of the loop's height and clear of the layer's blurred band), over the
+    sheet and four blurs each side, less the profile's baseline at its ends (a grey closing
+    lies above the noise, which would add its bias times the window), and the median taken
+    (fibres and specks cross a few normals)."""
+    v = table.height(xy)
+    t, s = table.thickness_px, max(table.blur_px, 0.3)
+    idx = np.flatnonzero(v > max(0.3 * float(v.max()), 2 * t + 4 * s + 4))[2:-2]
+    if idx.size < 10:
+        return float("nan")
+    idx = idx[:: max(1, idx.size // n_points)]
+    p = xy - np.asarray(origin, float)
+    tan = p[np.minimum(idx + 2, len(p) - 1)] - p[np.maximum(idx - 2, 0)]
+    tan /= np.hypot(tan[:, 0], tan[:, 1])[:, None]
+    step = 0.5
+    half = 0.5 * t + 4 * s + 4
+    r = np.arange(-half, half + 0.5 * step, step)
+    px = (p[idx, 0][:, None] - r[None, :] * tan[:, 1][:, None]).astype(np.float32)
+    py = (p[idx, 1][:, None] + r[None, :] * tan[:, 0][:, None]).astype(np.float32)
+    prof = cv2.remap(np.asarray(residual, np.float32), px, py, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
+    base = np.median(np.concatenate([prof[:, :3], prof[:, -3:]], 1), axis=1)
+    mass = (prof - base[:, None]).sum(1) * step
+    mass = mass[np.isfinite(mass)]
+    return float(np.median(mass)) if mass.size >= 10 else float("nan")
+
+
+def thickness_level_sigma(table: Table, signal: float | None) -> float:
+    """The level's one-sigma error from a template thickness the free loop contradicts (px).
+
+    Where the sheet's grey is the table's, the layer's bottom edge is not seen and only its
+    top edge places the template: its centre is then (t_read - t) / 2 off. The local check,
+    run with the same template, reads the top edge right and cannot see it (the study's
+    cases 69 and 193: 0.5 and 1.1 px sheets read 3.6 and 5.9 px thick, the line 1.8 and
+    3.1 px off, the check 0.21 and 0.31 px). The loop tells the thickness: its signal
+    (:func:`loop_signal`) over the template's contrast, t_loop +- (LOOP_THICKNESS_SD t_loop
+    + LOOP_THICKNESS_SD_PX); the part of the disagreement beyond twice that enters at half
+    its size. 0 where they agree (every study frame whose thickness was read right) or the
+    loop was not read."""
+    B, S, _ = table.levels
+    contrast = abs(S - B)
+    if signal is None or not (np.isfinite(signal) and np.isfinite(contrast) and contrast > 0):
+        return 0.0
+    t_loop = signal / contrast
+    sd = LOOP_THICKNESS_SD * abs(t_loop) + LOOP_THICKNESS_SD_PX
+    return 0.5 * max(0.0, abs(table.thickness_px - t_loop) - 2.0 * sd)
 
 
 @dataclass(frozen=True)
@@ -109,14 +182,17 @@ def _robust_mean(y: np.ndarray) -> tuple[float, float, np.ndarray]:
 
 
 def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: float, *,
-                    local_line, relevel: bool = True) -> LayerLevel:
+                    local_line, relevel: bool = True,
+                    loop_mass: float | None = None) -> LayerLevel:
     """The level to measure heights from near a contact at ``u_ref`` (see the module).
 
     ``flat_u``: positions along the table where the layer surely lies flat (before the
     contact); ``local_line(gray, table, flat_u, u_ref)`` returns the (slope, offset) of a
     robust line through the layer's local heights (the re-read's tilt and level).
     ``relevel``: where the template fits no layer, try it once more with grey levels read
-    on the stretch (:func:`_relevelled`).
+    on the stretch (:func:`_relevelled`). ``loop_mass``: the free loop's cross-section signal
+    (:func:`loop_signal`); a template whose thickness it contradicts carries that into the
+    level (:func:`thickness_level_sigma`).
     """
     if flat_u.size < 10:
         return LayerLevel(table, LOCAL_LEVEL_SIGMA_PX, "joint line (no flat stretch to check)",
@@ -133,7 +209,8 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         # scatter, the check's standard error and their difference (on the study's frames
         # the joint line was 0.5-0.7 px off where its thickness was misread, its template
         # then self-consistent or 0.3 px off the local read)
-        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2 + unresolved_level_sigma(table) ** 2))
+        sigma = float(np.sqrt(JOINT_LEVEL_SIGMA_PX**2 + se**2 + m**2 + unresolved_level_sigma(table) ** 2
+                              + thickness_level_sigma(table, loop_mass) ** 2))
         return LayerLevel(table, sigma, "joint line", m, se, n, misfit)
     if np.isfinite(misfit) and misfit > MISFIT_MAX:
         # a template that fits no layer here: the joint fit's grey levels, or its line, are
@@ -144,7 +221,8 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
         # bare table beside the fold stays a mismatch
         relevelled = _relevelled(gray, table, flat_u) if relevel else None
         if relevelled is not None:
-            again = layer_reference(gray, relevelled, flat_u, u_ref, local_line=local_line, relevel=False)
+            again = layer_reference(gray, relevelled, flat_u, u_ref, local_line=local_line, relevel=False,
+                                    loop_mass=loop_mass)
             if again.source == "joint line" and again.misfit < MISFIT_MAX:
                 return replace(again, source="joint line, levels re-read")
         return LayerLevel(table, float("inf"), "mismatch", m, se, n, misfit)
@@ -153,7 +231,8 @@ def layer_reference(gray: np.ndarray, table: Table, flat_u: np.ndarray, u_ref: f
     base = local_line(gray, local, flat_u, u_ref)
     if np.any(base != 0):
         local = table_along_layer(local, base, u_ref)
-    return LayerLevel(local, float(np.hypot(LOCAL_LEVEL_SIGMA_PX, se)), "local re-read", m, se, n, misfit)
+    sigma = float(np.hypot(np.hypot(LOCAL_LEVEL_SIGMA_PX, se), thickness_level_sigma(local, loop_mass)))
+    return LayerLevel(local, sigma, "local re-read", m, se, n, misfit)
 
 
 #: a re-read sheet level counts only with this much contrast against the background, in

@@ -22,7 +22,9 @@ Each contact is located from the sheet near it, with only the mechanics that hol
   past the lift-off's table), on the resting stretch's own level.
 
 Each carries an uncertainty: the fit's covariance plus measured systematic terms (the
-layer's level per frame, through the onset's gain d u0 / d level; the tip step's offsets;
+layer's level per frame, a template thickness the free loop contradicts included, through
+the onset's gain d u0 / d level or, above REFIT_LEVEL_SIGMA_PX, refits at the level -+ its
+sigma; the tip step's offsets;
 a measured 0.6 px for a resting end's touch-down, half the dead length where only the
 quintic located it).
 
@@ -64,9 +66,9 @@ from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
-from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
+from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
 from .loop_top import loop_top
-from .onset import fit_elastica_onset
+from .onset import fit_elastica_onset, level_shifts
 from .resting_end import resting_end
 from .segment import find_table
 from .tip_check import check_tip
@@ -136,7 +138,16 @@ def _band_method(method: str, band_lift: bool, band_tip_used: bool) -> str:
 
 
 
-def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm"):
+#: the level's sigma from which the lift-off's share of it is refitted rather than taken
+#: through the onset's linear gain. The response is linear: on the theory's exact rises the
+#: gain holds to 3% out to 1 px of level and to 15% out to 3 px (tests/test_onset.py), and
+#: on the study's frames the refit's shift and gain x sigma agree within 0.5% at sigma
+#: 0.06-2.0 px; refits cost two fits (~2 ms each), so only the rare large sigma (a template
+#: thickness the loop contradicts, layer_level.thickness_level_sigma) pays them
+REFIT_LEVEL_SIGMA_PX = 0.5
+
+
+def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm", loop_mass=None):
     """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
     cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
     where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
@@ -169,7 +180,7 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # the substrate's joint line, checked on that stretch (re-read there only where it does
     # not fit: a local thickness is poorly determined, and a wrong one moves the level;
     # foldvision.layer_level)
-    level = layer_reference(gray, table, flat_u, u0_guess, local_line=_layer_line)
+    level = layer_reference(gray, table, flat_u, u0_guess, local_line=_layer_line, loop_mass=loop_mass)
     if level.table is not table:
         table = level.table
         u, v = table.along(xy), table.height(xy)
@@ -190,8 +201,14 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
-    on = fit_elastica_onset(uu, vv, direction, u0_guess=u0_guess, lam_guess=lam0,
-                            l_eg_px=l_eg_px, weights=ww, free_length=b_est, solver=solver)
+    fit_options = dict(u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px, weights=ww,
+                       free_length=b_est, solver=solver)
+    on = fit_elastica_onset(uu, vv, direction, **fit_options)
+    # a large level error is propagated by refitting at the level moved by -+ its sigma
+    # (onset.level_shifts: two more fits, ~4 ms); below REFIT_LEVEL_SIGMA_PX the fit's own
+    # linear gain says the same (see there)
+    if on.success and level.sigma_px > REFIT_LEVEL_SIGMA_PX:
+        on = replace(on, level_shift=level_shifts(uu, vv, direction, on, level.sigma_px, **fit_options))
     return on, table, level
 
 
@@ -302,6 +319,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # at lift-off the sheet heads away from its own end (theory: lift-off at 0, tip at -delta)
     direction = 1 if u[0] > u[-1] else -1
     t = table.thickness_px
+    # the free loop's cross-section signal: the thickness a template must agree with
+    # (layer_level.thickness_level_sigma)
+    loop_mass = loop_signal(trace.residual, trace.origin, trace.xy, table)
     # --- lift-off -------------------------------------------------------------------------
     if liftoff == "elastica":
         on, level = None, None
@@ -310,7 +330,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             on, lift_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
         if on is None or not on.success:
             on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
-                                                      l_eg_px, onset_solver)
+                                                      l_eg_px, onset_solver, loop_mass)
             if level.source == "mismatch":
                 # (H too is measured from that line: not reported either)
                 return FoldFrameResult(status="table_mismatch", table=table,
@@ -342,7 +362,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     w_img = gray.shape[1]
     xs = table.point(span, np.zeros_like(span))[:, 0]
     span = span[(xs > 2) & (xs < w_img - 3)]
-    tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line)
+    tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line, loop_mass=loop_mass)
     if tip_level.table is not table:
         table = tip_level.table
         u, v = table.along(xy_path), table.height(xy_path)
@@ -460,11 +480,16 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         end_angle = bt.end_angle_deg
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
-    # the layer's level through the onset's gain; a band's lift-off (band_onset) is read on
-    # the joint line unchecked, whose scatter is JOINT_LEVEL_SIGMA_PX on resolved layers
+    # the layer's level: the contact's larger shift when refitted at the level -+ its sigma
+    # (onset.level_shifts), or, where a refit failed, through the onset's gain; a band's
+    # lift-off (band_onset) is read on the joint line unchecked, whose scatter is
+    # JOINT_LEVEL_SIGMA_PX on resolved layers
     level_sigma = JOINT_LEVEL_SIGMA_PX if level is None else level.sigma_px
     gain = getattr(on, "offset_gain", float("nan"))
-    if liftoff == "elastica" and np.isfinite(gain):
+    shift = np.abs(np.asarray(getattr(on, "level_shift", (NAN, NAN)), float))
+    if liftoff == "elastica" and np.all(np.isfinite(shift)):
+        lift_err = float(np.hypot(on.u0_err, shift.max()))
+    elif liftoff == "elastica" and np.isfinite(gain):
         lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
     # the sheet's signal must stop at the tip (tip_check: a lost resting end, delta 20-50%
     # short, passed every fit), against the bare layer under the traced loop
@@ -490,5 +515,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         extras={"onset": _onset_extras(on), "cos_tilt": cos_t, "direction": direction,
                 "layer_level": None if level is None else {
                     "source": level.source, "sigma_px": level.sigma_px,
-                    "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px}},
+                    "check_offset_px": level.offset_px, "check_se_px": level.offset_se_px,
+                    "liftoff_shift_px": tuple(getattr(on, "level_shift", (NAN, NAN))),
+                    "loop_mass": loop_mass}},
     ), observed_px=float(np.sum(np.hypot(*np.diff(trace.xy, axis=0).T))), tip=tip_ok)
