@@ -480,10 +480,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         end_angle = bt.end_angle_deg
     cos_t = 1.0 / np.hypot(1.0, table.slope)
     lift_err = on.u0_err
-    # the layer's level: the contact's larger shift when refitted at the level -+ its sigma
-    # (onset.level_shifts), or, where a refit failed, through the onset's gain; a band's
-    # lift-off (band_onset) is read on the joint line unchecked, whose scatter is
-    # JOINT_LEVEL_SIGMA_PX on resolved layers
+    # the layer's level: the contact's larger shift where it was refitted at the level -+
+    # its sigma (above REFIT_LEVEL_SIGMA_PX; onset.level_shifts), else through the onset's
+    # gain; a band's lift-off (band_onset) fits the layer's edge level itself, its u0_err
+    # carries it (no gain: no separate term)
     level_sigma = JOINT_LEVEL_SIGMA_PX if level is None else level.sigma_px
     gain = getattr(on, "offset_gain", float("nan"))
     shift = np.abs(np.asarray(getattr(on, "level_shift", (NAN, NAN)), float))
