@@ -16,8 +16,9 @@ Order and position are found separately, because they need different things:
   from counting pixels.
 
 Only a region around the loop is worked on at full resolution: the loop is found first on
-the frame shrunk 4 times, and the whole frame is used only if the loop reaches the
-region's edge. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
+the frame shrunk 4 times; where the loop reaches the region's edge, the region is
+widened to the frame's edge on that side, and the whole frame is used only if the loop is
+not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
 trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
 
@@ -201,14 +202,17 @@ def scaled_table(table: Table, factor: int) -> Table:
                    blur_px=float(np.hypot(table.blur_px / factor, 1.0 / np.sqrt(12.0))))
 
 
-def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: bool = False):
+def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: bool = False,
+              with_mask: bool = False):
     """A region around the loop, found on the frame shrunk ``factor`` times.
 
     Returns ((row slice, column slice), sheet mask of the crop) or None when the shrunk
     frame shows no loop (the caller then works on the whole frame). The margin keeps the
     crop's background filter and normal profiles identical to the whole frame's.
     ``with_path`` adds a third value: the shrunk loop's skeleton path, foot to foot, in
-    full-frame pixels (None if it has none), for the point order only.
+    full-frame pixels (None if it has none), for the point order only. ``with_mask``: the
+    second value is (sheet mask of the crop, the shrunk frame's mask), the latter for a
+    grown crop's sheet mask (:func:`_blown_up`).
     """
     f = int(factor)
     h, w = gray.shape
@@ -231,23 +235,37 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     r1 = min(h, max((y0 + bh) * f + m, int(np.ceil(table_rows.max() + t + m))))
     # every component, grown by a small pixel, so that dust stays out of the noise too
     mask = cv2.dilate((lab > 0).astype(np.uint8), np.ones((3, 3), np.uint8))
-    # the shrunk mask blown up to full resolution (each shrunk pixel f x f), over the crop
-    # only: the frame's last rows and columns past a whole number of shrunk pixels stay out
-    crop = np.zeros((r1 - r0, c1 - c0), bool)
-    b0, b1 = r0 // f, -(-min(r1, hs * f) // f)
-    a0, a1 = c0 // f, -(-min(c1, ws * f) // f)
-    big = cv2.resize(mask[b0:b1, a0:a1], ((a1 - a0) * f, (b1 - b0) * f), interpolation=cv2.INTER_NEAREST)
-    part = big[r0 - b0 * f: min(r1, hs * f) - b0 * f, c0 - a0 * f: min(c1, ws * f) - a0 * f]
-    crop[: part.shape[0], : part.shape[1]] = part
+    roi = (slice(r0, r1), slice(c0, c1))
+    crop = _blown_up(mask, f, roi)
+    if with_mask:
+        crop = (crop, mask)
     if not with_path:
-        return (slice(r0, r1), slice(c0, c1)), crop
+        return roi, crop
     pad = 2
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
     path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape)[sl])
     if path is not None:
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
-    return (slice(r0, r1), slice(c0, c1)), crop, path
+    return roi, crop, path
+
+
+def _blown_up(mask: np.ndarray, f: int, roi) -> np.ndarray:
+    """A frame's shrunk mask blown up to full resolution (each shrunk pixel f x f), over the
+    crop ``roi`` only: the frame's last rows and columns past a whole number of shrunk
+    pixels stay out."""
+    rows, cols = roi
+    r0, r1, c0, c1 = rows.start, rows.stop, cols.start, cols.stop
+    hs, ws = mask.shape
+    crop = np.zeros((r1 - r0, c1 - c0), bool)
+    b0, b1 = r0 // f, -(-min(r1, hs * f) // f)
+    a0, a1 = c0 // f, -(-min(c1, ws * f) // f)
+    if b1 <= b0 or a1 <= a0:
+        return crop
+    big = cv2.resize(mask[b0:b1, a0:a1], ((a1 - a0) * f, (b1 - b0) * f), interpolation=cv2.INTER_NEAREST)
+    part = big[r0 - b0 * f: min(r1, hs * f) - b0 * f, c0 - a0 * f: min(c1, ws * f) - a0 * f]
+    crop[: part.shape[0], : part.shape[1]] = part
+    return crop
 
 
 def _resample(xy: np.ndarray, step: float) -> np.ndarray:
@@ -303,8 +321,8 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
 
     ``roi_factor`` > 1 finds the loop first on the frame shrunk that many times and works
     at full resolution only in a region around it (1: the whole frame). If the loop runs
-    into the region's edge, or is not found there, the whole frame is traced instead, so
-    the region can cost time but never the result. ``refine_iterations``: moves to the
+    into the region's edge, the region reaches to the frame's edge on that side and the
+    loop is traced again; if it is not found there, the whole frame is traced instead. ``refine_iterations``: moves to the
     profile's centroid along the normals (0: the skeleton's pixel path, unrefined);
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
     the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
@@ -325,19 +343,36 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
         rs = float(np.hypot(table.blur_px, table.thickness_px / np.sqrt(12.0)) + 0.5)
     if roi_factor > 1:
         use_coarse = coarse_order and refine_iterations >= 1 and roi_factor <= _max_coarse_step(table)
-        found = sheet_roi(gray, table, factor=roi_factor, with_path=use_coarse)
+        found = sheet_roi(gray, table, factor=roi_factor, with_path=use_coarse, with_mask=True)
         if found is not None:
-            roi, exclude, coarse = found if use_coarse else (*found, None)
+            roi, (exclude, small_mask), coarse = found if use_coarse else (*found, None)
             if coarse is not None:
                 trace, msg, _ = _trace(gray, table, roi, exclude, refine_iterations, rs, order=coarse,
                                         order_step=roi_factor)
                 if trace is not None:
                     return trace, msg
-            trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
-            if trace is not None and not clipped:
+            # a loop running into the crop's edge (a resting end's upper band reaching along
+            # the layer past what the shrunk frame saw, a fibre it did not see) is traced
+            # again in the crop reaching the frame's edge on those sides, which holds the
+            # whole frame's component, at a fraction of the whole frame's cost; a side that
+            # reaches the frame's edge is never clipped again, so five passes at most
+            for _ in range(5):
+                trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
+                if not clipped:
+                    break
+                roi = _grown(roi, clipped, (h, w))
+                exclude = _blown_up(small_mask, roi_factor, roi)
+            if trace is not None:
                 return trace, msg
     trace, msg, _ = _trace(gray, table, (slice(0, h), slice(0, w)), None, refine_iterations, rs)
     return trace, msg
+
+
+def _grown(roi, sides, shape):
+    """The crop ``roi`` reaching the frame's edge (``shape``) on the named sides."""
+    rows, cols = roi
+    return (slice(0 if "top" in sides else rows.start, shape[0] if "bottom" in sides else rows.stop),
+            slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
 
 
 def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
@@ -375,8 +410,9 @@ def _max_coarse_step(table: Table) -> float:
 
 
 def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order_step=1):
-    """trace_loop inside ``roi``; the third value says the loop touches the crop's edge
-    (somewhere other than the frame's own edge). ``order``: the points' order as a path in
+    """trace_loop inside ``roi``; the third value names the sides ("left", "top", "right",
+    "bottom") where the loop's component touches the crop's edge, other than the frame's
+    own edge (then no trace: the crop is too small). ``order``: the points' order as a path in
     frame pixels (the skeleton of the frame shrunk ``order_step`` times) instead of this
     crop's own skeleton; its feet are then grown back at full resolution
     (:func:`extend_feet`)."""
@@ -388,18 +424,22 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     t, sg = tab.thickness_px, tab.blur_px
     cut = t + 2.5 * sg + 1.0
     if order is not None:
-        path, clipped = np.asarray(order, float) - np.array([x0, y0], float), False
+        path, clipped = np.asarray(order, float) - np.array([x0, y0], float), frozenset()
         if len(path) < 3:
-            return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", False
+            return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", frozenset()
     else:
         height = _height_grid(tab, sub.shape)
         picked = _loop_component(sig, noise, height, tab)
         if isinstance(picked, str):
-            return None, picked, False
+            return None, picked, frozenset()
         lab, k, (bx, by, bw, bh) = picked
         fh, fw = gray.shape
-        clipped = ((bx <= 0 < x0) or (by <= 0 < y0) or (bx + bw >= sub.shape[1] and cols.stop < fw)
-                   or (by + bh >= sub.shape[0] and rows.stop < fh))
+        clipped = frozenset(side for side, touches in (
+            ("left", bx <= 0 < x0), ("top", by <= 0 < y0),
+            ("right", bx + bw >= sub.shape[1] and cols.stop < fw),
+            ("bottom", by + bh >= sub.shape[0] and rows.stop < fh)) if touches)
+        if clipped:                 # (the caller grows the crop: nothing more is done here)
+            return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
         path = _ordered_path(lab[sl] == k, height[sl], t)

@@ -117,6 +117,53 @@ def test_the_region_of_interest_changes_the_time_not_the_result():
     assert np.sqrt(np.mean(d_roi**2)) == pytest.approx(np.sqrt(np.mean(d_whole**2)), abs=0.02)
 
 
+def test_a_crop_cutting_the_loop_is_widened_to_the_frames_edge_not_redone_whole(monkeypatch):
+    # the shrunk frame's region made to miss the loop's left half, as it misses a resting
+    # end's upper band that reaches along the layer farther than the shrunk frame sees
+    import foldvision.centerline as C
+
+    g, row, truth = _frame(1.2, polarity="bright", tilt=-3.0, noise=3.0, size=(1024, 1280))
+    table, msg = find_table(g)
+    assert table is not None, msg
+    real_roi = C.sheet_roi
+
+    def cut_roi(gray, tab, **kw):
+        (rows, cols), (crop, small), *rest = real_roi(gray, tab, **kw)
+        c0 = (cols.start + cols.stop) // 2
+        return ((rows, slice(c0, cols.stop)), (crop[:, c0 - cols.start:], small), *rest)
+
+    crops = []
+    real_trace = C._trace
+
+    def spy(gray, tab, roi, *a, **kw):
+        crops.append(roi)
+        return real_trace(gray, tab, roi, *a, **kw)
+
+    monkeypatch.setattr(C, "sheet_roi", cut_roi)
+    monkeypatch.setattr(C, "_trace", spy)
+    grown, msg = C.trace_loop(g, table)
+    assert grown is not None, msg
+    whole, msg = C.trace_loop(g, table, roi_factor=1)
+    assert whole is not None, msg
+    # the cut crop, then the same rows reaching the frame's left edge; never the whole frame
+    assert crops[0][1].start > 0 and crops[1][1].start == 0 and crops[1][0] == crops[0][0]
+    assert crops[1][1].stop == crops[0][1].stop and len(crops) == 3     # (3: the roi_factor=1 call)
+    assert grown.origin == (0, crops[0][0].start)
+    d_grown, _ = _distances(truth, grown.xy)
+    d_whole, _ = _distances(truth, whole.xy)
+    assert abs(len(grown.xy) - len(whole.xy)) <= 0.02 * len(whole.xy)
+    assert np.sqrt(np.mean(d_grown**2)) == pytest.approx(np.sqrt(np.mean(d_whole**2)), abs=0.02)
+
+
+def test_grown_crop_reaches_the_frames_edge_on_the_named_sides_only():
+    from foldvision.centerline import _grown
+
+    roi = (slice(100, 300), slice(200, 700))
+    assert _grown(roi, frozenset(), (1024, 1280)) == roi
+    assert _grown(roi, frozenset({"left"}), (1024, 1280)) == (slice(100, 300), slice(0, 700))
+    assert _grown(roi, frozenset({"top", "right", "bottom"}), (1024, 1280)) == (slice(0, 1024), slice(200, 1280))
+
+
 def test_a_frame_shifted_by_whole_pixels_gives_the_shifted_trace():
     g, row, truth = _frame(2.2, noise=1.0)
     table, trace = _trace(g)
