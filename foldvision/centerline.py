@@ -137,6 +137,12 @@ def _quantile(x: np.ndarray, q: float) -> float:
     return float(part[i] + (pos - i) * (part[j] - part[i]))
 
 
+#: the largest fraction of the pixels above the cut that the loop's weak mask may hold:
+#: three quarters of the 8-connected site-percolation density (0.407), so that noise
+#: pixels over the floor make specks and a fuzz along the sheet, not one spanning cluster
+WEAK_DENSITY_MAX = 0.3
+
+
 def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
@@ -150,6 +156,14 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     peak = _quantile(vals, 0.9)
     hi = (sig > max(0.5 * peak, 6 * noise)) & above
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
+    # a grey opening or closing runs along the noise's extremes, so the bare background's
+    # signal sits ~2-3 sigmas off zero and a faint sheet's 3-sigma floor keeps up to a
+    # third of the bare pixels; past ~0.41 (8-connected site percolation) they form one
+    # component over the whole frame, which the skeleton then thins pixel by pixel. The
+    # floor is raised where the weak mask would pass WEAK_DENSITY_MAX of the pixels
+    n_above = np.count_nonzero(above)
+    if np.count_nonzero(lo) > WEAK_DENSITY_MAX * n_above:
+        lo = (sig > _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
     # statistics (a noisy frame has thousands of specks), only the loop's box, below
     n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)

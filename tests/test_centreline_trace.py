@@ -426,3 +426,29 @@ def test_helpers_give_numpys_numbers():
     radial = xy / 50.0
     assert np.allclose(np.abs(np.einsum("ij,ij->i", nrm, radial))[5:-5], 1.0, atol=1e-9)
     assert np.allclose(np.hypot(*nrm.T), 1.0)
+
+
+def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(monkeypatch):
+    # a wide closing runs along the noise's maxima: the bare background's signal sits
+    # ~2.7 sigmas up, and a 3-sigma floor keeps ~40% of it, which percolates through the
+    # frame (study case 108: one 270k-pixel component, a 300 ms skeleton)
+    import foldvision.centerline as C
+    from foldvision.kernels import Table
+
+    rng = np.random.default_rng(3)
+    h, w, cx, r = 300, 400, 200.0, 110.0
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    arch = 0.03 * np.exp(-0.5 * ((np.hypot(xx - cx, yy - 280.0) - r) / 1.4) ** 2) * (yy < 280)
+    gray = (0.7 - arch + rng.normal(0, 0.01, (h, w))).astype(np.float32)
+    tab = Table(row0=280.0, slope=0.0, thickness_px=0.8, blur_px=4.0, polarity=-1, rms_px=0.0,
+                levels=(0.7, 0.4, 0.4), layer_columns=(0.0, 400.0))
+    sig, noise = C.sheet_signal(gray, tab)
+    height = C._height_grid(tab, sig.shape)
+    assert np.median(sig) > 2 * noise                       # the floor's offset, as stated
+    lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
+    # the arch (columns 90-310, rows from 170) and some fuzz, clear of the frame's edges
+    assert 40 < bx < cx - r and cx + r < bx + bw < w - 40 and 100 < by < 280 - r
+    assert np.count_nonzero(lab > 0) <= C.WEAK_DENSITY_MAX * np.count_nonzero(height > 0) + 1
+    monkeypatch.setattr(C, "WEAK_DENSITY_MAX", 1.0)         # the floor as it was
+    lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
+    assert bx == 0 or bx + bw == w or by == 0                 # the bare frame joined it
