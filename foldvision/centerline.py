@@ -391,7 +391,7 @@ def _grown(roi, sides, shape):
 
 def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
     """The skeleton's foot-to-foot path through a component (pixel coordinates of
-    ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 4``
+    ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 8``
     times (its skeleton only orders the points; their positions come from the profiles),
     which keeps Zhang-Suen's iteration count, one per pixel of half-width, small."""
     k = int(max(1, t // 8))
