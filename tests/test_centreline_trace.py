@@ -117,6 +117,53 @@ def test_the_region_of_interest_changes_the_time_not_the_result():
     assert np.sqrt(np.mean(d_roi**2)) == pytest.approx(np.sqrt(np.mean(d_whole**2)), abs=0.02)
 
 
+def test_a_crop_cutting_the_loop_is_widened_to_the_frames_edge_not_redone_whole(monkeypatch):
+    # the shrunk frame's region made to miss the loop's left half, as it misses a resting
+    # end's upper band that reaches along the layer farther than the shrunk frame sees
+    import foldvision.centerline as C
+
+    g, row, truth = _frame(1.2, polarity="bright", tilt=-3.0, noise=3.0, size=(1024, 1280))
+    table, msg = find_table(g)
+    assert table is not None, msg
+    real_roi = C.sheet_roi
+
+    def cut_roi(gray, tab, **kw):
+        (rows, cols), (crop, small), *rest = real_roi(gray, tab, **kw)
+        c0 = (cols.start + cols.stop) // 2
+        return ((rows, slice(c0, cols.stop)), (crop[:, c0 - cols.start:], small), *rest)
+
+    crops = []
+    real_trace = C._trace
+
+    def spy(gray, tab, roi, *a, **kw):
+        crops.append(roi)
+        return real_trace(gray, tab, roi, *a, **kw)
+
+    monkeypatch.setattr(C, "sheet_roi", cut_roi)
+    monkeypatch.setattr(C, "_trace", spy)
+    grown, msg = C.trace_loop(g, table)
+    assert grown is not None, msg
+    whole, msg = C.trace_loop(g, table, roi_factor=1)
+    assert whole is not None, msg
+    # the cut crop, then the same rows reaching the frame's left edge; never the whole frame
+    assert crops[0][1].start > 0 and crops[1][1].start == 0 and crops[1][0] == crops[0][0]
+    assert crops[1][1].stop == crops[0][1].stop and len(crops) == 3     # (3: the roi_factor=1 call)
+    assert grown.origin == (0, crops[0][0].start)
+    d_grown, _ = _distances(truth, grown.xy)
+    d_whole, _ = _distances(truth, whole.xy)
+    assert abs(len(grown.xy) - len(whole.xy)) <= 0.02 * len(whole.xy)
+    assert np.sqrt(np.mean(d_grown**2)) == pytest.approx(np.sqrt(np.mean(d_whole**2)), abs=0.02)
+
+
+def test_grown_crop_reaches_the_frames_edge_on_the_named_sides_only():
+    from foldvision.centerline import _grown
+
+    roi = (slice(100, 300), slice(200, 700))
+    assert _grown(roi, frozenset(), (1024, 1280)) == roi
+    assert _grown(roi, frozenset({"left"}), (1024, 1280)) == (slice(100, 300), slice(0, 700))
+    assert _grown(roi, frozenset({"top", "right", "bottom"}), (1024, 1280)) == (slice(0, 1024), slice(200, 1280))
+
+
 def test_a_frame_shifted_by_whole_pixels_gives_the_shifted_trace():
     g, row, truth = _frame(2.2, noise=1.0)
     table, trace = _trace(g)
@@ -379,3 +426,29 @@ def test_helpers_give_numpys_numbers():
     radial = xy / 50.0
     assert np.allclose(np.abs(np.einsum("ij,ij->i", nrm, radial))[5:-5], 1.0, atol=1e-9)
     assert np.allclose(np.hypot(*nrm.T), 1.0)
+
+
+def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(monkeypatch):
+    # a wide closing runs along the noise's maxima: the bare background's signal sits
+    # ~2.7 sigmas up, and a 3-sigma floor keeps ~40% of it, which percolates through the
+    # frame (study case 108: one 270k-pixel component, a 300 ms skeleton)
+    import foldvision.centerline as C
+    from foldvision.kernels import Table
+
+    rng = np.random.default_rng(3)
+    h, w, cx, r = 300, 400, 200.0, 110.0
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    arch = 0.03 * np.exp(-0.5 * ((np.hypot(xx - cx, yy - 280.0) - r) / 1.4) ** 2) * (yy < 280)
+    gray = (0.7 - arch + rng.normal(0, 0.01, (h, w))).astype(np.float32)
+    tab = Table(row0=280.0, slope=0.0, thickness_px=0.8, blur_px=4.0, polarity=-1, rms_px=0.0,
+                levels=(0.7, 0.4, 0.4), layer_columns=(0.0, 400.0))
+    sig, noise = C.sheet_signal(gray, tab)
+    height = C._height_grid(tab, sig.shape)
+    assert np.median(sig) > 2 * noise                       # the floor's offset, as stated
+    lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
+    # the arch (columns 90-310, rows from 170) and some fuzz, clear of the frame's edges
+    assert 40 < bx < cx - r and cx + r < bx + bw < w - 40 and 100 < by < 280 - r
+    assert np.count_nonzero(lab > 0) <= C.WEAK_DENSITY_MAX * np.count_nonzero(height > 0) + 1
+    monkeypatch.setattr(C, "WEAK_DENSITY_MAX", 1.0)         # the floor as it was
+    lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
+    assert bx == 0 or bx + bw == w or by == 0                 # the bare frame joined it
