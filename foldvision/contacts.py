@@ -303,6 +303,99 @@ class OnsetFit:
         return self.coef[0] * x**3 + self.coef[1] * x**4 + self.coef[2] * x**5
 
 
+def _onset_rss(du: np.ndarray, vv: np.ndarray, c: np.ndarray, c_singular: float):
+    """The least-squares fit of ``vv = b0 + A xs^3 + B xs^4 + C xs^5``, xs = x / scale and
+    x = max(du - c, 0), for every trial contact in ``c`` at once: (rss (m,), coefficients
+    (m, 4), scale (m,)). ``du`` is the position times the direction; ``c_singular`` the
+    least c from which the fit is singular (:func:`_singular_from`).
+
+    The 4 x 4 normal equations are solved per contact, and the residual is then formed
+    explicitly: at the least-squares coefficients the rss is stationary, so an error e in
+    them moves it by only |X e|^2 (against np.linalg.lstsq, one call per contact, the rss
+    agrees to ~1e-14 of itself on the study's touch-downs, at a twentieth of the cost:
+    lstsq's own checks and SVD were ~0.1 ms a call). Where fewer than three distinct
+    positions lie past c (four with none before it) the normal equations are singular;
+    there the fit is exact on the positions past c, as lstsq's minimum-norm solution is,
+    and the rss is the scatter left about the flat base and within repeated positions."""
+    x = du[None, :] - c[:, None]
+    np.maximum(x, 0.0, out=x)
+    scale = x.max(axis=1)
+    np.maximum(scale, 1.0, out=scale)
+    xs = x / scale[:, None]
+    m, n = xs.shape
+    M = np.empty((m, 4, n))
+    M[:, 0] = 1.0
+    np.multiply(xs, xs, out=M[:, 1])
+    M[:, 1] *= xs
+    np.multiply(M[:, 1], xs, out=M[:, 2])
+    np.multiply(M[:, 2], xs, out=M[:, 3])
+    G = M @ M.transpose(0, 2, 1)                                         # (m, 4, 4)
+    b = M @ vv                                                           # (m, 4)
+    singular = np.flatnonzero(c >= c_singular)
+    if singular.size:
+        G[singular] = np.eye(4)
+    coef = np.linalg.solve(G, b[..., None])                             # (m, 4, 1)
+    r = vv - (coef.transpose(0, 2, 1) @ M)[:, 0]
+    rss = np.einsum("ij,ij->i", r, r)
+    for j in singular:
+        rss[j], coef[j] = _exact_past(du, vv, float(c[j])), np.nan
+    return rss, coef[..., 0], scale
+
+
+def _singular_from(du: np.ndarray) -> float:
+    """The least trial contact c with fewer than three distinct positions past it (the onset
+    fit's normal equations are singular from there on); -inf if under four distinct
+    positions in all, when a fit with every position past c is singular too."""
+    w = np.unique(du)
+    return float(w[-3]) if w.size >= 4 else -np.inf
+
+
+def _exact_past(du, vv, c) -> float:
+    """The rss of the onset fit when its cubic passes through every position past ``c``
+    (at most three distinct ones): the flat base's scatter and that within each repeated
+    position past c."""
+    out = 0.0
+    past = du > c
+    for sel in [~past] + [past & (du == w) for w in np.unique(du[past])]:
+        y = vv[sel]
+        if y.size:
+            out += float(np.sum((y - y.mean()) ** 2))
+    return out
+
+
+def golden_section(f_many: Callable[[list], np.ndarray], lo: float, hi: float, *,
+                   iterations: int = 40, depth: int = 3) -> tuple[float, float]:
+    """The bracket left by ``iterations`` steps of a golden-section search for a minimum of
+    f on [lo, hi]: each step compares f at its two interior points and keeps the side of the
+    smaller (the right one on a tie or a NaN).
+
+    ``f_many`` maps a list of points to their values in one call. Every bracket the next
+    ``depth`` steps can reach is known in advance (two per step), so their 2^(depth+1) - 2
+    points are evaluated together and the steps then walk that tree: the same points and
+    the same comparisons as one step at a time (40 steps: 14 calls at depth 3)."""
+    done = 0
+    while done < iterations:
+        k = min(depth, iterations - done)
+        pts, level = [], [(lo, hi)]
+        for _ in range(k):                  # breadth first: level j's pairs start at 2 (2^j - 1)
+            nxt = []
+            for l, h in level:
+                a, b = h - 0.618 * (h - l), l + 0.618 * (h - l)
+                pts += [a, b]
+                nxt += [(l, b), (a, h)]
+            level = nxt
+        vals = f_many(pts)
+        node = 0
+        for j in range(k):
+            at = 2 * (2 ** j - 1) + 2 * node
+            if vals[at] < vals[at + 1]:
+                hi, node = pts[at + 1], 2 * node
+            else:
+                lo, node = pts[at], 2 * node + 1
+        done += k
+    return lo, hi
+
+
 def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0) -> OnsetFit:
     """Cubic onset from a flat base: v = b0 + A x^3 + B x^4 + C x^5 past u0, b0 before.
 
@@ -310,38 +403,38 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
     flat cubic onset would otherwise turn into a contact several pixels away. (A tilted
     local baseline, fitted jointly or in two stages, was tried and measured worse over
     ``foldvision bench vision``: the tilt trades off with the onset.)
-    """
-    vv = v - base
 
-    def rss_at(u0):
-        x = np.clip(direction * (u - u0), 0, None)
-        scale = max(float(x.max()), 1.0)
-        xs = x / scale
-        # a straight local baseline (the lower layer's own line near the contact): the
-        # global table line, extrapolated from far columns, can be tilted by a fraction of
-        # a pixel here, and a cubic onset turns that into a contact pixels away
-        X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
-        coef, *_ = np.linalg.lstsq(X, vv, rcond=None)
-        res = vv - X @ coef
-        return float(res @ res), coef[-3:] / np.array([scale**3, scale**4, scale**5])
+    u0 minimises the rss: a scan of 200 trial contacts over the columns' span, then a
+    golden section on the best one's neighbours. Trial contacts are fitted together
+    (:func:`_onset_rss`, :func:`golden_section`); one lstsq per contact, 283 in all, cost
+    ~30 ms a frame on the study's resting ends.
+    """
+    u = np.asarray(u, float)
+    vv = np.asarray(v, float) - base
+    du = direction * u
+    c_singular = _singular_from(du)
+
+    def rss_of(u0s):
+        return _onset_rss(du, vv, direction * np.asarray(u0s, float), c_singular)
 
     grid = np.linspace(u.min(), u.max(), 200)
-    vals = np.array([rss_at(g)[0] for g in grid])
+    vals = rss_of(grid)[0]
     i = int(np.argmin(vals))
-    lo, hi = grid[max(i - 2, 0)], grid[min(i + 2, len(grid) - 1)]
-    for _ in range(40):                 # golden section on the bracket
-        a = hi - 0.618 * (hi - lo)
-        b = lo + 0.618 * (hi - lo)
-        if rss_at(a)[0] < rss_at(b)[0]:
-            hi = b
-        else:
-            lo = a
+    lo, hi = golden_section(lambda pts: rss_of(pts)[0], grid[max(i - 2, 0)], grid[min(i + 2, len(grid) - 1)])
     u0 = 0.5 * (lo + hi)
-    rss, coef = rss_at(u0)
     # profile likelihood: sigma^2 from the residual, curvature of rss in u0
-    sigma2 = rss / max(len(u) - 4, 1)
     h = 0.5
-    curv = (rss_at(u0 + h)[0] - 2 * rss + rss_at(u0 - h)[0]) / (h * h)
+    (rss, rp, rm), coefs, scales = rss_of([u0, u0 + h, u0 - h])
+    rss = float(rss)
+    coef = coefs[0, 1:]
+    if not np.all(np.isfinite(coef)):
+        # fewer than three columns past u0: lstsq's minimum-norm coefficients, as before
+        X = np.maximum(du - direction * u0, 0.0)[:, None] / scales[0] ** np.array([0, 1, 1, 1])
+        X = X ** np.array([0, 3, 4, 5])
+        coef = np.linalg.lstsq(X, vv, rcond=None)[0][1:]
+    coef = coef / scales[0] ** np.arange(3, 6)
+    sigma2 = rss / max(len(u) - 4, 1)
+    curv = (rp - 2 * rss + rm) / (h * h)
     err = float(np.sqrt(2 * sigma2 / curv)) if curv > 0 else float("inf")
     return OnsetFit(u0=u0, u0_err=err, coef=coef, direction=direction, rss=rss, n=len(u))
 
