@@ -10,6 +10,11 @@ time of one function each; they nest (``fit_onset`` and ``small_lm`` run inside
 the disjoint ones (:data:`TOP_LEVEL`) and, when it is one of the contact fits, the nested
 fit it spends its time in. cProfile's overhead weighs on Python-level loops, so the
 stage times are shares, not CPU times; ``cpu_ms`` is unprofiled.
+
+``--ref CHECKOUT`` also times that checkout's kernel on every frame, alternating with this
+one in the same process (``ref_ms``; a ratio on a shared machine means more than either
+time), and lists the result fields whose numbers differ (as
+:mod:`foldvision.bench.kernel_ab` does on the range frames).
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ from ..io.atomic import write_csv_atomic
 from ..measure import measure_fold_frame
 from ..segment import find_table
 from . import vision_study as vs
+from .kernel_ab import _differences, reference_kernel
 from .vision import WANT
 
 #: stage -> (module file's tail, function name); the cumulative time of that function
@@ -65,14 +71,23 @@ def stage_ms(stats: pstats.Stats, calls: int) -> dict[str, float]:
     return out
 
 
-def frame_row(gray, table, *, reps: int, limit: float, prof_calls: int = 2) -> dict:
+def frame_row(gray, table, *, reps: int, limit: float, prof_calls: int = 2, ref=None) -> dict:
     measure_fold_frame(gray, want=WANT, table=table)             # warm: caches, first calls
-    cpu = []
+    if ref is not None:
+        ref(gray, want=WANT, table=table)
+    cpu, cpu_ref = [], []
     for _ in range(reps):
+        if ref is not None:
+            t0 = time.process_time()
+            r_ref = ref(gray, want=WANT, table=table)
+            cpu_ref.append(1e3 * (time.process_time() - t0))
         t0 = time.process_time()
         r = measure_fold_frame(gray, want=WANT, table=table)
         cpu.append(1e3 * (time.process_time() - t0))
     row = {"status": r.status, "cpu_ms": min(cpu)}
+    if ref is not None:
+        diff = _differences(r_ref, r)
+        row.update({"ref_ms": min(cpu_ref), "diff": " ".join(f"{k}:{v}" for k, v in diff.items())})
     if row["cpu_ms"] > limit:
         pr = cProfile.Profile()
         pr.enable()
@@ -91,7 +106,7 @@ def frame_row(gray, table, *, reps: int, limit: float, prof_calls: int = 2) -> d
     return row
 
 
-def run(out_dir, n: int, *, seed: int, reps: int, limit: float) -> pd.DataFrame:
+def run(out_dir, n: int, *, seed: int, reps: int, limit: float, ref=None) -> pd.DataFrame:
     cv2.setNumThreads(1)
     rng = np.random.default_rng(seed)
     rows = []
@@ -103,7 +118,7 @@ def run(out_dir, n: int, *, seed: int, reps: int, limit: float) -> pd.DataFrame:
         table, msg = find_table(f["gray"])
         row = {"case": len(rows), "thickness_px": case["thickness_px"], "gap": case["gap"]}
         row.update({"status": msg.split(":")[0], "cpu_ms": np.nan} if table is None else
-                   frame_row(f["gray"], table, reps=reps, limit=limit))
+                   frame_row(f["gray"], table, reps=reps, limit=limit, ref=ref))
         rows.append(row)
     df = pd.DataFrame(rows)
     out = Path(out_dir)
@@ -112,6 +127,12 @@ def run(out_dir, n: int, *, seed: int, reps: int, limit: float) -> pd.DataFrame:
     k = df.cpu_ms.dropna()
     print(f"kernel CPU ms (least of {reps} warm calls): median {k.median():.1f}, p90 {k.quantile(0.9):.1f}, "
           f"max {k.max():.1f}; {int((k <= limit).sum())} of {len(k)} within {limit:g} ms")
+    if ref is not None:
+        kr = df.ref_ms.dropna()
+        print(f"the reference kernel: median {kr.median():.1f}, p90 {kr.quantile(0.9):.1f}, max {kr.max():.1f}; "
+              f"{int((kr <= limit).sum())} of {len(kr)} within {limit:g} ms; ratio new/ref median "
+              f"{(df.cpu_ms / df.ref_ms).median():.3f}; frames whose numbers differ: "
+              f"{int((df['diff'].fillna('') != '').sum())}")
     slow = df[df.cpu_ms > limit]
     if len(slow):
         by = slow.groupby("top").agg(frames=("case", "size"), cpu_median=("cpu_ms", "median"),
@@ -122,8 +143,8 @@ def run(out_dir, n: int, *, seed: int, reps: int, limit: float) -> pd.DataFrame:
               f"profiled stages' sum):")
         print(by.to_string(float_format=lambda v: f"{v:.3g}"))
         cols = [f"{s}_ms" for s in STAGES]
-        print("\nmedian ms per call over the slow frames (under cProfile):")
-        print(slow[cols].median().to_string(float_format=lambda v: f"{v:.2f}"))
+        print("\nmedian ms per call over the slow frames that run the stage (under cProfile):")
+        print(slow[cols].where(slow[cols] > 0).median().to_string(float_format=lambda v: f"{v:.2f}"))
     print(f"wrote {out / 'slow_frames.csv'}")
     return df
 
@@ -135,10 +156,12 @@ def main(argv=None) -> None:
     ap.add_argument("--reps", type=int, default=2, help="timed calls per frame (least is kept)")
     ap.add_argument("--limit", type=float, default=20.0, help="ms: frames above it are profiled")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--ref", help="git checkout whose kernel (HEAD) is timed and compared alongside")
     a = ap.parse_args(argv)
+    ref = reference_kernel(a.ref) if a.ref else None
     if os.environ.get("OMP_NUM_THREADS") != "1":
         print("note: OMP_NUM_THREADS is not 1; numpy's BLAS may use more than one core")
-    run(a.out, a.n, seed=a.seed, reps=a.reps, limit=a.limit)
+    run(a.out, a.n, seed=a.seed, reps=a.reps, limit=a.limit, ref=ref)
 
 
 if __name__ == "__main__":
