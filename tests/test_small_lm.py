@@ -66,3 +66,25 @@ def test_running_out_of_evaluations_is_not_success():
 def test_non_finite_start_is_a_clear_error():
     with pytest.raises(ValueError, match="not finite"):
         small_lm(lambda p: np.array([np.nan]), lambda p: np.ones((1, 1)), [0.0])
+
+
+def test_a_parameter_at_its_bound_is_held_when_the_damped_step_points_out():
+    """At x2 = hi with the gradient pushing x2 inwards, the correlated damped step still
+    moves x2 outwards: the step must hold x2 at its bound and solve for x1 alone (a
+    clipped step lost its prediction and was damped again and again: the touch-down band
+    fits took 10-58 evaluations that way)."""
+    from foldvision.fit.small_lm import _free_step
+    A = np.array([[1.0, 0.99], [0.99, 1.0]])
+    x, lo, hi = np.array([3.0, 1.0]), np.array([-np.inf, -np.inf]), np.array([np.inf, 1.0])
+    g = A @ (x - np.array([0.0, 2.0]))          # the minimum (0, 2) lies past x2's bound
+    assert g[1] > 0                              # so x2 is free by its gradient ...
+    d, mu = np.diag(A).copy(), 1e-3
+    free = np.array([True, True])
+    assert np.linalg.solve(A + mu * np.diag(d), -g)[1] > 0     # ... but its step points out
+    step = _free_step(A, g, d, mu, free, True, x, lo, hi)
+    assert step[1] == 0.0
+    assert step[0] == pytest.approx(-g[0] / (A[0, 0] + mu * d[0]), rel=1e-12)
+    # nothing at a bound: the plain damped step
+    inner = np.array([3.0, 0.5])
+    assert np.array_equal(_free_step(A, g, d, mu, free, True, inner, lo, hi),
+                          -np.linalg.solve(A + mu * np.diag(d), g))

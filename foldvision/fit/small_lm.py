@@ -29,6 +29,33 @@ class SmallLMResult:
     nfev: int
 
 
+def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
+    """The damped step (scaled variables) for the parameters in ``free``; the others stay.
+
+    A parameter at a bound that the gradient would move inwards is free, but the damped
+    step, which mixes the gradient's components, can still point out of the box. Clipped
+    there, the step loses its prediction and was damped four-fold per try until it pointed
+    inwards: a fit resting on a bound (the touch-down band fits, kappa at the lift-off
+    family's top) then crawled back up from mu ~0.3 every few steps, 10-58 evaluations
+    instead of 5. Such a parameter is held at its bound for this step instead, and the
+    step solved again for the rest."""
+    held = ~free
+    while True:
+        if all_free:
+            step = -np.linalg.solve(A + mu * np.diag(d), g)
+        else:
+            f = ~held
+            step = np.zeros_like(g)
+            step[f] = -np.linalg.solve(A[np.ix_(f, f)] + mu * np.diag(d[f]), g[f])
+        out = ((x <= lo) & (step < 0)) | ((x >= hi) & (step > 0))
+        if not out.any():
+            return step
+        held = held | out
+        all_free = False
+        if held.all():
+            return np.zeros_like(g)
+
+
 def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: int = 200,
              ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8) -> SmallLMResult:
     """Minimise 0.5 |fun(x)|^2 within ``bounds`` from ``x0``.
@@ -77,10 +104,8 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         while nfev < max_nfev:
             # parameters held at a bound by the gradient stay there (an active set); the
             # step is solved for the others
-            step = np.zeros_like(g)
             try:
-                Af = Afree + mu * np.diag(d if all_free else d[free])
-                step[free] = -np.linalg.solve(Af, g_free)
+                step = _free_step(A, g, d, mu, free, all_free, x, lo, hi)
             except np.linalg.LinAlgError:
                 mu *= 10.0
                 continue
