@@ -411,6 +411,9 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
     """
     u = np.asarray(u, float)
     vv = np.asarray(v, float) - base
+    if u.shape != vv.shape or u.ndim != 1 or not (np.all(np.isfinite(u)) and np.all(np.isfinite(vv))):
+        raise ValueError(f"fit_onset: u and v must be finite 1-D arrays of one length "
+                         f"(got shapes {u.shape} and {vv.shape}, base {base})")
     du = direction * u
     c_singular = _singular_from(du)
 

@@ -108,6 +108,16 @@ def test_onset_fit_with_the_contact_past_the_columns_is_the_flat_base():
     assert new.rss <= float(np.sum((v - v.mean()) ** 2)) * (1 + 1e-12)
 
 
+def test_non_finite_heights_are_a_clear_error():
+    u = np.arange(20.0)
+    v = np.where(u > 10, (u - 10) ** 3 * 1e-2, 0.0)
+    v[5] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        fit_onset(u, v, 1)
+    with pytest.raises(ValueError, match="one length"):
+        fit_onset(u, v[:-1], 1)
+
+
 def _sequential_golden(f, lo, hi, iterations=40):
     for _ in range(iterations):
         a = hi - 0.618 * (hi - lo)
