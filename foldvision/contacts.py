@@ -432,8 +432,8 @@ def fit_onset(u: np.ndarray, v: np.ndarray, direction: int, *, base: float = 0.0
     coef = coefs[0, 1:]
     if not np.all(np.isfinite(coef)):
         # fewer than three columns past u0: lstsq's minimum-norm coefficients, as before
-        X = np.maximum(du - direction * u0, 0.0)[:, None] / scales[0] ** np.array([0, 1, 1, 1])
-        X = X ** np.array([0, 3, 4, 5])
+        xs = np.maximum(du - direction * u0, 0.0) / scales[0]
+        X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
         coef = np.linalg.lstsq(X, vv, rcond=None)[0][1:]
     coef = coef / scales[0] ** np.arange(3, 6)
     sigma2 = rss / max(len(u) - 4, 1)
