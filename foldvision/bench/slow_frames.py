@@ -66,7 +66,7 @@ def stage_ms(stats: pstats.Stats, calls: int) -> dict[str, float]:
     out = dict.fromkeys(STAGES, 0.0)
     for (path, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
         for stage, (tail, fn) in STAGES.items():
-            if name == fn and path.endswith(tail):
+            if name == fn and path.replace("\\", "/").endswith("/" + tail):
                 out[stage] += 1e3 * ct / calls
     return out
 
