@@ -312,9 +312,9 @@ def _onset_rss(du: np.ndarray, vv: np.ndarray, c: np.ndarray, c_singular: float)
     The 4 x 4 normal equations are solved per contact, and the residual is then formed
     explicitly: at the least-squares coefficients the rss is stationary, so an error e in
     them moves it by only |X e|^2 (against np.linalg.lstsq, one call per contact, the rss
-    agrees to ~1e-14 of itself on the study's touch-downs, at a twentieth of the cost:
-    lstsq's own checks and SVD were ~0.1 ms a call). Where fewer than three distinct
-    positions lie past c (four with none before it) the normal equations are singular;
+    agrees to ~1e-14 of itself on the study's touch-downs; in the 200-contact scan a contact
+    costs ~9 us, one lstsq call ~110 us, most of it lstsq's checks). Where fewer than three
+    distinct positions lie past c (four with none before it) the normal equations are singular;
     there the fit is exact on the positions past c, as lstsq's minimum-norm solution is,
     and the rss is the scatter left about the flat base and within repeated positions."""
     x = du[None, :] - c[:, None]
