@@ -127,6 +127,11 @@ def study_frame(f: dict, *, use_true_table: bool = False) -> dict:
             "liftoff_err_px": _along_err(r.liftoff_xy, t.liftoff_x_px, t.liftoff_y_px, t.table_slope),
             "liftoff_sigma_px": r.liftoff_err,
             "tip_err_px": _along_err(r.tip_xy, t.tip_x_px, t.tip_y_px, t.table_slope),
+            # where the free part meets the layer (the tip unless an end rests flat past
+            # delta_+): b ends there, so a b error with both contacts right is this one's
+            "touch_err_px": _along_err(r.touchdown_xy, t.touchdown_x_px, t.touchdown_y_px, t.table_slope),
+            "touch_sigma_px": r.touchdown_err,
+            "dead_px": r.dead_length_px, "dead_true_px": float(t.dead_length_mm) / mpp,
             "level_source": (r.extras.get("layer_level") or {}).get("source", ""),
             "level_check_px": (r.extras.get("layer_level") or {}).get("check_offset_px", np.nan),
         })
