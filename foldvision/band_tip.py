@@ -27,6 +27,7 @@ from .band_edge import band_level, band_width, sample_xy, signed_image, track_up
 from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
+from .resting_end import FreeStatics, tied_touchdown
 
 #: a cut end is square to the sheet; a face read more than this far off square is not
 #: an end face (a fibre, the layer's edge, a fold of the end) and the tip is not trusted
@@ -136,7 +137,7 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
 
 
 def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, *,
-             l_eg_px: float | None = None) -> BandTip:
+             l_eg_px: float | None = None, statics: FreeStatics | None = None) -> BandTip:
     """The end of a thick band from its upper edge and end face (see the module docstring).
 
     ``table``: the layer's line under the loop (heights above the layer's centreline);
@@ -144,8 +145,10 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     direction along the table in which the loop descends to its end (+1 or -1).
     When the end rests flat on the layer (a dead length: the upper edge runs level for a
     stretch before the corner), the touchdown is located like a lift-off, by the local
-    elastica's offset curve fitted to the edge (:func:`foldvision.band_onset.fit_band_onset`:
-    the sheet meets the layer tangentially with zero curvature there too)."""
+    elastica's offset curve fitted to the edge (:func:`foldvision.band_onset.fit_band_onset`
+    on the touch-down's table: the sheet meets the layer tangentially with zero curvature
+    there too), its gravity term tied to l_eg (given, or from the free part's ``statics``:
+    :func:`foldvision.resting_end.tied_touchdown`)."""
     t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
     if not t >= MIN_THICKNESS_BLURS * s + 4.0:
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
@@ -231,7 +234,10 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     norm = np.hypot(1.0, de)
     cu = ue + h * de / norm
     cv = ve - h / norm
-    touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px)
+    layer = _layer_beyond(img, table, u_tip, tip_dir, level, float(np.median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
+                          s, int(ue.size))
+    touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px, statics, u_err,
+                       layer)
     if touch is not None:
         touch_u, touch_err, touch_v = touch
         slope_c = 0.0                      # a flat end meets the layer at 180 deg
@@ -246,13 +252,54 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
                    np.append(cu[past], touch_u), np.append(cv[past], touch_v))
 
 
+#: how a resting band's touch-down is located: "statics", the touch-down family with
+#: gravity's share tied to l_eg (given, or from the free part's statics), or "lift-off
+#: family", the former fit (the lift-off table, kappa <= 1, where the touch-down's is ~1.1;
+#: kept for comparison by foldvision.bench.flat_ends)
+TOUCHDOWN_FIT = "statics"
+TOUCHDOWN_FITS = ("statics", "lift-off family")
 #: a flat end: the upper edge's last columns before the corner level within this (px) ...
 REST_TOL_PX = 0.5
 #: ... over at least this many columns
 REST_MIN_COLUMNS = 8
 
 
-def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
+#: one-sigma systematic of a band's touch-down (px), beside its fit's 0.5-0.8 px: over
+#: ``python -m foldvision.bench.flat_ends --bands`` (seed 11: 12-30 px bands, gaps 2.5-2.75,
+#: tilts -2 and +3 deg) its error's RMS is 1.04 px (mean +0.59, the dead length long)
+#: against a stated 0.61: sqrt(1.04^2 - 0.61^2) = 0.84
+BAND_TOUCHDOWN_SYSTEMATIC_PX = 0.84
+#: columns of the layer's top edge past the end needed for its slope
+LAYER_MIN_COLUMNS = 20
+
+
+def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
+    """The lower layer's slope against the table line past the end (d v / d u and its one
+    sigma), from its top edge tracked away from the loop over ``n_columns`` (the touch-down
+    fit's span); None where too little of it is read (a frame's edge, a speck).
+
+    Why: the resting end lies on that layer, parallel to it, and its touch-down is a cubic
+    onset whose contact moves ~10 px per px of height over the fit's span: a slope of the
+    line 1e-3 off turns into a pixel or two (the flat-ends bench's bands: touch-downs
+    0.6-1.8 px off, their sign the camera tilt's), and the short resting run cannot pin it
+    (fitted with the shape, a 19 px band read a 4 px dead length where none was)."""
+    start = float(u_tip) + tip_dir * (2.0 * blur + 3.0)
+    ul, vl = track_upper_edge(img, table, start, v_top, -tip_dir, level=level, flat_columns=10**6,
+                              max_columns=max(n_columns, LAYER_MIN_COLUMNS))
+    if ul.size < LAYER_MIN_COLUMNS:
+        return None
+    keep = np.ones(ul.size, bool)
+    for _ in range(3):          # clip specks on the layer
+        m, a, cov = _line_fit(ul[keep], vl[keep])
+        r = vl - (a + m * ul)
+        keep = np.abs(r) < 3.0 * (1.4826 * np.median(np.abs(r[keep])) + 0.02)
+        if keep.sum() < LAYER_MIN_COLUMNS:
+            return None
+    m, a, cov = _line_fit(ul[keep], vl[keep])
+    return float(m), float(np.sqrt(cov[0, 0]))
+
+
+def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0, layer=None):
     """(u, sigma, centreline height) of a flat end's touchdown, or None for a sheet that
     meets the layer at its end."""
     level = float(np.median(ve[-REST_MIN_COLUMNS:]))
@@ -269,6 +316,11 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
     # the sheet rises from the touchdown towards -tip_dir
     u0_guess = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
     sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
+    if TOUCHDOWN_FIT == "statics" and (l_eg_px is not None or statics is not None):
+        tied = _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0, sigma, tip_err,
+                               layer)
+        if tied is not None:
+            return tied if tied != "tip" else None
     on = fit_band_onset(ue, ve, -tip_dir, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
                         l_eg_px=l_eg_px, edge_sigma=sigma)
     # a touchdown counts where it leaves a resting stretch at least REST_MIN_COLUMNS long
@@ -294,3 +346,53 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px):
     if not rests(fl.u0, fl.u0_err):
         return None
     return float(fl.u0), float(fl.u0_err), level - h
+
+
+def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0, sigma, tip_err, layer=None):
+    """The touch-down on the touch-down family with kappa = (lambda / l_eg)^3 (l_eg given,
+    or from the statics): (u, sigma, centreline height), "tip" where the fit puts it at or
+    past the end, or None where it fails (the caller's fits take over).
+
+    A short dead length leaves few flat edge columns between the touch-down and the end's
+    corner (the fit's status 4: fewer than 5): the shape is still the touch-down's, so the
+    contact is taken, and where it lies within 2 sigma past the end the touch-down is the
+    end, its sigma half the dead length not excluded (up to the contact + 2 sigma: stated
+    as the tip's 0.1 px, 1.8-7 px of it were missed on the vision study's 13-35 px bands)."""
+    # the layer's tilt against the table line is not fitted with the shape: a touch-down's
+    # flat run is only its dead length, too short to pin it, and it trades with the rise
+    # (a 19 px band ending at an angle, vision study seed 0 case 32: tilt 0.022 fitted, a
+    # 4 px dead length where there is none). It is read on the layer past the end
+    # (:func:`_layer_beyond`) and taken out of the edge; its sigma's share of the contact
+    # is the shift between fits at the slope -+ sigma
+    slope, slope_err = layer if layer is not None else (0.0, 0.0)
+
+    def fit(l_eg, u0, lam, g=slope):
+        return fit_band_onset(ue, ve - g * (ue - u_tip), -tip_dir, half_thickness=h, u0_guess=u0,
+                              lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
+                              fit_tilt=False)
+
+    if l_eg_px is not None:
+        l_eg = l_eg_px
+        on, sys = fit(l_eg, u0_guess, lam0), 0.0
+    else:
+        first = fit_band_onset(ue, ve - slope * (ue - u_tip), -tip_dir, half_thickness=h, u0_guess=u0_guess,
+                               lam_guess=lam0, edge_sigma=sigma, kind="touchdown", fit_tilt=False)
+        got = tied_touchdown(fit, statics, first)
+        if got is None:
+            return None
+        on, l_eg, sys = got
+    if slope_err > 0:
+        shifts = [fit(l_eg, on.u0, on.lam, slope + sg * slope_err).u0 for sg in (-1, 1)]
+        sys = float(np.hypot(sys, 0.5 * abs(shifts[1] - shifts[0])))
+    x = -tip_dir * (ue - on.u0)
+    usable = on.success or (on.status == 4 and np.sum(x > 0) >= 10)
+    if not usable or not np.isfinite(on.u0_err):
+        return None
+    err = float(np.sqrt(on.u0_err ** 2 + sys ** 2 + BAND_TOUCHDOWN_SYSTEMATIC_PX ** 2))
+    dead = tip_dir * (u_tip - on.u0)
+    if dead > 0:
+        return float(on.u0), err, float(on.edge_level + slope * (on.u0 - u_tip) - h)
+    if dead > -2.0 * err:
+        # the end, and a dead length up to dead + 2 sigma not excluded: half that range
+        return float(u_tip), float(np.hypot(tip_err, 0.5 * (dead + 2.0 * err))), float(on.edge_level - h)
+    return "tip"

@@ -67,7 +67,7 @@ from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference
 from .loop_top import loop_top
 from .onset import fit_elastica_onset
-from .resting_end import resting_end
+from .resting_end import free_statics, resting_end
 from .segment import find_table
 from .tip_check import check_tip
 
@@ -354,7 +354,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     # a thick band's end merges with the layer: read it from its upper edge and end face
-    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px) if t >= BAND_MIN_PX else None
+    # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
+    statics = free_statics(on, u, v)
+    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px, statics=statics) if t >= BAND_MIN_PX else None
     if not np.isfinite(u_tip) and bt is not None and bt.success:
         u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):

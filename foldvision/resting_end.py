@@ -37,6 +37,74 @@ TOUCHDOWN_ELASTICA_SYSTEMATIC_PX = 0.6
 TOUCHDOWN_WINDOW = 0.5
 
 
+#: one-sigma relative error of l_eg from the free part's statics (:func:`l_eg_from_statics`):
+#: over the vision study's resting bands (seed 0: cases 25, 41, 43, 62, 75, 89, 103, 119, 148)
+#: it was 0.1-2.8% off, RMS 1.1%, mostly the lift-off's lambda (up to 5% off; l_eg moves by
+#: 2/3 x 0.8 of that); the touch-down's shift between fits at l_eg (1 -+ this) is its share
+#: of the touch-down's error
+L_EG_STATICS_SIGMA = 0.02
+#: fits of the touch-down with l_eg re-derived from the last one's lambda (the second moves
+#: the contact by under 0.4 px on those bands, a third by under 0.05)
+STATICS_ITERATIONS = 2
+
+
+@dataclass(frozen=True)
+class FreeStatics:
+    """What the free part's vertical balance needs from the rest of the frame: the lift-off's
+    local scale lambda_L = (B / R_L)^(1/2) and the free length b (a first estimate)."""
+
+    lam_liftoff: float
+    free_length: float
+
+
+def free_statics(liftoff, u: np.ndarray, v: np.ndarray) -> FreeStatics | None:
+    """The lift-off's lambda and b's first estimate (the trace's arc, from ``u``, ``v`` in
+    the table frame, plus the stretches to either contact it does not reach: as the
+    lift-off's own statics prior reads it); None where the lift-off has no local scale
+    (the quintic's fallback)."""
+    lam = getattr(liftoff, "lam", None)
+    if lam is None or not np.isfinite(lam) or lam <= 0 or len(u) < 2:
+        return None
+    arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
+    b = arc + abs(float(u[0]) - float(liftoff.u0)) + float(v[0]) + float(v[-1])
+    return FreeStatics(float(lam), b)
+
+
+def l_eg_from_statics(lam_liftoff: float, lam_touchdown: float, free_length: float) -> float:
+    """l_eg from the free part's vertical balance: it hangs on the two contacts' point
+    reactions alone (nothing else touches it), R_L + R_T = w g b, with R = B / lambda^2 at
+    each contact (the local family's scale) and w g / B = 1 / l_eg^3:
+    l_eg^3 = b / (lambda_L^-2 + lambda_T^-2). Only the free part's statics (no far boundary
+    condition); the theory's delta_+ loop (R_T = 0.94, R_L = 3.74 w g l_eg, b = 4.68 l_eg)
+    returns its l_eg (tests/test_resting_end_statics.py)."""
+    return float(np.cbrt(free_length / (lam_liftoff ** -2 + lam_touchdown ** -2)))
+
+
+def tied_touchdown(fit, statics: FreeStatics, first):
+    """A touch-down fit with gravity's share tied to l_eg from the statics: ``fit(l_eg,
+    u0_guess, lam_guess)`` returns an onset (``u0``, ``lam``, ``status``), ``first`` a
+    kappa-free fit that starts it. Why: the touch-down's shape near the layer is a cubic
+    onset whose contact trades off with lambda and kappa along a valley (the free fit's
+    sigma 2-8 px on the study's resting bands; pinned at the lift-off table's kappa 1 it
+    sat 3-10 px off); the vertical balance fixes kappa = (lambda_T / l_eg)^3.
+    Returns (fit, l_eg used, the contact's systematic from l_eg's own error) or None."""
+    lam_t, u0 = first.lam, first.u0
+    if not (np.isfinite(lam_t) and np.isfinite(u0)):
+        return None
+    on = None
+    for _ in range(STATICS_ITERATIONS):
+        l_eg = l_eg_from_statics(statics.lam_liftoff, lam_t, statics.free_length)
+        nxt = fit(l_eg, u0, lam_t)
+        if not (np.isfinite(nxt.u0) and np.isfinite(nxt.lam)):
+            break
+        on, lam_t, u0 = nxt, nxt.lam, nxt.u0
+    if on is None:
+        return None
+    shifts = [fit(l_eg * (1 + sgn * L_EG_STATICS_SIGMA), on.u0, on.lam).u0 for sgn in (-1, 1)]
+    sys = 0.5 * abs(shifts[1] - shifts[0])
+    return on, l_eg, (float(sys) if np.isfinite(sys) else float("inf"))
+
+
 @dataclass(frozen=True)
 class RestingEnd:
     """Where a resting end's free part meets the layer. ``dead_length`` 0 (and the touch-down
@@ -58,7 +126,12 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
     trace ``u``, ``v`` (lift-off to end), in the same table frame. ``descent``: which columns
     continue the trace's descent (no fibre, no speck); ``trace_sigma``, ``column_sigma``:
     one-sigma scatter of single heights (the fit's weights); ``theta_max``: the trace is used
-    below this tangent angle."""
+    below this tangent angle.
+
+    (Tying kappa to l_eg from the free part's statics, as :mod:`foldvision.band_tip` does,
+    was measured worse here: on the vision study's thin resting ends, seed 0 cases 18, 99,
+    162, 167, the fitted layer offset trades with lambda, l_eg came out 4-6% low and the
+    touch-down 3-6 px long, against 1.6-8 px with kappa free.)"""
     none = RestingEnd(float(u_tip), float(tip_err), 0.0, "", "the end meets the layer")
     # a stretch resting at ~t before the tip. Its level is read off the stretch itself (the
     # end's cap left out): the layer's thickness as read at the lift-off can be half a pixel

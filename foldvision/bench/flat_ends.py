@@ -1,5 +1,7 @@
 """Ends resting flat past delta_+ against the renderer's truth:
-``python -m foldvision.bench.flat_ends [OUT.csv] [--seed N]`` (renderer's noise seed, 11).
+``python -m foldvision.bench.flat_ends [OUT.csv] [--seed N] [--bands]`` (renderer's noise
+seed, 11; ``--bands``: 12, 20 and 30 px bands instead, their touch-down by band_tip's
+"statics" and "lift-off family" fits).
 
 Renders fold frames at gaps 2.5, 2.6 and 2.75 l_eg (past delta_+ = 2.48: the end rests on
 the lower layer over a dead length before the tip) of 1-4 px sheets on l_eg = 185 px
@@ -21,7 +23,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from .. import measure, resting_end
+from .. import band_tip, measure, resting_end
 from ..io import to_gray_float
 from ..segment import find_table
 from ..synth.fold_scenes import fold_for_gap, render_fold_frame
@@ -29,9 +31,21 @@ from ..synth.imaging import Imaging
 
 MPP, L_EG = 0.2, 37.1            # mm/px and mm: l_eg = 185.5 px
 THICKNESSES = (1.0, 2.0, 3.0, 4.0)
+#: bands (``--bands``): their end is read from the upper edge and end face (band_tip), the
+#: touch-down from the edge by band_tip.TOUCHDOWN_FITS
+BAND_THICKNESSES = (12.0, 20.0, 30.0)
 GAPS = (2.5, 2.6, 2.75)
 LOOKS = (("bright", -2.0), ("dark", 3.0))
 CASES = list(itertools.product(THICKNESSES, GAPS, LOOKS))
+BAND_CASES = list(itertools.product(BAND_THICKNESSES, GAPS, LOOKS))
+
+
+def _methods(t_px):
+    """(module, its switch's choices) locating this sheet's touch-down: thin sheets' resting
+    end, or a band's end (band_tip)."""
+    if t_px >= measure.BAND_MIN_PX:
+        return band_tip, band_tip.TOUCHDOWN_FITS
+    return resting_end, resting_end.TOUCHDOWN_FITS
 
 
 def run_case(t_px, gap, look, seed=11) -> list[dict]:
@@ -48,15 +62,16 @@ def run_case(t_px, gap, look, seed=11) -> list[dict]:
         table, msg = find_table(g)
     except Exception as exc:          # reported, not hidden: the substrate fit's own failure
         return [{**base, "method": m, "status": "find_table_raised", "message": f"{type(exc).__name__}: {exc}"}
-                for m in resting_end.TOUCHDOWN_FITS]
+                for m in _methods(t_px)[1]]
     rows = []
-    for method in resting_end.TOUCHDOWN_FITS:
-        resting_end.TOUCHDOWN_FIT = method
+    module, methods = _methods(t_px)
+    for method in methods:
+        module.TOUCHDOWN_FIT = method
         t0 = time.process_time()
         try:
             r = measure.measure_fold_frame(g, want={"b", "delta"}, table=table)
         finally:
-            resting_end.TOUCHDOWN_FIT = "elastica"
+            module.TOUCHDOWN_FIT = methods[0]
         out = {**base, "method": method, "status": r.status, "message": "" if r.ok else r.message,
                "cpu_ms": 1e3 * (time.process_time() - t0)}
         if r.ok:
@@ -97,9 +112,9 @@ def summary(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def main(out_csv=None, seed=11) -> pd.DataFrame:
+def main(out_csv=None, seed=11, bands=False) -> pd.DataFrame:
     cv2.setNumThreads(1)
-    df = pd.DataFrame([r for c in CASES for r in run_case(*c, seed=seed)])
+    df = pd.DataFrame([r for c in (BAND_CASES if bands else CASES) for r in run_case(*c, seed=seed)])
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(df.drop(columns=["message"]).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
         print()
@@ -119,4 +134,7 @@ if __name__ == "__main__":
         i = args.index("--seed")
         seed = int(args[i + 1])
         del args[i:i + 2]
-    main(args[0] if args else None, seed=seed)
+    bands = "--bands" in args
+    if bands:
+        args.remove("--bands")
+    main(args[0] if args else None, seed=seed, bands=bands)
