@@ -15,6 +15,16 @@ corner is where the edge meets the face's line. The end of the centreline is the
 middle: h = t / 2 down the face from the corner, along the face's own measured direction
 (no square-cut assumption; the face's angle to the sheet is reported and checked). The
 centreline from the trace's end to there is the edge moved h along its inward normal.
+
+An end resting flat past delta_+ meets the layer at its touch-down, tangent and with zero
+curvature (no moment in the resting stretch), carrying there the layer's point reaction R_T
+and no other force (no shear rests on the stretch): near it the centreline is the local
+heavy elastica's touch-down member (:func:`foldvision.onset.fit_elastica_touchdown`),
+lambda_T = (B / R_T)^(1/2), and the upper edge is that curve offset by h along its normal.
+Its gravity term kappa = (lambda_T / l_eg)^3 (~1.1-1.2, past the lift-off table's 1) is
+tied to l_eg from the free part's vertical balance (the two contacts carry its weight:
+:func:`foldvision.resting_end.l_eg_from_statics`), and the layer's slope is read past the end
+where it runs bare (:func:`_layer_beyond`), not fitted with the shape.
 """
 from __future__ import annotations
 
@@ -234,8 +244,11 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     norm = np.hypot(1.0, de)
     cu = ue + h * de / norm
     cv = ve - h / norm
-    layer = _layer_beyond(img, table, u_tip, tip_dir, level, float(np.median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
-                          s, int(ue.size))
+    # (the layer past the end is read only for an end that rests: ~1.5 ms)
+    def layer():
+        return _layer_beyond(img, table, u_tip, tip_dir, level, float(np.median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
+                             s, int(ue.size))
+
     touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px, statics, u_err,
                        layer)
     if touch is not None:
@@ -301,7 +314,9 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
 
 def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0, layer=None):
     """(u, sigma, centreline height) of a flat end's touchdown, or None for a sheet that
-    meets the layer at its end."""
+    meets the layer at its end. With l_eg or the free part's ``statics`` (and TOUCHDOWN_FIT
+    "statics"): :func:`_tied_touchdown` on the layer's slope, ``layer()`` (:func:`_layer_beyond`,
+    or None); where it fails, or without either, the former fits below."""
     level = float(np.median(ve[-REST_MIN_COLUMNS:]))
     flat = np.abs(ve - level) < REST_TOL_PX
     run = 0
@@ -318,7 +333,7 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0,
     sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
     if TOUCHDOWN_FIT == "statics" and (l_eg_px is not None or statics is not None):
         tied = _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0, sigma, tip_err,
-                               layer)
+                               layer() if layer is not None else None)
         if tied is not None:
             return tied if tied != "tip" else None
     on = fit_band_onset(ue, ve, -tip_dir, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
@@ -363,7 +378,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     # (a 19 px band ending at an angle, vision study seed 0 case 32: tilt 0.022 fitted, a
     # 4 px dead length where there is none). It is read on the layer past the end
     # (:func:`_layer_beyond`) and taken out of the edge; its sigma's share of the contact
-    # is the shift between fits at the slope -+ sigma
+    # is the shift in a fit at the slope + sigma
     slope, slope_err = layer if layer is not None else (0.0, 0.0)
 
     def fit(l_eg, u0, lam, g=slope):
@@ -382,8 +397,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
             return None
         on, l_eg, sys = got
     if slope_err > 0:
-        shifts = [fit(l_eg, on.u0, on.lam, slope + sg * slope_err).u0 for sg in (-1, 1)]
-        sys = float(np.hypot(sys, 0.5 * abs(shifts[1] - shifts[0])))
+        sys = float(np.hypot(sys, abs(fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0)))
     x = -tip_dir * (ue - on.u0)
     usable = on.success or (on.status == 4 and np.sum(x > 0) >= 10)
     if not usable or not np.isfinite(on.u0_err):

@@ -40,8 +40,8 @@ TOUCHDOWN_WINDOW = 0.5
 #: one-sigma relative error of l_eg from the free part's statics (:func:`l_eg_from_statics`):
 #: over the vision study's resting bands (seed 0: cases 25, 41, 43, 62, 75, 89, 103, 119, 148)
 #: it was 0.1-2.8% off, RMS 1.1%, mostly the lift-off's lambda (up to 5% off; l_eg moves by
-#: 2/3 x 0.8 of that); the touch-down's shift between fits at l_eg (1 -+ this) is its share
-#: of the touch-down's error
+#: 2/3 x 0.8 of that); the touch-down's shift in a fit at l_eg (1 + this) is its share of
+#: the touch-down's error
 L_EG_STATICS_SIGMA = 0.02
 #: fits of the touch-down with l_eg re-derived from the last one's lambda (the second moves
 #: the contact by under 0.4 px on those bands, a third by under 0.05)
@@ -100,8 +100,8 @@ def tied_touchdown(fit, statics: FreeStatics, first):
         on, lam_t, u0 = nxt, nxt.lam, nxt.u0
     if on is None:
         return None
-    shifts = [fit(l_eg * (1 + sgn * L_EG_STATICS_SIGMA), on.u0, on.lam).u0 for sgn in (-1, 1)]
-    sys = 0.5 * abs(shifts[1] - shifts[0])
+    # (one side: the contact is linear in l_eg over its sigma; each fit costs ~1.3 ms)
+    sys = abs(fit(l_eg * (1 + L_EG_STATICS_SIGMA), on.u0, on.lam).u0 - on.u0)
     return on, l_eg, (float(sys) if np.isfinite(sys) else float("inf"))
 
 

@@ -60,6 +60,21 @@ def test_touchdown_on_an_exact_edge_with_l_eg_from_statics(dead_px):
     assert err < 3.0
 
 
+def test_layer_slope_taken_out_of_an_exact_edge():
+    # a line 2e-3 off the layer under the end tilts the whole edge; the cubic onset turns it
+    # into pixels of touch-down unless the slope read past the end is taken out
+    l_eg, g = 160.0, 2e-3
+    u, v, u0, lam_t = _exact_edge(20.0, l_eg=l_eg, noise=0.02)
+    v = v + g * (u - 300.0)
+    b = 4.6 * l_eg
+    st = FreeStatics(1.0 / np.sqrt(b / l_eg**3 - lam_t**-2), b)
+    right = _touchdown(u, v, -1, 12.0, 300.0, 180.0, None, st, 0.1, lambda: (g, 1e-4))
+    blind = _touchdown(u, v, -1, 12.0, 300.0, 180.0, None, st, 0.1, lambda: (0.0, 0.0))
+    assert abs(right[0] - u0) < 1.0
+    assert abs(right[0] - u0) < 2.0 * right[1]
+    assert abs(blind[0] - u0) > 2.0 * abs(right[0] - u0)
+
+
 def _render(t_px, gap, tilt, *, l_eg_px=150.0, psf=0.9, noise=3.0, seed=3):
     im = Imaging(size=(800, 1100), mm_per_px=MPP, thickness_px=t_px, polarity="bright", tilt_deg=tilt,
                  noise_pct=noise, psf_sigma_px=psf, background=0.55, contrast=0.4, fibres=0, dust=0)
