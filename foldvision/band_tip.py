@@ -33,6 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .band_model import _edge_curve
 from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
 from .contacts import fit_onset
@@ -380,18 +381,26 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     # (:func:`_layer_beyond`) and taken out of the edge; its sigma's share of the contact
     # is the shift in a fit at the slope + sigma
     slope, slope_err = layer if layer is not None else (0.0, 0.0)
+    keep = np.ones(ue.size, bool)
 
     def fit(l_eg, u0, lam, g=slope):
-        return fit_band_onset(ue, ve - g * (ue - u_tip), -tip_dir, half_thickness=h, u0_guess=u0,
+        return fit_band_onset(ue[keep], (ve - g * (ue - u_tip))[keep], -tip_dir, half_thickness=h, u0_guess=u0,
                               lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
                               fit_tilt=False)
 
+    first = fit(l_eg_px, u0_guess, lam0)           # (kappa free without l_eg)
+    if np.isfinite(first.u0) and np.isfinite(first.lam):
+        # specks on the edge (dust lifts it by a few tenths over a few columns: seed 0 case
+        # 41, a 14 px band, 4 px of touch-down): columns off the first fit by more than
+        # 4 robust sigmas are left out of the fits that follow
+        xe, ye, _ = _edge_curve(first.lam, first.kappa, first.nu, h, "touchdown")
+        x = -tip_dir * (ue - first.u0)
+        r = ve - slope * (ue - u_tip) - first.edge_level - np.where(x > 0, np.interp(x, xe, ye), 0.0)
+        keep = np.abs(r) < 4.0 * 1.4826 * float(np.median(np.abs(r))) + 0.05
     if l_eg_px is not None:
         l_eg = l_eg_px
-        on, sys = fit(l_eg, u0_guess, lam0), 0.0
+        on, sys = fit(l_eg, first.u0, first.lam), 0.0
     else:
-        first = fit_band_onset(ue, ve - slope * (ue - u_tip), -tip_dir, half_thickness=h, u0_guess=u0_guess,
-                               lam_guess=lam0, edge_sigma=sigma, kind="touchdown", fit_tilt=False)
         got = tied_touchdown(fit, statics, first)
         if got is None:
             return None
