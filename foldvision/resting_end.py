@@ -174,7 +174,20 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         if td.success:
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
-            msg = "local heavy elastica from the touch-down"
+            if abs(td.offset) > t:
+                # the fitted base lies more than a sheet's thickness off the stretch seen
+                # resting: the merged bands read that stretch a fraction of t off, never
+                # more, so the base is not that stretch (a rising end taken for resting, the
+                # offset trading with the rise's shape). The contact with the base where it
+                # was seen is the other reading, and their difference an error not excluded
+                # (vision study seed 0 case 167, 0.95 px: offset 1.06 px, touch-down 8.4 px
+                # off with 2.3 px stated; the base pinned puts it -1.4 px off)
+                seen = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam,
+                                              l_eg_px=l_eg_px, free_offset=False, weights=ww, solver=solver)
+                gap = abs(seen.u0 - td.u0) if np.isfinite(seen.u0) else abs(u_tip - td.u0)
+                err = float(np.hypot(err, gap))
+                msg_extra = f"; its base {td.offset:+.2f} px off the resting stretch: error widened"
+            msg = "local heavy elastica from the touch-down" + (msg_extra if abs(td.offset) > t else "")
         else:
             msg = f"flat-base quintic (the touch-down's elastica: {td.message})"
     dead = float(tip_dir * (u_tip - u0))

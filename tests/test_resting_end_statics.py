@@ -116,3 +116,22 @@ def test_rendered_band_ending_at_an_angle_has_no_dead_length():
     assert r.ok, r.message
     assert abs(_touch_along(r, row)) < max(2.0 * r.touchdown_err, 1.0)
     assert abs(r.b_px * MPP - row["b_mm"]) / row["l_eg_mm"] < 0.01
+
+
+def test_thin_end_whose_fitted_base_is_not_its_resting_stretch_says_so():
+    # a 0.95 px sheet just past delta_+ (dead length 1.8 px; the vision study's seed 0 case
+    # 167, its draw written out): the rising end reads as resting, the touch-down fit's base
+    # lands 1.06 px above that stretch, and the contact 8.4 px off; stated 2.3 px before
+    from foldvision.bench.vision_study import render_case
+    case = {"thickness_px": 0.946356663322559, "l_eg_px": 119.99446548944867, "gap": 2.497329810573187,
+            "polarity": "dark", "tilt_deg": 2.6462013057301714, "noise_pct": 1.6402042337128857,
+            "psf_px": 1.4335354233655815, "fibres": 3, "dust": 2, "contrast": 0.36642415877666534,
+            "seed": 1847596589}
+    f = render_case(case)
+    row = f["truth"]
+    r = measure_fold_frame(f["gray"], want={"b", "delta"})
+    assert r.ok, r.message
+    err = _touch_along(r, row)
+    assert abs(err) < 2.0 * r.touchdown_err
+    # b's stated error carries it (b within 2 of its sigmas)
+    assert abs(r.b_px * MPP - row["b_mm"]) < 2.0 * r.b_err * MPP
