@@ -48,8 +48,8 @@ sheet's summed contrast past such a tip says it goes on (:mod:`foldvision.tip_ch
 those four, three of the study's (delta 19-62% short) and none of its good frames are
 ``tip_not_end``, never ``ok``.
 Short of the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts
-the level half that off, which the local check cannot see), thick bands resting past
-delta_+ (band_tip's touch-down: b up to 10% of l_eg on the true-table study), and frames
+the level half that off, which the local check cannot see), thin ends resting past
+delta_+ (their touch-down is seen only 70-120 px past it), and frames
 whose table fit ran on the bare table (table_mismatch, no_table).
 """
 from __future__ import annotations
@@ -69,7 +69,7 @@ from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
 from .loop_top import loop_top
 from .onset import fit_elastica_onset, level_shifts
-from .resting_end import resting_end
+from .resting_end import free_statics, resting_end
 from .segment import find_table
 from .tip_check import check_tip
 
@@ -374,7 +374,9 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
     # a thick band's end merges with the layer: read it from its upper edge and end face
-    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px) if t >= BAND_MIN_PX else None
+    # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
+    statics = free_statics(on, u, v)
+    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px, statics=statics) if t >= BAND_MIN_PX else None
     if not np.isfinite(u_tip) and bt is not None and bt.success:
         u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):
