@@ -28,6 +28,7 @@ from ..io import to_gray_float
 from ..io.atomic import write_csv_atomic
 from ..kernels import Table
 from ..measure import measure_fold_frame
+from ..onset import prepare_tables
 from ..segment import find_table
 from .vision import WANT
 
@@ -173,6 +174,15 @@ def run_study(out_dir, n: int, *, seed: int = 0, true_table: bool = False) -> pd
         f = render_case(case)
         if f is None:            # no fold in the theory for this gap and end height: redraw
             continue
+        if not rows:
+            # one-off set-up, as bench vision excludes it: the onset families' tables and the
+            # first call's imports, else the first frame needing each pays ~0.1-0.3 s
+            t0 = time.process_time()
+            prepare_tables()
+            table0, _ = find_table(f["gray"])
+            if table0 is not None:
+                measure_fold_frame(f["gray"], want=WANT, table=table0)
+            print(f"one-off set-up (not counted): {1e3 * (time.process_time() - t0):.0f} ms CPU")
         rows.append({"case": len(rows), **case, "t_over_H": case["thickness_px"] / float(f["truth"].H_mm / MPP),
                      **study_frame(f, use_true_table=true_table)})
     df = pd.DataFrame(rows)
@@ -190,8 +200,9 @@ def run_study(out_dir, n: int, *, seed: int = 0, true_table: bool = False) -> pd
     ok = df[df.status == "ok"]
     if len(ok):
         print(f"\nkernel CPU ms per frame (ok frames): median {ok.kernel_cpu_ms.median():.1f}, "
-              f"p90 {ok.kernel_cpu_ms.quantile(0.9):.1f}; table fit (once per scene in the pipeline): "
-              f"median {df.table_cpu_ms.median():.0f}")
+              f"p90 {ok.kernel_cpu_ms.quantile(0.9):.1f}, max {ok.kernel_cpu_ms.max():.0f}, "
+              f"within 20 ms {int((ok.kernel_cpu_ms <= 20).sum())} of {len(ok)}; table fit (once per "
+              f"scene in the pipeline): median {df.table_cpu_ms.median():.0f}")
         bands = pd.cut(ok.thickness_px, [0, 1.5, 4, 12, 100], labels=["<1.5 px", "1.5-4 px", "4-12 px", ">12 px"])
         by = ok.assign(band=bands).groupby("band", observed=True).agg(
             frames=("b_err_pct_l", "size"),
