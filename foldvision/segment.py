@@ -72,12 +72,18 @@ def _coarse_line(gray: np.ndarray, max_tilt_deg: float) -> tuple[float, float, f
     cols = 2.0 * cols + 0.5
     cm = 0.5 * (gray.shape[1] - 1)
     best = (-1.0, 0.0, 0.0)
+    # the votes' rows come on the half-resolution grid, 2 px apart, and the bins are
+    # 0.5 px: at exactly 0 deg every vote lands on every 4th bin and a tilted edge's
+    # staircase piles up there (81 of the study's 200 frames, tilted up to 4 deg, read
+    # 0 deg). Summed over the 2 px a sample stands for, every angle's bins fill alike.
+    spread = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
     for step, span in ((0.5, max_tilt_deg), (0.05, 0.6)):
         centre = best[1]
         for ang in np.arange(centre - span, centre + span + 1e-9, step):
             r = rows - np.tan(np.radians(ang)) * (cols - cm)
             hist = np.bincount(np.round(r * 2).astype(np.int64) + 4 * gray.shape[0],
                                weights=w, minlength=1)
+            hist = np.convolve(hist, spread, mode="same")
             k = int(np.argmax(hist))
             if hist[k] > best[0]:
                 best = (float(hist[k]), float(ang), (k - 4 * gray.shape[0]) / 2.0)
@@ -94,9 +100,20 @@ def _longest_run(cols: np.ndarray, max_gap: float) -> tuple[float, float]:
     return float(cols[starts[k]]), float(cols[ends[k]])
 
 
-def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 8):
-    """Straight line y = a + b x by iteratively reweighted least squares (Tukey biweight)."""
+def _robust_line(x: np.ndarray, y: np.ndarray, scale: float = 0.3, iters: int = 8,
+                 slope0: float | None = None):
+    """Straight line y = a + b x by iteratively reweighted least squares (Tukey biweight).
+    With ``slope0`` the first weights come from the residuals about the line of that slope
+    through the median (a plain first fit lets a few strays set the slope for good)."""
     w = np.ones_like(x)
+    if slope0 is not None and x.size >= 3:
+        res = y - slope0 * x
+        res = res - np.median(res)
+        s = max(1.4826 * np.median(np.abs(res)), scale)
+        u = res / (4.685 * s)
+        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
+        if np.count_nonzero(w) < 3:
+            w = np.ones_like(x)
     a = b = 0.0
     for _ in range(iters):
         A = np.stack([np.ones_like(x), x], 1) * w[:, None]
@@ -153,7 +170,8 @@ def _per_column_pass(gray, cols, centre_rows, hw, polarity, width):
     if band.sum() < 6:
         return "no_table: too few clean columns on the lower layer"
     centre = centre_rows[ok_cols] + 0.5 * (rt + rb)
-    a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band])
+    a, b, res, inl = _robust_line(c_ok[band].astype(float), centre[band],
+                                  slope0=(centre_rows[1] - centre_rows[0]) / (cols[1] - cols[0]))
     return (a, b, c_ok[band][inl], float(np.median((rb - rt)[band][inl])),
             float(np.median(sg[band][inl])))
 
@@ -222,12 +240,24 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     polarity, width = sheet.polarity, sheet.width
     first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
                              polarity, width)
-    if not isinstance(first, str):
+    coarse = (r_mid, slope)
+    if not isinstance(first, str) and len(first[2]) >= 6:
+        # (a line through fewer columns is no better than the vote's: 3 columns of a 29 px
+        # band, 19 px off)
         a, b = first[:2]
         r_mid, slope = a + b * cm, b
     # the loop's cross-section once more, above the refined line (the coarse edge vote can
     # be pixels off, and then the table's own edge is taken for the loop)
     sheet = sheet_above_table(gray, r_mid + slope * (np.arange(w) - cm) - 3)
+    if sheet.layer_side == 0 and (r_mid, slope) != coarse:
+        # pass 1 rests on the columns where the layer shows as a band: a dark sheet a
+        # little lighter than a dark table is a stair, and its few "band" columns are
+        # strays (a 0.5 px sheet: the line 7.8 px off and 0.6 deg out, and above it the
+        # table's edge was read as the loop). The line whose loop is found, with its
+        # layer's side, is the one the fit starts from.
+        on_coarse = sheet_above_table(gray, coarse[0] + coarse[1] * (np.arange(w) - cm) - 3)
+        if on_coarse.layer_side != 0:
+            sheet, (r_mid, slope) = on_coarse, coarse
     table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step)
     if table is not None and sheet.layer_side != 0:
         # the loop's span was read above pass 1's line, which can be a few pixels off at
@@ -295,9 +325,11 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         run = _longest_run(good_cols, max_gap=max(8 * column_step, 0.1 * w))
     # joint fit over the run, every column_step / 2, in a window fitted to the band (less of
     # the loop's feet and of the table's texture inside)
-    # (with the side known; without it the old window, whose failures the fold's checks
-    # already name: a 40 px dark band read 25.7 px is table_mismatch, read 52 px no_liftoff)
-    t_win = _thickness_from_loop(gray, sheet, r_mid, slope) if sheet.layer_side != 0 else 0.0
+    # and at least as wide as the loop says the sheet is thick, whether or not its side is
+    # known (pass 1's thickness can be a blur's width: a 36 px band whose loop leaves the
+    # side open was fitted in a 14 px window and its line put 19 px off; the bands bench's
+    # 40 px dark band, read 25.7 px, is now read 40.2 px)
+    t_win = _thickness_from_loop(gray, sheet, r_mid, slope)
     hw = int(np.ceil(max(t_med, t_win) + 6 * s_med + 6))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)

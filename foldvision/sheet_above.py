@@ -40,6 +40,13 @@ def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) ->
     small = cv2.resize(gray, (w // f, h // f), interpolation=cv2.INTER_AREA)
     rows = np.arange(small.shape[0])[:, None]
     above = np.asarray(above_row)[:: f][: small.shape[1]] / f
+    # everything is read on rows 8 px clear of the row given: that row is a first guess,
+    # a few px off (a dark sheet on a dark table: 2.8 px low; the coarse edge vote can
+    # sit on a thick band's lower edge), and the layer's and the table's edge, a strip of
+    # the full contrast all along the frame, then either sets the mask's threshold over
+    # the loop's faint blurred signal (no loop found) or, through the background's blur,
+    # leaves a halo of the opposite sign that decides the polarity
+    above = above - 4
     region = rows < above[None, :]
     res = small - _masked_background(small, region)
     r = res[region]
@@ -59,12 +66,10 @@ def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) ->
     width = float(max(1.0, 2.0 * f * np.median(dt[ridge])))
     if not with_mass:
         return SheetAbove(polarity, width, np.nan)
-    # the cross-section signal needs a background that the sheet itself did not raise, and
-    # rows clear of the table's blurred edge (the coarse line can be a pixel or two off)
+    # the cross-section signal needs a background that the sheet itself did not raise
     free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
-    far = rows < above[None, :] - 4
-    res2 = np.where(far, polarity * (small - _masked_background(small, free)), 0.0)
-    mass, span, side = _mass_per_length(res2, mask & far, far, f, above - 4)
+    res2 = np.where(region, polarity * (small - _masked_background(small, free)), 0.0)
+    mass, span, side = _mass_per_length(res2, mask, region, f, above)
     return SheetAbove(polarity, width, mass, span, side)
 
 

@@ -256,10 +256,14 @@ def test_a_band_whose_table_read_a_wrong_thickness_stays_a_mismatch():
     # only the sheet's grey is re-read: with all three levels free a 25.7 px template fitted
     # the flat layer of a 40 px band (bench.bands' dark tilt-2 frame), which then came out
     # ok with b 58% of l_eg off
-    from foldvision.bench.bands import run_case
-    row = run_case(40, "dark", 2, 1.5)
-    assert row["table_thickness_px"] < 30
-    assert row["status"] == "table_mismatch", row
+    # find_table now reads that band 40.2 px (test_table_fit_reads_a_thick_band_whose_loop_
+    # hides_the_side): the misread table of before (26ce36a) is given here as it came out
+    from foldvision.bench.bands import render_case
+    g, _, _ = render_case(40, "dark", 2, 1.5, 7)
+    misread = Table(row0=486.731, slope=0.034783, thickness_px=25.669, blur_px=1.149, polarity=-1,
+                    rms_px=1.874, levels=(0.7642, 0.3724, 0.0), layer_columns=(4.0, 996.0))
+    r = measure_fold_frame(g, want={"b", "delta", "area"}, table=misread)
+    assert r.status == "table_mismatch", r.message
 
 
 
