@@ -31,11 +31,12 @@ pass-1 columns that agree with the joint fit is used, with the loop's thickness 
 where the bottom edge hides.
 
 Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
---n 200 --seed 0``): 187 lines right (within 0.3 px, thickness neither collapsed nor
-over-read; 150 before the side and the bare table), 5 no_table; |line offset| median
-0.011 px, p90 0.061 px over the 195 fitted. Cost 60-710 CPU ms a frame (median 145), so
-the pipeline finds the table once per scene (the camera and table are fixed) and reuses
-it for every frame.
+--n 200 --seed 0``): 193 lines right (within 0.3 px, thickness neither collapsed nor
+over-read; 187 before the first guesses were made robust, 150 before the side and the
+bare table), 1 no_table; |line offset| median 0.012 px, p90 0.058 px over the 199 fitted;
+the coarse vote's tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost
+about 140 CPU ms a frame at the median (under load), so the pipeline finds the table once
+per scene (the camera and table are fixed) and reuses it for every frame.
 """
 from __future__ import annotations
 
@@ -238,8 +239,11 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     line_rows = r_mid + slope * (np.arange(w) - cm)
     sheet = sheet_above_table(gray, line_rows - 3, with_mass=False)
     polarity, width = sheet.polarity, sheet.width
-    first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm), int(max(half_window, 60)),
-                             polarity, width)
+    # the window holds the band seen from either of its edges (the vote sits on the
+    # stronger one) and the levels beyond: a 40 px band in +-60 px around its top edge
+    # left 20 px of table, and pass 1's line through its strays came out 1.1 deg off
+    first = _per_column_pass(gray, cols, r_mid + slope * (cols - cm),
+                             int(max(half_window, 60, np.ceil(2 * width + 20))), polarity, width)
     coarse = (r_mid, slope)
     if not isinstance(first, str) and len(first[2]) >= 6:
         # (a line through fewer columns is no better than the vote's: 3 columns of a 29 px

@@ -107,11 +107,14 @@ def test_a_thick_band_whose_loop_leaves_the_side_open_is_fitted_in_a_window_that
     assert abs(table.thickness_px / truth.thickness_px - 1) < 0.05
 
 
-def test_table_fit_reads_the_bands_bench_40px_dark_band():
-    # bench.bands' dark, tilt 2 deg, gap 1.5 frame: read 25.7 px on 26ce36a (then caught by
-    # the contacts as table_mismatch; test_contacts keeps that check on the misread table)
+@pytest.mark.parametrize("tilt", [2, -3])
+def test_table_fit_reads_the_bands_bench_40px_dark_band(tilt):
+    # bench.bands' dark 40 px frames at gap 1.5: on 26ce36a tilt 2 was read 25.7 px (then
+    # caught by the contacts as table_mismatch; test_contacts keeps that check on the
+    # misread table) and tilt -3 37.5 px, 0.27 px off; with the vote's tilt right but pass
+    # 1's window of +-60 px round the band's top edge holding 20 px of table, 1.4 px, 20 px off
     from foldvision.bench.bands import render_case as render_band
-    g, row, _ = render_band(40, "dark", 2, 1.5, 7)
+    g, row, _ = render_band(40, "dark", tilt, 1.5, 7)
     table, msg = find_table(g)
     assert msg == "ok"
     assert abs(table.thickness_px - 40.0) < 1.0
