@@ -3,7 +3,7 @@ study's floor (what one polynomial of the positions can reach), and the failure 
 import numpy as np
 import pytest
 
-from foldvision.bench.track_study import _poly_peak, peak_layouts, peak_time_floor
+from foldvision.bench.track_study import _poly_peak, peak_layouts, peak_time_floor, prescribed_peak
 from foldvision.speed import peak_speed, tip_velocity
 from foldvision.synth.motion import PrescribedUnfolding
 
@@ -55,11 +55,13 @@ def test_t_star_interval_holds_the_truth_and_is_as_wide_as_the_errors():
     # asked is an interval that says so: it holds the truth about 95% of the time and its
     # width is the size of the errors made (3.92 sigma for a normal error), neither less
     # nor much more; and the error stays near the floor
+    # the truth is the definition's (the vertex through the exact speed's top 4%)
     m = PrescribedUnfolding(0.022)
+    t_def = prescribed_peak(m)[0]
     name, t = next(peak_layouts(m, FPS, before=(9.3,)))
     pos = m.tip(t)[0] * 1e3
     sigma = 0.05 * MM_PER_PX
-    floor = peak_time_floor(t, pos[:, 0], pos[:, 1], m.peak_time, sigma)["rms_frames"]
+    floor = peak_time_floor(t, pos[:, 0], pos[:, 1], t_def, sigma)["rms_frames"]
     err, hit, width = [], 0, []
     for seed in range(20):
         rng = np.random.default_rng(700 + seed)
@@ -67,8 +69,8 @@ def test_t_star_interval_holds_the_truth_and_is_as_wide_as_the_errors():
         y = pos[:, 1] + rng.normal(0, sigma, t.size)
         pk = peak_speed(tip_velocity(t, x, y), n_boot=50, rng=seed)
         assert pk.success and pk.status == "ok"
-        err.append((pk.t_star - m.peak_time) * FPS)
-        hit += pk.t_star_ci[0] <= m.peak_time <= pk.t_star_ci[1]
+        err.append((pk.t_star - t_def) * FPS)
+        hit += pk.t_star_ci[0] <= t_def <= pk.t_star_ci[1]
         width.append((pk.t_star_ci[1] - pk.t_star_ci[0]) * FPS)
         assert pk.t_star_ci[0] <= pk.t_star <= pk.t_star_ci[1]
     rms = float(np.sqrt(np.mean(np.square(err))))

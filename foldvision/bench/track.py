@@ -46,7 +46,9 @@ from ..synth.unfold_scenes import UnfoldFrames, clip_times
 from ..synth.writer import frame_name
 from ..track import MEASURED, track_tip
 from ..track.clock import regular_clock
-from .track_study import cold_search, flight_layouts, peak_time_study, peak_time_summary
+from .track_study import (cold_search, flight_layouts, peak_time_study, peak_time_summary,
+                          prescribed_peak,
+                          simulated_peak_study, simulated_peak_summary)
 
 ROOT = Path(__file__).resolve().parents[2] / "sample_frames"
 def _quiet_threads() -> None:
@@ -126,16 +128,24 @@ def make_clip(out, *, l_eg_mm: float, fps: float, n_frames: int, thickness_mm: f
     return out
 
 
-def _smooth_t_star(scene, t_star: float) -> float:
-    """The clip-clock time of the truth's smooth peak: for a simulated clip the vertex of
-    the simulated speed's top 4% (rebuilt from [meta], ~0.5 s), else the closed-form peak."""
+def true_peak(scene) -> tuple[float, float]:
+    """(t*, v*) of the clip's motion by the definition :func:`foldvision.speed.peak_speed`
+    estimates (:func:`~foldvision.speed.peak.top_vertex`: the vertex of the quadratic
+    through the exact speed's top 4%), in s from the release and m/s. A simulated clip's
+    [meta] records it (peak_time_smooth_s, C_smooth: the same computation on the
+    simulation's own speeds); a prescribed one is rebuilt from [meta] and sampled densely
+    up to the impact. Independent of any estimate: it reads the motion, not the frames."""
     meta = scene.meta
-    if meta.get("motion") != "simulated":
-        return t_star
-    from ..synth.simulated_motion import SimulatedUnfolding
-    motion = SimulatedUnfolding(l_eg_m=meta["l_eg_mm"] * 1e-3, n_free=int(meta["simulation_n_free"]),
-                                dt=float(meta["simulation_dt"]), mu=float(meta["simulation_mu"]))
-    return t_star + motion.smooth_peak_time() - float(meta["peak_time_s"])
+    if meta.get("motion") == "simulated":
+        root = float(meta["peak_speed_m_s"]) / float(meta["C"])        # sqrt(g l_eg)
+        return float(meta["peak_time_smooth_s"]), float(meta["C_smooth"]) * root
+    l_eg = float(meta.get("l_eg_mm", scene.l_eg_mm)) * 1e-3
+    motion = PrescribedUnfolding(l_eg, C=float(meta.get("C", 2.92)),
+                                 restitution=float(meta.get("restitution", 0.0)))
+    if not abs(motion.peak_time - float(meta["peak_time_s"])) < 1e-6:
+        raise ValueError(f"{scene.folder}: [meta] does not rebuild the prescribed motion "
+                         f"(peak {motion.peak_time} s, [meta] says {meta['peak_time_s']} s)")
+    return prescribed_peak(motion)
 
 
 def accuracy(folder: Path) -> dict:
@@ -171,7 +181,10 @@ def accuracy(folder: Path) -> dict:
     err_fd = fd.speed[fly] - v_true[fly]
     v_star = scene.meta["peak_speed_m_s"]
     # the clip's clock (index / fps, or its timestamps) against the motion's (0 at release)
-    t_star = scene.meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(t[0])
+    clock = float(t[0]) - float(truth.t_s.iloc[0])
+    t_star = scene.meta["peak_time_s"] + clock            # the largest sample (argmax)
+    t_def, v_def = true_peak(scene)                       # the definition's (t*, v*)
+    t_def += clock
     fps = scene.camera.fps
     fd_peak = int(np.nanargmax(np.where(fly, fd.speed, -np.inf)))
     cold = cold_search(frames, truth)
@@ -182,22 +195,26 @@ def accuracy(folder: Path) -> dict:
                                            + (ey / df.y_err_px) ** 2)[ok] / 2))),
         "speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_s ** 2)) / v_star / 1e3),
         "fd_speed_rms_pct": float(100 * np.sqrt(np.nanmean(err_fd ** 2)) / v_star / 1e3),
+        # v* against the motion's largest speed (the simulated one rides a 0.2% ripple)
         "peak_err_pct": float(100 * (pk.v_star / 1e3 / v_star - 1)),
-        # simulated clips: against the simulated speed's smooth peak ([meta] C_smooth)
-        "peak_err_pct_vs_smooth": float(100 * (pk.v_star / 1e3 / v_star * scene.meta.get("C", 1.0)
-                                               / scene.meta.get("C_smooth", scene.meta.get("C", 1.0)) - 1)),
+        # ... and against the definition's (the top's quadratic; speed.peak "What t* is")
+        "peak_err_pct_def": float(100 * (pk.v_star / 1e3 / v_def - 1)),
         "peak_ci_pct": [float(100 * (c / 1e3 / v_star - 1)) for c in pk.v_star_ci],
-        "peak_time_err_frames": float((pk.t_star - t_star) * fps),
-        # simulated clips: against the peak of the simulated speed's smooth trend (its
-        # largest sample sits on a 0.2% ripple; see SimulatedUnfolding.smooth_peak_time)
-        "peak_time_err_frames_vs_smooth": float((pk.t_star - _smooth_t_star(scene, t_star)) * fps),
-        "peak_time_ci_frames": [float((c - t_star) * fps) for c in pk.t_star_ci],
-        # False: no maximum of the quadratic inside t*'s band (a flat top), t* is a sample's
+        # t* against the definition: the vertex of the quadratic through the exact speed's
+        # top 4% (true_peak), and its interval against the same truth
+        "peak_time_err_frames": float((pk.t_star - t_def) * fps),
+        "peak_time_ci_frames": [float((c - t_def) * fps) for c in pk.t_star_ci],
+        "peak_time_ci_holds": bool(pk.t_star_ci[0] <= t_def <= pk.t_star_ci[1]),
+        # t* against the motion's largest speed sample (the closed-form maximum, prescribed)
+        "peak_time_err_frames_vs_largest": float((pk.t_star - t_star) * fps),
+        # False: no maximum of the quadratic inside t*'s band (a flat top): t* is a frame's
         "peak_time_vertex": bool(pk.t_star_vertex),
+        # True: the clip cuts the 4% band short (it starts on the top): a one-sided fit
+        "peak_time_cut": bool(pk.t_star_cut),
         "peak_err_pct_exact_positions": float(100 * (pk_exact.v_star / 1e3 / v_star - 1)),
-        "peak_time_err_frames_exact_positions": float((pk_exact.t_star - t_star) * fps),
+        "peak_time_err_frames_exact_positions": float((pk_exact.t_star - t_def) * fps),
         "fd_peak_err_pct": float(100 * (fd.speed[fd_peak] / 1e3 / v_star - 1)),
-        "fd_peak_time_err_frames": float((t[fd_peak] - t_star) * fps),
+        "fd_peak_time_err_frames": float((t[fd_peak] - t_def) * fps),
         "window_frames": int(2 * vel.window + 1), "outliers": int(vel.outliers.sum()),
         "track_ms_per_frame": 1e3 * track_s / len(df),
         # the tip's largest travel during one exposure (px; NaN for clips made before the
@@ -334,9 +351,10 @@ def throughput(clip: Path, *, jobs: int = 2) -> dict:
     ok = m.status.isin(MEASURED)
     e = np.hypot(m.tip_x_px - truth.tip_x_px, m.tip_y_px - truth.tip_y_px)[ok]
     pk = res.summary["results"]["peak_speed"]
-    meta = load_scene(clip).meta
-    fps = load_scene(clip).camera.fps
-    t_star = meta["peak_time_s"] - float(truth.t_s.iloc[0]) + float(m.t_s.iloc[0])
+    scene = load_scene(clip)
+    fps = scene.camera.fps
+    t_star = true_peak(scene)[0] - float(truth.t_s.iloc[0]) + float(m.t_s.iloc[0])
+    meta = scene.meta
     return {"frames": n, "size": "1280x1024", "jobs": jobs, "analyze_wall_s": wall,
             "analyze_ms_per_frame": 1e3 * wall / n,
             "analyze_track_s": res.summary["run"]["measure_s"],
@@ -381,7 +399,8 @@ def fd_noise_sweep(noises_px=(0.02, 0.05, 0.1, 0.2, 0.5), *, l_eg_mm: float = 22
         t = t[t < motion.duration]
     pos, vel = motion.tip(t)
     v_true = np.hypot(*vel.T) * 1e3
-    v_star, t_star = motion.peak_speed * 1e3, motion.peak_time
+    # v* against the motion's largest speed, t* against the definition (prescribed_peak)
+    v_star, t_star = motion.peak_speed * 1e3, prescribed_peak(motion)[0]
     rows = []
     for sigma in noises_px:
         acc = {k: [] for k in ("s_rms", "f_rms", "s_pk", "f_pk", "s_t", "f_t")}
@@ -415,6 +434,7 @@ def interval_coverage(noises_px=(0.03, 0.1), *, seeds: int = 40, n_boot: int = 2
     """How often the 95% intervals of v* and t* hold the truth: exact positions of the
     flight with white noise added, the whole unfolding and the 70-frame layout."""
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    t_def = prescribed_peak(motion)[0]
     rows = []
     for layout, t, pos in flight_layouts(motion, fps):
         for sigma in noises_px:
@@ -425,7 +445,7 @@ def interval_coverage(noises_px=(0.03, 0.1), *, seeds: int = 40, n_boot: int = 2
                 y = pos[:, 1] * 1e3 + rng.normal(0, sigma * mm_per_px, t.size)
                 pk = peak_speed(tip_velocity(t, x, y), n_boot=n_boot, rng=seed)
                 hit_v += pk.v_star_ci[0] <= motion.peak_speed * 1e3 <= pk.v_star_ci[1]
-                hit_t += pk.t_star_ci[0] <= motion.peak_time <= pk.t_star_ci[1]
+                hit_t += pk.t_star_ci[0] <= t_def <= pk.t_star_ci[1]
             rows.append({"layout": layout, "noise_px": sigma, "draws": seeds,
                          "v_star_ci_coverage": hit_v / seeds,
                          "t_star_ci_coverage": hit_t / seeds})
@@ -466,6 +486,9 @@ def main(out_dir, *, throughput_frames: int = 1400) -> pd.DataFrame:
         study = peak_time_study()
         study.to_csv(out / "bench_track_peak_time_study.csv", index=False)
         print(peak_time_summary(study))
+        sim = simulated_peak_study()
+        sim.to_csv(out / "bench_track_simulated_peak_study.csv", index=False)
+        print(simulated_peak_summary(sim))
     print(f"\nrendering the {throughput_frames}-frame clip unless cached "
           f"(~{0.15 * throughput_frames:.0f} s on 2 cores)")
     clip = throughput_clip(out, throughput_frames)

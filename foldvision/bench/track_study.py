@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ..speed import peak_speed, tip_velocity
-from ..speed.peak import _asymmetry_shift
+from ..speed.peak import _asymmetry_shift, top_vertex
 from ..synth.motion import PrescribedUnfolding
 from ..synth.unfold_scenes import clip_times
 from ..track import locate_tip
@@ -58,6 +58,16 @@ def _position_poly_peak(t, x, y, k: int, half: int, deg: int) -> float:
     u = np.linspace(tt[0], tt[-1], 2001)
     sp = np.hypot(np.polyval(np.polyder(cx), u), np.polyval(np.polyder(cy), u))
     return float(t[k] + u[int(np.argmax(sp))])
+
+
+def prescribed_peak(motion: PrescribedUnfolding) -> tuple[float, float]:
+    """(t*, v*) of a prescribed motion by the definition :func:`peak_speed` estimates (the
+    vertex of the quadratic through the exact speed's top 4%, sampled densely up to the
+    impact). It lies 0.1-0.26 frames before the closed-form maximum at 1069-1397 fps (the
+    top is skewed: the speed rises slowly and falls faster towards the impact)."""
+    # 4001 samples: within 0.001 frame at 1397 fps of 20001 (measured), in 0.1 s
+    t = np.linspace(0.0, motion.duration, 4001)
+    return top_vertex(t, np.hypot(*motion.tip(t)[1].T))
 
 
 def flight_layouts(motion: PrescribedUnfolding, fps: float):
@@ -158,13 +168,14 @@ def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, n_boot: int
     * ``band4%_cubic``: the maximum of a cubic through the same band as ``peak_speed``.
     """
     motion = PrescribedUnfolding(l_eg_mm * 1e-3)
+    t_def = prescribed_peak(motion)[0]          # the definition's t*, not the maximum
     rows = []
     for layout, t in peak_layouts(motion, fps, before):
         pos = motion.tip(t)[0] * 1e3
         for sigma in noises_px:
             s_mm = sigma * mm_per_px
-            floor = peak_time_floor(t, pos[:, 0], pos[:, 1], motion.peak_time, s_mm)
-            oracle = np.flatnonzero(np.abs(t - motion.peak_time)
+            floor = peak_time_floor(t, pos[:, 0], pos[:, 1], t_def, s_mm)
+            oracle = np.flatnonzero(np.abs(t - t_def)
                                     <= (floor["half_width"] + 0.5) / fps)
             errs: dict[str, list] = {}
             hit, width = 0, []
@@ -174,10 +185,10 @@ def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, n_boot: int
                 y = pos[:, 1] + rng.normal(0, s_mm, t.size)
                 vel = tip_velocity(t, x, y)
                 pk = peak_speed(vel, n_boot=n_boot, rng=seed)
-                hit += pk.t_star_ci[0] <= motion.peak_time <= pk.t_star_ci[1]
+                hit += pk.t_star_ci[0] <= t_def <= pk.t_star_ci[1]
                 width.append((pk.t_star_ci[1] - pk.t_star_ci[0]) * fps)
                 got = {"peak_speed": pk.t_star,
-                       "oracle_poly": _poly_peak(t, x, y, oracle, motion.peak_time,
+                       "oracle_poly": _poly_peak(t, x, y, oracle, t_def,
                                                  floor["degree"])[0],
                        "posquartic_20": _position_poly_peak(t, x, y, pk.index, 20, 4)}
                 fly = np.isfinite(vel.vx) & ~vel.contact & vel.centred
@@ -189,7 +200,7 @@ def peak_time_study(noises_px=(0.02, 0.05, 0.1), *, seeds: int = 20, n_boot: int
                     k = int(np.argmax(np.where(ok, v.speed, -np.inf)))
                     got[f"band8%_m{m}"] = _band_vertex(t, v.speed, ok, k, 0.08)
                 for name, ts in got.items():
-                    errs.setdefault(name, []).append((ts - motion.peak_time) * fps)
+                    errs.setdefault(name, []).append((ts - t_def) * fps)
             base = {"layout": layout, "noise_px": sigma, "draws": seeds,
                     "floor_rms_frames": floor["rms_frames"],
                     "floor_fit": f"degree {floor['degree']}, {floor['frames']} frames"}
@@ -221,3 +232,66 @@ def peak_time_summary(study: pd.DataFrame) -> str:
             "chosen knowing the truth; ci_*: how often peak_speed's 95% interval holds the "
             "truth, and its mean width (frames)\n"
             + rms.to_string(float_format=lambda v: f"{v:.2f}"))
+
+
+def simulated_peak_study(mus=(0.1, 0.3, 0.5), l_egs_mm=(8.0, 22.0, 34.0), fps=(1069.0, 1397.0),
+                         before=(3.4, 5.6, 9.3), noises_px=(0.0, 0.03, 0.08), *, seeds: int = 4,
+                         n_boot: int = 100, px_per_l_eg: float = 56.5) -> pd.DataFrame:
+    """t* of :func:`peak_speed` on simulated unfoldings (the rod simulation with Coulomb
+    friction ``mu``, whose tops are flat and rippled), against the definition computed from
+    the simulation's own speeds (:meth:`SimulatedUnfolding.smooth_peak`, the vertex of the
+    quadratic through the top 4%): exact tip positions at the frames of a flight that starts
+    ``before`` frames ahead of that peak and runs to the impact, white noise of each size
+    added (px, each coordinate; ``px_per_l_eg`` pixels per l_eg, the simulated sample clips'
+    scale). One row per (mu, l_eg, fps, before, noise): error per draw, whether the 95%
+    interval held the truth, its width, and whether the band was cut or had no vertex."""
+    from ..synth.simulated_motion import SimulatedUnfolding
+
+    rows = []
+    runs = {}
+    for mu in mus:
+        for l_mm in l_egs_mm:
+            m = SimulatedUnfolding(l_mm * 1e-3, mu=mu)
+            if mu in runs:                       # the run is dimensionless: l_eg scales it
+                m.__dict__["run"] = runs[mu]
+            runs[mu] = m.run
+            t_def = m.smooth_peak_time()
+            s_mm = l_mm / px_per_l_eg
+            for f in fps:
+                for b in before:
+                    t = t_def - b / f + np.arange(int((m.duration - t_def) * f + b) + 1) / f
+                    t = t[t < m.duration]
+                    pos = m.tip(t)[0] * 1e3
+                    for sigma in noises_px:
+                        for seed in range(seeds if sigma > 0 else 1):
+                            rng = np.random.default_rng(500 + seed)
+                            x = pos[:, 0] + rng.normal(0, sigma * s_mm, t.size)
+                            y = pos[:, 1] + rng.normal(0, sigma * s_mm, t.size)
+                            pk = peak_speed(tip_velocity(t, x, y), n_boot=n_boot, rng=seed)
+                            rows.append({
+                                "mu": mu, "l_eg_mm": l_mm, "fps": f, "before": b,
+                                "noise_px": sigma, "seed": seed,
+                                "t_star_err_frames": (pk.t_star - t_def) * f,
+                                "ci_holds": bool(pk.t_star_ci[0] <= t_def <= pk.t_star_ci[1]),
+                                "ci_width_frames": (pk.t_star_ci[1] - pk.t_star_ci[0]) * f,
+                                "cut": pk.t_star_cut, "vertex": pk.t_star_vertex,
+                                "v_star_err_pct": 100 * (pk.v_star / 1e3
+                                                         / (m.smooth_peak()[1]
+                                                            * np.sqrt(m.g * m.l_eg_m)) - 1)})
+    return pd.DataFrame(rows)
+
+
+def simulated_peak_summary(study: pd.DataFrame) -> str:
+    """The simulated t* study by layout and noise: RMS error, the share within one frame,
+    the interval's coverage and median width (frames), and |v*| error's largest (%)."""
+    g = study.groupby(["before", "noise_px"])
+    out = pd.DataFrame({
+        "draws": g.size(),
+        "t_star_rms_frames": g.t_star_err_frames.apply(lambda e: float(np.sqrt(np.mean(e ** 2)))),
+        "within_1_frame": g.t_star_err_frames.apply(lambda e: float(np.mean(np.abs(e) <= 1))),
+        "ci_coverage": g.ci_holds.mean(), "ci_width_median": g.ci_width_frames.median(),
+        "cut": g.cut.mean(), "no_vertex": g.vertex.apply(lambda v: float(np.mean(~v))),
+        "v_star_abs_err_max_pct": g.v_star_err_pct.apply(lambda e: float(np.abs(e).max()))})
+    return ("\nt* on simulated unfoldings (mu, l_eg and fps varied; the flight starts `before` "
+            "frames ahead of the definition's peak) against the definition from the "
+            "simulation's own speeds\n" + out.to_string(float_format=lambda v: f"{v:.2f}"))
