@@ -91,9 +91,9 @@ the peak, or the whole unfolding), the RMS error of t* in frames for 0.02 / 0.05
 So with the peak 9 frames from the clip's first frame, t* is known to one frame only below
 about 0.04 px of noise; starting the clip 20 frames before the peak halves the error.
 Rebuilding the 4% vertex from a cubic fitted to the one-sided band (so that the skew is
-modelled, not gauged) was tried and was worse on the simulated motions (1.5-2.1 frames RMS
-on exact positions with the flight starting 3.4-5.6 frames before the peak, against
-0.6-1.0 for the one-sided quadratic).
+modelled, not gauged) was tried in a scratch trial (not in the repository) and was worse on
+the simulated motions: 1.5-2.1 frames RMS on exact positions with the flight starting
+3.4-5.6 frames before the peak, against 0.6-1.0 for the one-sided quadratic.
 """
 from __future__ import annotations
 
