@@ -1,6 +1,9 @@
-"""Two studies for ``foldvision bench track``: every frame of a clip searched with no
-prediction (the cold search), and other estimators of the peak's time t* against the one
-:func:`~foldvision.speed.peak_speed` uses."""
+"""Studies for ``foldvision bench track``: every frame of a clip searched with no prediction
+(the cold search); other estimators of the peak's time t* against the one
+:func:`~foldvision.speed.peak_speed` uses, on the prescribed motion; and t* on simulated
+motions (:func:`simulated_peak_study`). t*'s truth is the definition's everywhere
+(:mod:`foldvision.speed.peak`, "What t* is"), computed from the exact motion.
+"""
 from __future__ import annotations
 
 import numpy as np
