@@ -205,6 +205,12 @@ def test_analyze_writes_the_columns_summary_and_chronophotograph(clip, tmp_path)
     assert abs(pk["v_star_m_s"] / meta["peak_speed_m_s"] - 1) < 0.02
     lo, hi = pk["v_star_ci_m_s"]
     assert lo < pk["v_star_m_s"] < hi
+    # how t* was placed is in the summary, and the message says so where the clip starts on
+    # the top (this short clip does); t*'s interval holds t*
+    assert isinstance(pk["t_star_vertex"], bool) and isinstance(pk["t_star_cut"], bool)
+    assert pk["t_star_cut"] == ("cuts the" in pk["message"])
+    t_lo, t_hi = pk["t_star_ci_s"]
+    assert t_lo <= pk["t_star_s"] <= t_hi
     assert abs(pk["C"] / 2.92 - 1) < 0.02 and pk["l_eg_mm"] == pytest.approx(L_EG_MM)
     assert summary["timing"]["n_timestamps"] == N and summary["timing"]["agree"]
     assert (out / "chronophotograph.png").stat().st_size > 10000

@@ -118,6 +118,10 @@ def peak_results(vel, peak, table: pd.DataFrame, l_eg_mm: float | None) -> dict:
                v_star_bias_estimate_m_s=_num(peak.bias_estimate / 1e3),
                t_star_s=_num(peak.t_star), t_star_err_s=_num(peak.t_star_err),
                t_star_ci_s=[_num(v) for v in peak.t_star_ci],
+               # how t* was placed: the top's vertex, or (False) no maximum inside its band;
+               # whether the clip starts on the top; what the interval reaches over for that
+               t_star_vertex=bool(peak.t_star_vertex), t_star_cut=bool(peak.t_star_cut),
+               t_star_span_s=[_num(v) for v in peak.t_star_span],
                frame=int(table["frame"].iloc[k]), file=str(table["file"].iloc[k]))
     if l_eg_mm:
         root = math.sqrt(G * l_eg_mm * 1e-3)
