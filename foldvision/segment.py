@@ -263,6 +263,15 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         if on_coarse.layer_side != 0:
             sheet, (r_mid, slope) = on_coarse, coarse
     table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step)
+    if table is None and sheet.layer_side != 0:
+        # the side is read from the loop's shape (a fold's bulb is its tall end); a sheet
+        # that is no fold (an unfolding one whose end is still in the air) can show its tall
+        # end on either side, and the fit on that side's columns then finds no band: the
+        # layer is fitted without a side, as where the loop leaves it open
+        t0, m0 = _table_on(gray, dataclasses.replace(sheet, layer_side=0), first, r_mid, slope, polarity,
+                           column_step)
+        if t0 is not None:
+            return t0, m0
     if table is not None and sheet.layer_side != 0:
         # the loop's span was read above pass 1's line, which can be a few pixels off at
         # the frame's ends (a 0.5 px sheet: 2 px, and the loop came out as a 59 px piece

@@ -90,3 +90,20 @@ def test_the_fold_side_and_foot_follow_the_fold_when_mirrored():
     frames = [Frame(i, f"f{i}", None, im, "ok", "", None) for i, im in enumerate(images)]
     fixed = with_fold_side(table, frames)
     assert free_side(fixed, w) == 1 and abs(default_liftoff(fixed, w) - foot) < 1.0
+
+
+def test_a_last_frame_whose_end_is_still_in_the_air_gives_the_layer_line():
+    """The table fit reads the layer's side from the loop's shape (a fold's bulb is its tall
+    end); an unfolding sheet's end still in the air can put the tall end on the other side.
+    The fit must then fall back to a side-blind layer, not give no table: this clip's last
+    frame anchors its line (without it the line tilted 0.0015 and the tip RMS went 0.09 ->
+    0.30 px)."""
+    clip = CLIP.parent / "unfold_sim_l08mm"
+    scene = load_scene(clip)
+    image = cv2.imread(str(sorted(clip.glob("frame_*.png"))[-1]), cv2.IMREAD_UNCHANGED)
+    table, why = find_unfold_table([image])
+    assert table is not None, why
+    # the renderer's table is level (imaging_tilt_deg 0) and its layer 2.5 px thick
+    assert scene.meta["imaging_tilt_deg"] == 0.0
+    assert abs(table.slope) < 0.002
+    assert abs(table.thickness_px - scene.meta["imaging_thickness_px"]) < 0.15 * 2.5
