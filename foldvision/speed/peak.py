@@ -179,6 +179,15 @@ def _largest(speed, flight, where=None) -> tuple[np.ndarray, int]:
     return np.where(np.isfinite(s), s, np.nan), k
 
 
+def _top(speed, flight, m: int, drop: float, where=None) -> tuple[int, int, int, bool] | None:
+    """(position of the largest speed in flight, the band's first and last frame, cut) for
+    the band t* is fitted through (:func:`_band`), or None when no speed is finite."""
+    s, k = _largest(speed, flight, where)
+    if not np.isfinite(s[k]):
+        return None
+    return (k, *_band(s, k, m, drop))
+
+
 def _peak_of(t, speed, flight, m: int, drop: float = PEAK_BAND, where=None, clamp=False):
     """(t*, v*, position, inside) of the largest speed in flight, refined by a quadratic
     through the speeds around it: the run of frames within ``drop`` (relative) of the
@@ -221,10 +230,10 @@ def _asymmetry_shift(t, speed, flight, m: int, t_star: float, drop: float = PEAK
     """How far the largest value of a cubic through the same band lies from the quadratic's
     vertex (s): the size of what the quadratic's symmetry can get wrong about a skewed peak
     (0 when a cubic cannot be fitted or has no maximum in the band)."""
-    s, k = _largest(speed, flight)
-    if not np.isfinite(s[k]) or not np.isfinite(t_star):
+    top = _top(speed, flight, m, drop)
+    if top is None or not np.isfinite(t_star):
         return 0.0
-    lo, hi, _ = _band(s, k, m, drop)
+    k, lo, hi, _ = top
     if hi - lo < 4:
         return 0.0
     tt = t[lo:hi + 1] - t[k]
@@ -236,10 +245,10 @@ def _asymmetry_shift(t, speed, flight, m: int, t_star: float, drop: float = PEAK
 def _unclamped_vertex(t, speed, flight, m: int, drop: float) -> float:
     """The vertex's time of the quadratic through the band wherever it lies (NaN: the
     quadratic has no maximum)."""
-    s, k = _largest(speed, flight)
-    if not np.isfinite(s[k]):
+    top = _top(speed, flight, m, drop)
+    if top is None:
         return NAN
-    lo, hi, _ = _band(s, k, m, drop)
+    k, lo, hi, _ = top
     if hi - lo < 2:
         return NAN
     c2, c1, _ = np.polyfit(t[lo:hi + 1] - t[k], speed[lo:hi + 1], 2)
@@ -252,10 +261,10 @@ def _flat_top(t, speed, err, flight, m: int, drop: float, z: float = 2.0) -> tup
     about its quadratic (the ripple and whatever the quadratic cannot follow). Where the
     clip starts on the top, or the quadratic has no maximum in the band, the peak may lie
     anywhere in this stretch as far as the data can tell (NaN: no band)."""
-    s, k = _largest(speed, flight)
-    if not np.isfinite(s[k]):
+    top = _top(speed, flight, m, drop)
+    if top is None:
         return NAN, NAN
-    lo, hi, _ = _band(s, k, m, drop)
+    k, lo, hi, _ = top
     if hi - lo < 3:
         return float(t[lo]), float(t[hi])
     tt, v = t[lo:hi + 1] - t[k], speed[lo:hi + 1]
@@ -274,10 +283,10 @@ def _vertex_misfit(t, speed, flight, m: int, drop: float, z: float = 2.0) -> flo
     that scatter is the quadratic's misfit, which moves the vertex as noise would but which
     a bootstrap of the positions does not see (it resamples the noise about the fitted
     motion, ripple included)."""
-    s, k = _largest(speed, flight)
-    if not np.isfinite(s[k]):
+    top = _top(speed, flight, m, drop)
+    if top is None:
         return NAN
-    lo, hi, _ = _band(s, k, m, drop)
+    k, lo, hi, _ = top
     if hi - lo < 4:
         return NAN
     tt, v = t[lo:hi + 1] - t[k], speed[lo:hi + 1]
