@@ -307,7 +307,13 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     near_contact = direction * (uo - u0_guess) > -flat_cols
     uo, vo = uo[near_contact], vo[near_contact]
     arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
-    free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + float(table.height(xy[-1]))
+    # the free loop's length for the statics prior on kappa: the trace, plus the stretch
+    # from the contact to its first point, plus the last point's drop to the end; the end
+    # rests on the lower layer, its centreline one thickness (2 h) above the layer's, so
+    # only the height beyond that is free sheet (counted whole, the prior read the loop
+    # 1.5 t long on the renders: kappa ~5% low at t = 0.3 l_eg, the contact early)
+    end_drop = max(float(table.height(xy[-1])) - 2.0 * h, 0.0)
+    free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + end_drop
     on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
                         l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length)
     if not on.success:
