@@ -42,6 +42,7 @@ from scipy.optimize import least_squares
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
                         track_upper_edge, upper_normals)
 from .band_model import _edge_curve, _edge_partials
+from .band_prior import nu_end_height
 from .fit.small_lm import small_lm
 from .kernels import Table
 from .onset import _GRIDS, NU_SIGMA, _NU, ONSET_SOLVERS, kappa_from_statics, local_shape, onset_height
@@ -110,12 +111,13 @@ def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOn
 def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickness: float,
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
-                   nu_sigma: float | None = NU_SIGMA, fit_tilt: bool = True,
+                   nu_sigma: float | None = NU_SIGMA, nu_mean: float = 0.0, fit_tilt: bool = True,
                    kind: str = "liftoff", solver: str = "lm") -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
-    Fitted: the contact u0, lambda, nu (with the prior of :mod:`foldvision.onset`), the flat
+    Fitted: the contact u0, lambda, nu (with the prior of :mod:`foldvision.onset`, of width
+    ``nu_sigma``, centred on ``nu_mean``: :func:`foldvision.band_prior.nu_end_height`), the flat
     edge level c, its tilt against the table line (``fit_tilt``: the line can be a few
     hundredths of a degree off next to the contact, and the cubic onset turns 0.1 px of
     level into ~1 px of contact; the flat run pins the tilt), and kappa when ``l_eg_px`` is None (with the loop's statics prior when
@@ -155,7 +157,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
         r = w * (v - model(p, hh))
-        extra = [nu / nu_sigma] if nu_sigma else []
+        extra = [(nu - nu_mean) / nu_sigma] if nu_sigma else []
         if free_kappa and free_length is not None:
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
@@ -315,7 +317,8 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     end_drop = max(float(table.height(xy[-1])) - 2.0 * h, 0.0)
     free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + end_drop
     on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
-                        l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length)
+                        l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length,
+                        nu_mean=nu_end_height(h, free_length))
     if not on.success:
         return on, table
     # the layer's centreline lies h below its top edge: the table line moved onto it (its
