@@ -22,10 +22,11 @@ loop's weight):
 
     nu = -kappa h / lambda = -h / (b (1 - f)).
 
-Over the theory's fold family (gaps 1.3-2.4 l_eg) this term is -0.04 to -0.05 at
-t = 0.35 l_eg against the solved nu's shift of -0.039 to -0.046 from t = 0
-(``tests/test_band_prior.py``); the end's friction (the R cot(theta_1 / 2) part, -0.01 to
--0.03 there) stays inside the prior's width as before. A prior centred on 0 instead pulled
+Over the theory's fold family (gaps 1.3, 1.8, 2.4 l_eg) this is -0.025 to -0.032 at
+t = 0.2 l_eg and -0.044 to -0.056 at 0.35, against the solved end-height part
+-e lambda^2 / (1 - cos theta_1) of -0.027 to -0.031 and -0.048 to -0.053
+(``tests/test_band_prior.py``); the end's friction, the R cot(theta_1 / 2) part (-0.031 to
+0 there, shrinking as the end rises), stays inside the prior's width, as before. A prior centred on 0 instead pulled
 a thick band's nu up by up to 1.4 of its sigma, and the lift-off, which trades with nu
 over the short rise, early: the more so the noisier the edge (the study's band lift-offs
 leaned negative with thickness, on the true table line too).
