@@ -42,6 +42,7 @@ from scipy.optimize import least_squares
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
                         track_upper_edge, upper_normals)
 from .band_model import _edge_curve, _edge_partials
+from .band_phase import phase_corrected
 from .band_prior import nu_end_height
 from .fit.small_lm import small_lm
 from .kernels import Table
@@ -296,6 +297,11 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     steep = np.flatnonzero(ang > BAND_THETA)
     stop = int(steep[0]) if steep.size else len(uo)
     uo, vo = uo[:stop], vo[:stop]
+    # each crossing's error from where the edge falls between pixel centres taken out: it
+    # averages away up the rise but not along a flat layer lying within a degree of the
+    # pixel rows, and the cubic rise turns such a level error into several times that much
+    # contact (band_phase)
+    vo = phase_corrected(table, uo, vo, float(table.blur_px))
     # the flat layer's edge: its level and scatter, and the first guess of the contact from
     # the cubic start of the rise above it, x^3 = 6 lambda^2 dv
     n_flat = max(5, min(flat_cols, len(vo) // 3))
