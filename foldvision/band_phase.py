@@ -60,16 +60,12 @@ def crossing_error(edge_rows: np.ndarray, sigma: np.ndarray | float) -> np.ndarr
     pixel column whose edge (band below, background above) lies at ``edge_rows``, for a
     step blurred by ``sigma`` and integrated over the pixels (vectorised)."""
     y = np.asarray(edge_rows, float)
-    sg = np.broadcast_to(np.maximum(np.asarray(sigma, float), 0.05), y.shape)
-    r = np.floor(y)[..., None] + np.arange(-8, 10)
-    p = _pixel_step(y[..., None] - r, sg[..., None])
-    # the first row (walking up from the band) whose value falls below one half: the
-    # profile is monotone, so it is the count of rows at or above one half from the top
-    k = np.sum(p < 0.5, axis=-1) - 1                          # last row above the edge
-    pk = np.take_along_axis(p, k[..., None], -1)[..., 0]
-    pb = np.take_along_axis(p, (k + 1)[..., None], -1)[..., 0]
-    rb = np.take_along_axis(r, (k + 1)[..., None], -1)[..., 0]
-    return rb - (pb - 0.5) / (pb - pk) - y
+    sg = np.maximum(np.asarray(sigma, float), 0.05)
+    # the profile falls monotonically through one half at the edge itself: the crossing
+    # lies between the pixel centre at or above the edge and the next one below it
+    above = np.floor(y)
+    pa, pb = _pixel_step(y - above, sg), _pixel_step(y - above - 1.0, sg)
+    return above + 1.0 - (pb - 0.5) / (pb - pa) - y
 
 
 def phase_corrected(table, u: np.ndarray, v: np.ndarray, blur_px: float) -> np.ndarray:
