@@ -115,17 +115,28 @@ def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_start
     layer = sel & ~bare
     dist = cols if sheet.layer_side < 0 else (w - 1) - cols
     reach = (x0 if sheet.layer_side < 0 else (w - 1) - x1)
-    seed = layer & (dist <= 0.5 * reach)
-    if seed.sum() < 8:
-        seed = layer & (dist <= np.sort(dist[layer])[min(7, layer.sum() - 1)])
-    both = seed | bare
-    f0, _ = fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
-                             bare[both], t_more=t_starts, t_max=t_max)
 
     def sheet_band(f, cols_sel):
         return (f is not None and f.success and f.thickness <= t_max
                 and stands_out(f, f.used & ~bare[cols_sel], Y[cols_sel], polarity,
                                 sheet.mass_per_px))
+
+    # the seed from the outer half of the stretch, or, if no band of the sheet comes out of
+    # it, its outer quarter: a resting end lies on the layer beyond the loop's foot and can
+    # reach into the outer half (flat_ends' 2 px dark sheet at gap 2.75: its tip 165 px
+    # from the frame's edge, the loop seen from 354 px; the one seed column on the doubled
+    # layer, 172, held every start in the band of the background's grey, and without it
+    # the fit from the same starts finds the sheet; whether it fell in the seed turned on
+    # a 14 px shift of the loop's start)
+    for frac in (0.5, 0.25):
+        seed = layer & (dist <= frac * reach)
+        if seed.sum() < 8:
+            seed = layer & (dist <= np.sort(dist[layer])[min(7, layer.sum() - 1)])
+        both = seed | bare
+        f0, _ = fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
+                                 bare[both], t_more=t_starts, t_max=t_max)
+        if sheet_band(f0, both):
+            break
 
     # a seed of fewer than 16 columns (128 px) does not pin the line's tilt against the bare
     # table's far off (sweep_pet_040um frame 0: 8 columns, the line 2.5 px off): the fit of
