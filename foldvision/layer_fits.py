@@ -101,7 +101,8 @@ def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_start
     """(fit, columns) of the layer from the frame's edge inwards (see :func:`foldvision.segment.find_table`).
 
     The outer half of the stretch between the frame's edge and the loop (at least 8
-    columns), with the bare table, is fitted first, from ``t_starts`` too, keeping a band
+    columns; its outer quarter if no band of the sheet comes out of it), with the bare
+    table, is fitted first, from ``t_starts`` too, keeping a band
     that stands out of the background (:func:`fit_from_starts`: with the layer's columns
     at one end of the frame and the bare table's at the other, a band of the background's
     grey, its bottom edge on the layer's top, fits as well with the line tilted by t over
