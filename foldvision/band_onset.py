@@ -21,13 +21,11 @@ onset does). Where the trace starts beyond the model's window (theta > 1.15), th
 in between is the upper edge followed across the bulge, moved h into the band.
 
 Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
-polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 37 frames ok, all with both
-contacts from the band, b within 0.42% and delta within 0.60% of l_eg, centreline RMS
-<= 0.35 px, lift-off within ~1.5 sigma (sigma 0.2-0.65 px); the other three are
-no_table, table_mismatch and inconsistent_geometry (a substrate read 3.3 px thick under a
-30 px band), none ok and wrong. Median 30 CPU ms a frame, trace included (36 before this
-fit's closed-form Jacobian and small LM and the edge readers' leaner sampling; 67 before
-the edge tracker and the Jacobian were vectorised).
+polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 40 of 40 ok, all with both
+contacts from the band, b within 0.40% and delta within 0.39% of l_eg, centreline RMS
+<= 0.10 px (on the final main of session 5). Median 27 CPU ms a frame, trace included
+(36 before this fit's closed-form Jacobian and small LM and the edge readers' leaner
+sampling; 67 before the edge tracker and the Jacobian were vectorised).
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
