@@ -7,18 +7,23 @@ import pytest
 from foldvision.contacts import OnsetFit, _onset_rss, _singular_from, fit_onset, golden_section
 
 
+def reference_rss_at(u, vv, direction, u0):
+    """The rss and the rise's coefficients of one trial contact, by np.linalg.lstsq."""
+    x = np.clip(direction * (u - u0), 0, None)
+    scale = max(float(x.max()), 1.0)
+    xs = x / scale
+    X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
+    coef, *_ = np.linalg.lstsq(X, vv, rcond=None)
+    res = vv - X @ coef
+    return float(res @ res), coef[-3:] / np.array([scale**3, scale**4, scale**5])
+
+
 def reference_fit_onset(u, v, direction, *, base=0.0):
     """fit_onset as it was (26ce36a): one np.linalg.lstsq per trial contact, 283 in all."""
     vv = v - base
 
     def rss_at(u0):
-        x = np.clip(direction * (u - u0), 0, None)
-        scale = max(float(x.max()), 1.0)
-        xs = x / scale
-        X = np.stack([np.ones_like(xs), xs**3, xs**4, xs**5], 1)
-        coef, *_ = np.linalg.lstsq(X, vv, rcond=None)
-        res = vv - X @ coef
-        return float(res @ res), coef[-3:] / np.array([scale**3, scale**4, scale**5])
+        return reference_rss_at(u, vv, direction, u0)
 
     grid = np.linspace(u.min(), u.max(), 200)
     vals = np.array([rss_at(g)[0] for g in grid])
@@ -68,7 +73,11 @@ def test_fit_onset_matches_reference_and_truth(direction, u0_true, noise, base):
     assert abs(new.u0 - ref.u0) <= same_minimum_px(u.size, ref.u0_err)
     assert new.rss == pytest.approx(ref.rss, rel=1e-9, abs=1e-20)
     assert new.u0_err == pytest.approx(ref.u0_err, rel=1e-6)
-    np.testing.assert_allclose(new.coef, ref.coef, rtol=1e-6, atol=1e-16)
+    # the two searches may end a rounding-sized step apart on a flat minimum (above), and
+    # the coefficients follow the contact; at the contact fit_onset chose they must be
+    # lstsq's to the solve's rounding
+    np.testing.assert_allclose(new.coef, reference_rss_at(u, v - base, direction, new.u0)[1],
+                               rtol=1e-6, atol=1e-16)
     assert (new.direction, new.n) == (ref.direction, ref.n)
     # and the truth: exact heights give the contact to a thousandth of a pixel
     if noise == 0:
