@@ -1,0 +1,76 @@
+"""The background filter on an 8-bit frame's codes: the same float32 image as OpenCV's
+opening/closing of the float levels, bit for bit, and the float path wherever a pixel is
+not an 8-bit level."""
+import cv2
+import numpy as np
+import pytest
+
+from foldvision.centerline import (COMPOSED_SQUARE_FROM, COMPOSED_SQUARE_FROM_8BIT,
+                                   _eight_bit_codes, square_background)
+from foldvision.io.convert import to_gray_float
+
+
+def _reference(img, k, closing):
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    return cv2.morphologyEx(img, cv2.MORPH_CLOSE if closing else cv2.MORPH_OPEN, kernel)
+
+
+def _eight_bit_frame(shape, seed):
+    """A uint8 frame (noise about a grey level, a bright line, a dark spot at the border)
+    through the package's own conversion."""
+    rng = np.random.default_rng(seed)
+    raw = np.clip(rng.normal(110, 20, shape), 0, 255)
+    raw[shape[0] // 3, :] = 250
+    raw[1, -2] = 0
+    return to_gray_float(raw.astype(np.uint8))
+
+
+@pytest.mark.parametrize("k", [5, COMPOSED_SQUARE_FROM_8BIT - 2, COMPOSED_SQUARE_FROM_8BIT,
+                               COMPOSED_SQUARE_FROM, 89, 101])
+@pytest.mark.parametrize("shape", [(157, 213), (40, 300), (30, 35)])   # last: smaller than k
+@pytest.mark.parametrize("closing", [False, True])
+def test_eight_bit_frame_same_image_as_morphologyex(k, shape, closing):
+    img = _eight_bit_frame(shape, k + shape[1])
+    assert _eight_bit_codes(img) is not None          # (the 8-bit path is the one tested)
+    got = square_background(img, k, closing=closing)
+    assert got.dtype == np.float32 and got.shape == img.shape
+    np.testing.assert_array_equal(got, _reference(img, k, closing))
+
+
+@pytest.mark.parametrize("closing", [False, True])
+def test_crop_view_of_a_frame(closing):
+    """The trace filters crops of the frame: a strided view, not a copy."""
+    frame = _eight_bit_frame((300, 400), 7)
+    crop = frame[37:251, 55:389]
+    assert not crop.flags.c_contiguous
+    for k in (17, 61):
+        np.testing.assert_array_equal(square_background(crop, k, closing=closing),
+                                      _reference(np.ascontiguousarray(crop), k, closing))
+
+
+@pytest.mark.parametrize("where", ["probed row", "other row"])
+def test_one_pixel_off_the_levels_takes_the_float_path(where):
+    img = _eight_bit_frame((120, 150), 3)
+    r = 32 if where == "probed row" else 33           # rows 0, 16, 32, ... are probed first
+    img[r, 40] = np.nextafter(img[r, 40], np.float32(1.0))
+    assert _eight_bit_codes(img) is None
+    for closing in (False, True):
+        np.testing.assert_array_equal(square_background(img, 21, closing=closing),
+                                      _reference(img, 21, closing))
+
+
+def test_not_eight_bit_images_are_refused():
+    img = _eight_bit_frame((64, 64), 5)
+    shrunk = cv2.resize(img, (16, 16), interpolation=cv2.INTER_AREA)   # area averages
+    assert _eight_bit_codes(shrunk) is None
+    assert _eight_bit_codes(img.astype(np.float64)) is None
+    nan = img.copy()
+    nan[5, 5] = np.nan
+    assert _eight_bit_codes(nan) is None
+    # negative or above-one values round to a code whose level is not theirs
+    neg = img.copy()
+    neg[9, 9] = -img[9, 9] if img[9, 9] > 0 else -1.0 / 255
+    assert _eight_bit_codes(neg) is None
+    big = img.copy()
+    big[10, 10] = 2.0
+    assert _eight_bit_codes(big) is None
