@@ -70,26 +70,46 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
     mass = np.zeros(len(xy))
     if ridge_sigma is not None:
         gauss = np.exp(-0.5 * (offs / ridge_sigma) ** 2)
-    for it in range(max(iterations, 1)):
+    # the (points x samples) arrays are written in place, into buffers kept across the
+    # iterations: each is 0.1-0.6 MB on a band, past malloc's mmap threshold, and a freed
+    # temporary of that size goes back to the system and is faulted in again for the next
+    # (the same numbers: the same operations on the same operands, in the same order)
+    shape = (len(xy), offs.size)
+    grid = np.empty(shape)                                  # float64, as xy + nrm * offs
+    px, py = np.empty(shape, np.float32), np.empty(shape, np.float32)
+    prof = np.empty(shape, np.float32)
+    wp = np.empty(shape, np.float32) if ridge_sigma is not None else None
+    passes = max(iterations, 1)
+    for it in range(passes):
         nrm = profile_normals(xy, window)
-        px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
-        py = (xy[:, 1:2] + nrm[:, 1:2] * offs[None, :]).astype(np.float32)
         if it > 0 and along > 0 and ridge_sigma is not None:
+            px = (xy[:, 0:1] + nrm[:, 0:1] * offs[None, :]).astype(np.float32)
+            py = (xy[:, 1:2] + nrm[:, 1:2] * offs[None, :]).astype(np.float32)
             # the tangent (nrm turned back by 90 deg): profiles either side along the line
             tx, ty = (along * nrm[:, 1:2]).astype(np.float32), (-along * nrm[:, 0:1]).astype(np.float32)
             px = np.concatenate([px - tx, px, px + tx])
             py = np.concatenate([py - ty, py, py + ty])
-        prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        if len(prof) > len(xy):
+            prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             prof = prof.reshape(3, len(xy), -1).mean(axis=0)
+        else:
+            for coord, dst in ((0, px), (1, py)):
+                np.multiply(nrm[:, coord:coord + 1], offs[None, :], out=grid)
+                grid += xy[:, coord:coord + 1]
+                dst[...] = grid                             # (astype's float32 rounding)
+            prof = cv2.remap(sig, px, py, cv2.INTER_LINEAR, dst=prof, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=0)
         # (in place: np.clip(prof - 0.1 max, 0, None) is this maximum; no temporaries)
         top = prof.max(axis=1, keepdims=True)
         top *= 0.1
         prof -= top
         np.maximum(prof, 0, out=prof)
-        mass = prof.sum(axis=1)
-        if it > 0 and ridge_sigma is not None:
-            wp = prof * gauss[None, :]
+        ridge_step = it > 0 and ridge_sigma is not None
+        if not ridge_step or it == passes - 1:   # (the mass returned is the last pass's)
+            mass = prof.sum(axis=1)
+        if ridge_step:
+            if wp is None or wp.shape != prof.shape:
+                wp = np.empty(prof.shape, np.float32)
+            np.multiply(prof, gauss[None, :], out=wp)
             shift = (wp @ offs) / np.maximum(wp.sum(axis=1), 1e-12)
         else:
             shift = (prof @ offs) / np.maximum(mass, 1e-12)
