@@ -165,12 +165,45 @@ def _background_kernel(table: Table) -> int:
     return int(2 * np.ceil(table.thickness_px + 4 * table.blur_px) + 5) | 1
 
 
-def _height_grid(table: Table, shape: tuple[int, int]) -> np.ndarray:
-    """Height above the table line of every pixel centre (float32, by broadcasting)."""
-    rows = np.arange(shape[0], dtype=np.float32)[:, None]
-    cols = np.arange(shape[1], dtype=np.float32)[None, :]
-    return ((np.float32(table.row0) + np.float32(table.slope) * cols - rows)
+def _height_grid(table: Table, shape: tuple[int, int], rows: slice = slice(None),
+                 cols: slice = slice(None)) -> np.ndarray:
+    """Height above the table line of every pixel centre (float32, by broadcasting); of
+    the rows and columns ``rows``, ``cols`` of the image only, the same numbers as the
+    whole grid's there."""
+    r = np.arange(shape[0], dtype=np.float32)[rows][:, None]
+    c = np.arange(shape[1], dtype=np.float32)[cols][None, :]
+    return ((np.float32(table.row0) + np.float32(table.slope) * c - r)
             / np.float32(np.hypot(1.0, table.slope)))
+
+
+def _above(table: Table, shape: tuple[int, int], cut: float) -> np.ndarray:
+    """``_height_grid(table, shape) > cut`` without the grid: in each column the height
+    falls with the row (float32 rounding is monotone, so it never rises), so the mask is
+    the rows above one per column, found by evaluating the grid's own expression on the
+    few rows around the line's estimate there (the whole grid where those rows do not
+    hold the change, which exact arithmetic puts within a hundredth of a row)."""
+    h, w = shape
+    hyp = float(np.hypot(1.0, table.slope))
+    col = np.arange(w, dtype=np.float64)
+    # the first row at or below the cut, column by column, in exact arithmetic
+    est = np.floor(table.row0 + table.slope * col - cut * hyp) + 1.0
+    spare = 3
+    r = np.clip(est[None, :] + np.arange(-spare, spare + 1)[:, None], 0, h - 1).astype(np.intp)
+    c = np.broadcast_to(np.arange(w), r.shape)
+    hgt = ((np.float32(table.row0) + np.float32(table.slope) * c.astype(np.float32) - r.astype(np.float32))
+           / np.float32(hyp))
+    up = hgt > cut
+    # the change lies inside the rows tried unless they reach past the image on that side
+    inside = ((~up[-1]) | (r[-1] == h - 1)) & (up[0] | (r[0] == 0))
+    if not inside.all():
+        return _height_grid(table, shape) > cut
+    # rows above: every row before the first one tried that is not up (none: all tried up)
+    first_down = np.where(up.all(axis=0), r[-1] + 1, r[np.argmin(up, axis=0), np.arange(w)])
+    first_down = np.where(up[0], first_down, r[0])
+    # (a broadcast comparison of int16 costs a fifth of int64's: 0.07 against 0.38 ms on
+    # a 545 x 918 crop)
+    kind = np.int16 if h < 2**15 - 1 else np.int64
+    return np.arange(h, dtype=kind)[:, None] < first_down.astype(kind)[None, :]
 
 
 def _quantile(x: np.ndarray, q: float) -> float:
@@ -189,13 +222,14 @@ def _quantile(x: np.ndarray, q: float) -> float:
 WEAK_DENSITY_MAX = 0.3
 
 
-def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
+def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
-    height) or a reason."""
+    height) or a reason. ``height``: the image's _height_grid, or None to leave it
+    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut)."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
-    above = height > cut
+    above = _above(table, sig.shape, cut) if height is None else height > cut
     vals = sig[above & (sig > 6 * noise)]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
@@ -221,8 +255,9 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     # the band just above the cut, where a component reaches down to the layer: only the
     # rows it crosses are looked at (the height grid is a plane in row and column)
     top = cut + 3 * sg + 3
-    r0, r1 = _rows_between(table, height.shape, cut, top)
-    reach[lab[r0:r1][lo[r0:r1] & (height[r0:r1] <= top)]] = True
+    r0, r1 = _rows_between(table, sig.shape, cut, top)
+    near = _height_grid(table, sig.shape, rows=slice(r0, r1)) if height is None else height[r0:r1]
+    reach[lab[r0:r1][lo[r0:r1] & (near <= top)]] = True
     score = np.where(reach, strong, 0)
     k = int(np.argmax(score))
     if score[k] < 20:
@@ -282,7 +317,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     small = cv2.resize(gray[: hs * f, : ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
     stab = scaled_table(table, f)
     sig, noise = sheet_signal(small, stab)
-    picked = _loop_component(sig, noise, _height_grid(stab, small.shape), stab)
+    picked = _loop_component(sig, noise, None, stab)
     if isinstance(picked, str):
         return None
     lab, k, (x0, y0, bw, bh) = picked
@@ -303,7 +338,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         return roi, crop
     pad = 2
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
-    path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape)[sl])
+    path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape, *sl))
     if path is not None:
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
@@ -488,8 +523,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", frozenset()
     else:
-        height = _height_grid(tab, sub.shape)
-        picked = _loop_component(sig, noise, height, tab)
+        picked = _loop_component(sig, noise, None, tab)
         if isinstance(picked, str):
             return None, picked, frozenset()
         lab, k, (bx, by, bw, bh) = picked
@@ -502,7 +536,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
             return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-        path = _ordered_path(lab[sl] == k, height[sl], t)
+        path = _ordered_path(lab[sl] == k, _height_grid(tab, sub.shape, *sl), t)
         if path is None or len(path) < 10:
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start

@@ -74,3 +74,30 @@ def test_not_eight_bit_images_are_refused():
     big = img.copy()
     big[10, 10] = 2.0
     assert _eight_bit_codes(big) is None
+
+
+def test_above_mask_is_the_height_grids():
+    """_above (the trace's mask of pixels above the cut, without the height grid) against
+    the grid itself, on random lines, cuts and image sizes, integral cuts included."""
+    from foldvision.centerline import _above, _height_grid
+    from foldvision.kernels import Table
+
+    rng = np.random.default_rng(11)
+    for _ in range(400):
+        h, w = (int(v) for v in rng.integers(1, 300, 2))
+        slope = float(rng.uniform(-0.4, 0.4)) if rng.random() < 0.8 else 0.0
+        tab = Table(row0=float(rng.uniform(-80.0, 400.0)), slope=slope, thickness_px=1.0,
+                    blur_px=1.0, polarity=1, rms_px=0.0)
+        cut = float(rng.uniform(-20.0, 150.0)) if rng.random() < 0.8 else float(rng.integers(0, 40))
+        np.testing.assert_array_equal(_above(tab, (h, w), cut), _height_grid(tab, (h, w)) > cut)
+
+
+def test_height_grid_part_is_the_whole_grids():
+    from foldvision.centerline import _height_grid
+    from foldvision.kernels import Table
+
+    tab = Table(row0=211.3, slope=0.037, thickness_px=1.0, blur_px=1.0, polarity=1, rms_px=0.0)
+    whole = _height_grid(tab, (240, 330))
+    for rows, cols in ((slice(10, 50), slice(3, 300)), (slice(200, 400), slice(0, 330)),
+                       (slice(None), slice(320, 340))):
+        np.testing.assert_array_equal(_height_grid(tab, (240, 330), rows, cols), whole[rows, cols])
