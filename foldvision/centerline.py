@@ -85,6 +85,11 @@ COMPOSED_SQUARE_FROM = 51
 #: image: morphologyEx 0.77 / 0.99 / 1.55 ms at 37 / 45 / 101 px, composed 0.79 / 0.78 /
 #: 0.87 ms
 COMPOSED_SQUARE_FROM_8BIT = 45
+#: from this width on the 8-bit path (square_background) is taken: below it the codes'
+#: conversion and check cost more than the float filter they save (measured on 8-bit
+#: noise, 300 x 700 and 550 x 900: float 0.30 / 0.81 ms against 0.32 / 0.83 ms at 13 px,
+#: 0.41 / 1.07 against 0.34 / 0.82 ms at 17 px)
+EIGHT_BIT_FROM = 15
 _FIRST_SQUARE = 13
 
 #: the grey levels of an 8-bit frame as io.to_gray_float makes them (code / 255 in float32)
@@ -98,14 +103,14 @@ def square_background(img: np.ndarray, k: int, *, closing: bool) -> np.ndarray:
     """Grey opening (or closing) of ``img`` by a k x k square (k odd), pixels outside the
     image ignored: cv2.morphologyEx's result with MORPH_RECT, at any width.
 
-    An image holding only an 8-bit camera's levels (every frame the study renders, any
-    uint8 frame through io.to_gray_float) is filtered on its 8-bit codes: minima and
-    maxima commute with the strictly increasing map from code to level, so the result is
-    the same float32 image, bit for bit, while OpenCV's uint8 filters move a quarter of the
-    bytes with four times the SIMD lanes (measured on a 545 x 918 crop of a 38 px band,
-    k = 89: 7.0 -> 1.3 ms for the filter, ~0.7 ms more for the codes, their check and
-    the levels back)."""
-    codes = _eight_bit_codes(img)
+    From EIGHT_BIT_FROM px on, an image holding only an 8-bit camera's levels (every
+    frame the study renders, any uint8 frame through io.to_gray_float) is filtered on its
+    8-bit codes: minima and maxima commute with the strictly increasing map from code to
+    level, so the result is the same float32 image, bit for bit, while OpenCV's uint8
+    filters move a quarter of the bytes with four times the SIMD lanes (measured on a
+    545 x 918 crop of a 38 px band, k = 89: 7.0 -> 1.3 ms for the filter, ~0.7 ms more
+    for the codes, their check and the levels back)."""
+    codes = _eight_bit_codes(img) if k >= EIGHT_BIT_FROM else None
     if codes is not None:
         return cv2.LUT(_square_opening(codes, k, closing, COMPOSED_SQUARE_FROM_8BIT), _LEVELS_8BIT)
     return _square_opening(img, k, closing, COMPOSED_SQUARE_FROM)

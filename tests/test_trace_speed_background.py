@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from foldvision.centerline import (COMPOSED_SQUARE_FROM, COMPOSED_SQUARE_FROM_8BIT,
-                                   _eight_bit_codes, square_background)
+                                   EIGHT_BIT_FROM, _eight_bit_codes, square_background)
 from foldvision.io.convert import to_gray_float
 
 
@@ -25,13 +25,14 @@ def _eight_bit_frame(shape, seed):
     return to_gray_float(raw.astype(np.uint8))
 
 
-@pytest.mark.parametrize("k", [5, COMPOSED_SQUARE_FROM_8BIT - 2, COMPOSED_SQUARE_FROM_8BIT,
+@pytest.mark.parametrize("k", [EIGHT_BIT_FROM, COMPOSED_SQUARE_FROM_8BIT - 2, COMPOSED_SQUARE_FROM_8BIT,
                                COMPOSED_SQUARE_FROM, 89, 101])
 @pytest.mark.parametrize("shape", [(157, 213), (40, 300), (30, 35)])   # last: smaller than k
 @pytest.mark.parametrize("closing", [False, True])
 def test_eight_bit_frame_same_image_as_morphologyex(k, shape, closing):
     img = _eight_bit_frame(shape, k + shape[1])
     assert _eight_bit_codes(img) is not None          # (the 8-bit path is the one tested)
+    assert k >= EIGHT_BIT_FROM
     got = square_background(img, k, closing=closing)
     assert got.dtype == np.float32 and got.shape == img.shape
     np.testing.assert_array_equal(got, _reference(img, k, closing))
@@ -43,7 +44,7 @@ def test_crop_view_of_a_frame(closing):
     frame = _eight_bit_frame((300, 400), 7)
     crop = frame[37:251, 55:389]
     assert not crop.flags.c_contiguous
-    for k in (17, 61):
+    for k in (EIGHT_BIT_FROM, 61):
         np.testing.assert_array_equal(square_background(crop, k, closing=closing),
                                       _reference(np.ascontiguousarray(crop), k, closing))
 
