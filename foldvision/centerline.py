@@ -181,6 +181,25 @@ def _height_grid(table: Table, shape: tuple[int, int], rows: slice = slice(None)
             / np.float32(np.hypot(1.0, table.slope)))
 
 
+class _HeightsAt:
+    """The height grid's numbers (:func:`_height_grid`) at the pixels an index picks,
+    computed at those pixels only: ``self[ys, xs]`` is the grid's value at row
+    ``row0 + step ys``, column ``col0 + step xs`` (the same float32 operations on the same
+    operands). The skeleton reads heights only at its end points, a few of a box's
+    thousands of pixels."""
+
+    def __init__(self, table: Table, row0: int = 0, col0: int = 0, step: int = 1):
+        self.table, self.row0, self.col0, self.step = table, int(row0), int(col0), int(step)
+
+    def __getitem__(self, index):
+        ys, xs = index
+        r = (self.row0 + self.step * np.asarray(ys)).astype(np.float32)
+        c = (self.col0 + self.step * np.asarray(xs)).astype(np.float32)
+        tab = self.table
+        return ((np.float32(tab.row0) + np.float32(tab.slope) * c - r)
+                / np.float32(np.hypot(1.0, tab.slope)))
+
+
 def _above(table: Table, shape: tuple[int, int], cut: float) -> np.ndarray:
     """``_height_grid(table, shape) > cut`` without the grid: in each column the height
     falls with the row (float32 rounding is monotone, so it never rises), so the mask is
@@ -343,7 +362,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         return roi, crop
     pad = 2
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
-    path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape, *sl))
+    path = _skeleton_path_of(lab[sl] == k, _HeightsAt(stab, sl[0].start, sl[1].start))
     if path is not None:
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
@@ -475,11 +494,12 @@ def _grown(roi, sides, shape):
             slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
 
 
-def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
+def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float):
     """The skeleton's foot-to-foot path through a component (pixel coordinates of
-    ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 8``
-    times (its skeleton only orders the points; their positions come from the profiles),
-    which keeps Zhang-Suen's iteration count, one per pixel of half-width, small."""
+    ``mask``, whose heights ``height`` gives). A band several pixels thick is thinned on a
+    copy shrunk ``k = t // 8`` times (its skeleton only orders the points; their positions
+    come from the profiles), which keeps Zhang-Suen's iteration count, one per pixel of
+    half-width, small."""
     k = int(max(1, t // 8))
     if k > 1:
         hs, ws = mask.shape[0] // k, mask.shape[1] // k
@@ -489,13 +509,15 @@ def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
         return _skeleton_path_of(mask, height)
     small = cv2.resize(mask[: hs * k, : ws * k].astype(np.float32), (ws, hs),
                        interpolation=cv2.INTER_AREA) > 0.5
-    path = _skeleton_path_of(small, height[k // 2:: k, k // 2:: k][:hs, :ws])
+    # (the shrunk copy's pixel i, j: the mask's heights at k i + k // 2, k j + k // 2)
+    path = _skeleton_path_of(small, _HeightsAt(height.table, height.row0 + k // 2,
+                                               height.col0 + k // 2, k))
     if path is None:
         return None
     return path * k + 0.5 * (k - 1)
 
 
-def _skeleton_path_of(mask: np.ndarray, height: np.ndarray):
+def _skeleton_path_of(mask: np.ndarray, height):
     """The foot-to-foot path of a mask's skeleton (with the thinning's pixel list)."""
     skel, ys, xs = thin_pixels(mask)
     return skeleton_path(skel, height, pixels=(ys, xs))
@@ -541,7 +563,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
             return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-        path = _ordered_path(lab[sl] == k, _height_grid(tab, sub.shape, *sl), t)
+        path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t)
         if path is None or len(path) < 10:
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start

@@ -92,8 +92,10 @@ def skeleton_path(skel: np.ndarray, feet_score: np.ndarray, *, pixels=None,
                   _opened: bool = False) -> np.ndarray | None:
     """Longest geodesic path between skeleton end points, preferring ends near the layer.
 
-    ``feet_score`` is a per-pixel value (height above the table); candidate ends are the
-    skeleton's end points in the lowest band of heights. ``pixels``: the skeleton's rows
+    ``feet_score`` is a per-pixel value (height above the table): an image, or anything
+    that ``feet_score[rows, cols]`` reads at index arrays (it is read only at the end
+    points, and at the pixels of a ring); candidate ends are the skeleton's end points in
+    the lowest band of heights. ``pixels``: the skeleton's rows
     and columns in row-major order, when known (:func:`thin_pixels`).
     """
     if pixels is None:

@@ -102,3 +102,23 @@ def test_height_grid_part_is_the_whole_grids():
     for rows, cols in ((slice(10, 50), slice(3, 300)), (slice(200, 400), slice(0, 330)),
                        (slice(None), slice(320, 340))):
         np.testing.assert_array_equal(_height_grid(tab, (240, 330), rows, cols), whole[rows, cols])
+
+
+def test_heights_at_pixels_are_the_height_grids():
+    """_HeightsAt (the skeleton's heights, read at its end points only) against the grid,
+    on a box's pixels and on a shrunk copy's (every step-th pixel from an offset)."""
+    from foldvision.centerline import _height_grid, _HeightsAt
+    from foldvision.kernels import Table
+
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        tab = Table(row0=float(rng.uniform(-50.0, 500.0)), slope=float(rng.uniform(-0.3, 0.3)),
+                    thickness_px=1.0, blur_px=1.0, polarity=1, rms_px=0.0)
+        shape = (int(rng.integers(50, 400)), int(rng.integers(50, 400)))
+        whole = _height_grid(tab, shape)
+        r0, c0 = int(rng.integers(0, 20)), int(rng.integers(0, 20))
+        step = int(rng.integers(1, 5))
+        ys = rng.integers(0, (shape[0] - r0) // step, 200)
+        xs = rng.integers(0, (shape[1] - c0) // step, 200)
+        np.testing.assert_array_equal(_HeightsAt(tab, r0, c0, step)[ys, xs],
+                                      whole[r0 + step * ys, c0 + step * xs])
