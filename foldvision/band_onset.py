@@ -56,6 +56,12 @@ MIN_THICKNESS_BLURS = 4.0
 HALF_THICKNESS_SIGMA_PX = 0.25
 #: columns of flat layer the tracker reads past the contact, in units of H and of t
 FLAT_H, FLAT_T = 0.3, 3.0
+#: the fit stops once an undamped step would move its parameters by less than this many of
+#: their standard errors (small_lm's sigma_tol): 0.1 sigma adds 0.5% to an error in
+#: quadrature, where ftol alone ran on for 3-10 more evaluations of cost changes below 1e-4
+#: (chi^2 changes far below 1: the edge model's piecewise-linear nodes make the last steps
+#: fail and shrink instead of converging)
+SIGMA_TOL = 0.1
 
 
 @dataclass(frozen=True)
@@ -193,12 +199,20 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             J[row, 1], J[row, 4] = -kappa / (lam * sd), 1.0 / sd
         return J
 
+    kappas = _GRIDS[kind]
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
-    kappas = _GRIDS[kind]
     p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15 if kind == "liftoff" else 1.0] if free_kappa else []) + ([0.0] if fit_tilt else [])
-    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
-    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
+    lam_lo, lam_hi = 0.05 * lam_guess, 20 * lam_guess
+    if not free_kappa:
+        # kappa = (lambda / l_eg)^3 must stay on the family's table: past its last row the
+        # shape is held at that row's, flat in lambda's gravity share while the Jacobian
+        # still carries it (a touch-down tie started at lambda 2.3 l_eg, kappa 12, crawled
+        # 39 evaluations into a false minimum there)
+        lam_lo = max(lam_lo, l_eg_px * float(np.cbrt(kappas[0])))
+        lam_hi = min(lam_hi, l_eg_px * float(np.cbrt(kappas[-1])))
+    lo = [-np.inf, lam_lo, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
+    hi = [np.inf, lam_hi, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
     if solver not in ONSET_SOLVERS:
@@ -206,7 +220,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     try:
         if solver == "lm":
             res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
-                           xtol=1e-6, ftol=1e-6)
+                           xtol=1e-6, ftol=1e-6, sigma_tol=SIGMA_TOL)
         else:
             # tolerances 1e-6, not 1e-8: the contact moves by under 0.002 px (its sigma is
             # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (one of 5-7 for the LM)

@@ -57,7 +57,8 @@ def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
 
 
 def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: int = 200,
-             ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8) -> SmallLMResult:
+             ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8,
+             sigma_tol: float | None = None) -> SmallLMResult:
     """Minimise 0.5 |fun(x)|^2 within ``bounds`` from ``x0``.
 
     ``x_scale`` (the parameters' characteristic sizes) sets the damping's and the step
@@ -65,6 +66,10 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
     by less than ``ftol`` relatively, the step is below ``xtol`` relative to x, or the
     scaled gradient's largest component is below ``gtol``; and (the usual end for these
     fits) when even an undamped step could lower the cost by less than ``ftol`` of it.
+    ``sigma_tol`` (None: not used): stop too when that undamped step would move the
+    parameters by less than ``sigma_tol`` of their standard errors (the covariance
+    s^2 (J^T J)^-1, s^2 from the residuals), a rule in the data's own units where ftol's
+    relative cost change means more or less as the fit has more or fewer residuals.
     """
     lo = np.broadcast_to(np.asarray(bounds[0], float), np.shape(x0)).copy()
     hi = np.broadcast_to(np.asarray(bounds[1], float), np.shape(x0)).copy()
@@ -75,6 +80,10 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
     if not np.all(np.isfinite(r)):
         raise ValueError("residuals are not finite at the initial point")
     cost = 0.5 * float(r @ r)
+    # (residual degrees of freedom: the parameters' variance is s^2 (Js^T Js)^-1 with
+    # s^2 = 2 cost / dof, so an undamped step g^T A^-1 g away from the model's minimum is
+    # sqrt(2 gn_gain / s^2) = sqrt(gn_gain dof / cost) standard errors long)
+    dof = max(r.size - x.size, 1)
     J = np.asarray(jac(x), float)
     mu = 1e-3
     status, message = 0, "the maximum number of function evaluations is exceeded"
@@ -99,6 +108,9 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             gn_gain = np.inf
         if 0 <= gn_gain <= ftol * cost:
             status, message = 3, "an undamped step would lower the cost by less than ftol"
+            break
+        if sigma_tol is not None and 0 <= gn_gain * dof <= sigma_tol**2 * cost:
+            status, message = 3, "an undamped step would move the parameters by less than sigma_tol of their errors"
             break
         accepted = converged = False
         while nfev < max_nfev:
