@@ -29,7 +29,7 @@ class SmallLMResult:
     nfev: int
 
 
-def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
+def _free_step(A, g, d, mu, free, all_free, x, lo, hi, at_bound=True) -> np.ndarray:
     """The damped step (scaled variables) for the parameters in ``free``; the others stay.
 
     A parameter at a bound that the gradient would move inwards is free, but the damped
@@ -38,7 +38,10 @@ def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
     inwards: a fit resting on a bound (the touch-down band fits, kappa at the lift-off
     family's top) then crawled back up from mu ~0.3 every few steps, 10-58 evaluations
     instead of 5. Such a parameter is held at its bound for this step instead, and the
-    step solved again for the rest."""
+    step solved again for the rest. (``at_bound`` False: no parameter is at a bound, so
+    none can be pointed out of the box: the usual case, without the tests.)"""
+    if not at_bound:
+        return -np.linalg.solve(A + mu * np.diag(d), g)
     held = ~free
     while True:
         if all_free:
@@ -91,14 +94,21 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         Js = J * scale                                   # columns in the scaled variables
         g = Js.T @ r
         # projected gradient: components pushing out of the box at an active bound vanish
-        free = ~(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
-        all_free = bool(free.all())         # the usual case: no fancy indexing (its cost is per call)
+        # (the usual case, no parameter at a bound, in three array operations and no fancy
+        # indexing: their cost is per call, a dozen per step)
+        at_lo, at_hi = x <= lo, x >= hi
+        at_bound = bool((at_lo | at_hi).any())
+        if at_bound:
+            free = ~((at_lo & (g > 0)) | (at_hi & (g < 0)))
+            all_free = bool(free.all())
+        else:
+            free, all_free = None, True
         g_free = g if all_free else g[free]
         if (float(np.abs(g_free).max()) if g_free.size else 0.0) < gtol * max(1.0, 2 * cost):
             status, message = 1, "the gradient is small"
             break
         A = Js.T @ Js
-        d = np.maximum(np.diag(A), 1e-12)
+        d = np.maximum(A.diagonal(), 1e-12)
         # the most an undamped (Gauss-Newton) step could still gain: below ftol of the cost
         # the parameters sit within ~sqrt(ftol) of their own standard errors of the minimum
         Afree = A if all_free else A[np.ix_(free, free)]
@@ -113,11 +123,14 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             status, message = 3, "an undamped step would move the parameters by less than sigma_tol of their errors"
             break
         accepted = converged = False
+        # (|v| as np.linalg.norm computes it for a real vector, without its checks)
+        xs_ = x / scale
+        x_norm = math.sqrt(xs_ @ xs_)
         while nfev < max_nfev:
             # parameters held at a bound by the gradient stay there (an active set); the
             # step is solved for the others
             try:
-                step = _free_step(A, g, d, mu, free, all_free, x, lo, hi)
+                step = _free_step(A, g, d, mu, free, all_free, x, lo, hi, at_bound)
             except np.linalg.LinAlgError:
                 mu *= 10.0
                 continue
@@ -126,9 +139,7 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             # the reduction the linear model predicts for it (MINPACK's test: when it and the
             # actual one are below ftol the minimum is reached to the data's precision)
             pred = -float(g @ sp + 0.5 * sp @ (A @ sp))
-            # (|v| as np.linalg.norm computes it for a real vector, without its checks)
-            xs_ = x / scale
-            if math.sqrt(sp @ sp) < xtol * (xtol + math.sqrt(xs_ @ xs_)):
+            if math.sqrt(sp @ sp) < xtol * (xtol + x_norm):
                 converged = True
                 break
             if pred <= 0:                 # the box cut the step into one that cannot help
