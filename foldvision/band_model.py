@@ -69,8 +69,10 @@ def _edge_partials(x: np.ndarray, lam: float, kappa: float, nu: float, h: float,
     m = np.multiply(V[1:] - V[:-1], inv, out=tab[2])
     left = np.subtract(dV[:, :-1], m * dU[:, :-1], out=tab[3:6])
     np.subtract(dV[:, 1:] - m * dU[:, 1:], left, out=tab[6:9])
-    i = np.searchsorted(U, x, side="right") - 1
-    g = tab.take(np.clip(i, 0, n - 2), axis=1)
+    i = np.searchsorted(U, x, side="right")
+    i -= 1
+    # (np.clip's wrapper costs more than its two ufuncs)
+    g = tab.take(np.minimum(np.maximum(i, 0, out=i), n - 2, out=i), axis=1)
     out = np.empty((4, x.size))
     out[0] = g[2]
     out[1:] = g[3:6] + ((x - g[0]) * g[1]) * g[6:9]

@@ -144,6 +144,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     slope = np.gradient(v[order], u[order])
     w = np.empty_like(v)
     w[order] = np.cos(np.arctan(np.abs(slope))) / edge_sigma
+    minus_w = -w
 
     def unpack(p):
         u0, lam, nu, c = p[:4]
@@ -152,21 +153,32 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     def model(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
-        g = p[-1] if fit_tilt else 0.0
         ue, ve, _ = _edge_curve(lam, kappa, nu, hh, kind)
         x = direction * (u - u0)
+        # the flat layer (x <= 0) is at 0: the edge's first node is the contact (0, 0), so
+        # np.interp's left value is the model there
+        edge = np.interp(x, ue, ve, left=0.0)
+        if not fit_tilt:
+            return np.add(edge, c, out=edge)
         # a small tilt g of the layer against the table line: the whole local picture
         # turned by g (heights gain g x; the along-table shift of g v is second order)
-        return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
+        m = p[-1] * x
+        m += c
+        m += edge
+        return m
+
+    n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
 
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
-        r = w * (v - model(p, hh))
-        extra = [(nu - nu_mean) / nu_sigma] if nu_sigma else []
+        out = np.empty(u.size + n_prior)
+        np.multiply(w, v - model(p, hh), out=out[: u.size])
+        if nu_sigma:
+            out[u.size] = (nu - nu_mean) / nu_sigma
         if free_kappa and free_length is not None:
             mean, sd = kappa_from_statics(lam, free_length)
-            extra.append((kappa - mean) / sd)
-        return np.append(r, extra) if extra else r
+            out[-1] = (kappa - mean) / sd
+        return out
 
     def jac(p):
         """The Jacobian in closed form: u0, c and the tilt as the model shifts along x or is
@@ -174,16 +186,16 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         (Forward differences of those three, under scipy's trust-region solver, took ~10 ms
         a fit on a 40 px band, most of the band lift-off's time.)"""
         u0, lam, kappa, nu, c = unpack(p)
-        g = p[-1] if fit_tilt else 0.0
         x = direction * (u - u0)
         past = x > 0                 # (the flat rows: zero but for the level and the tilt)
-        n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
         J = np.zeros((u.size + n_prior, npar))
         slope, d_lam, d_kappa, d_nu = _edge_partials(x, lam, kappa, nu, h, kind) * (w * past)
-        J[: u.size, 0] = direction * (w * g + slope)
-        J[: u.size, 3] = -w
+        J[: u.size, 3] = minus_w
         if fit_tilt:
-            J[: u.size, -1] = -w * x
+            J[: u.size, 0] = direction * (w * p[-1] + slope)
+            J[: u.size, -1] = minus_w * x
+        else:
+            J[: u.size, 0] = direction * slope
         if free_kappa:
             J[: u.size, 4] = -d_kappa
         else:                                   # kappa = (lambda / l_eg)^3 moves with lambda

@@ -134,7 +134,8 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
             except np.linalg.LinAlgError:
                 mu *= 10.0
                 continue
-            x_new = np.clip(x + step * scale, lo, hi)
+            x_new = x + step * scale
+            np.minimum(np.maximum(x_new, lo, out=x_new), hi, out=x_new)      # np.clip, without its wrapper
             sp = (x_new - x) / scale                       # the projected step, scaled
             # the reduction the linear model predicts for it (MINPACK's test: when it and the
             # actual one are below ftol the minimum is reached to the data's precision)
