@@ -165,7 +165,8 @@ def test_a_flat_end_resting_on_the_layer_is_not_counted_in_b(flat_end_12px):
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="measured b -1.013% of l_eg (stated sigma 0.70%): the "
+@pytest.mark.xfail(strict=False, reason="b on the 1% line: measured -1.013% of l_eg (stated sigma "
+                   "0.70%), -0.997% with the band fits stopping at 0.1 sigma (fitspeed9): the "
                    "touch-down 1.34 px and the lift-off 0.63 px late; without band_phase's "
                    "crossing correction -0.87% (but the study's delta coverage 0.94, not 0.955)")
 def test_a_flat_end_resting_on_the_layer_b_within_one_percent(flat_end_12px):
