@@ -96,6 +96,8 @@ class BandOnset:
     pinned: tuple = ()                    # the shape parameters the fit left at a bound
     kind: str = "liftoff"                 # which contact's table (onset._GRIDS): a resting
                                           # end's touch-down is fitted on "touchdown"
+    u0_gain_v: np.ndarray | None = None   # d u0 / d edge_v: the fit's linear response to the
+                                          # edge's heights (a refit's shift, to first order)
 
     @property
     def l_eg_px(self) -> float:
@@ -247,12 +249,15 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     try:
         JtJ_inv = np.linalg.inv(J.T @ J)
         err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per unit change of each edge height (the residuals move by w dv;
+        # the linearised refit's step is -(J^T J)^-1 J^T of that)
+        u0_gain_v = -(JtJ_inv[0] @ J[: u.size].T) * w
         # how far u0 moves per px of error in h: the linearised response to the residuals'
         # change with h
         dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
         gain_h = float(abs((JtJ_inv @ (J.T @ dr))[0]))
     except np.linalg.LinAlgError:
-        err, gain_h = float("inf"), float("inf")
+        err, gain_h, u0_gain_v = float("inf"), float("inf"), None
     err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
     names = ["u0", "lambda", "nu", "c"] + (["kappa"] if free_kappa else []) + (["tilt"] if fit_tilt else [])
     pinned = tuple(n for n, x, a, b in zip(names, res.x, lo, hi) if n != "u0" and min(x - a, b - x) <= 1e-6)
@@ -271,7 +276,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind)
+                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind, u0_gain_v=u0_gain_v)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,

@@ -406,7 +406,16 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
             return None
         on, l_eg, sys = got
     if slope_err > 0:
-        sys = float(np.hypot(sys, abs(fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0)))
+        # the shift of the contact in a fit at the slope + its sigma, from the fit's linear
+        # response to the edge heights (the slope's sigma tilts them by a few hundredths of a
+        # pixel over the fit's span): a refit, stopped at 0.1 of the fit's sigma, resolved a
+        # shift of 0.1-0.3 px no better than that (on the study's resting bands the two
+        # agreed within 0.03 px but for one ill-conditioned fit, 0.44 vs 0.32 px of 2.9)
+        if on.u0_gain_v is not None:
+            shift = float(on.u0_gain_v @ (-slope_err * (ue - u_tip))[keep])
+        else:
+            shift = fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0
+        sys = float(np.hypot(sys, abs(shift)))
     x = -tip_dir * (ue - on.u0)
     usable = on.success or (on.status == 4 and np.sum(x > 0) >= 10)
     if not usable or not np.isfinite(on.u0_err):

@@ -88,3 +88,22 @@ def test_sigma_tol_moves_a_band_contact_by_a_small_share_of_its_sigma(monkeypatc
         # u0_err also carries the half-thickness's share: the fit's own sigma is smaller,
         # and the bound is 1.2 SIGMA_TOL of it with room for the model's piecewise nodes
         assert abs(short.u0 - full.u0) <= 1.2 * SIGMA_TOL * full.u0_err
+
+
+def test_the_linear_response_to_the_edge_heights_is_a_refits_shift(monkeypatch):
+    # a tilt of the edge heights (a layer slope a sigma off) moves the contact by what a
+    # full refit moves it, to first order in the tilt
+    import foldvision.band_onset as bo
+    monkeypatch.setattr(bo, "SIGMA_TOL", None)          # refits to ftol, not 0.1 sigma
+    l_eg, kappa, nu, h, u0, c = 150.0, 1.1, 0.0, 15.0, 300.0, 20.0
+    lam = l_eg * np.cbrt(kappa)
+    u, v = _touchdown_edge(lam, kappa, nu, h, u0, c, seed=1)
+    kw = dict(half_thickness=h, lam_guess=lam, l_eg_px=l_eg, edge_sigma=0.1, kind="touchdown", fit_tilt=False)
+    base = fit_band_onset(u, v, +1, u0_guess=u0 + 10.0, **kw)
+    assert base.success and base.u0_gain_v is not None and base.u0_gain_v.shape == u.shape
+    for tilt in (-4e-4, 4e-4):
+        dv = -tilt * (u - u[-1])
+        refit = fit_band_onset(u, v + dv, +1, u0_guess=base.u0, **kw)
+        predicted = float(base.u0_gain_v @ dv)
+        assert abs(predicted) > 0.3 * base.u0_err               # a shift worth resolving
+        assert refit.u0 - base.u0 == pytest.approx(predicted, rel=0.1)
