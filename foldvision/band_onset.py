@@ -58,9 +58,10 @@ HALF_THICKNESS_SIGMA_PX = 0.25
 FLAT_H, FLAT_T = 0.3, 3.0
 #: the fit stops once an undamped step would move its parameters by less than this many of
 #: their standard errors (small_lm's sigma_tol): 0.1 sigma adds 0.5% to an error in
-#: quadrature, where ftol alone ran on for 3-10 more evaluations of cost changes below 1e-4
-#: (chi^2 changes far below 1: the edge model's piecewise-linear nodes make the last steps
-#: fail and shrink instead of converging)
+#: quadrature, where ftol alone ran on for 3-10 more evaluations of relative cost changes
+#: of 1e-6-1e-4 (the edge model's piecewise-linear nodes make the last steps fail and
+#: shrink instead of converging). On the study's band frames: 1008 -> 656 evaluations, the
+#: contacts within 0.13 of their sigma of the ftol fits
 SIGMA_TOL = 0.1
 
 
