@@ -56,12 +56,13 @@ MIN_THICKNESS_BLURS = 4.0
 HALF_THICKNESS_SIGMA_PX = 0.25
 #: columns of flat layer the tracker reads past the contact, in units of H and of t
 FLAT_H, FLAT_T = 0.3, 3.0
-#: the fit stops once an undamped step would move its parameters by less than this many of
-#: their standard errors (small_lm's sigma_tol): 0.1 sigma adds 0.5% to an error in
-#: quadrature, where ftol alone ran on for 3-10 more evaluations of relative cost changes
-#: of 1e-6-1e-4 (the edge model's piecewise-linear nodes make the last steps fail and
-#: shrink instead of converging). On the study's band frames: 1008 -> 656 evaluations, the
-#: contacts within 0.13 of their sigma of the ftol fits
+#: the fold measurement's band fits (band_liftoff, band_tip's touch-down tie) stop once an
+#: undamped step would move their parameters by less than this many of their standard
+#: errors (small_lm's sigma_tol; fit_band_onset's default stops at ftol): 0.1 sigma adds
+#: 0.5% to an error in quadrature, where ftol alone ran on for 3-10 more evaluations of
+#: relative cost changes of 1e-6-1e-4 (the edge model's piecewise-linear nodes make the
+#: last steps fail and shrink instead of converging). On the study's band frames: 1008 ->
+#: 656 evaluations, the contacts within 0.13 of their sigma of the ftol fits
 SIGMA_TOL = 0.1
 
 
@@ -120,7 +121,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
                    nu_sigma: float | None = NU_SIGMA, nu_mean: float = 0.0, fit_tilt: bool = True,
-                   kind: str = "liftoff", solver: str = "lm") -> BandOnset:
+                   kind: str = "liftoff", solver: str = "lm", sigma_tol: float | None = None) -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -135,7 +136,10 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     layer's line. ``kind="touchdown"``: a resting end's touch-down, on the touch-down's
     wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why).
     ``solver``: "lm", the small bounded Levenberg-Marquardt of :mod:`foldvision.fit.small_lm`
-    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian."""
+    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian.
+    ``sigma_tol``: the LM also stops when its undamped step is below that share of the
+    parameters' standard errors (None: at ftol, where it and "trf" agree to 0.01 sigma;
+    the fold measurement's fits pass SIGMA_TOL)."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
@@ -235,7 +239,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     try:
         if solver == "lm":
             res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
-                           xtol=1e-6, ftol=1e-6, sigma_tol=SIGMA_TOL)
+                           xtol=1e-6, ftol=1e-6, sigma_tol=sigma_tol)
         else:
             # tolerances 1e-6, not 1e-8: the contact moves by under 0.002 px (its sigma is
             # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (one of 5-7 for the LM)
@@ -354,7 +358,7 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + end_drop
     on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
                         l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length,
-                        nu_mean=nu_end_height(h, free_length))
+                        nu_mean=nu_end_height(h, free_length), sigma_tol=SIGMA_TOL)
     if not on.success:
         return on, table
     # the layer's centreline lies h below its top edge: the table line moved onto it (its

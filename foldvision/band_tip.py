@@ -35,7 +35,7 @@ import numpy as np
 
 from .band_model import _edge_curve
 from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
-from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
+from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
 from .resting_end import FreeStatics, tied_touchdown
@@ -386,7 +386,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     def fit(l_eg, u0, lam, g=slope):
         return fit_band_onset(ue[keep], (ve - g * (ue - u_tip))[keep], -tip_dir, half_thickness=h, u0_guess=u0,
                               lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
-                              fit_tilt=False)
+                              fit_tilt=False, sigma_tol=SIGMA_TOL)
 
     first = fit(l_eg_px, u0_guess, lam0)           # (kappa free without l_eg)
     if np.isfinite(first.u0) and np.isfinite(first.lam):

@@ -72,29 +72,24 @@ def test_a_tied_fit_stays_on_the_family_table_and_finds_the_contact(lam_start):
     assert on.lam == pytest.approx(lam, rel=0.05)
 
 
-def test_sigma_tol_moves_a_band_contact_by_a_small_share_of_its_sigma(monkeypatch):
-    import foldvision.band_onset as bo
+def test_sigma_tol_moves_a_band_contact_by_a_small_share_of_its_sigma():
     l_eg, kappa, nu, h, u0, c = 150.0, 1.1, 0.0, 15.0, 300.0, 20.0
     lam = l_eg * np.cbrt(kappa)
     for seed in range(4):
         u, v = _touchdown_edge(lam, kappa, nu, h, u0, c, seed=seed)
         kw = dict(half_thickness=h, u0_guess=u0 + 10.0, lam_guess=lam, l_eg_px=l_eg, edge_sigma=0.1,
                   kind="touchdown", fit_tilt=False)
-        short = fit_band_onset(u, v, +1, **kw)
-        monkeypatch.setattr(bo, "SIGMA_TOL", None)
-        full = fit_band_onset(u, v, +1, **kw)
-        monkeypatch.setattr(bo, "SIGMA_TOL", SIGMA_TOL)
+        short = fit_band_onset(u, v, +1, sigma_tol=SIGMA_TOL, **kw)
+        full = fit_band_onset(u, v, +1, **kw)              # (the default: to ftol)
         assert short.success and full.success
         # u0_err also carries the half-thickness's share: the fit's own sigma is smaller,
         # and the bound is 1.2 SIGMA_TOL of it with room for the model's piecewise nodes
         assert abs(short.u0 - full.u0) <= 1.2 * SIGMA_TOL * full.u0_err
 
 
-def test_the_linear_response_to_the_edge_heights_is_a_refits_shift(monkeypatch):
+def test_the_linear_response_to_the_edge_heights_is_a_refits_shift():
     # a tilt of the edge heights (a layer slope a sigma off) moves the contact by what a
-    # full refit moves it, to first order in the tilt
-    import foldvision.band_onset as bo
-    monkeypatch.setattr(bo, "SIGMA_TOL", None)          # refits to ftol, not 0.1 sigma
+    # full refit (to ftol: fit_band_onset's default) moves it, to first order in the tilt
     l_eg, kappa, nu, h, u0, c = 150.0, 1.1, 0.0, 15.0, 300.0, 20.0
     lam = l_eg * np.cbrt(kappa)
     u, v = _touchdown_edge(lam, kappa, nu, h, u0, c, seed=1)
