@@ -408,9 +408,9 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     if slope_err > 0:
         # the shift of the contact in a fit at the slope + its sigma, from the fit's linear
         # response to the edge heights (the slope's sigma tilts them by a few hundredths of a
-        # pixel over the fit's span): a refit, stopped at 0.1 of the fit's sigma, resolved a
-        # shift of 0.1-0.3 px no better than that (on the study's resting bands the two
-        # agreed within 0.03 px but for one ill-conditioned fit, 0.44 vs 0.32 px of 2.9)
+        # pixel over the fit's span), first order in that tilt: a refit there cost a fit per
+        # resting band and read the same shift (0.07-0.3 px) within 0.03 px on the study's
+        # resting bands, 0.32 px for this's 0.44 on one ill-conditioned fit (sigma 2.9 px)
         if on.u0_gain_v is not None:
             shift = float(on.u0_gain_v @ (-slope_err * (ue - u_tip))[keep])
         else:
