@@ -100,11 +100,22 @@ class ColumnHeights:
     # the lower layer's band amplitude, solved for only when asked (the kernel never reads
     # it, and its back-substitution over every column was ~8% of column_heights' time)
     _lower: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # the band's amplitude with its height held at given values (see amplitude_at)
+    _at: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property
     def lower_amplitude(self) -> np.ndarray | None:
         """The lower layer's band, relative to the sheet's contrast, when it was fitted."""
         return None if self._lower is None else self._lower()
+
+    def amplitude_at(self, v: np.ndarray) -> np.ndarray:
+        """The band's amplitude (relative to the sheet's contrast) in each column with its
+        height held at ``v`` (px, one per column; the scan's nearest height) instead of the
+        best-fitting one: how much sheet lies at that height. Equal to ``amplitude`` where
+        ``v`` is the fitted height."""
+        if self._at is None:
+            return self.amplitude
+        return self._at(np.asarray(v, float))
 
 
 def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max: float,
@@ -164,6 +175,25 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
     a_last = LY[k, idx] / ll[k]                                              # (n_cols,)
     amp = (a_last * (S - B) if tie else a_last) / contrast
     rms = np.sqrt(np.maximum(rss_all[k, idx], 0) / len(r))
+    def at(v_hold):
+        # the band at the held height, beside the best one (whatever that found, a fibre
+        # above the sheet, stays in the model rather than biasing the level under the
+        # held band), where the two are distinct; where they overlap (correlation^2 over
+        # a half: a band shifted by a fraction of its blur) the two cannot be told apart,
+        # and the column's amplitude stands
+        j = np.clip(np.rint((v_hold - cands[0]) / 0.2).astype(int), 0, len(cands) - 1)
+        out = amp.copy()
+        moved = np.flatnonzero((j != k) & np.isfinite(ll[j]) & np.isfinite(ll[k]))
+        if moved.size:
+            jm, km = j[moved], k[moved]
+            cross = np.einsum("ij,ij->i", Lp[jm], Lp[km])
+            apart = cross * cross < 0.5 * ll[jm] * ll[km]
+            det = np.where(apart, ll[jm] * ll[km] - cross * cross, 1.0)
+            two = (ll[km] * LY[jm, moved] - cross * LY[km, moved]) / det
+            two = (two * (S - B) if tie else two) / contrast
+            out[moved] = np.where(apart, two, amp[moved])
+        return out
+
     low = None
     if with_lower_layer:
         def low():
@@ -171,7 +201,7 @@ def column_heights(gray: np.ndarray, table: Table, u_cols: np.ndarray, *, v_max:
             rest = Y.T - last[k].T * a_last[None, :]                         # (n_r, n_cols)
             coef_f = np.linalg.solve(Rf, Qf.T @ rest).T                      # (n_cols, k_f)
             return (coef_f[:, 1] * (S - B) if known else coef_f[:, 2]) / contrast
-    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, _lower=low)
+    return ColumnHeights(u=u_cols, v=v, amplitude=amp, rms=rms, _lower=low, _at=at)
 
 
 def with_thickness(table: Table, thickness_px: float) -> Table:
@@ -452,6 +482,57 @@ TIP_GONE_COLUMNS = 8
 TIP_GONE_FRACTION = 0.75
 
 
+def descent_amplitude(ch: ColumnHeights, direction: int, *, u_guess: float, window: float,
+                      landed: float) -> np.ndarray:
+    """The upper band's amplitude in tip-side columns ``ch``, read no higher than the
+    sheet's lowest height near the end (``direction`` = +1 if the end lies towards +u).
+
+    The end comes down onto the lower layer and, past delta_+, rests on it: once it is
+    down, the sheet is never seen higher again. A column past that point whose best band
+    sits higher is something else (a fibre rising from the end, a speck over it; on the
+    study's thin frames such a band carried the amplitude step 5-8 px past the end): the
+    sheet's share of it is the band's amplitude held at the height reached. The end is
+    first located on the raw amplitudes (``u_guess``, the farthest it can be: holding
+    only ever takes from a band); the lowest height is sought within ``window`` px
+    before it (the end's own neighbourhood), among columns where the band is seen (half
+    the plateau) and fits as the columns typically do (residual within twice their
+    median: a fibre hanging from the loop onto the layer shares its columns with the
+    sheet and may be the band they read), as the median of three neighbours (one column
+    read low by noise does not hold the rest down), and only counts where the band is
+    down on the layer
+    (``landed`` px: higher up, a fibre hanging from the loop can read lower than the sheet
+    beside it). Columns from that lowest point to ``window`` px past the guess are held;
+    the others, and any column whose band lies at or below that height, are unchanged."""
+    a = ch.amplitude
+    order = np.argsort(direction * ch.u)
+    x, v, ao = direction * ch.u[order], ch.v[order], a[order]
+    head = ao[: min(len(ao), 10)]
+    plateau = median(head) if head.size else np.nan
+    if len(v) < 3 or not (plateau > 0 and np.isfinite(u_guess)):
+        return a
+    xg = direction * u_guess
+    m3 = np.concatenate([v[:1], np.median(np.stack([v[:-2], v[1:-1], v[2:]]), axis=0), v[-1:]])
+    clean = ch.rms[order] <= 2.0 * median(ch.rms)
+    near = (ao >= 0.5 * plateau) & clean & (x >= xg - window) & (x <= xg)
+    if not near.any():
+        return a
+    j = int(np.flatnonzero(near)[np.argmin(m3[near])])
+    low = float(m3[j])
+    if low > landed:
+        return a
+    # (only where a band is seen: the bare layer's noise past the end is no sheet's)
+    hold = (np.arange(len(v)) > j) & (x <= xg + window) & (v > low) & (ao >= 0.25 * plateau)
+    if not hold.any():
+        return a
+    held = v.copy()
+    held[hold] = low
+    out = np.empty_like(held)
+    out[order] = held
+    # (a band held lower can fit a larger coefficient than the best one; holding only
+    # ever takes away)
+    return np.minimum(ch.amplitude_at(out), a)
+
+
 def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[float, float]:
     """Where the upper band's amplitude falls to half its plateau for good, walking towards
     the end (``direction`` = +1 if the end lies towards +u); see TIP_GONE_COLUMNS. Returns
@@ -485,6 +566,26 @@ def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[fl
     return float(ut), float(max(noise / max(slope, 1e-9), 0.05))
 
 
+def returns_at(u: np.ndarray, amplitude: np.ndarray, direction: int, u_tip: float) -> float:
+    """How far past the end at ``u_tip`` (px) the upper band's amplitude first comes back
+    to half its plateau (as :func:`locate_tip` reads it); inf where it does not. Past the
+    end there is no sheet: a band seen again there is something else (a fibre lying
+    across the layer, a speck), and a step fitted across it puts the end at that object's
+    far side (on a stress render with ten fibres, 7.5 px past a 1.3 px sheet's end)."""
+    order = np.argsort(direction * np.asarray(u, float))
+    x = direction * (np.asarray(u, float)[order] - u_tip)
+    a = np.asarray(amplitude, float)[order]
+    plateau = median(a[:10]) if a.size else np.nan
+    if not plateau > 0 or a.size < 2:
+        return float("inf")
+    # on two neighbouring columns: anything lying there is wider than a column once
+    # blurred, while noise lifts single columns (a thin sheet's bare layer at 5% noise
+    # reads 0.4 of the plateau here and there)
+    up = a >= 0.5 * plateau
+    back = (x[:-1] > 0) & up[:-1] & up[1:]
+    return float(x[:-1][back].min()) if back.any() else float("inf")
+
+
 @dataclass(frozen=True)
 class TipStep:
     """The end of the upper band, from the step of its amplitude along the table."""
@@ -500,7 +601,7 @@ class TipStep:
 
 def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: float, *,
                  half_window: float, width: float | None = None,
-                 before: float | None = None) -> TipStep:
+                 before: float | None = None, after: float | None = None) -> TipStep:
     """Fit ``floor + (plateau - floor) * Phi((u_end - x) / w)``, x = direction * u, to the upper
     band's amplitude within ``half_window`` of ``u_guess``.
 
@@ -512,17 +613,19 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     floor are linear; u_end and w are scanned and the best refined by a parabola.
 
     ``width`` fixes w (the blur); ``before`` limits the window on the sheet's side to that
-    many px before ``u_guess``, so that only the end's own fall is fitted.
+    many px before ``u_guess``, so that only the end's own fall is fitted; ``after`` the
+    same past it (where something else is seen again past the end: :func:`before_return`).
     """
     x = direction * np.asarray(u, float)
     a = np.asarray(amplitude, float)
     xg = direction * u_guess
     lo_side = half_window if before is None else before
-    sel = (x - xg >= -lo_side) & (x - xg <= half_window)
+    hi_side = half_window if after is None else min(after, half_window)
+    sel = (x - xg >= -lo_side) & (x - xg <= hi_side)
     x, a = x[sel], a[sel]
-    if x.size < 8:
+    if x.size < 8 or hi_side <= 0:
         return TipStep(False, "too few columns about the end", np.nan, np.nan, np.nan, np.nan, np.nan)
-    ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * half_window, 0.1)
+    ends = np.arange(xg - 0.6 * min(lo_side, half_window), xg + 0.6 * hi_side, 0.1)
     widths = _geomspace(0.3, max(1.0, 0.5 * half_window), 16) if width is None else np.array([width])
     # ndtr((e - x) / w) for every end, width and column (n_e, n_w, n_x); on uniform column
     # and end grids it is gathered from one 1-D evaluation per width

@@ -63,7 +63,7 @@ from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, fit_tip_step, layer_heights, locate_tip
+from .contacts import column_heights, descent_amplitude, fit_onset, fit_tip_step, layer_heights, locate_tip, returns_at
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
@@ -259,6 +259,24 @@ def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
     return ok
 
 
+def _says_of_sheet(ct, tip_dir) -> np.ndarray:
+    """Which tip-side columns read the sheet or the bare layer (see the tip section)."""
+    head = ct.amplitude[np.argsort(tip_dir * ct.u)][:10]
+    plateau = median(head) if head.size else np.nan
+    if not plateau > 0:
+        return np.ones(len(ct.u), bool)
+    return ~((ct.amplitude < -0.5 * plateau) & (ct.rms > 2.0 * median(ct.rms)))
+
+
+def _subset_at(ct, keep):
+    """ColumnHeights.amplitude_at for the columns ``keep`` of ``ct``."""
+    def at(v):
+        full = ct.v.copy()
+        full[keep] = v
+        return ct.amplitude_at(full)[keep]
+    return at
+
+
 def _onset_extras(on) -> dict:
     if hasattr(on, "lam"):
         return {"lambda_px": on.lam, "kappa": on.kappa, "nu": on.nu, "rms_px": on.rms, "n": on.n}
@@ -372,7 +390,25 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     v_top = max(float(v[-1]), trace.cut_height) + 6.0
     t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
+    # columns that say nothing of the sheet: a band of the opposite polarity, strong (half
+    # the plateau) and ill-fitted (twice the columns' typical residual), is another object
+    # across the column (a fibre crossing it, brighter than the background it shifts), not
+    # the sheet's absence; the end's step is read on the others (study case 115: a fibre
+    # across the last 5 px before a 0.54 px end put the tip there)
+    known = _says_of_sheet(ct, tip_dir)
+    if not known.all():
+        ct = replace(ct, u=ct.u[known], v=ct.v[known], amplitude=ct.amplitude[known], rms=ct.rms[known],
+                     _lower=None, _at=_subset_at(ct, known))
     u_tip, tip_err = locate_tip(ct.u, ct.amplitude, tip_dir)
+    # the sheet's amplitude no higher than it had come down to near the end (a fibre rising
+    # from the end, a speck above it, is not the sheet going on), within the step's window
+    # before that first guess; down where its band merges with the layer's (two blurs and a
+    # pixel above a resting end)
+    half = 12.0 + 2.0 * t + 3.0 * table.blur_px
+    amp_t = descent_amplitude(ct, tip_dir, u_guess=u_tip, window=half,
+                              landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0)
+    if amp_t is not ct.amplitude:
+        u_tip, tip_err = locate_tip(ct.u, amp_t, tip_dir)
     # a thick band's end merges with the layer: read it from its upper edge and end face
     # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
     statics = free_statics(on, u, v)
@@ -389,8 +425,11 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # a band's end read from its edges (bt) replaces the step's result below: no window then,
     # and fit_tip_step returns at once (its scan cost ~10 ms a frame on a 40 px band)
     band_end = bt is not None and bt.success
-    half = 0.0 if band_end else 12.0 + 2.0 * t + 3.0 * table.blur_px
-    step = fit_tip_step(ct.u, ct.amplitude, tip_dir, u_tip, half_window=half)
+    half = 0.0 if band_end else half
+    # the end's own fall: not across a band seen again past it (another object; its
+    # blurred edge two blurs and a pixel wide)
+    after = returns_at(ct.u, amp_t, tip_dir, u_tip) - (2.0 * table.blur_px + 1.0)
+    step = fit_tip_step(ct.u, amp_t, tip_dir, u_tip, half_window=half, after=after)
     # (taking the symmetric step's middle where its fall is wider than the blur, as a thick
     # band's cap would make it, was tried: grazing thin ends sag as wide, and the sweeps'
     # b p90 went from 0.46% to 1.5%)
@@ -399,8 +438,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
         # the end's own fall, the blur-wide edge past it, with the blur's width
         w = max(table.blur_px, 0.5)
-        step2 = fit_tip_step(ct.u, ct.amplitude, tip_dir, step.u_end, half_window=half,
-                             width=w, before=2.0 * w + 1.0)
+        step2 = fit_tip_step(ct.u, amp_t, tip_dir, step.u_end, half_window=half,
+                             width=w, before=2.0 * w + 1.0, after=after - tip_dir * (step.u_end - u_tip))
         if step2.success:
             step = step2
     if step.success:
