@@ -511,7 +511,8 @@ def descent_amplitude(ch: ColumnHeights, direction: int, *, u_guess: float, wind
     if len(v) < 3 or not (plateau > 0 and np.isfinite(u_guess)):
         return a
     xg = direction * u_guess
-    m3 = np.concatenate([v[:1], np.median(np.stack([v[:-2], v[1:-1], v[2:]]), axis=0), v[-1:]])
+    p, q, r = v[:-2], v[1:-1], v[2:]             # the median of three neighbours, unsorted
+    m3 = np.concatenate([v[:1], np.maximum(np.minimum(p, q), np.minimum(np.maximum(p, q), r)), v[-1:]])
     clean = ch.rms[order] <= 2.0 * median(ch.rms)
     near = (ao >= 0.5 * plateau) & clean & (x >= xg - window) & (x <= xg)
     if not near.any():
