@@ -438,9 +438,16 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
         # the end's own fall, the blur-wide edge past it, with the blur's width
         w = max(table.blur_px, 0.5)
+        after2 = after - tip_dir * (step.u_end - u_tip)
         step2 = fit_tip_step(ct.u, amp_t, tip_dir, step.u_end, half_window=half,
-                             width=w, before=2.0 * w + 1.0, after=after - tip_dir * (step.u_end - u_tip))
+                             width=w, before=2.0 * w + 1.0, after=after2)
         if step2.success:
+            step = step2
+        elif after2 < 2.0 * w + 1.0:
+            # something lies past the end within its own blurred fall: the symmetric step's
+            # floor is read on too few columns and the end's fall cannot be refitted; the
+            # half-plateau crossing stands (a symmetric step there put a thin end 2.5 px
+            # short on a stress render with ten fibres, where the crossing was right)
             step = step2
     if step.success:
         u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))

@@ -11,7 +11,7 @@ Measured by ``python -m foldvision.bench.flat_ends`` (both methods, same frames)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -171,19 +171,22 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         lam0 = 1.1 * H_trace if l_eg_px is None else float(l_eg_px)     # starting point only
         td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=fl.u0, lam_guess=lam0, l_eg_px=l_eg_px,
                                     free_offset=True, weights=ww, solver=solver)
-        # a touch-down beyond the heights it was fitted to on the loop's side, or past the
-        # tip by more than three sigma of the two (a contact just past it is the tip: below),
-        # is the family extrapolated, not a contact located: the end's own shape does not
-        # say where it comes down (study seed 0 cases 45, 90, 102, 7.7-8 px bands landing at
-        # an angle below delta_+: the free fit put it 200-230 px past the tip, its base 17 px
-        # off, and the error widened from it made b's sigma 140-190% of l_eg)
+        # a touch-down past the tip by more than three sigma of the two (one just past it is
+        # the tip: below) is the family extrapolated over bare layer, not a contact located:
+        # the end's shape says it comes down at its tip, and nothing rests (study seed 0
+        # cases 45, 90, 102, 7.7-8 px bands landing at an angle below delta_+: the free fit
+        # put it 200-230 px past the tip, its base 17 px off, and the error widened from it
+        # made b's sigma 140-190% of l_eg; the quintic's touch-down instead, tried, put one
+        # thin end's 70 px before its tip on a stress render)
         if td.success:
             past = tip_dir * (td.u0 - u_tip)
-            beyond = -tip_dir * (td.u0 - (uu.max() if -tip_dir > 0 else uu.min())) if uu.size else 0.0
             reach = 3.0 * float(np.hypot(np.hypot(tip_err, td.u0_err), TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
-            if past > reach or beyond > 1.0:
-                td = replace(td, success=False, message=f"its touch-down lies {past:+.0f} px past the tip, "
-                                                        f"outside the heights it was fitted to")
+            if past > reach:
+                # (with the touch-down's measured systematic: a short dead length is not
+                # excluded)
+                return RestingEnd(float(u_tip), float(np.hypot(tip_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX)), 0.0, "",
+                                  f"the elastica's touch-down lies {past:.0f} px past the tip (beyond "
+                                  f"3 sigma, {reach:.1f} px): the end comes down at its tip")
         if td.success:
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
