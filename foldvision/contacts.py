@@ -15,7 +15,10 @@ threshold is involved: every point of the onset votes.
 Tip: the upper band's fitted amplitude drops from the sheet's to zero where the sheet ends;
 that step, located to sub-pixel precision, is the tip. An end resting flat on the layer
 (past delta_+) shows as a stretch at height ~t before the tip; its touch-down is then the
-mirror image of a lift-off, fitted the same way.
+mirror image of a lift-off, fitted the same way. What lies at the end but is not the sheet
+(a fibre rising from it or lying past it, a speck) is told apart by the end's mechanics:
+once down on the layer the sheet is never seen higher again (:func:`descent_amplitude`),
+and past its end nothing of it comes back (:func:`returns_at`).
 """
 from __future__ import annotations
 
