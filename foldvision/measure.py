@@ -390,12 +390,19 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     v_top = max(float(v[-1]), trace.cut_height) + 6.0
     t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
     ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
+    # a thick band's end merges with the layer: read it from its upper edge and end face
+    # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
+    statics = free_statics(on, u, v)
+    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px, statics=statics) if t >= BAND_MIN_PX else None
+    # (a band's end read from its edges replaces everything the columns say of the end
+    # below: their checks for what is not the sheet are not needed there)
+    band_end = bt is not None and bt.success
     # columns that say nothing of the sheet: a band of the opposite polarity, strong (half
     # the plateau) and ill-fitted (twice the columns' typical residual), is another object
     # across the column (a fibre crossing it, brighter than the background it shifts), not
     # the sheet's absence; the end's step is read on the others (study case 115: a fibre
     # across the last 5 px before a 0.54 px end put the tip there)
-    known = _says_of_sheet(ct, tip_dir)
+    known = np.ones(len(ct.u), bool) if band_end else _says_of_sheet(ct, tip_dir)
     if not known.all():
         ct = replace(ct, u=ct.u[known], v=ct.v[known], amplitude=ct.amplitude[known], rms=ct.rms[known],
                      _lower=None, _at=_subset_at(ct, known))
@@ -405,14 +412,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # before that first guess; down where its band merges with the layer's (two blurs and a
     # pixel above a resting end)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
-    amp_t = descent_amplitude(ct, tip_dir, u_guess=u_tip, window=half,
-                              landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0)
-    if amp_t is not ct.amplitude:
-        u_tip, tip_err = locate_tip(ct.u, amp_t, tip_dir)
-    # a thick band's end merges with the layer: read it from its upper edge and end face
-    # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
-    statics = free_statics(on, u, v)
-    bt = band_tip(gray, table, xy_path, tip_dir, l_eg_px=l_eg_px, statics=statics) if t >= BAND_MIN_PX else None
+    amp_t = ct.amplitude
+    if not band_end:
+        amp_t = descent_amplitude(ct, tip_dir, u_guess=u_tip, window=half,
+                                  landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0)
+        if amp_t is not ct.amplitude:
+            u_tip, tip_err = locate_tip(ct.u, amp_t, tip_dir)
     if not np.isfinite(u_tip) and bt is not None and bt.success:
         u_tip, tip_err = bt.u_tip, bt.u_err      # (replaced below; the columns need a start)
     if not np.isfinite(u_tip):
@@ -424,7 +429,6 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # to 10 px off on the sample sweeps.)
     # a band's end read from its edges (bt) replaces the step's result below: no window then,
     # and fit_tip_step returns at once (its scan cost ~10 ms a frame on a 40 px band)
-    band_end = bt is not None and bt.success
     half = 0.0 if band_end else half
     # the end's own fall: not across a band seen again past it (another object; its
     # blurred edge two blurs and a pixel wide)
