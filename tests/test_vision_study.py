@@ -52,7 +52,7 @@ def test_a_small_study_gives_every_frame_a_row(tmp_path, capsys):
     assert np.isfinite(ok[["b_err_pct_l", "b_sigma_pct_l", "delta_sigma_pct_l"]].to_numpy()).all()
 
 
-def test_the_true_table_is_the_renderers_layer_line(tmp_path):
+def test_the_true_table_is_the_renderers_layer_line(tmp_path, monkeypatch):
     """--true-table: the line the contacts are measured on is the renderer's lower-layer
     centreline, so the true lift-off point lies on it (height 0) and its thickness, blur and
     polarity are the drawn ones; a study on it gives every frame a row, as without it."""
@@ -64,8 +64,12 @@ def test_the_true_table_is_the_renderers_layer_line(tmp_path):
     assert abs(float(tt.height(lift))) < 1e-6
     assert tt.thickness_px == pytest.approx(case["thickness_px"]) and tt.blur_px == case["psf_px"]
     assert tt.polarity == (-1 if case["polarity"] == "dark" else 1)
+    # on the true table the table is not fitted at all (it used to be checked by its CPU time)
+    def no_fit(*_a, **_k):
+        raise AssertionError("find_table ran on a --true-table study")
+    monkeypatch.setattr(VS, "find_table", no_fit)
     df = VS.run_study(tmp_path, 1, seed=11, true_table=True)
-    assert len(df) == 1 and df.status.notna().all() and df.table_cpu_ms.iloc[0] < 1.0
+    assert len(df) == 1 and df.status.notna().all()
 
 
 def test_true_table_is_an_option_of_the_study_only(tmp_path, capsys):

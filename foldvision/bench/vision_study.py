@@ -179,7 +179,7 @@ def run_study(out_dir, n: int, *, seed: int = 0, true_table: bool = False) -> pd
             # first call's imports, else the first frame needing each pays ~0.1-0.3 s
             t0 = time.process_time()
             prepare_tables()
-            table0, _ = find_table(f["gray"])
+            table0 = f["true_table"] if true_table else find_table(f["gray"])[0]
             if table0 is not None:
                 measure_fold_frame(f["gray"], want=WANT, table=table0)
             print(f"one-off set-up (not counted): {1e3 * (time.process_time() - t0):.0f} ms CPU")
