@@ -4,7 +4,6 @@ Images are never square, so a row/column swap fails. Tolerances follow the claim
 or relative where the rendering is exact (straight bands, edges, moments of a ring); the
 brief's 0.05 px is tightened to what the measurement itself can resolve elsewhere.
 """
-import time
 
 import numpy as np
 import pytest
@@ -484,10 +483,11 @@ def test_moving_path_returning_nans_names_the_path():
         render_frame([bad], size=(50, 80))
 
 
-def test_megapixel_fold_frame_is_fast():
-    """1280 x 1024, a fold-length curve (~1700 px of sheet), everything on. Loose bound:
-    ~50 ms on the 2-core development machine; this guards against per-pixel work leaking
-    out of the band, not against a slow runner."""
+def test_megapixel_fold_frame_works_only_in_the_band(monkeypatch):
+    """1280 x 1024, a fold-length curve (~1700 px of sheet), everything on: the per-pixel
+    work (the nearest-segment search) is confined to the band around the curve, not the
+    frame. (This was a wall-clock bound, ~50 ms against 250 ms; a timed test fails on a
+    loaded runner and says nothing on a fast one, so the band's pixel count is checked.)"""
     s = np.arange(0, 1700, 0.25)
     loop = s > 800
     theta = np.where(loop, np.minimum((s - 800) / 450 * np.pi, np.pi), 0.0)
@@ -496,11 +496,21 @@ def test_megapixel_fold_frame_is_fast():
     kw = dict(size=(1024, 1280), table=Table(y_px=851.1, texture=0.02),
               lighting=Lighting(gradient=0.1, vignetting=0.2), noise=Noise(),
               camera=Camera(tilt_deg=2.0), rng=0)
-    render_frame([sheet], **kw)
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        img = render_frame([sheet], **kw)
-        times.append(time.perf_counter() - t0)
+    from foldvision.synth import _distance
+    seen = []
+    real = _distance.band_nearest
+
+    def spy(xy_, radius, shape, **k):
+        out = real(xy_, radius, shape, **k)
+        length = float(np.sum(np.hypot(*np.diff(xy_, axis=0).T)))
+        seen.append((out.rows.size, radius, length))
+        return out
+    monkeypatch.setattr(_distance, "band_nearest", spy)
+    img = render_frame([sheet], **kw)
     assert img.shape == (1024, 1280)
-    assert min(times) < 0.25
+    assert seen, "the renderer did not search the band"
+    for n_pixels, radius, length in seen:
+        # a band of half-width `radius` about a curve of that length, with its round caps
+        # and the pixel grid's rounding (one pixel each side)
+        assert n_pixels <= (2 * radius + 2) * (length + 2 * radius + 2)
+        assert n_pixels < 0.2 * img.size
