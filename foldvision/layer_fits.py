@@ -14,7 +14,7 @@ log = logging.getLogger(__name__)
 
 
 def fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=(),
-                     t_max=np.inf):
+                     t_max=np.inf, s_range=None):
     """The joint fit with the thickness prior (None: none), from the free fit's thickness,
     the prior's and ``t_more``; returns (fit, "ok") or (None, reason) (the valley in t is
     long and nearly flat when the bottom edge hides). (Starts with the band a thickness
@@ -44,7 +44,7 @@ def fit_from_starts(Y, rows, cols, cm, fit, prior, polarity, bare=None, t_more=(
     else:
         starts = [(a0, fit.b, t0) for a0, t0 in starts]
     fits = [fit_layer_line(Y, rows, cols, x_mid=cm, a0=a0, b0=b0, t0=t0, s0=fit.sigma,
-                           t_prior=prior, bare=bare) for a0, b0, t0 in starts]
+                           t_prior=prior, bare=bare, s_range=s_range) for a0, b0, t0 in starts]
     fits = [f for f in fits if f.success]
     if fits and all(f.thickness > t_max for f in fits):
         return None, (f"no_table: every fit of the lower layer is thicker "
@@ -97,7 +97,8 @@ def bare_columns(cols: np.ndarray, sheet, margin: float) -> np.ndarray:
     return np.zeros(len(cols), bool)
 
 
-def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_starts, t_max):
+def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_starts, t_max,
+                  s_range=None):
     """(fit, columns) of the layer from the frame's edge inwards (see :func:`foldvision.segment.find_table`).
 
     The outer half of the stretch between the frame's edge and the loop (at least 8
@@ -135,7 +136,7 @@ def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_start
             seed = layer & (dist <= np.sort(dist[layer])[min(7, layer.sum() - 1)])
         both = seed | bare
         f0, _ = fit_from_starts(Y[both], rows[both], cols[both], cm, fit, None, polarity,
-                                 bare[both], t_more=t_starts, t_max=t_max)
+                                 bare[both], t_more=t_starts, t_max=t_max, s_range=s_range)
         if sheet_band(f0, both):
             break
 
@@ -161,7 +162,7 @@ def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_start
         return ref_fit, ref_sel
     sel2 = run | bare
     f1 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=ref_fit.a, b0=ref_fit.b,
-                        t0=ref_fit.thickness, s0=ref_fit.sigma, bare=bare[sel2])
+                        t0=ref_fit.thickness, s0=ref_fit.sigma, bare=bare[sel2], s_range=s_range)
     return (f1, sel2) if sheet_band(f1, sel2) else (ref_fit, ref_sel)
 
 

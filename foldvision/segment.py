@@ -289,6 +289,21 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     return table, msg
 
 
+def _grey_range(gray: np.ndarray) -> tuple[float, float]:
+    """The greys a pixel can hold, which bound the sheet's grey S in the joint fit.
+
+    Below about twice its blur a band's thickness trades against its contrast along a
+    nearly flat valley: only t |S - B| is measured (the same product the loop shows). Left
+    free, the fit slides to t ~ 0.05 px at a grey no pixel can have (the study's 0.5-0.7 px
+    sheets: S = -0.47 or 0.08 on a 0.42 table, t 0.05-0.13 px), and the template's centre,
+    a half thickness above the bottom edge the table fixes, moves by up to t / 2. No light
+    is 0 and full scale 1 (:func:`foldvision.io.convert.to_gray_float`), so t is at least
+    t |S - B| over the larger of B and 1 - B: a bound, not an estimate. (The frame's own
+    range is no bound: a sub-blur sheet's grey shows nowhere, and held inside it the study's
+    0.5-0.7 px bright sheets read 1.5-2 px thick, their lines 0.2-0.3 px high.)"""
+    return 0.0, 1.0
+
+
 def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
     """A rough thickness for the profile window: the loop's cross-section signal over the
     table's step (the sheet's own contrast is not known yet; it is 0.7 to 1.5 times the
@@ -358,8 +373,15 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
     sel = in_run | bare_all
+    # the sheet's grey bounded where the band may lie under its blur (the trade of t against
+    # S, see _grey_range): its rough thickness, pass 1's or the loop's (each can read a thin
+    # band several times over), under twice the valley's two blurs. A resolved band shows its
+    # grey and needs no bound (and a short seed's fit, bounded, could then settle on a band
+    # of full-scale grey: a 27.6 px sheet read 16 px on 8 columns at the frame's edge)
+    t_rough = min(t_med, t_win) if t_win > 0 else t_med          # (0: no loop measured)
+    s_range = _grey_range(gray) if t_rough < 4.0 * s_med else None
     fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
-                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel])
+                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel], s_range=s_range)
     layer_fit = _layer_only(fit, ~bare_all[sel])
     prior = None
     if not bare_all.any():
@@ -376,7 +398,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     t_max = min(4.0 * sheet.width + 4.0, 2.0 * hw) if bare_all.any() else np.inf
     if prior is not None:
         fit, msg = fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
-                                    polarity)
+                                    polarity, s_range=s_range)
         if fit is None:
             return None, msg
     if fit.success and bare_all.any():
@@ -392,7 +414,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
                   if c > 0]
         fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
-                                  polarity, t_loop + [t_med], t_max)
+                                  polarity, t_loop + [t_med], t_max, s_range=s_range)
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
         # is checked against the joint fit, and the fit repeated on the longest run that
@@ -406,7 +428,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
             shift, _ = column_offsets(Y_all[lay], rr_all[lay], fit, c_all[lay] - cm)
             fit2 = fit_layer_line(Y_all[lay], rr_all[lay], c_all[lay], x_mid=cm,
                                   a0=fit.a + float(np.median(shift)), b0=fit.b,
-                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior, s_range=s_range)
             if fit2.success:
                 fit, sel = fit2, lay
     c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]

@@ -116,19 +116,30 @@ def _mass_per_length(res, mask, region, f, base):
     its skeleton's length, in full-resolution units (NaN when there is no clear loop), the
     component's first and last column (full resolution) and the layer's side
     (:func:`_layer_side`; ``base`` the table line's row per column, half resolution)."""
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    # a thin sheet's loop is a one-pixel line at half resolution, which the noise breaks
+    # into pieces a pixel or two apart (a 0.53 px sheet under 1.2 px of blur at 4.8% noise:
+    # the loop in 39 pieces, the largest a 90 px stretch of its bulb, and no side read from
+    # it): the pieces are joined across such gaps (components of the mask grown by 2 px;
+    # a closing does not bridge a gap in a line one pixel wide) and the largest taken, its
+    # own pixels for the signal and its joined line for the length
+    joined = cv2.dilate(mask, np.ones((5, 5), np.uint8))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     if n <= 1:
         return np.nan, (np.nan, np.nan), 0
-    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    lab = np.where(mask > 0, lab, 0)
+    area = np.bincount(lab.ravel(), minlength=n)
+    k = 1 + int(np.argmax(area[1:]))
     x0, y0, bw, bh = stats[k, :4]
     g = 4
     sl = (slice(max(0, y0 - g), y0 + bh + g), slice(max(0, x0 - g), x0 + bw + g))
     comp = (lab[sl] == k).astype(np.uint8)
+    cc = np.flatnonzero(comp.any(axis=0)) + sl[1].start
     # rows of the crop are frame rows minus the crop's first row
     side = _layer_side(comp, sl[1].start, np.asarray(base, float) - sl[0].start)
-    span = (float(f * x0), float(f * (x0 + bw - 1) + f - 1))
+    span = (float(f * cc[0]), float(f * cc[-1] + f - 1))
     grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
-    skel = thin(comp.astype(bool)).astype(np.uint8)
+    line = cv2.erode(cv2.dilate(comp, np.ones((5, 5), np.uint8)), np.ones((3, 3), np.uint8))
+    skel = thin(line.astype(bool)).astype(np.uint8)
     # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
     # diagonal closes an L of two 4-links (the same step counted twice)
     right = skel[:, :-1] & skel[:, 1:]

@@ -200,6 +200,18 @@ def _jacobian(Y, rows, xc, p, s_range, bare=None) -> np.ndarray:
     D = np.stack([dc, dc * xc[:, None], dt, ds], axis=-1)          # (n_cols, n_r, 4)
     Xt = X.transpose(0, 2, 1)
     proj = X @ np.linalg.solve(Xt @ X + 1e-9 * np.eye(3), Xt @ D)
+    if s_range is not None:
+        # where S sits at its bound it is no free level: only B and T absorb the model's
+        # change. (Projecting out the S basis there too left a thin band, whose growth in t
+        # is that basis, with no gradient in t: the fit stayed at its 0.05 px floor with S
+        # at 0 and the band gone, the study's case 63.)
+        pinned = (lv[:, 1] <= s_range[0]) | (lv[:, 1] >= s_range[1])
+        if bare is not None:
+            pinned &= ~bare
+        if pinned.any():
+            Xo = X[pinned][:, :, [0, 2]]
+            Xot = Xo.transpose(0, 2, 1)
+            proj[pinned] = Xo @ np.linalg.solve(Xot @ Xo + 1e-9 * np.eye(2), Xot @ D[pinned])
     # the residual is Y - model, so its Jacobian is minus the model's
     return -(D - proj).reshape(-1, 4)
 
