@@ -46,9 +46,9 @@ def test_the_outer_half_seed_holds_every_start_in_a_band_of_the_background(resti
     seen = {}
     real = segment.from_the_edge
 
-    def spy(*args):
+    def spy(*args, **kwargs):
         seen["args"] = args
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(segment, "from_the_edge", spy)
     find_table(gray)
