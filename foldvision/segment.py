@@ -323,7 +323,27 @@ def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
 
 def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
-    result (``first``: its tuple, or the reason it found no band)."""
+    result (``first``: its tuple, or the reason it found no band).
+
+    First with the sheet's grey free; where that fit ends at a grey no pixel can hold, it
+    has slid along the sub-blur trade of t against S (:func:`_grey_range`: the study's
+    0.5-1 px sheets at S = -4 to -0.5, t at the fit's 0.05 px floor, their lines up to
+    0.3 px off or, failing the band test, fitted on the bare table beside the fold) and the
+    fit is redone with S held to [0, 1]. (Bounded from the start, fits whose free grey
+    stays in range take other paths: the last frame of an unfolding clip, whose loop puts
+    the layer on the wrong side, gave a 6 px band on the bare table instead of no table
+    there and the layer on the other side.)"""
+    table, msg, slid = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, False)
+    if slid:
+        t2, m2, _ = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, True)
+        if t2 is not None:
+            return t2, m2
+    return table, msg
+
+
+def _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, bound):
+    """:func:`_table_on`'s fit, with the sheet's grey bounded or not (``bound``): (Table or
+    None, message, whether the last fit's sheet grey lies outside what a pixel can hold)."""
     h, w = gray.shape
     cm = 0.5 * (w - 1)
     if not isinstance(first, str):
@@ -338,7 +358,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         # to the layer (from the frame's edge to the free end)
         if sheet.layer_side == 0:
             return None, (first if isinstance(first, str) else
-                          "no_table: no column of the lower layer's side shows it")
+                          "no_table: no column of the lower layer's side shows it"), False
         t_med, s_med = float(sheet.width), 1.0
     if sheet.layer_side != 0:
         # every column of the layer's side: under the loop, where it stands high, the layer
@@ -364,7 +384,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
     in_run &= (c_all >= lo) & (c_all <= hi)
     if in_run.sum() < 6:
-        return None, "no_table: too few columns on the lower layer inside the frame"
+        return None, "no_table: too few columns on the lower layer inside the frame", False
     # the bare table beyond the loop's bulb: its edge is the layer's bottom edge (the sheet
     # lies on the table), so these columns fix the bottom edge that a sheet of the table's
     # grey hides (without them the line slid a thickness along its valley in t)
@@ -374,12 +394,14 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
     sel = in_run | bare_all
     # the sheet's grey bounded where the band may lie under its blur (the trade of t against
-    # S, see _grey_range): its rough thickness, pass 1's or the loop's (each can read a thin
-    # band several times over), under twice the valley's two blurs. A resolved band shows its
-    # grey and needs no bound (and a short seed's fit, bounded, could then settle on a band
-    # of full-scale grey: a 27.6 px sheet read 16 px on 8 columns at the frame's edge)
+    # S, see _grey_range, runs along a valley at about twice the blur or thinner): its rough
+    # thickness, pass 1's or the loop's, whichever is less (each can read a thin band
+    # several times over), under twice pass 1's blur. A resolved band shows its grey and is
+    # left free: bounded, a fit's path through greys beyond the range changes, and a 2.5 px
+    # sheet at the end of an unfolding clip (rough 2.8 px, blur 1) ended 6 px thick and
+    # 1 deg tilted; a 27.6 px one, on 8 columns at the frame's edge, 16 px
     t_rough = min(t_med, t_win) if t_win > 0 else t_med          # (0: no loop measured)
-    s_range = _grey_range(gray) if t_rough < 4.0 * s_med else None
+    s_range = _grey_range(gray) if bound and t_rough < 2.0 * s_med else None
     fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
                          t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel], s_range=s_range)
     layer_fit = _layer_only(fit, ~bare_all[sel])
@@ -400,7 +422,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         fit, msg = fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
                                     polarity, s_range=s_range)
         if fit is None:
-            return None, msg
+            return None, msg, False
     if fit.success and bare_all.any():
         # the side is known: the lower layer alone shows from the frame's edge inwards, up
         # to where the free end comes down near it (a resting end doubles it; the tail just
@@ -433,14 +455,17 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
                 fit, sel = fit2, lay
     c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]
     if not fit.success:
-        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
+        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})", False
     on_layer = fit.used & ~bare
+    lo_g, hi_g = _grey_range(gray)
+    s_layer = float(np.median(fit.levels[on_layer, 1])) if on_layer.any() else np.nan
+    slid = bool(s_range is None and not lo_g <= s_layer <= hi_g)
     if bare.any() and not stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
         return None, ("no_table: no fit of the lower layer shows a band standing out of the "
                       f"background (last: {fit.thickness:.2f} px thick, levels "
-                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})")
+                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})"), slid
     if on_layer.sum() < 3:
-        return None, "no_table: the joint fit kept too few columns of the lower layer"
+        return None, "no_table: the joint fit kept too few columns of the lower layer", slid
     Bv, Sv, Tv = fit.levels[on_layer].T
     cos_a = 1.0 / np.hypot(1.0, fit.b)
     used_cols = c_ok[on_layer]
@@ -450,4 +475,4 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
                                                            c_ok[fit.used] - cm, bare[fit.used]),
                   levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
                   layer_columns=(float(used_cols.min()), float(used_cols.max())))
-    return table, "ok"
+    return table, "ok", slid
