@@ -31,12 +31,15 @@ pass-1 columns that agree with the joint fit is used, with the loop's thickness 
 where the bottom edge hides.
 
 Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
---n 200 --seed 0``): 193 lines right (within 0.3 px, thickness neither collapsed nor
-over-read; 187 before the first guesses were made robust, 150 before the side and the
-bare table), 1 no_table; |line offset| median 0.012 px, p90 0.058 px over the 199 fitted;
-the coarse vote's tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost
-about 140 CPU ms a frame at the median (under load), so the pipeline finds the table once
-per scene (the camera and table are fixed) and reuses it for every frame.
+--n 200 --seed 0``): 199 lines right (within 0.3 px, thickness neither collapsed nor
+over-read; 193 before the sheet's grey was bounded under the blur and the thin loop's
+pieces joined, 187 before the first guesses were made robust, 150 before the side and the
+bare table), the other a 0.52 px bright sheet read 1.26 px thick, its line 0.19 px high;
+|line offset| median 0.010 px, p90 0.064 px over the 200 fitted; the coarse vote's tilt
+within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 120-130 CPU ms a
+frame at the median (under load; 5% over the version before the grey bound, paired), so
+the pipeline finds the table once per scene (the camera and table are fixed) and reuses it
+for every frame.
 """
 from __future__ import annotations
 
@@ -294,9 +297,11 @@ def _grey_range(gray: np.ndarray) -> tuple[float, float]:
 
     Below about twice its blur a band's thickness trades against its contrast along a
     nearly flat valley: only t |S - B| is measured (the same product the loop shows). Left
-    free, the fit slides to t ~ 0.05 px at a grey no pixel can have (the study's 0.5-0.7 px
-    sheets: S = -0.47 or 0.08 on a 0.42 table, t 0.05-0.13 px), and the template's centre,
-    a half thickness above the bottom edge the table fixes, moves by up to t / 2. No light
+    free, the fit slides towards t ~ 0.05 px at a grey no pixel can have (the study's
+    0.5-0.7 px sheets read 0.05-0.13 px; a 1 px dark one 0.05 px at S = -0.47, which then
+    failed the band test and was fitted on the bare table beside the fold, its line tilted
+    1.5 px over the frame), and the template's centre, a half thickness above the bottom
+    edge the table fixes, moves by up to t / 2. No light
     is 0 and full scale 1 (:func:`foldvision.io.convert.to_gray_float`), so t is at least
     t |S - B| over the larger of B and 1 - B: a bound, not an estimate. (The frame's own
     range is no bound: a sub-blur sheet's grey shows nowhere, and held inside it the study's
@@ -326,10 +331,8 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     result (``first``: its tuple, or the reason it found no band).
 
     First with the sheet's grey free; where that fit ends at a grey no pixel can hold, it
-    has slid along the sub-blur trade of t against S (:func:`_grey_range`: the study's
-    0.5-1 px sheets at S = -4 to -0.5, t at the fit's 0.05 px floor, their lines up to
-    0.3 px off or, failing the band test, fitted on the bare table beside the fold) and the
-    fit is redone with S held to [0, 1]. (Bounded from the start, fits whose free grey
+    has slid along the sub-blur trade of t against S (:func:`_grey_range`) and the fit is
+    redone with S held to [0, 1]. (Bounded from the start, fits whose free grey
     stays in range take other paths: the last frame of an unfolding clip, whose loop puts
     the layer on the wrong side, gave a 6 px band on the bare table instead of no table
     there and the layer on the other side.)"""
@@ -393,13 +396,12 @@ def _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, bound):
         bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
     sel = in_run | bare_all
-    # the sheet's grey bounded where the band may lie under its blur (the trade of t against
-    # S, see _grey_range, runs along a valley at about twice the blur or thinner): its rough
-    # thickness, pass 1's or the loop's, whichever is less (each can read a thin band
+    # with ``bound``, the sheet's grey held to [0, 1] where the band may lie under its blur
+    # (the trade of t against S runs along a valley at about twice the blur or thinner): its
+    # rough thickness, pass 1's or the loop's, whichever is less (each can read a thin band
     # several times over), under twice pass 1's blur. A resolved band shows its grey and is
-    # left free: bounded, a fit's path through greys beyond the range changes, and a 2.5 px
-    # sheet at the end of an unfolding clip (rough 2.8 px, blur 1) ended 6 px thick and
-    # 1 deg tilted; a 27.6 px one, on 8 columns at the frame's edge, 16 px
+    # left free (bounded, a seed fit on 8 columns at the frame's edge took a 27.6 px sheet
+    # for a 16 px band of full-scale grey)
     t_rough = min(t_med, t_win) if t_win > 0 else t_med          # (0: no loop measured)
     s_range = _grey_range(gray) if bound and t_rough < 2.0 * s_med else None
     fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
