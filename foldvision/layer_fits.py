@@ -155,17 +155,7 @@ def from_the_edge(Y, rows, cols, cm, fit, sel, bare, sheet, w, polarity, t_start
         return ref_fit, ref_sel
     spread = 1.4826 * np.median(np.abs(shift[ref] - np.median(shift[ref])))
     tol = max(4 * spread, 0.15, 0.25 * ref_fit.thickness)
-    # a column's residual beyond the clean columns' own spread holds something besides the
-    # layer: the free end's tail just above it doubles the band (a 1 px bright sheet under
-    # 0.66 px of blur: the 150 px past its tip at 2-2.5 times the clean columns' rms, inside
-    # a 3x cut; with them the layer read 1.7 px thick and 0.15 px high, without them 1.6 px
-    # and 0.05 px). The clean columns' rms scatter by the noise's and the table texture's
-    # chance (their MAD): 4 of those above their median, at least a quarter of it, at most
-    # 3 times it
-    r_med = np.median(rms[ref])
-    r_sd = 1.4826 * np.median(np.abs(rms[ref] - r_med))
-    rms_max = min(3.0 * r_med, r_med + max(4.0 * r_sd, 0.25 * r_med))
-    agree = (np.abs(shift) < tol) & (rms < rms_max)
+    agree = (np.abs(shift) < tol) & (rms < 3.0 * np.median(rms[ref]))
     run = np.zeros(len(cols), bool)
     run[idx[agree]] = True
     if run.sum() < 6:

@@ -121,7 +121,8 @@ def _mass_per_length(res, mask, region, f, base):
     # the loop in 39 pieces, the largest a 90 px stretch of its bulb, and no side read from
     # it): the pieces are joined across such gaps (components of the mask grown by 2 px;
     # a closing does not bridge a gap in a line one pixel wide) and the largest taken, its
-    # own pixels for the signal and its joined line for the length
+    # own pixels for the signal and the length (the gaps, a few percent of it, are left out
+    # of both: a loop already in one piece reads as before)
     joined = cv2.dilate(mask, np.ones((5, 5), np.uint8))
     n, lab, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     if n <= 1:
@@ -138,8 +139,7 @@ def _mass_per_length(res, mask, region, f, base):
     side = _layer_side(comp, sl[1].start, np.asarray(base, float) - sl[0].start)
     span = (float(f * cc[0]), float(f * cc[-1] + f - 1))
     grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
-    line = cv2.erode(cv2.dilate(comp, np.ones((5, 5), np.uint8)), np.ones((3, 3), np.uint8))
-    skel = thin(line.astype(bool)).astype(np.uint8)
+    skel = thin(comp.astype(bool)).astype(np.uint8)
     # skeleton length: 4-neighbour links count 1, diagonal links sqrt(2), except where a
     # diagonal closes an L of two 4-links (the same step counted twice)
     right = skel[:, :-1] & skel[:, 1:]
