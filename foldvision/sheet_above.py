@@ -115,16 +115,27 @@ def _mass_per_length(res, mask, region, f, base):
     """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
     its skeleton's length, in full-resolution units (NaN when there is no clear loop), the
     component's first and last column (full resolution) and the layer's side
-    (:func:`_layer_side`; ``base`` the table line's row per column, half resolution)."""
-    # a thin sheet's loop is a one-pixel line at half resolution, which the noise breaks
-    # into pieces a pixel or two apart (a 0.53 px sheet under 1.2 px of blur at 4.8% noise:
-    # the loop in 39 pieces, the largest a 90 px stretch of its bulb, and no side read from
-    # it): the pieces are joined across such gaps (components of the mask grown by 2 px;
-    # a closing does not bridge a gap in a line one pixel wide) and the largest taken, its
-    # own pixels for the signal and the length (the gaps, a few percent of it, are left out
-    # of both: a loop already in one piece reads as before)
-    joined = cv2.dilate(mask, np.ones((5, 5), np.uint8))
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+    (:func:`_layer_side`; ``base`` the table line's row per column, half resolution).
+
+    A thin sheet's loop is a one-pixel line at half resolution, which the noise can break
+    into pieces a pixel apart (a 0.53 px sheet under 1.2 px of blur at 4.8% noise: 39
+    pieces, the largest a 90 px stretch of its bulb, from which no side can be read). Where
+    the largest piece gives no side, the pieces are joined across one-pixel gaps
+    (components of the mask grown by a pixel; a closing does not bridge a gap in a line
+    one pixel wide) and the largest taken again: its own pixels give the signal and the
+    length (the gaps, a few percent, are left out of both). A loop whose side is read in
+    one piece is left as it is."""
+    first = _largest(res, mask, region, f, base, mask)
+    if first[2] != 0:
+        return first
+    joined = _largest(res, mask, region, f, base, cv2.dilate(mask, np.ones((3, 3), np.uint8)))
+    return joined if joined[2] != 0 else first
+
+
+def _largest(res, mask, region, f, base, links):
+    """:func:`_mass_per_length` on the largest component of ``links`` (the mask, or the
+    mask grown to join its pieces), counted in the mask's own pixels."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(links, connectivity=8)
     if n <= 1:
         return np.nan, (np.nan, np.nan), 0
     lab = np.where(mask > 0, lab, 0)
