@@ -54,10 +54,16 @@ def _case(t, polarity, psf, noise, *, seed, fibres=2, dust=1, tilt=3.0, l_eg=220
 
 
 def test_a_thin_loop_broken_by_the_noise_is_read_whole():
-    # a 0.53 px dark sheet under 1.2 px of blur at 4.8% noise: at half resolution its loop
-    # is a one-pixel line in dozens of pieces; read whole, it spans the free end's tip to
-    # past the lift-off (the bulb overhangs it), and its tall end (the bulb) gives the side
-    f = vs.render_case(_case(0.53, "dark", 1.23, 4.8, seed=477722748, l_eg=238.0, gap=1.72))
+    # a 0.53 px dark sheet under 1.2 px of blur at 4.8% noise (the vision study's seed 0
+    # case 132, its draw written out): at half resolution its loop is a one-pixel line in
+    # dozens of pieces, and its largest piece, part of the bulb, gives no side. Read whole,
+    # it spans the free end's tip to past the lift-off (the bulb overhangs it), and its
+    # tall end (the bulb) gives the side
+    case = {"thickness_px": 0.5298865127644746, "l_eg_px": 238.3667449100848,
+            "gap": 1.7155085721185341, "polarity": "dark", "tilt_deg": 3.4287841270394868,
+            "noise_pct": 4.809674206730459, "psf_px": 1.2274520208179809, "fibres": 2,
+            "dust": 1, "contrast": 0.3976436424209675, "seed": 477722748}
+    f = vs.render_case(case)
     tr = f["truth"]
     x = np.arange(f["gray"].shape[1])
     sheet = sheet_above_table(f["gray"], tr.table_row_at_col0_px + tr.table_slope * x - 3)
