@@ -32,12 +32,12 @@ where the bottom edge hides.
 
 Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
 --n 200 --seed 0``): 199 lines right (within 0.3 px, thickness neither collapsed nor
-over-read; 193 before the sheet's grey was bounded under the blur and the thin loop's
-pieces joined, 187 before the first guesses were made robust, 150 before the side and the
-bare table), the other a 0.52 px bright sheet read 1.26 px thick, its line 0.19 px high;
-|line offset| median 0.010 px, p90 0.064 px over the 200 fitted; the coarse vote's tilt
-within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 120-130 CPU ms a
-frame at the median (under load; 5% over the version before the grey bound, paired), so
+over-read; 193 before the sheet's grey was bounded after a sub-blur slide and a thin
+loop's pieces joined, 187 before the first guesses were made robust, 150 before the side
+and the bare table), the other a 0.52 px bright sheet read 2.0 px thick, its line 0.36 px
+high; |line offset| median 0.012 px, p90 0.061 px over the 200 fitted; the coarse vote's
+tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 100-130 CPU ms
+a frame at the median (under load; 5% over the version before the grey bound, paired), so
 the pipeline finds the table once per scene (the camera and table are fixed) and reuses it
 for every frame.
 """
