@@ -31,12 +31,15 @@ pass-1 columns that agree with the joint fit is used, with the loop's thickness 
 where the bottom edge hides.
 
 Measured on the random study's 200 frames (``python -m foldvision.bench.table_study
---n 200 --seed 0``): 193 lines right (within 0.3 px, thickness neither collapsed nor
-over-read; 187 before the first guesses were made robust, 150 before the side and the
-bare table), 1 no_table; |line offset| median 0.012 px, p90 0.058 px over the 199 fitted;
-the coarse vote's tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost
-about 140 CPU ms a frame at the median (under load), so the pipeline finds the table once
-per scene (the camera and table are fixed) and reuses it for every frame.
+--n 200 --seed 0``): 199 lines right (within 0.3 px, thickness neither collapsed nor
+over-read; 193 before the sheet's grey was bounded after a sub-blur slide and a thin
+loop's pieces joined, 187 before the first guesses were made robust, 150 before the side
+and the bare table), the other a 0.52 px bright sheet read 2.0 px thick, its line 0.36 px
+high; |line offset| median 0.012 px, p90 0.061 px over the 200 fitted; the coarse vote's
+tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 100-130 CPU ms
+a frame at the median (under load; 5% over the version before the grey bound, paired), so
+the pipeline finds the table once per scene (the camera and table are fixed) and reuses it
+for every frame.
 """
 from __future__ import annotations
 
@@ -289,6 +292,23 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
     return table, msg
 
 
+def _grey_range(gray: np.ndarray) -> tuple[float, float]:
+    """The greys a pixel can hold, which bound the sheet's grey S in the joint fit.
+
+    Below about twice its blur a band's thickness trades against its contrast along a
+    nearly flat valley: only t |S - B| is measured (the same product the loop shows). Left
+    free, the fit slides towards t ~ 0.05 px at a grey no pixel can have (the study's
+    0.5-0.7 px sheets read 0.05-0.13 px; a 1 px dark one 0.05 px at S = -0.47, which then
+    failed the band test and was fitted on the bare table beside the fold, its line tilted
+    1.5 px over the frame), and the template's centre, a half thickness above the bottom
+    edge the table fixes, moves by up to t / 2. No light
+    is 0 and full scale 1 (:func:`foldvision.io.convert.to_gray_float`), so t is at least
+    t |S - B| over the larger of B and 1 - B: a bound, not an estimate. (The frame's own
+    range is no bound: a sub-blur sheet's grey shows nowhere, and held inside it the study's
+    0.5-0.7 px bright sheets read 1.5-2 px thick, their lines 0.2-0.3 px high.)"""
+    return 0.0, 1.0
+
+
 def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
     """A rough thickness for the profile window: the loop's cross-section signal over the
     table's step (the sheet's own contrast is not known yet; it is 0.7 to 1.5 times the
@@ -308,7 +328,25 @@ def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
 
 def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
-    result (``first``: its tuple, or the reason it found no band)."""
+    result (``first``: its tuple, or the reason it found no band).
+
+    First with the sheet's grey free; where that fit ends at a grey no pixel can hold, it
+    has slid along the sub-blur trade of t against S (:func:`_grey_range`) and the fit is
+    redone with S held to [0, 1]. (Bounded from the start, fits whose free grey
+    stays in range take other paths: the last frame of an unfolding clip, whose loop puts
+    the layer on the wrong side, gave a 6 px band on the bare table instead of no table
+    there and the layer on the other side.)"""
+    table, msg, slid = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, False)
+    if slid:
+        t2, m2, _ = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, True)
+        if t2 is not None:
+            return t2, m2
+    return table, msg
+
+
+def _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, bound):
+    """:func:`_table_on`'s fit, with the sheet's grey bounded or not (``bound``): (Table or
+    None, message, whether the last fit's sheet grey lies outside what a pixel can hold)."""
     h, w = gray.shape
     cm = 0.5 * (w - 1)
     if not isinstance(first, str):
@@ -323,7 +361,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         # to the layer (from the frame's edge to the free end)
         if sheet.layer_side == 0:
             return None, (first if isinstance(first, str) else
-                          "no_table: no column of the lower layer's side shows it")
+                          "no_table: no column of the lower layer's side shows it"), False
         t_med, s_med = float(sheet.width), 1.0
     if sheet.layer_side != 0:
         # every column of the layer's side: under the loop, where it stands high, the layer
@@ -349,7 +387,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
     in_run &= (c_all >= lo) & (c_all <= hi)
     if in_run.sum() < 6:
-        return None, "no_table: too few columns on the lower layer inside the frame"
+        return None, "no_table: too few columns on the lower layer inside the frame", False
     # the bare table beyond the loop's bulb: its edge is the layer's bottom edge (the sheet
     # lies on the table), so these columns fix the bottom edge that a sheet of the table's
     # grey hides (without them the line slid a thickness along its valley in t)
@@ -358,8 +396,16 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         bare_all[:] = False
     Y_all, rr_all = Y_all.astype(float), rr_all.astype(float)
     sel = in_run | bare_all
+    # with ``bound``, the sheet's grey held to [0, 1] where the band may lie under its blur
+    # (the trade of t against S runs along a valley at about twice the blur or thinner): its
+    # rough thickness, pass 1's or the loop's, whichever is less (each can read a thin band
+    # several times over), under twice pass 1's blur. A resolved band shows its grey and is
+    # left free (bounded, a seed fit on 8 columns at the frame's edge took a 27.6 px sheet
+    # for a 16 px band of full-scale grey)
+    t_rough = min(t_med, t_win) if t_win > 0 else t_med          # (0: no loop measured)
+    s_range = _grey_range(gray) if bound and t_rough < 2.0 * s_med else None
     fit = fit_layer_line(Y_all[sel], rr_all[sel], c_all[sel], x_mid=cm, a0=r_mid, b0=slope,
-                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel])
+                         t0=t_med, s0=s_med, iterations=12, bare=bare_all[sel], s_range=s_range)
     layer_fit = _layer_only(fit, ~bare_all[sel])
     prior = None
     if not bare_all.any():
@@ -376,9 +422,9 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     t_max = min(4.0 * sheet.width + 4.0, 2.0 * hw) if bare_all.any() else np.inf
     if prior is not None:
         fit, msg = fit_from_starts(Y_all[sel], rr_all[sel], c_all[sel], cm, fit, prior,
-                                    polarity)
+                                    polarity, s_range=s_range)
         if fit is None:
-            return None, msg
+            return None, msg, False
     if fit.success and bare_all.any():
         # the side is known: the lower layer alone shows from the frame's edge inwards, up
         # to where the free end comes down near it (a resting end doubles it; the tail just
@@ -392,7 +438,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
         t_loop = [sheet.mass_per_px / c for c in (polarity * (Sm - Bm), polarity * (Tm - Bm))
                   if c > 0]
         fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
-                                  polarity, t_loop + [t_med], t_max)
+                                  polarity, t_loop + [t_med], t_max, s_range=s_range)
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
         # is checked against the joint fit, and the fit repeated on the longest run that
@@ -406,19 +452,22 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
             shift, _ = column_offsets(Y_all[lay], rr_all[lay], fit, c_all[lay] - cm)
             fit2 = fit_layer_line(Y_all[lay], rr_all[lay], c_all[lay], x_mid=cm,
                                   a0=fit.a + float(np.median(shift)), b0=fit.b,
-                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior)
+                                  t0=fit.thickness, s0=fit.sigma, t_prior=prior, s_range=s_range)
             if fit2.success:
                 fit, sel = fit2, lay
     c_ok, rr, Y, bare = c_all[sel], rr_all[sel], Y_all[sel], bare_all[sel]
     if not fit.success:
-        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})"
+        return None, f"no_table: the joint fit of the lower layer failed ({fit.message})", False
     on_layer = fit.used & ~bare
+    lo_g, hi_g = _grey_range(gray)
+    s_layer = float(np.median(fit.levels[on_layer, 1])) if on_layer.any() else np.nan
+    slid = bool(s_range is None and not lo_g <= s_layer <= hi_g)
     if bare.any() and not stands_out(fit, on_layer, Y, polarity, sheet.mass_per_px):
         return None, ("no_table: no fit of the lower layer shows a band standing out of the "
                       f"background (last: {fit.thickness:.2f} px thick, levels "
-                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})")
+                      f"{', '.join(f'{v:.3f}' for v in np.median(fit.levels[on_layer], 0))})"), slid
     if on_layer.sum() < 3:
-        return None, "no_table: the joint fit kept too few columns of the lower layer"
+        return None, "no_table: the joint fit kept too few columns of the lower layer", slid
     Bv, Sv, Tv = fit.levels[on_layer].T
     cos_a = 1.0 / np.hypot(1.0, fit.b)
     used_cols = c_ok[on_layer]
@@ -428,4 +477,4 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
                                                            c_ok[fit.used] - cm, bare[fit.used]),
                   levels=(float(np.median(Bv)), float(np.median(Sv)), float(np.median(Tv))),
                   layer_columns=(float(used_cols.min()), float(used_cols.max())))
-    return table, "ok"
+    return table, "ok", slid
