@@ -246,11 +246,13 @@ def _quantile(x: np.ndarray, q: float) -> float:
 WEAK_DENSITY_MAX = 0.3
 
 
-def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table):
+def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table,
+                    *, with_floor: bool = False):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
     height) or a reason. ``height``: the image's _height_grid, or None to leave it
-    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut)."""
+    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut).
+    ``with_floor`` adds a fourth value: the weak mask's floor (its pixels are sig > floor)."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = _above(table, sig.shape, cut) if height is None else height > cut
@@ -265,9 +267,11 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     # third of the bare pixels; past ~0.41 (8-connected site percolation) they form one
     # component over the whole frame, which the skeleton then thins pixel by pixel. The
     # floor is raised where the weak mask would pass WEAK_DENSITY_MAX of the pixels
+    floor = max(0.25 * peak, 3 * noise)
     n_above = np.count_nonzero(above)
     if np.count_nonzero(lo) > WEAK_DENSITY_MAX * n_above:
-        lo = (sig > _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)) & above
+        floor = _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)
+        lo = (sig > floor) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
     # statistics (a noisy frame has thousands of specks), only the loop's box, below
     n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
@@ -286,6 +290,8 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
+    if with_floor:
+        return lab, k, _box(lab == k), floor
     return lab, k, _box(lab == k)
 
 
@@ -341,10 +347,11 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     small = cv2.resize(gray[: hs * f, : ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
     stab = scaled_table(table, f)
     sig, noise = sheet_signal(small, stab)
-    picked = _loop_component(sig, noise, None, stab)
+    picked = _loop_component(sig, noise, None, stab, with_floor=True)
     if isinstance(picked, str):
         return None
-    lab, k, (x0, y0, bw, bh) = picked
+    lab, k, box, floor = picked
+    x0, y0, bw, bh = _reach_along_layer(sig, lab, k, box, floor, stab, table, f)
     t, sg = table.thickness_px, table.blur_px
     m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
     c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
@@ -367,6 +374,33 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
     return roi, crop, path
+
+
+def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: int):
+    """The shrunk loop's box (x, y, width, height, shrunk pixels) grown to what the
+    full-resolution loop will reach: the shrunk frame's cut lies ~4 px higher than the
+    full-resolution one (its blur and its pixel of spare are shrunk pixels), so a sheet
+    running low along the layer (an end resting on it, the flat approach to a contact) is
+    cut off sooner there, and the crop around the shrunk box clipped the full-resolution
+    loop (which was then traced again in a widened crop, the first pass wasted). The
+    shrunk loop is therefore followed down to the lowest height where a shrunk pixel holds
+    none of the lower layer's own signal: that layer's blurred top (t / 2 + 3 blur) below
+    the pixel's lowest corner, half a shrunk pixel's tilted height below its centre; the
+    same floor, so the loop's own pixels are among the followed ones."""
+    t, sg = table.thickness_px, table.blur_px
+    low_cut = (0.5 * t + 3.0 * sg) / f + 0.5 * (1.0 + abs(stab.slope))
+    if low_cut >= stab.thickness_px + 2.5 * stab.blur_px + 1.0:
+        return box
+    low = (sig > floor) & _above(stab, sig.shape, low_cut)
+    n, elab = cv2.connectedComponentsWithAlgorithm(low.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    ids = np.unique(elab[lab == k])
+    ids = ids[ids > 0]
+    if ids.size == 0:
+        return box
+    x, y, w, h = _box(elab == ids[0] if ids.size == 1 else np.isin(elab, ids))
+    x0, y0, bw, bh = box
+    xa, ya = min(x, x0), min(y, y0)
+    return xa, ya, max(x + w, x0 + bw) - xa, max(y + h, y0 + bh) - ya
 
 
 def _blown_up(mask: np.ndarray, f: int, roi) -> np.ndarray:
