@@ -391,14 +391,21 @@ def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: in
     low_cut = (0.5 * t + 3.0 * sg) / f + 0.5 * (1.0 + abs(stab.slope))
     if low_cut >= stab.thickness_px + 2.5 * stab.blur_px + 1.0:
         return box
-    low = (sig > floor) & _above(stab, sig.shape, low_cut)
+    x0, y0, bw, bh = box
+    # only the rows from the loop's top down to the low cut, where the loop grows sideways
+    # (a fraction of the frame's; a reach round above the loop's top is left to the retry)
+    r1 = _rows_between(stab, sig.shape, low_cut, low_cut)[1]
+    if r1 <= y0:
+        return box
+    part = sig[y0:r1]
+    low = (part > floor) & _above(shifted_table(stab, 0, y0), part.shape, low_cut)
     n, elab = cv2.connectedComponentsWithAlgorithm(low.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
-    ids = np.unique(elab[lab == k])
+    ids = np.unique(elab[lab[y0:r1] == k])
     ids = ids[ids > 0]
     if ids.size == 0:
         return box
     x, y, w, h = _box(elab == ids[0] if ids.size == 1 else np.isin(elab, ids))
-    x0, y0, bw, bh = box
+    y += y0
     xa, ya = min(x, x0), min(y, y0)
     return xa, ya, max(x + w, x0 + bw) - xa, max(y + h, y0 + bh) - ya
 
