@@ -386,9 +386,13 @@ def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: in
     shrunk loop is therefore followed down to the lowest height where a shrunk pixel holds
     none of the lower layer's own signal: that layer's blurred top (t / 2 + 3 blur) below
     the pixel's lowest corner, half a shrunk pixel's tilted height below its centre; the
-    same floor, so the loop's own pixels are among the followed ones."""
+    same floor, so the loop's own pixels are among the followed ones. Nor lower than the
+    full-resolution loop reaches: a shrunk pixel whose highest corner lies under the
+    full-resolution cut holds none of its pixels (a thick band's cut lies above its
+    layer's top)."""
     t, sg = table.thickness_px, table.blur_px
-    low_cut = (0.5 * t + 3.0 * sg) / f + 0.5 * (1.0 + abs(stab.slope))
+    corner = 0.5 * (1.0 + abs(stab.slope))       # a shrunk pixel's half height, tilted
+    low_cut = max((0.5 * t + 3.0 * sg) / f + corner, (t + 2.5 * sg + 1.0) / f - corner)
     if low_cut >= stab.thickness_px + 2.5 * stab.blur_px + 1.0:
         return box
     x0, y0, bw, bh = box
