@@ -16,7 +16,9 @@ Order and position are found separately, because they need different things:
   from counting pixels.
 
 Only a region around the loop is worked on at full resolution: the loop is found first on
-the frame shrunk 4 times; where the loop reaches the region's edge, the region is
+the frame shrunk 4 times and followed there down along the layer as low as the
+full-resolution loop reaches (:func:`_reach_along_layer`: 28 of the study's 200 frames
+were traced twice without it); where the loop still reaches the region's edge, the region is
 widened to the frame's edge on that side, and the whole frame is used only if the loop is
 not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
@@ -332,7 +334,8 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     """A region around the loop, found on the frame shrunk ``factor`` times.
 
     Returns ((row slice, column slice), sheet mask of the crop) or None when the shrunk
-    frame shows no loop (the caller then works on the whole frame). The margin keeps the
+    frame shows no loop (the caller then works on the whole frame). The region holds the
+    shrunk loop followed down along the layer (:func:`_reach_along_layer`). The margin keeps the
     crop's background filter and normal profiles identical to the whole frame's.
     ``with_path`` adds a third value: the shrunk loop's skeleton path, foot to foot, in
     full-frame pixels (None if it has none), for the point order only. ``with_mask``: the
@@ -368,6 +371,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     if not with_path:
         return roi, crop
     pad = 2
+    x0, y0, bw, bh = box            # (the loop's own pixels: its box before the reach)
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
     path = _skeleton_path_of(lab[sl] == k, _HeightsAt(stab, sl[0].start, sl[1].start))
     if path is not None:
@@ -401,14 +405,16 @@ def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: in
     r1 = _rows_between(stab, sig.shape, low_cut, low_cut)[1]
     if r1 <= y0:
         return box
-    part = sig[y0:r1]
-    low = (part > floor) & _above(shifted_table(stab, 0, y0), part.shape, low_cut)
+    # (the grid's own rows: on a few thousand pixels cheaper than _above's column search)
+    low = (sig[y0:r1] > floor) & (_height_grid(stab, sig.shape, rows=slice(y0, r1)) > low_cut)
     n, elab = cv2.connectedComponentsWithAlgorithm(low.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
-    ids = np.unique(elab[lab[y0:r1] == k])
-    ids = ids[ids > 0]
-    if ids.size == 0:
+    # the loop's pixels (sig > floor above the higher cut) are connected, and all in the
+    # low mask: one of its components holds them all, the one at any loop pixel
+    j = np.flatnonzero(lab[y0] == k)
+    i = int(elab[0, j[0]]) if j.size else 0
+    if i == 0:
         return box
-    x, y, w, h = _box(elab == ids[0] if ids.size == 1 else np.isin(elab, ids))
+    x, y, w, h = _box(elab == i)
     y += y0
     xa, ya = min(x, x0), min(y, y0)
     return xa, ya, max(x + w, x0 + bw) - xa, max(y + h, y0 + bh) - ya
@@ -515,8 +521,8 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
                                         order_step=roi_factor)
                 if trace is not None:
                     return trace, msg
-            # a loop running into the crop's edge (a resting end's upper band reaching along
-            # the layer past what the shrunk frame saw, a fibre it did not see) is traced
+            # a loop running into the crop's edge (what _reach_along_layer could not follow:
+            # a fibre the shrunk frame did not see, a reach round above the loop) is traced
             # again in the crop reaching the frame's edge on those sides, which holds the
             # whole frame's component, at a fraction of the whole frame's cost; a side that
             # reaches the frame's edge is never clipped again, so five passes at most
