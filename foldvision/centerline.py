@@ -354,10 +354,18 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     if isinstance(picked, str):
         return None
     lab, k, box, floor = picked
-    x0, y0, bw, bh = _reach_along_layer(sig, lab, k, box, floor, stab, table, f)
+    x0, y0, bw, bh = box
     t, sg = table.thickness_px, table.blur_px
     m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
     c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
+    # a side is moved only where the loop followed down along the layer would run into the
+    # crop's edge (what made the crop be traced again): within the margin the crop holds
+    # it already, and stays the crop it was (the same numbers)
+    xr, _, wr, _ = _reach_along_layer(sig, lab, k, box, floor, stab, table, f)
+    if (xr - 1) * f <= c0:
+        c0 = max(0, xr * f - m)
+    if (xr + wr + 1) * f >= c1:
+        c1 = min(w, (xr + wr) * f + m)
     # down to below the table line across the crop: the loop's feet and the cut line
     table_rows = table.row0 + table.slope * np.array([c0, c1 - 1])
     r0 = max(0, y0 * f - m)
@@ -371,7 +379,6 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     if not with_path:
         return roi, crop
     pad = 2
-    x0, y0, bw, bh = box            # (the loop's own pixels: its box before the reach)
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
     path = _skeleton_path_of(lab[sl] == k, _HeightsAt(stab, sl[0].start, sl[1].start))
     if path is not None:
