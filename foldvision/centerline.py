@@ -17,8 +17,8 @@ Order and position are found separately, because they need different things:
 
 Only a region around the loop is worked on at full resolution: the loop is found first on
 the frame shrunk 4 times and followed there down along the layer as low as the
-full-resolution loop reaches (:func:`_reach_along_layer`: 28 of the study's 200 frames
-were traced twice without it); where the loop still reaches the region's edge, the region is
+full-resolution loop reaches (:func:`_reach_along_layer`; of the study's 200 frames 28
+were traced twice without it, 7 with it); where the loop still reaches the region's edge, the region is
 widened to the frame's edge on that side, and the whole frame is used only if the loop is
 not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
