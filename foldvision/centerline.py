@@ -400,7 +400,9 @@ def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: in
     same floor, so the loop's own pixels are among the followed ones. Nor lower than the
     full-resolution loop reaches: a shrunk pixel whose highest corner lies under the
     full-resolution cut holds none of its pixels (a thick band's cut lies above its
-    layer's top)."""
+    layer's top). The full-resolution mask still runs past the followed box where its
+    noise pixels join the sheet's faint end along the layer (on 120 renders of seed 1: by
+    1 px median, 14 px p90), which the margin or the caller's retry takes."""
     t, sg = table.thickness_px, table.blur_px
     corner = 0.5 * (1.0 + abs(stab.slope))       # a shrunk pixel's half height, tilted
     low_cut = max((0.5 * t + 3.0 * sg) / f + corner, (t + 2.5 * sg + 1.0) / f - corner)
@@ -529,6 +531,7 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
                 if trace is not None:
                     return trace, msg
             # a loop running into the crop's edge (what _reach_along_layer could not follow:
+            # the full-resolution mask's noise fuzz along the layer past the shrunk frame's,
             # a fibre the shrunk frame did not see, a reach round above the loop) is traced
             # again in the crop reaching the frame's edge on those sides, which holds the
             # whole frame's component, at a fraction of the whole frame's cost; a side that
