@@ -16,7 +16,9 @@ Order and position are found separately, because they need different things:
   from counting pixels.
 
 Only a region around the loop is worked on at full resolution: the loop is found first on
-the frame shrunk 4 times; where the loop reaches the region's edge, the region is
+the frame shrunk 4 times and followed there down along the layer as low as the
+full-resolution loop reaches (:func:`_reach_along_layer`; of the study's 200 frames 28
+were traced twice without it, 7 with it); where the loop still reaches the region's edge, the region is
 widened to the frame's edge on that side, and the whole frame is used only if the loop is
 not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
@@ -246,11 +248,13 @@ def _quantile(x: np.ndarray, q: float) -> float:
 WEAK_DENSITY_MAX = 0.3
 
 
-def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table):
+def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table,
+                    *, with_floor: bool = False):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
     height) or a reason. ``height``: the image's _height_grid, or None to leave it
-    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut)."""
+    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut).
+    ``with_floor`` adds a fourth value: the weak mask's floor (its pixels are sig > floor)."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = _above(table, sig.shape, cut) if height is None else height > cut
@@ -265,9 +269,11 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     # third of the bare pixels; past ~0.41 (8-connected site percolation) they form one
     # component over the whole frame, which the skeleton then thins pixel by pixel. The
     # floor is raised where the weak mask would pass WEAK_DENSITY_MAX of the pixels
+    floor = max(0.25 * peak, 3 * noise)
     n_above = np.count_nonzero(above)
     if np.count_nonzero(lo) > WEAK_DENSITY_MAX * n_above:
-        lo = (sig > _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)) & above
+        floor = _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)
+        lo = (sig > floor) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
     # statistics (a noisy frame has thousands of specks), only the loop's box, below
     n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
@@ -286,6 +292,8 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
+    if with_floor:
+        return lab, k, _box(lab == k), floor
     return lab, k, _box(lab == k)
 
 
@@ -326,7 +334,8 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     """A region around the loop, found on the frame shrunk ``factor`` times.
 
     Returns ((row slice, column slice), sheet mask of the crop) or None when the shrunk
-    frame shows no loop (the caller then works on the whole frame). The margin keeps the
+    frame shows no loop (the caller then works on the whole frame). The region holds the
+    shrunk loop followed down along the layer (:func:`_reach_along_layer`). The margin keeps the
     crop's background filter and normal profiles identical to the whole frame's.
     ``with_path`` adds a third value: the shrunk loop's skeleton path, foot to foot, in
     full-frame pixels (None if it has none), for the point order only. ``with_mask``: the
@@ -341,13 +350,22 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     small = cv2.resize(gray[: hs * f, : ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
     stab = scaled_table(table, f)
     sig, noise = sheet_signal(small, stab)
-    picked = _loop_component(sig, noise, None, stab)
+    picked = _loop_component(sig, noise, None, stab, with_floor=True)
     if isinstance(picked, str):
         return None
-    lab, k, (x0, y0, bw, bh) = picked
+    lab, k, box, floor = picked
+    x0, y0, bw, bh = box
     t, sg = table.thickness_px, table.blur_px
     m = _background_kernel(table) + int(np.ceil(0.5 * t + 3.0 * sg + 2.0)) + f + 4
     c0, c1 = max(0, x0 * f - m), min(w, (x0 + bw) * f + m)
+    # a side is moved only where the loop followed down along the layer would run into the
+    # crop's edge (what made the crop be traced again): within the margin the crop holds
+    # it already, and stays the crop it was (the same numbers)
+    xr, _, wr, _ = _reach_along_layer(sig, lab, k, box, floor, stab, table, f)
+    if (xr - 1) * f <= c0:
+        c0 = max(0, xr * f - m)
+    if (xr + wr + 1) * f >= c1:
+        c1 = min(w, (xr + wr) * f + m)
     # down to below the table line across the crop: the loop's feet and the cut line
     table_rows = table.row0 + table.slope * np.array([c0, c1 - 1])
     r0 = max(0, y0 * f - m)
@@ -367,6 +385,48 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
     return roi, crop, path
+
+
+def _reach_along_layer(sig, lab, k, box, floor, stab: Table, table: Table, f: int):
+    """The shrunk loop's box (x, y, width, height, shrunk pixels) grown to what the
+    full-resolution loop will reach: the shrunk frame's cut lies ~4 px higher than the
+    full-resolution one (its blur and its pixel of spare are shrunk pixels), so a sheet
+    running low along the layer (an end resting on it, the flat approach to a contact) is
+    cut off sooner there, and the crop around the shrunk box clipped the full-resolution
+    loop (which was then traced again in a widened crop, the first pass wasted). The
+    shrunk loop is therefore followed down to the lowest height where a shrunk pixel holds
+    none of the lower layer's own signal: that layer's blurred top (t / 2 + 3 blur) below
+    the pixel's lowest corner, half a shrunk pixel's tilted height below its centre; the
+    same floor, so the loop's own pixels are among the followed ones. Nor lower than the
+    full-resolution loop reaches: a shrunk pixel whose highest corner lies under the
+    full-resolution cut holds none of its pixels (a thick band's cut lies above its
+    layer's top). The full-resolution mask still runs past the followed box where its
+    noise pixels join the sheet's faint end along the layer (on 120 renders of seed 1: by
+    1 px median, 14 px p90), which the margin or the caller's retry takes."""
+    t, sg = table.thickness_px, table.blur_px
+    corner = 0.5 * (1.0 + abs(stab.slope))       # a shrunk pixel's half height, tilted
+    low_cut = max((0.5 * t + 3.0 * sg) / f + corner, (t + 2.5 * sg + 1.0) / f - corner)
+    if low_cut >= stab.thickness_px + 2.5 * stab.blur_px + 1.0:
+        return box
+    x0, y0, bw, bh = box
+    # only the rows from the loop's top down to the low cut, where the loop grows sideways
+    # (a fraction of the frame's; a reach round above the loop's top is left to the retry)
+    r1 = _rows_between(stab, sig.shape, low_cut, low_cut)[1]
+    if r1 <= y0:
+        return box
+    # (the grid's own rows: on a few thousand pixels cheaper than _above's column search)
+    low = (sig[y0:r1] > floor) & (_height_grid(stab, sig.shape, rows=slice(y0, r1)) > low_cut)
+    n, elab = cv2.connectedComponentsWithAlgorithm(low.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    # the loop's pixels (sig > floor above the higher cut) are connected, and all in the
+    # low mask: one of its components holds them all, the one at any loop pixel
+    j = np.flatnonzero(lab[y0] == k)
+    i = int(elab[0, j[0]]) if j.size else 0
+    if i == 0:
+        return box
+    x, y, w, h = _box(elab == i)
+    y += y0
+    xa, ya = min(x, x0), min(y, y0)
+    return xa, ya, max(x + w, x0 + bw) - xa, max(y + h, y0 + bh) - ya
 
 
 def _blown_up(mask: np.ndarray, f: int, roi) -> np.ndarray:
@@ -470,8 +530,9 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
                                         order_step=roi_factor)
                 if trace is not None:
                     return trace, msg
-            # a loop running into the crop's edge (a resting end's upper band reaching along
-            # the layer past what the shrunk frame saw, a fibre it did not see) is traced
+            # a loop running into the crop's edge (what _reach_along_layer could not follow:
+            # the full-resolution mask's noise fuzz along the layer past the shrunk frame's,
+            # a fibre the shrunk frame did not see, a reach round above the loop) is traced
             # again in the crop reaching the frame's edge on those sides, which holds the
             # whole frame's component, at a fraction of the whole frame's cost; a side that
             # reaches the frame's edge is never clipped again, so five passes at most
