@@ -222,13 +222,21 @@ def _layer_only(fit, keep: np.ndarray):
 
 
 def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int = 16,
-               half_window: int = 40) -> tuple[Table | None, str]:
+               half_window: int = 40, bound_slid_grey: bool = True) -> tuple[Table | None, str]:
     """The lower layer's centreline as a line, with thickness, blur and polarity.
 
     Coarse line (edge vote) -> per-column band fits (polarity's band, rough thickness,
     the layer's stretch of columns) -> one joint fit of every column of that stretch
     (:mod:`foldvision.substrate`: shared line, thickness and blur). Returns
     ``(Table, "ok")`` or ``(None, reason)``; never raises on a bad frame.
+
+    ``bound_slid_grey``: where the free fit slides to a sheet grey no pixel can hold (the
+    sub-blur trade of t against S, :func:`_grey_range`), refit with the grey held to
+    [0, 1], which gives t's lower bound. A scene's one table needs it. A clip's table
+    (:func:`foldvision.track.layer.clip_table`) does not: it combines several frames and
+    drops the slid ones, and on a frame of a flying sheet the rough thickness that gates the
+    refit is not the layer's (an unfolding clip's 4 px layer read 1.7 px at the bound, and the
+    combined line cost the tracked tip 0.08 -> 0.48 px RMS).
     """
     h, w = gray.shape
     ang, r_mid, score = _coarse_line(gray, max_tilt_deg)
@@ -265,14 +273,14 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
         on_coarse = sheet_above_table(gray, coarse[0] + coarse[1] * (np.arange(w) - cm) - 3)
         if on_coarse.layer_side != 0:
             sheet, (r_mid, slope) = on_coarse, coarse
-    table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step)
+    table, msg = _table_on(gray, sheet, first, r_mid, slope, polarity, column_step, bound_slid_grey)
     if table is None and sheet.layer_side != 0:
         # the side is read from the loop's shape (a fold's bulb is its tall end); a sheet
         # that is no fold (an unfolding one whose end is still in the air) can show its tall
         # end on either side, and the fit on that side's columns then finds no band: the
         # layer is fitted without a side, as where the loop leaves it open
         t0, m0 = _table_on(gray, dataclasses.replace(sheet, layer_side=0), first, r_mid, slope, polarity,
-                           column_step)
+                           column_step, bound_slid_grey)
         if t0 is not None:
             return t0, m0
     if table is not None and sheet.layer_side != 0:
@@ -286,7 +294,7 @@ def find_table(gray: np.ndarray, *, max_tilt_deg: float = 8.0, column_step: int 
                  or not np.allclose(again.loop_span, sheet.loop_span, atol=column_step))
         if moved and again.layer_side != 0:
             t2, m2 = _table_on(gray, again, first, table.row0 + table.slope * cm, table.slope,
-                               polarity, column_step)
+                               polarity, column_step, bound_slid_grey)
             if t2 is not None:
                 return t2, m2
     return table, msg
@@ -326,7 +334,7 @@ def _thickness_from_loop(gray, sheet, r_mid: float, slope: float) -> float:
     return float(min(sheet.mass_per_px / step, 0.5 * h)) if step > 0 else 0.0
 
 
-def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
+def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step, bound_slid_grey=True):
     """The joint fit of :func:`find_table` given what the loop says (``sheet``) and pass 1's
     result (``first``: its tuple, or the reason it found no band).
 
@@ -337,7 +345,7 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step):
     the layer on the wrong side, gave a 6 px band on the bare table instead of no table
     there and the layer on the other side.)"""
     table, msg, slid = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, False)
-    if slid:
+    if slid and bound_slid_grey:
         t2, m2, _ = _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, True)
         if t2 is not None:
             return t2, m2

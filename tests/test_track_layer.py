@@ -107,3 +107,23 @@ def test_a_last_frame_whose_end_is_still_in_the_air_gives_the_layer_line():
     assert scene.meta["imaging_tilt_deg"] == 0.0
     assert abs(table.slope) < 0.002
     assert abs(table.thickness_px - scene.meta["imaging_thickness_px"]) < 0.15 * 2.5
+
+
+def test_a_clip_line_is_not_pulled_by_frames_whose_fit_slid():
+    """find_table refits a fit that slid to an impossible grey (the sub-blur trade of t
+    against S) with the grey bounded; a clip must not: on a flying sheet's frame the rough
+    thickness gating that refit is not the layer's, and its bounded line (t 1.7 px for a
+    4 px layer, tilted) pulled the combined line (0.15 px scatter, tilted 0.2 px over the
+    frame). The shipped clip's table is level; its line must come out level and tight."""
+    from foldvision.track.layer import clip_table
+    clip = CLIP.parent / "unfold_l22mm"
+    files = sorted(clip.glob("frame_*.png"))
+    frames = [Frame(index=i, name=f.name, path=f, image=cv2.imread(str(f), cv2.IMREAD_UNCHANGED),
+                    status="ok", message="", timestamp_s=None) for i, f in enumerate(files)]
+    table, why, _ = clip_table(frames)
+    assert table is not None, why
+    width = frames[0].image.shape[1]
+    assert abs(table.slope) * width < 0.1
+    assert table.rms_px < 0.1
+    scene = load_scene(clip)
+    assert abs(table.thickness_px - scene.sheet.thickness_m * 1e3 / scene.camera.mm_per_px) < 0.1

@@ -43,10 +43,12 @@ def frame_table(image, *, pad: int = 64) -> tuple[Table | None, str]:
     when the table is too near the frame's edge for it (it needs about 60 px of frame on
     both sides of the line; unfolding footage often has the table near the bottom edge)."""
     gray = to_gray_float(image)
-    table, why = find_table(gray)
+    # no refit of a slid fit at the bounded grey: the clip drops a slid frame's line
+    # (:func:`on_layer`) and takes the others (find_table's ``bound_slid_grey``)
+    table, why = find_table(gray, bound_slid_grey=False)
     if table is None:
         padded = cv2.copyMakeBorder(gray, pad, pad, 0, 0, cv2.BORDER_REPLICATE)
-        table, why2 = find_table(padded)
+        table, why2 = find_table(padded, bound_slid_grey=False)
         if table is not None:
             return dataclasses.replace(table, row0=table.row0 - pad), "ok"
         why = f"{why}; padded: {why2}"
