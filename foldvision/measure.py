@@ -68,7 +68,7 @@ from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
 from .loop_top import loop_top
-from .onset import fit_elastica_onset, level_shifts
+from .onset import fit_elastica_onset, level_shifts, nu_fold_mean
 from .resting_end import free_statics, resting_end
 from .segment import find_table
 from .tip_check import check_tip
@@ -201,8 +201,12 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
     b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
+    # the axial force's prior, centred where a fold's statics put it (onset.nu_fold_mean:
+    # the end's friction and its height; centred on 0 it pulled nu up and the contact
+    # ~0.1 px early on every thickness)
     fit_options = dict(u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px, weights=ww,
-                       free_length=b_est, solver=solver)
+                       free_length=b_est, solver=solver,
+                       nu_mean=nu_fold_mean(0.5 * table.thickness_px, b_est))
     on = fit_elastica_onset(uu, vv, direction, **fit_options)
     # a large level error is propagated by refitting at the level moved by -+ its sigma
     # (onset.level_shifts: two more fits, ~4 ms); below REFIT_LEVEL_SIGMA_PX the fit's own

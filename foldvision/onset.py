@@ -46,7 +46,8 @@ _GRIDS = {"liftoff": _KAPPA, "touchdown": _KAPPA_TOUCHDOWN}
 #: at x^4 and x^5 and trade off over a short window; unconstrained, nu runs to any bound on
 #: real frames. For a fold, N_x is the friction at the free end (at most mu times the end's
 #: small reaction) while -N_0 carries the weight of the whole loop: |nu| < 0.03 over the
-#: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint.
+#: theory's family (measured in tests/test_onset.py), so 0.05 is a loose constraint. The
+#: lift-off centres it where a fold's statics put nu (nu_fold_mean), the touch-down on 0.
 NU_SIGMA = 0.05
 #: least-squares solvers of the onset fit (see fit_elastica_onset)
 ONSET_SOLVERS = ("lm", "trf")
@@ -256,7 +257,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
                        free_offset: bool = False, weights: np.ndarray | None = None,
                        nu_sigma: float | None = NU_SIGMA,
                        free_length: float | None = None, solver: str = "lm",
-                       start: ElasticaOnset | None = None) -> ElasticaOnset:
+                       start: ElasticaOnset | None = None, nu_mean: float = 0.0) -> ElasticaOnset:
     """Fit the local heavy elastica to heights ``v`` (px, above the layer's centreline) at
     positions ``u`` along the table; the sheet rises towards ``direction * u``.
 
@@ -276,7 +277,7 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
                       free_length=free_length, solver=solver, kind="liftoff", kappa_guess=0.15,
-                      start=start)
+                      start=start, nu_mean=nu_mean)
 
 
 def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
@@ -312,7 +313,7 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
 
 
 def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,
-               free_length, solver, kind, kappa_guess, start=None) -> ElasticaOnset:
+               free_length, solver, kind, kappa_guess, start=None, nu_mean=0.0) -> ElasticaOnset:
     """The fit of :func:`fit_elastica_onset` on the table of ``kind``."""
     if solver not in ONSET_SOLVERS:
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
@@ -344,7 +345,7 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
     def resid(p):
         u0, lam, kappa, nu, off = unpack(p)
         r = w * (v - off - model(p)[1][0])
-        extra = [nu / nu_sigma] if nu_sigma else []
+        extra = [(nu - nu_mean) / nu_sigma] if nu_sigma else []
         if free_length is not None and l_eg_px is None:
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
@@ -375,7 +376,7 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         return np.vstack([J] + rows) if rows else J
 
     kappas = _GRIDS[kind]
-    p0 = [u0_guess, lam_guess, 0.0] + ([kappa_guess] if l_eg_px is None else []) + ([0.0] if free_offset else [])
+    p0 = [u0_guess, lam_guess, nu_mean] + ([kappa_guess] if l_eg_px is None else []) + ([0.0] if free_offset else [])
     if start is not None and start.success:
         p0 = [start.u0, start.lam, start.nu] + ([start.kappa] if l_eg_px is None else []) + (
             [start.offset] if free_offset else [])
@@ -439,6 +440,32 @@ def level_shifts(u: np.ndarray, v: np.ndarray, direction: int, on: ElasticaOnset
 #: the end's reaction as a fraction of the free loop's weight: 0 at the flip (delta_-) and
 #: ~0.2 at delta_+ over the theory's fold family (tests/test_onset.py checks the bounds)
 END_REACTION_FRACTION = (0.12, 0.1)
+
+
+#: the end's friction's share of nu = N_x lambda^2 / B, the centre of the lift-off's prior.
+#: The free loop's first integral (foldvision.band_prior) gives at its end, on the lower
+#: layer at angle theta_1 and height e, N_x (1 - cos theta_1) = R sin theta_1 - w g e. A
+#: fold's end arrives turned over, theta_1 in (pi, 3 pi / 2), so sin theta_1 < 0: both the
+#: reaction R >= 0 and the end's height push N_x, and nu, one way (negative), never the
+#: other. The reaction's part, nu_R = R cot(theta_1 / 2) lambda^2 / B, vanishes at both
+#: ends of the fold family (R = 0 at delta_-, theta_1 = pi at delta_+) and reaches -0.031 in
+#: between (gap ~1.8 l_eg; tests/test_thin_liftoff_prior.py): the prior is centred on the
+#: middle of that range, its width NU_SIGMA unchanged. Centred on 0, it pulled the fitted nu
+#: up (on the theory's exact rises, fitted with the kernel's own points and weights, the
+#: contact came out 0.10 px early, median; 0.00 px without the prior) and the lift-off of
+#: rendered frames leaned early on every thickness (median -0.12 px on the true table line)
+NU_FRICTION_MEAN = -0.0155
+
+
+def nu_fold_mean(half_thickness: float, free_length: float,
+                 end_reaction_fraction: float = END_REACTION_FRACTION[0]) -> float:
+    """The centre of the prior on nu for a fold's lift-off: the end's friction part
+    (NU_FRICTION_MEAN) plus its height's, -h / (b (1 - f)) for an end resting 2 h above the
+    lower layer's centreline at the end of a free loop b long (foldvision.band_prior says
+    why); the height's part is 0 where h or b is not a positive finite number."""
+    h, b = float(half_thickness), float(free_length)
+    height = -h / (b * (1.0 - end_reaction_fraction)) if (0 < h < np.inf and 0 < b < np.inf) else 0.0
+    return NU_FRICTION_MEAN + height
 
 
 def kappa_from_statics(lam: float, free_length: float,
