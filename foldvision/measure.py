@@ -117,6 +117,14 @@ COLUMN_SIGMA_PX = 0.2
 #: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
 #: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
 ELASTICA_THETA = 1.15
+#: up to this tangent angle the onset fit reads the sheet's heights in columns across the
+#: table (contacts.column_heights: a band template with the substrate's blur, fitted to
+#: every pixel of the column), above it off the refined trace. On noisy thin sheets the
+#: trace's points scatter 0.2-0.4 px and lean 0.03-0.09 px towards the loop's inside, where
+#: the columns read 0.07-0.2 px and lean under 0.02 (own renders, exact truth, 0.5-1 px
+#: sheets, noise 4%: the trace's lean alone put those lift-offs 0.2 px early); a column
+#: crosses the sheet over 1 / cos(theta) of its thickness and blur, twice at pi / 3
+COLUMN_THETA = np.pi / 3
 SMOOTH_PX = 4.0
 #: from this thickness on both contacts are read from the band's upper edge first
 #: (:mod:`foldvision.band_onset`, :mod:`foldvision.band_tip`), the centreline models
@@ -149,10 +157,11 @@ REFIT_LEVEL_SIGMA_PX = 0.5
 
 def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm", loop_mass=None):
     """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
-    cleanly: the refined trace (above ``trace.cut_height``) and, below it, column heights
-    where the gap under the sheet is resolved (> 2 blur + 1 px; lower down a thin sheet's
-    band and the table edge trade off and read ~0.25 px low). The contact itself, where the
-    two merge, is extrapolated by the model: no height threshold is involved."""
+    cleanly: column heights where the gap under the sheet is resolved (> 2 blur + 1 px;
+    lower down a thin sheet's band and the table edge trade off and read ~0.25 px low) up
+    to a tangent of COLUMN_THETA, the refined trace above. The contact itself, where the
+    sheet merges with the layer, is extrapolated by the model: no height threshold is
+    involved."""
     s = max(table.blur_px, 0.3)
     # the trace from the lift-off foot up to ELASTICA_THETA
     # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
@@ -185,18 +194,41 @@ def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px,
         table = level.table
         u, v = table.along(xy), table.height(xy)
         tu, tv = u[:stop], v[:stop]
-    # column heights between the first guess and the trace's first point, where the gap
-    # under the sheet is resolved
+    # column heights from the first guess up to where the sheet's tangent reaches
+    # COLUMN_THETA (the trace above), where the gap under the sheet is resolved
     v_lo = 2.0 * s + 1.0
+    steep_c = np.flatnonzero(ang[:stop] > COLUMN_THETA)
+    j0 = min(int(steep_c[0]) if steep_c.size else stop, max(stop - 8, 0))
+    tu_c, tv_c, tw_c = tu[j0:], tv[j0:], tw[j0:]
     uu, vv, ww = tu, tv, tw
-    v_hi = float(tv[0])          # the trace may start well above its cut (trimmed feet)
-    u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu[0], direction * 1.0)
+    v_hi = float(tv_c[0])          # the trace may start well above its cut (trimmed feet)
+    u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu_c[0], direction * 1.0)
     if v_hi > v_lo + 0.5 and u_cols.size >= 3:
         ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
         good = (ch.rms < 4 * median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
-        uu = np.concatenate([ch.u[good], tu])
-        vv = np.concatenate([ch.v[good], tv])
-        ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw])
+        if j0 > 0:
+            # a column takes the strongest band in its window, which may be a fibre or a
+            # speck: where the trace (which follows the sheet) runs, a column counts only
+            # near it, within the sheet's half thickness, two blurs and a pixel
+            order = np.argsort(direction * tu[:j0])
+            dist = direction * ch.u
+            on_trace = (dist >= direction * tu[0]) & (dist <= direction * tu[j0 - 1])
+            v_tr = np.interp(dist, direction * tu[:j0][order], tv[:j0][order])
+            near = np.abs(ch.v - v_tr) < 1.0 + 0.5 * table.thickness_px + 2.0 * s
+            # before the trace's first point, below it (the rise is monotonic)
+            good &= np.where(on_trace, near, ch.v < float(tv[0]))
+            # and the trace's own points stand in where no column does
+            cu = np.sort(direction * ch.u[good])
+            k = np.clip(np.searchsorted(cu, direction * tu[:j0]), 1, max(cu.size - 1, 1))
+            gap = np.full(j0, np.inf) if cu.size < 2 else np.minimum(
+                np.abs(direction * tu[:j0] - cu[k - 1]), np.abs(direction * tu[:j0] - cu[k]))
+            fill = gap > 1.5
+            tu_c = np.concatenate([tu[:j0][fill], tu_c])
+            tv_c = np.concatenate([tv[:j0][fill], tv_c])
+            tw_c = np.concatenate([tw[:j0][fill], tw_c])
+        uu = np.concatenate([ch.u[good], tu_c])
+        vv = np.concatenate([ch.v[good], tv_c])
+        ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw_c])
     # the free loop's length, for gravity's share of the shape when l_eg is not given: the
     # trace's arc length plus the stretches to either contact it does not reach
     arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
