@@ -81,13 +81,61 @@ def sheet_signal(gray: np.ndarray, table: Table, *,
 #: and maxima, so the same image; measured (CPU, one thread, 800 x 700 float32) 6.1 -> 5.2
 #: ms at 51 px and 12.9 -> 7.2 ms at 101 px, slower below ~40 px (the combs' extra passes)
 COMPOSED_SQUARE_FROM = 51
+#: the same crossing for 8-bit codes (_eight_bit_codes), measured on a 550 x 900 uint8
+#: image: morphologyEx 0.77 / 0.99 / 1.55 ms at 37 / 45 / 101 px, composed 0.79 / 0.78 /
+#: 0.87 ms
+COMPOSED_SQUARE_FROM_8BIT = 45
+#: from this width on the 8-bit path (square_background) is taken: below it the codes'
+#: conversion and check cost more than the float filter they save (measured on 8-bit
+#: noise, 300 x 700 and 550 x 900: float 0.30 / 0.81 ms against 0.32 / 0.83 ms at 13 px,
+#: 0.41 / 1.07 against 0.34 / 0.82 ms at 17 px)
+EIGHT_BIT_FROM = 15
 _FIRST_SQUARE = 13
+
+#: the grey levels of an 8-bit frame as io.to_gray_float makes them (code / 255 in float32)
+_LEVELS_8BIT = (np.arange(256, dtype=np.float32) / np.float32(255)).reshape(1, 256)
+#: rows of the image tried first (every PROBE_ROWS-th): an image that is not a frame's 8-bit
+#: levels (the shrunk frame's area averages, a colour frame's luma) fails there, cheaply
+_PROBE_ROWS = 16
 
 
 def square_background(img: np.ndarray, k: int, *, closing: bool) -> np.ndarray:
     """Grey opening (or closing) of ``img`` by a k x k square (k odd), pixels outside the
-    image ignored: cv2.morphologyEx's result with MORPH_RECT, at any width."""
-    if k < COMPOSED_SQUARE_FROM:
+    image ignored: cv2.morphologyEx's result with MORPH_RECT, at any width.
+
+    From EIGHT_BIT_FROM px on, an image holding only an 8-bit camera's levels (every
+    frame the study renders, any uint8 frame through io.to_gray_float) is filtered on its
+    8-bit codes: minima and maxima commute with the strictly increasing map from code to
+    level, so the result is the same float32 image, bit for bit, while OpenCV's uint8
+    filters move a quarter of the bytes with four times the SIMD lanes (measured on a
+    545 x 918 crop of a 38 px band, k = 89: 7.0 -> 1.3 ms for the filter, ~0.7 ms more
+    for the codes, their check and the levels back)."""
+    codes = _eight_bit_codes(img) if k >= EIGHT_BIT_FROM else None
+    if codes is not None:
+        return cv2.LUT(_square_opening(codes, k, closing, COMPOSED_SQUARE_FROM_8BIT), _LEVELS_8BIT)
+    return _square_opening(img, k, closing, COMPOSED_SQUARE_FROM)
+
+
+def _eight_bit_codes(img: np.ndarray) -> np.ndarray | None:
+    """The uint8 codes of a float32 image whose every pixel is exactly one of
+    _LEVELS_8BIT, or None (any other value, NaN included, fails the check)."""
+    if img.dtype != np.float32 or img.ndim != 2 or img.size == 0:
+        return None
+    probe = img[::_PROBE_ROWS]
+    if not _levels_of(cv2.convertScaleAbs(probe, alpha=255.0), probe):
+        return None
+    codes = cv2.convertScaleAbs(img, alpha=255.0)     # round(255 x), saturated to 0..255
+    return codes if _levels_of(codes, img) else None
+
+
+def _levels_of(codes: np.ndarray, img: np.ndarray) -> bool:
+    """Whether ``codes`` are the 8-bit levels of ``img``, pixel for pixel (NaN compares
+    unequal to every level)."""
+    return cv2.countNonZero(cv2.compare(cv2.LUT(codes, _LEVELS_8BIT), img, cv2.CMP_NE)) == 0
+
+
+def _square_opening(img: np.ndarray, k: int, closing: bool, composed_from: int) -> np.ndarray:
+    if k < composed_from:
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         return cv2.morphologyEx(img, cv2.MORPH_CLOSE if closing else cv2.MORPH_OPEN, kernel)
     first, second = (cv2.dilate, cv2.erode) if closing else (cv2.erode, cv2.dilate)
@@ -99,7 +147,10 @@ def _square_filter(img: np.ndarray, k: int, op) -> np.ndarray:
     padded by k // 2 with the operation's neutral value, then every window anchored at its
     first pixel (so that each kept pixel's window lies inside the padded image)."""
     h = k // 2
-    neutral = np.inf if op is cv2.erode else -np.inf
+    if img.dtype == np.uint8:
+        neutral = 255.0 if op is cv2.erode else 0.0
+    else:
+        neutral = np.inf if op is cv2.erode else -np.inf
     p = cv2.copyMakeBorder(img, h, h, h, h, cv2.BORDER_CONSTANT, value=float(neutral))
     m = min(_FIRST_SQUARE, k)
     p = op(p, np.ones((m, m), np.uint8), anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
@@ -119,12 +170,64 @@ def _background_kernel(table: Table) -> int:
     return int(2 * np.ceil(table.thickness_px + 4 * table.blur_px) + 5) | 1
 
 
-def _height_grid(table: Table, shape: tuple[int, int]) -> np.ndarray:
-    """Height above the table line of every pixel centre (float32, by broadcasting)."""
-    rows = np.arange(shape[0], dtype=np.float32)[:, None]
-    cols = np.arange(shape[1], dtype=np.float32)[None, :]
-    return ((np.float32(table.row0) + np.float32(table.slope) * cols - rows)
+def _height_grid(table: Table, shape: tuple[int, int], rows: slice = slice(None),
+                 cols: slice = slice(None)) -> np.ndarray:
+    """Height above the table line of every pixel centre (float32, by broadcasting); of
+    the rows and columns ``rows``, ``cols`` of the image only, the same numbers as the
+    whole grid's there."""
+    r = np.arange(shape[0], dtype=np.float32)[rows][:, None]
+    c = np.arange(shape[1], dtype=np.float32)[cols][None, :]
+    return ((np.float32(table.row0) + np.float32(table.slope) * c - r)
             / np.float32(np.hypot(1.0, table.slope)))
+
+
+class _HeightsAt:
+    """The height grid's numbers (:func:`_height_grid`) at the pixels an index picks,
+    computed at those pixels only: ``self[ys, xs]`` is the grid's value at row
+    ``row0 + step ys``, column ``col0 + step xs`` (the same float32 operations on the same
+    operands). The skeleton reads heights only at its end points, a few of a box's
+    thousands of pixels."""
+
+    def __init__(self, table: Table, row0: int = 0, col0: int = 0, step: int = 1):
+        self.table, self.row0, self.col0, self.step = table, int(row0), int(col0), int(step)
+
+    def __getitem__(self, index):
+        ys, xs = index
+        r = (self.row0 + self.step * np.asarray(ys)).astype(np.float32)
+        c = (self.col0 + self.step * np.asarray(xs)).astype(np.float32)
+        tab = self.table
+        return ((np.float32(tab.row0) + np.float32(tab.slope) * c - r)
+                / np.float32(np.hypot(1.0, tab.slope)))
+
+
+def _above(table: Table, shape: tuple[int, int], cut: float) -> np.ndarray:
+    """``_height_grid(table, shape) > cut`` without the grid: in each column the height
+    falls with the row (float32 rounding is monotone, so it never rises), so the mask is
+    the rows above one per column, found by evaluating the grid's own expression on the
+    few rows around the line's estimate there (the whole grid where those rows do not
+    hold the change, which exact arithmetic puts within a hundredth of a row)."""
+    h, w = shape
+    hyp = float(np.hypot(1.0, table.slope))
+    col = np.arange(w, dtype=np.float64)
+    # the first row at or below the cut, column by column, in exact arithmetic
+    est = np.floor(table.row0 + table.slope * col - cut * hyp) + 1.0
+    spare = 3
+    r = np.clip(est[None, :] + np.arange(-spare, spare + 1)[:, None], 0, h - 1).astype(np.intp)
+    c = np.broadcast_to(np.arange(w), r.shape)
+    hgt = ((np.float32(table.row0) + np.float32(table.slope) * c.astype(np.float32) - r.astype(np.float32))
+           / np.float32(hyp))
+    up = hgt > cut
+    # the change lies inside the rows tried unless they reach past the image on that side
+    inside = ((~up[-1]) | (r[-1] == h - 1)) & (up[0] | (r[0] == 0))
+    if not inside.all():
+        return _height_grid(table, shape) > cut
+    # rows above: every row before the first one tried that is not up (none: all tried up)
+    first_down = np.where(up.all(axis=0), r[-1] + 1, r[np.argmin(up, axis=0), np.arange(w)])
+    first_down = np.where(up[0], first_down, r[0])
+    # (a broadcast comparison of int16 costs a fifth of int64's: 0.07 against 0.38 ms on
+    # a 545 x 918 crop)
+    kind = np.int16 if h < 2**15 - 1 else np.int64
+    return np.arange(h, dtype=kind)[:, None] < first_down.astype(kind)[None, :]
 
 
 def _quantile(x: np.ndarray, q: float) -> float:
@@ -143,13 +246,14 @@ def _quantile(x: np.ndarray, q: float) -> float:
 WEAK_DENSITY_MAX = 0.3
 
 
-def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Table):
+def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
-    height) or a reason."""
+    height) or a reason. ``height``: the image's _height_grid, or None to leave it
+    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut)."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
-    above = height > cut
+    above = _above(table, sig.shape, cut) if height is None else height > cut
     vals = sig[above & (sig > 6 * noise)]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
@@ -175,8 +279,9 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray, table: Ta
     # the band just above the cut, where a component reaches down to the layer: only the
     # rows it crosses are looked at (the height grid is a plane in row and column)
     top = cut + 3 * sg + 3
-    r0, r1 = _rows_between(table, height.shape, cut, top)
-    reach[lab[r0:r1][lo[r0:r1] & (height[r0:r1] <= top)]] = True
+    r0, r1 = _rows_between(table, sig.shape, cut, top)
+    near = _height_grid(table, sig.shape, rows=slice(r0, r1)) if height is None else height[r0:r1]
+    reach[lab[r0:r1][lo[r0:r1] & (near <= top)]] = True
     score = np.where(reach, strong, 0)
     k = int(np.argmax(score))
     if score[k] < 20:
@@ -236,7 +341,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
     small = cv2.resize(gray[: hs * f, : ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
     stab = scaled_table(table, f)
     sig, noise = sheet_signal(small, stab)
-    picked = _loop_component(sig, noise, _height_grid(stab, small.shape), stab)
+    picked = _loop_component(sig, noise, None, stab)
     if isinstance(picked, str):
         return None
     lab, k, (x0, y0, bw, bh) = picked
@@ -257,7 +362,7 @@ def sheet_roi(gray: np.ndarray, table: Table, *, factor: int = 4, with_path: boo
         return roi, crop
     pad = 2
     sl = (slice(max(0, y0 - pad), y0 + bh + pad), slice(max(0, x0 - pad), x0 + bw + pad))
-    path = _skeleton_path_of(lab[sl] == k, _height_grid(stab, small.shape)[sl])
+    path = _skeleton_path_of(lab[sl] == k, _HeightsAt(stab, sl[0].start, sl[1].start))
     if path is not None:
         # pixel i of the shrunk frame is centred on f i + (f - 1) / 2 of the full one
         path = (path + np.array([sl[1].start, sl[0].start], float)) * f + 0.5 * (f - 1)
@@ -389,11 +494,12 @@ def _grown(roi, sides, shape):
             slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
 
 
-def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
+def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float):
     """The skeleton's foot-to-foot path through a component (pixel coordinates of
-    ``mask``). A band several pixels thick is thinned on a copy shrunk ``k = t // 8``
-    times (its skeleton only orders the points; their positions come from the profiles),
-    which keeps Zhang-Suen's iteration count, one per pixel of half-width, small."""
+    ``mask``, whose heights ``height`` gives). A band several pixels thick is thinned on a
+    copy shrunk ``k = t // 8`` times (its skeleton only orders the points; their positions
+    come from the profiles), which keeps Zhang-Suen's iteration count, one per pixel of
+    half-width, small."""
     k = int(max(1, t // 8))
     if k > 1:
         hs, ws = mask.shape[0] // k, mask.shape[1] // k
@@ -403,13 +509,15 @@ def _ordered_path(mask: np.ndarray, height: np.ndarray, t: float):
         return _skeleton_path_of(mask, height)
     small = cv2.resize(mask[: hs * k, : ws * k].astype(np.float32), (ws, hs),
                        interpolation=cv2.INTER_AREA) > 0.5
-    path = _skeleton_path_of(small, height[k // 2:: k, k // 2:: k][:hs, :ws])
+    # (the shrunk copy's pixel i, j: the mask's heights at k i + k // 2, k j + k // 2)
+    path = _skeleton_path_of(small, _HeightsAt(height.table, height.row0 + k // 2,
+                                               height.col0 + k // 2, k))
     if path is None:
         return None
     return path * k + 0.5 * (k - 1)
 
 
-def _skeleton_path_of(mask: np.ndarray, height: np.ndarray):
+def _skeleton_path_of(mask: np.ndarray, height):
     """The foot-to-foot path of a mask's skeleton (with the thinning's pixel list)."""
     skel, ys, xs = thin_pixels(mask)
     return skeleton_path(skel, height, pixels=(ys, xs))
@@ -442,8 +550,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", frozenset()
     else:
-        height = _height_grid(tab, sub.shape)
-        picked = _loop_component(sig, noise, height, tab)
+        picked = _loop_component(sig, noise, None, tab)
         if isinstance(picked, str):
             return None, picked, frozenset()
         lab, k, (bx, by, bw, bh) = picked
@@ -456,7 +563,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
             return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-        path = _ordered_path(lab[sl] == k, height[sl], t)
+        path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t)
         if path is None or len(path) < 10:
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start
