@@ -122,9 +122,11 @@ ELASTICA_THETA = 1.15
 #: every pixel of the column), above it off the refined trace. On noisy thin sheets the
 #: trace's points scatter 0.2-0.4 px and lean 0.03-0.09 px towards the loop's inside, where
 #: the columns read 0.07-0.2 px and lean under 0.02 (own renders, exact truth, 0.5-1 px
-#: sheets, noise 4%: the trace's lean alone put those lift-offs 0.2 px early); a column
-#: crosses the sheet over 1 / cos(theta) of its thickness and blur, twice at pi / 3
-COLUMN_THETA = np.pi / 3
+#: sheets, noise 4%: the trace's lean alone put those lift-offs 0.2 px early). A column
+#: crosses the sheet over 1 / cos(theta) of its thickness and blur, sqrt(2) at pi / 4; its
+#: cost grows as the square of the rise's height it covers: up to pi / 3 the lift-offs'
+#: scatter on own renders with fibres was the same (0.248 against 0.249 px) at ~1 ms more
+COLUMN_THETA = np.pi / 4
 SMOOTH_PX = 4.0
 #: from this thickness on both contacts are read from the band's upper edge first
 #: (:mod:`foldvision.band_onset`, :mod:`foldvision.band_tip`), the centreline models
