@@ -268,23 +268,6 @@ def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
     return c
 
 
-def joined_arc_length(path: np.ndarray, xy: np.ndarray, s: np.ndarray, theta: np.ndarray) -> float:
-    """b: the arc length of the smoothed centreline (``xy``, ``s``, ``theta`` from
-    :func:`~foldvision.centerline.smooth_centreline`) of the joined ``path``, from contact
-    to contact (its first and last points).
-
-    The smoothed curve runs from its own first to its own last point (smooth_centreline
-    resamples its end too), which the smoother pulls off the path's ends, the contacts:
-    their offsets along the end tangents are sheet the curve misses (or overshoots), and
-    are added. Only those: the offset across the tangent is the smoother's residual at the
-    end, no length. (Counted whole, as |offset|, it made b always long: ~0.05 px at 0.15 px
-    of trace noise on exact shapes, tests/test_thin_liftoff_arc.py; 0.01-0.1 px on the
-    study's frames, along-tangent offsets there under 0.01 px.)"""
-    t0 = np.array([np.cos(theta[0]), np.sin(theta[0])])
-    t1 = np.array([np.cos(theta[-1]), np.sin(theta[-1])])
-    return float(s[-1] + (xy[0] - path[0]) @ t0 + (path[-1] - xy[-1]) @ t1)
-
-
 def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
     """Which tip-side column heights continue the trace's descent to the end.
 
@@ -511,7 +494,14 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # -> 0.09 px; foldvision bench vision)
     xy, s, theta, kappa = smooth_centreline(pts, lam=SMOOTH_PX**4, smoother=smoother)
     uv_u, uv_v = table.along(xy), table.height(xy)
-    b = joined_arc_length(pts, xy, s, theta)
+    # the resampled spline stops up to one step short of its end: add the remainder, or b
+    # comes out in whole pixels, ~0.5 px short on average. (The curve now ends at its own
+    # last point, so this adds the smoother's end residual, mostly across the tangent: on
+    # exact shapes with 0.15 px of noise b ~0.05 px long. Counting only its part along the
+    # tangent was tried: right on exact shapes, but on rendered frames this term offsets
+    # the touch-down's shortfall: sample sweeps b median 0.138 -> 0.27% of l_eg, study b
+    # within 1% 184 -> 183; to be revisited with the touch-down)
+    b = float(s[-1] + np.hypot(*(pts[-1] - xy[-1])))
     lift_pt = lift_table.point(np.array(on.u0), np.array(0.0))
     delta = abs(u_tip - float(table.along(lift_pt)))
     area = abs(float(np.trapezoid(np.clip(uv_v, 0, None), uv_u)))
