@@ -56,6 +56,14 @@ MIN_THICKNESS_BLURS = 4.0
 HALF_THICKNESS_SIGMA_PX = 0.25
 #: columns of flat layer the tracker reads past the contact, in units of H and of t
 FLAT_H, FLAT_T = 0.3, 3.0
+#: the fold measurement's band fits (band_liftoff, band_tip's touch-down tie) stop once an
+#: undamped step would move their parameters by less than this many of their standard
+#: errors (small_lm's sigma_tol; fit_band_onset's default stops at ftol): 0.1 sigma adds
+#: 0.5% to an error in quadrature, where ftol alone ran on for 3-10 more evaluations of
+#: relative cost changes of 1e-6-1e-4 (the edge model's piecewise-linear nodes make the
+#: last steps fail and shrink instead of converging). On the study's band frames: 1008 ->
+#: 656 evaluations, the contacts within 0.13 of their sigma of the ftol fits
+SIGMA_TOL = 0.1
 
 
 @dataclass(frozen=True)
@@ -90,6 +98,8 @@ class BandOnset:
     pinned: tuple = ()                    # the shape parameters the fit left at a bound
     kind: str = "liftoff"                 # which contact's table (onset._GRIDS): a resting
                                           # end's touch-down is fitted on "touchdown"
+    u0_gain_v: np.ndarray | None = None   # d u0 / d edge_v: the fit's linear response to the
+                                          # edge's heights (a refit's shift, to first order)
 
     @property
     def l_eg_px(self) -> float:
@@ -111,7 +121,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
                    nu_sigma: float | None = NU_SIGMA, nu_mean: float = 0.0, fit_tilt: bool = True,
-                   kind: str = "liftoff", solver: str = "lm") -> BandOnset:
+                   kind: str = "liftoff", solver: str = "lm", sigma_tol: float | None = None) -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -126,7 +136,10 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     layer's line. ``kind="touchdown"``: a resting end's touch-down, on the touch-down's
     wider kappa table (:func:`foldvision.onset.fit_elastica_touchdown` says why).
     ``solver``: "lm", the small bounded Levenberg-Marquardt of :mod:`foldvision.fit.small_lm`
-    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian."""
+    (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian.
+    ``sigma_tol``: the LM also stops when its undamped step is below that share of the
+    parameters' standard errors (None: at ftol, where it and "trf" agree to 0.01 sigma;
+    the fold measurement's fits pass SIGMA_TOL)."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
     free_kappa = l_eg_px is None
@@ -138,6 +151,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     slope = np.gradient(v[order], u[order])
     w = np.empty_like(v)
     w[order] = np.cos(np.arctan(np.abs(slope))) / edge_sigma
+    minus_w = -w
 
     def unpack(p):
         u0, lam, nu, c = p[:4]
@@ -146,21 +160,32 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     def model(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
-        g = p[-1] if fit_tilt else 0.0
         ue, ve, _ = _edge_curve(lam, kappa, nu, hh, kind)
         x = direction * (u - u0)
+        # the flat layer (x <= 0) is at 0: the edge's first node is the contact (0, 0), so
+        # np.interp's left value is the model there
+        edge = np.interp(x, ue, ve, left=0.0)
+        if not fit_tilt:
+            return np.add(edge, c, out=edge)
         # a small tilt g of the layer against the table line: the whole local picture
         # turned by g (heights gain g x; the along-table shift of g v is second order)
-        return c + g * x + np.where(x > 0, np.interp(x, ue, ve), 0.0)
+        m = p[-1] * x
+        m += c
+        m += edge
+        return m
+
+    n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
 
     def resid(p, hh=h):
         u0, lam, kappa, nu, c = unpack(p)
-        r = w * (v - model(p, hh))
-        extra = [(nu - nu_mean) / nu_sigma] if nu_sigma else []
+        out = np.empty(u.size + n_prior)
+        np.multiply(w, v - model(p, hh), out=out[: u.size])
+        if nu_sigma:
+            out[u.size] = (nu - nu_mean) / nu_sigma
         if free_kappa and free_length is not None:
             mean, sd = kappa_from_statics(lam, free_length)
-            extra.append((kappa - mean) / sd)
-        return np.append(r, extra) if extra else r
+            out[-1] = (kappa - mean) / sd
+        return out
 
     def jac(p):
         """The Jacobian in closed form: u0, c and the tilt as the model shifts along x or is
@@ -168,16 +193,16 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         (Forward differences of those three, under scipy's trust-region solver, took ~10 ms
         a fit on a 40 px band, most of the band lift-off's time.)"""
         u0, lam, kappa, nu, c = unpack(p)
-        g = p[-1] if fit_tilt else 0.0
         x = direction * (u - u0)
         past = x > 0                 # (the flat rows: zero but for the level and the tilt)
-        n_prior = int(bool(nu_sigma)) + int(free_kappa and free_length is not None)
         J = np.zeros((u.size + n_prior, npar))
         slope, d_lam, d_kappa, d_nu = _edge_partials(x, lam, kappa, nu, h, kind) * (w * past)
-        J[: u.size, 0] = direction * (w * g + slope)
-        J[: u.size, 3] = -w
+        J[: u.size, 3] = minus_w
         if fit_tilt:
-            J[: u.size, -1] = -w * x
+            J[: u.size, 0] = direction * (w * p[-1] + slope)
+            J[: u.size, -1] = minus_w * x
+        else:
+            J[: u.size, 0] = direction * slope
         if free_kappa:
             J[: u.size, 4] = -d_kappa
         else:                                   # kappa = (lambda / l_eg)^3 moves with lambda
@@ -193,12 +218,20 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             J[row, 1], J[row, 4] = -kappa / (lam * sd), 1.0 / sd
         return J
 
+    kappas = _GRIDS[kind]
     flat = direction * (u - u0_guess) < 0
     c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
-    kappas = _GRIDS[kind]
     p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15 if kind == "liftoff" else 1.0] if free_kappa else []) + ([0.0] if fit_tilt else [])
-    lo = [-np.inf, 0.05 * lam_guess, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
-    hi = [np.inf, 20 * lam_guess, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
+    lam_lo, lam_hi = 0.05 * lam_guess, 20 * lam_guess
+    if not free_kappa:
+        # kappa = (lambda / l_eg)^3 must stay on the family's table: past its last row the
+        # shape is held at that row's, flat in lambda's gravity share while the Jacobian
+        # still carries it (a touch-down tie started at lambda 2.3 l_eg, kappa 12, crawled
+        # 39 evaluations into a false minimum there)
+        lam_lo = max(lam_lo, l_eg_px * float(np.cbrt(kappas[0])))
+        lam_hi = min(lam_hi, l_eg_px * float(np.cbrt(kappas[-1])))
+    lo = [-np.inf, lam_lo, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
+    hi = [np.inf, lam_hi, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     x_scale = [1.0, lam_guess, 0.1, 0.1] + ([0.1] if free_kappa else []) + ([0.001] if fit_tilt else [])
     if solver not in ONSET_SOLVERS:
@@ -206,7 +239,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     try:
         if solver == "lm":
             res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=400,
-                           xtol=1e-6, ftol=1e-6)
+                           xtol=1e-6, ftol=1e-6, sigma_tol=sigma_tol)
         else:
             # tolerances 1e-6, not 1e-8: the contact moves by under 0.002 px (its sigma is
             # 0.2-0.65 px) and the fit takes a fifth fewer evaluations (one of 5-7 for the LM)
@@ -221,12 +254,15 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     try:
         JtJ_inv = np.linalg.inv(J.T @ J)
         err = float(np.sqrt(JtJ_inv[0, 0] * s2))
+        # how far u0 moves per unit change of each edge height (the residuals move by w dv;
+        # the linearised refit's step is -(J^T J)^-1 J^T of that)
+        u0_gain_v = -(JtJ_inv[0] @ J[: u.size].T) * w
         # how far u0 moves per px of error in h: the linearised response to the residuals'
         # change with h
         dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
         gain_h = float(abs((JtJ_inv @ (J.T @ dr))[0]))
     except np.linalg.LinAlgError:
-        err, gain_h = float("inf"), float("inf")
+        err, gain_h, u0_gain_v = float("inf"), float("inf"), None
     err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
     names = ["u0", "lambda", "nu", "c"] + (["kappa"] if free_kappa else []) + (["tilt"] if fit_tilt else [])
     pinned = tuple(n for n, x, a, b in zip(names, res.x, lo, hi) if n != "u0" and min(x - a, b - x) <= 1e-6)
@@ -245,7 +281,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind)
+                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind, u0_gain_v=u0_gain_v)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
@@ -322,7 +358,7 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     free_length = arc + abs(float(table.along(xy[0])) - u0_guess) + float(table.height(xy[0])) + end_drop
     on = fit_band_onset(uo, vo, direction, half_thickness=h, u0_guess=u0_guess, lam_guess=lam0,
                         l_eg_px=l_eg_px, edge_sigma=edge_sigma, free_length=free_length,
-                        nu_mean=nu_end_height(h, free_length))
+                        nu_mean=nu_end_height(h, free_length), sigma_tol=SIGMA_TOL)
     if not on.success:
         return on, table
     # the layer's centreline lies h below its top edge: the table line moved onto it (its

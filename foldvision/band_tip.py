@@ -35,7 +35,7 @@ import numpy as np
 
 from .band_model import _edge_curve
 from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
-from .band_onset import MIN_THICKNESS_BLURS, fit_band_onset
+from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
 from .resting_end import FreeStatics, tied_touchdown
@@ -386,7 +386,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     def fit(l_eg, u0, lam, g=slope):
         return fit_band_onset(ue[keep], (ve - g * (ue - u_tip))[keep], -tip_dir, half_thickness=h, u0_guess=u0,
                               lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
-                              fit_tilt=False)
+                              fit_tilt=False, sigma_tol=SIGMA_TOL)
 
     first = fit(l_eg_px, u0_guess, lam0)           # (kappa free without l_eg)
     if np.isfinite(first.u0) and np.isfinite(first.lam):
@@ -406,7 +406,16 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
             return None
         on, l_eg, sys = got
     if slope_err > 0:
-        sys = float(np.hypot(sys, abs(fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0)))
+        # the shift of the contact in a fit at the slope + its sigma, from the fit's linear
+        # response to the edge heights (the slope's sigma tilts them by a few hundredths of a
+        # pixel over the fit's span), first order in that tilt: a refit there cost a fit per
+        # resting band and read the same shift (0.07-0.3 px) within 0.03 px on the study's
+        # resting bands, 0.32 px for this's 0.44 on one ill-conditioned fit (sigma 2.9 px)
+        if on.u0_gain_v is not None:
+            shift = float(on.u0_gain_v @ (-slope_err * (ue - u_tip))[keep])
+        else:
+            shift = fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0
+        sys = float(np.hypot(sys, abs(shift)))
     x = -tip_dir * (ue - on.u0)
     usable = on.success or (on.status == 4 and np.sum(x > 0) >= 10)
     if not usable or not np.isfinite(on.u0_err):

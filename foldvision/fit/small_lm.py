@@ -29,7 +29,7 @@ class SmallLMResult:
     nfev: int
 
 
-def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
+def _free_step(A, g, d, mu, free, all_free, x, lo, hi, at_bound=True) -> np.ndarray:
     """The damped step (scaled variables) for the parameters in ``free``; the others stay.
 
     A parameter at a bound that the gradient would move inwards is free, but the damped
@@ -38,7 +38,10 @@ def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
     inwards: a fit resting on a bound (the touch-down band fits, kappa at the lift-off
     family's top) then crawled back up from mu ~0.3 every few steps, 10-58 evaluations
     instead of 5. Such a parameter is held at its bound for this step instead, and the
-    step solved again for the rest."""
+    step solved again for the rest. (``at_bound`` False: no parameter is at a bound, so
+    none can be pointed out of the box: the usual case, without the tests.)"""
+    if not at_bound:
+        return -np.linalg.solve(A + mu * np.diag(d), g)
     held = ~free
     while True:
         if all_free:
@@ -57,7 +60,8 @@ def _free_step(A, g, d, mu, free, all_free, x, lo, hi) -> np.ndarray:
 
 
 def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: int = 200,
-             ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8) -> SmallLMResult:
+             ftol: float = 1e-8, xtol: float = 1e-8, gtol: float = 1e-8,
+             sigma_tol: float | None = None) -> SmallLMResult:
     """Minimise 0.5 |fun(x)|^2 within ``bounds`` from ``x0``.
 
     ``x_scale`` (the parameters' characteristic sizes) sets the damping's and the step
@@ -65,6 +69,10 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
     by less than ``ftol`` relatively, the step is below ``xtol`` relative to x, or the
     scaled gradient's largest component is below ``gtol``; and (the usual end for these
     fits) when even an undamped step could lower the cost by less than ``ftol`` of it.
+    ``sigma_tol`` (None: not used): stop too when that undamped step would move the
+    parameters by less than ``sigma_tol`` of their standard errors (the covariance
+    s^2 (J^T J)^-1, s^2 from the residuals), a rule in the data's own units where ftol's
+    relative cost change means more or less as the fit has more or fewer residuals.
     """
     lo = np.broadcast_to(np.asarray(bounds[0], float), np.shape(x0)).copy()
     hi = np.broadcast_to(np.asarray(bounds[1], float), np.shape(x0)).copy()
@@ -75,6 +83,10 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
     if not np.all(np.isfinite(r)):
         raise ValueError("residuals are not finite at the initial point")
     cost = 0.5 * float(r @ r)
+    # (residual degrees of freedom: the parameters' variance is s^2 (Js^T Js)^-1 with
+    # s^2 = 2 cost / dof, so an undamped step g^T A^-1 g away from the model's minimum is
+    # sqrt(2 gn_gain / s^2) = sqrt(gn_gain dof / cost) standard errors long)
+    dof = max(r.size - x.size, 1)
     J = np.asarray(jac(x), float)
     mu = 1e-3
     status, message = 0, "the maximum number of function evaluations is exceeded"
@@ -82,14 +94,21 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         Js = J * scale                                   # columns in the scaled variables
         g = Js.T @ r
         # projected gradient: components pushing out of the box at an active bound vanish
-        free = ~(((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
-        all_free = bool(free.all())         # the usual case: no fancy indexing (its cost is per call)
+        # (the usual case, no parameter at a bound, in three array operations and no fancy
+        # indexing: their cost is per call, a dozen per step)
+        at_lo, at_hi = x <= lo, x >= hi
+        at_bound = bool((at_lo | at_hi).any())
+        if at_bound:
+            free = ~((at_lo & (g > 0)) | (at_hi & (g < 0)))
+            all_free = bool(free.all())
+        else:
+            free, all_free = None, True
         g_free = g if all_free else g[free]
         if (float(np.abs(g_free).max()) if g_free.size else 0.0) < gtol * max(1.0, 2 * cost):
             status, message = 1, "the gradient is small"
             break
         A = Js.T @ Js
-        d = np.maximum(np.diag(A), 1e-12)
+        d = np.maximum(A.diagonal(), 1e-12)
         # the most an undamped (Gauss-Newton) step could still gain: below ftol of the cost
         # the parameters sit within ~sqrt(ftol) of their own standard errors of the minimum
         Afree = A if all_free else A[np.ix_(free, free)]
@@ -100,23 +119,28 @@ def small_lm(fun, jac, x0, *, bounds=(-np.inf, np.inf), x_scale=None, max_nfev: 
         if 0 <= gn_gain <= ftol * cost:
             status, message = 3, "an undamped step would lower the cost by less than ftol"
             break
+        if sigma_tol is not None and 0 <= gn_gain * dof <= sigma_tol**2 * cost:
+            status, message = 3, "an undamped step would move the parameters by less than sigma_tol of their errors"
+            break
         accepted = converged = False
+        # (|v| as np.linalg.norm computes it for a real vector, without its checks)
+        xs_ = x / scale
+        x_norm = math.sqrt(xs_ @ xs_)
         while nfev < max_nfev:
             # parameters held at a bound by the gradient stay there (an active set); the
             # step is solved for the others
             try:
-                step = _free_step(A, g, d, mu, free, all_free, x, lo, hi)
+                step = _free_step(A, g, d, mu, free, all_free, x, lo, hi, at_bound)
             except np.linalg.LinAlgError:
                 mu *= 10.0
                 continue
-            x_new = np.clip(x + step * scale, lo, hi)
+            x_new = x + step * scale
+            np.minimum(np.maximum(x_new, lo, out=x_new), hi, out=x_new)      # np.clip, without its wrapper
             sp = (x_new - x) / scale                       # the projected step, scaled
             # the reduction the linear model predicts for it (MINPACK's test: when it and the
             # actual one are below ftol the minimum is reached to the data's precision)
             pred = -float(g @ sp + 0.5 * sp @ (A @ sp))
-            # (|v| as np.linalg.norm computes it for a real vector, without its checks)
-            xs_ = x / scale
-            if math.sqrt(sp @ sp) < xtol * (xtol + math.sqrt(xs_ @ xs_)):
+            if math.sqrt(sp @ sp) < xtol * (xtol + x_norm):
                 converged = True
                 break
             if pred <= 0:                 # the box cut the step into one that cannot help
