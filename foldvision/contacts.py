@@ -367,7 +367,13 @@ def _onset_rss(du: np.ndarray, vv: np.ndarray, c: np.ndarray, c_singular: float)
     singular = np.flatnonzero(c >= c_singular)
     if singular.size:
         G[singular] = np.eye(4)
-    coef = np.linalg.solve(G, b[..., None])                             # (m, 4, 1)
+    try:
+        coef = np.linalg.solve(G, b[..., None])                         # (m, 4, 1)
+    except np.linalg.LinAlgError:
+        # positions past c that differ by rounding-sized amounts (distinct, so not caught
+        # above) make G singular in floating point: lstsq's minimum-norm fit per contact,
+        # the reference this batched solve replaces
+        coef = np.stack([np.linalg.lstsq(M[j].T, vv, rcond=None)[0] for j in range(m)])[..., None]
     r = vv - (coef.transpose(0, 2, 1) @ M)[:, 0]
     rss = np.einsum("ij,ij->i", r, r)
     for j in singular:

@@ -149,3 +149,21 @@ def test_golden_section_tree_walk_is_the_sequential_search(f, depth, iterations)
     many = lambda pts: np.array([f(p) for p in pts], float)
     got = golden_section(many, -1.0, 2.0, iterations=iterations, depth=depth)
     assert got == _sequential_golden(f, -1.0, 2.0, iterations)
+
+
+def test_nearly_coincident_positions_past_a_contact_do_not_raise():
+    """Three positions past a trial contact a rounding-sized step apart are distinct (the
+    exact-fit branch does not take them) but make the batched normal equations singular in
+    floating point: the fit falls back to lstsq's per-contact minimum-norm solution instead
+    of raising (one frame in 300 of a thin-lift-off study went kernel_error on it)."""
+    rng = np.random.default_rng(0)
+    du = np.sort(rng.uniform(0, 100, 34))
+    du[-4:] = du[-4] + np.array([0.0, 1e-12, 2e-9, 3e-9])
+    vv = rng.normal(size=du.size)
+    cs = _singular_from(du)
+    c = np.linspace(du.min() - 5, min(cs, du.max()) - 1e-9, 50)
+    rss, coef, _scale = _onset_rss(du, vv, c, cs)
+    ref = np.array([reference_rss_at(du, vv, 1, float(cj))[0] for cj in c])
+    np.testing.assert_allclose(rss, ref, rtol=1e-6, atol=1e-9)
+    fit = fit_onset(du, vv, 1)
+    assert np.isfinite(fit.u0) and np.isfinite(fit.rss)
