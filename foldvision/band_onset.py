@@ -100,6 +100,8 @@ class BandOnset:
                                           # end's touch-down is fitted on "touchdown"
     u0_gain_v: np.ndarray | None = None   # d u0 / d edge_v: the fit's linear response to the
                                           # edge's heights (a refit's shift, to first order)
+    u0_gain_l_eg: float = float("nan")    # d u0 / d l_eg of a tied fit (kappa = (lambda / l_eg)^3),
+                                          # the same linear response to the tie's l_eg
 
     @property
     def l_eg_px(self) -> float:
@@ -248,6 +250,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     except ValueError as exc:          # residuals not finite at the start (NaN edge heights)
         return _failed(1, f"band onset fit failed: {exc}", direction, u, v)
     u0, lam, kappa, nu, c = unpack(res.x)
+    u0_gain_l_eg = float("nan")
     r = res.fun[: u.size]
     s2 = float(r @ r) / max(u.size - npar, 1)
     J = res.jac
@@ -261,6 +264,14 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # change with h
         dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
         gain_h = float(abs((JtJ_inv @ (J.T @ dr))[0]))
+        if not free_kappa:
+            # a tied fit's kappa = (lambda / l_eg)^3 moves with l_eg at fixed lambda by
+            # -3 kappa / l_eg: the residuals w (v - model) by +3 kappa / l_eg w d model / d kappa
+            x = direction * (u - u0)
+            d_kappa = _edge_partials(x, lam, kappa, nu, h, kind)[2] * (w * (x > 0))
+            dr_l = np.zeros(J.shape[0])
+            dr_l[: u.size] = d_kappa * (3.0 * kappa / l_eg_px)
+            u0_gain_l_eg = float(-(JtJ_inv[0] @ (J.T @ dr_l)))
     except np.linalg.LinAlgError:
         err, gain_h, u0_gain_v = float("inf"), float("inf"), None
     err = float(np.hypot(err, gain_h * HALF_THICKNESS_SIGMA_PX))
@@ -281,7 +292,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         status, msg = 0, "ok"
     return BandOnset(status == 0, status, msg, float(u0), err, direction, float(lam), float(kappa), float(nu),
                      0.0, rms, int(u.size), edge_level=float(c), tilt=float(res.x[-1]) if fit_tilt else 0.0,
-                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind, u0_gain_v=u0_gain_v)
+                     half_thickness=h, edge_u=u, edge_v=v, pinned=pinned, kind=kind, u0_gain_v=u0_gain_v,
+                     u0_gain_l_eg=u0_gain_l_eg)
 
 
 def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction: int, H_trace: float, *,
