@@ -46,10 +46,6 @@ L_EG_STATICS_SIGMA = 0.02
 #: fits of the touch-down with l_eg re-derived from the last one's lambda (the second moves
 #: the contact by under 0.4 px on those bands, a third by under 0.05)
 STATICS_ITERATIONS = 2
-#: the second of those fits is skipped where the first's linear response to l_eg moves the
-#: contact by under this share of its sigma at the re-derived l_eg (the fits themselves stop
-#: at SIGMA_TOL = 0.1 of a sigma: a smaller move is within their own convergence)
-STATICS_STOP_SIGMA = 0.1
 
 
 @dataclass(frozen=True)
@@ -98,26 +94,19 @@ def tied_touchdown(fit, statics: FreeStatics, first):
     on = None
     for _ in range(STATICS_ITERATIONS):
         l_eg = l_eg_from_statics(statics.lam_liftoff, lam_t, statics.free_length)
-        if on is not None and np.isfinite(on.u0_gain_l_eg):
-            # the refit at the new l_eg moves the contact, to first order, by the last fit's
-            # linear response to l_eg: where that is under STATICS_STOP_SIGMA of its sigma
-            # the refit changes nothing the stated error could show
-            moved = on.u0_gain_l_eg * (l_eg - l_eg_used)
-            if abs(moved) < STATICS_STOP_SIGMA * on.u0_err:
-                l_eg = l_eg_used
-                break
         nxt = fit(l_eg, u0, lam_t)
         if not (np.isfinite(nxt.u0) and np.isfinite(nxt.lam)):
-            l_eg = l_eg_used if on is not None else l_eg
             break
-        on, lam_t, u0, l_eg_used = nxt, nxt.lam, nxt.u0, l_eg
+        on, lam_t, u0 = nxt, nxt.lam, nxt.u0
     if on is None:
         return None
-    # the contact's shift in a fit at l_eg (1 + its sigma): the fit's linear response to
-    # l_eg (a refit there, ~1.3 ms, read the same 0.27-2.1 px within 0.08 px on the study's
-    # resting bands); one side: the contact is linear in l_eg over its sigma
-    if np.isfinite(on.u0_gain_l_eg):
-        sys = abs(on.u0_gain_l_eg) * l_eg * L_EG_STATICS_SIGMA
+    # the contact's shift in a fit at l_eg (1 + its sigma), from the fit's linear response
+    # to l_eg where it has one: a refit there (~1.3 ms) read the same 0.27-2.1 px within
+    # 0.08 px (0.13 px of 2.1) on 18 of the study's resting bands; one side: the contact is
+    # linear in l_eg over its sigma
+    gain = getattr(on, "u0_gain_l_eg", float("nan"))
+    if np.isfinite(gain):
+        sys = abs(gain) * l_eg * L_EG_STATICS_SIGMA
     else:
         sys = abs(fit(l_eg * (1 + L_EG_STATICS_SIGMA), on.u0, on.lam).u0 - on.u0)
     return on, l_eg, (float(sys) if np.isfinite(sys) else float("inf"))

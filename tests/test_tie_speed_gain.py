@@ -1,12 +1,11 @@
 """A tied touch-down fit's linear response to l_eg is a refit's shift, and the statics tie
-(resting_end.tied_touchdown) skips a second fit only where that response says it moves the
-contact by under STATICS_STOP_SIGMA of its sigma."""
+(resting_end.tied_touchdown) states l_eg's share of the contact's error from it: no refit."""
 import numpy as np
 import pytest
 
 from foldvision.band_model import _edge_curve
 from foldvision.band_onset import fit_band_onset
-from foldvision.resting_end import (L_EG_STATICS_SIGMA, STATICS_STOP_SIGMA, FreeStatics, l_eg_from_statics,
+from foldvision.resting_end import (L_EG_STATICS_SIGMA, STATICS_ITERATIONS, FreeStatics, l_eg_from_statics,
                                     tied_touchdown)
 
 
@@ -55,7 +54,7 @@ def test_a_kappa_free_fit_has_no_response_to_l_eg():
     assert np.isnan(free.u0_gain_l_eg)
 
 
-def test_the_tie_skips_its_second_fit_only_where_it_would_not_move_the_contact():
+def test_the_tie_fits_only_its_statics_iterations_and_states_l_egs_share_from_the_response():
     u, v = _touchdown_edge(LAM, KAPPA, NU, H, U0, C, seed=2)
     fit = _fit(u, v)
     calls = []
@@ -65,22 +64,15 @@ def test_the_tie_skips_its_second_fit_only_where_it_would_not_move_the_contact()
         return fit(l_eg, u0, lam)
 
     # a lift-off scale and free length whose statics return the true l_eg at the true
-    # touch-down lambda; a first (kappa-free) estimate of that lambda 1% or 10% off
+    # touch-down lambda; a first (kappa-free) estimate of that lambda 10% off
     lam_l = 0.5 * L_EG
     b = L_EG ** 3 * (lam_l ** -2 + LAM ** -2)
     assert l_eg_from_statics(lam_l, LAM, b) == pytest.approx(L_EG)
-    statics = FreeStatics(lam_l, b)
-    # (1.0: the first tied fit returns lambda as started, l_eg re-derived within a hair: one
-    # fit; 1.1: l_eg 3% off at first, the second fit moves the contact by most of a sigma)
-    for off, n_fits in ((1.0, 1), (1.1, 2)):
-        calls.clear()
-        first = fit(None, U0 + 5.0, LAM * off)
-        first = type(first)(**{**first.__dict__, "lam": LAM * off})
-        on, l_eg, sys = tied_touchdown(counted, statics, first)
-        assert np.isfinite(sys) and sys > 0
-        # whichever way it ends, the contact is the full two-fit tie's within a tenth of sigma
-        one = fit(l_eg_from_statics(lam_l, LAM * off, b), U0 + 5.0, LAM * off)
-        full = fit(l_eg_from_statics(lam_l, one.lam, b), one.u0, one.lam)
-        assert abs(on.u0 - full.u0) <= 1.5 * STATICS_STOP_SIGMA * full.u0_err + 0.02
-        assert abs(on.u0 - U0) < 3.0 * np.hypot(on.u0_err, sys)
-        assert len(calls) == n_fits
+    first = fit(None, U0 + 5.0, LAM)
+    first = type(first)(**{**first.__dict__, "lam": 1.1 * LAM})
+    on, l_eg, sys = tied_touchdown(counted, statics=FreeStatics(lam_l, b), first=first)
+    assert len(calls) == STATICS_ITERATIONS                       # no refit for l_eg's share
+    assert l_eg == pytest.approx(L_EG, rel=L_EG_STATICS_SIGMA)
+    refit = fit(l_eg * (1 + L_EG_STATICS_SIGMA), on.u0, on.lam)
+    assert sys == pytest.approx(abs(refit.u0 - on.u0), rel=0.15, abs=0.1 * on.u0_err)
+    assert abs(on.u0 - U0) < 3.0 * np.hypot(on.u0_err, sys)
