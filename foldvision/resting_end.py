@@ -100,8 +100,15 @@ def tied_touchdown(fit, statics: FreeStatics, first):
         on, lam_t, u0 = nxt, nxt.lam, nxt.u0
     if on is None:
         return None
-    # (one side: the contact is linear in l_eg over its sigma; each fit costs ~1.3 ms)
-    sys = abs(fit(l_eg * (1 + L_EG_STATICS_SIGMA), on.u0, on.lam).u0 - on.u0)
+    # the contact's shift in a fit at l_eg (1 + its sigma), from the fit's linear response
+    # to l_eg where it has one: a refit there (~1.3 ms) read the same 0.27-2.1 px within
+    # 0.08 px (0.13 px of 2.1) on 18 of the study's resting bands; one side: the contact is
+    # linear in l_eg over its sigma
+    gain = getattr(on, "u0_gain_l_eg", float("nan"))
+    if np.isfinite(gain):
+        sys = abs(gain) * l_eg * L_EG_STATICS_SIGMA
+    else:
+        sys = abs(fit(l_eg * (1 + L_EG_STATICS_SIGMA), on.u0, on.lam).u0 - on.u0)
     return on, l_eg, (float(sys) if np.isfinite(sys) else float("inf"))
 
 
