@@ -165,10 +165,9 @@ def test_a_flat_end_resting_on_the_layer_is_not_counted_in_b(flat_end_12px):
     assert abs(r.delta_px * MPP - row["delta_mm"]) / L_EG < 0.01
 
 
-@pytest.mark.xfail(strict=False, reason="b on the 1% line: measured -1.013% of l_eg (stated sigma "
-                   "0.70%), -0.997% with the band fits stopping at 0.1 sigma (fitspeed9): the "
-                   "touch-down 1.34 px and the lift-off 0.63 px late; without band_phase's "
-                   "crossing correction -0.87% (but the study's delta coverage 0.94, not 0.955)")
+# b sits near the 1% line on this frame: -1.013% of l_eg in session 5, -0.997% with the band
+# fits stopping at 0.1 sigma (touch-down 1.34 px and lift-off 0.63 px late); it is a test of
+# the target, so a change that pushes it over fails here
 def test_a_flat_end_resting_on_the_layer_b_within_one_percent(flat_end_12px):
     row, r = flat_end_12px
     assert abs(r.b_px * MPP - row["b_mm"]) / L_EG < 0.01
