@@ -238,8 +238,17 @@ def _quantile(x: np.ndarray, q: float) -> float:
     pos = q * (x.size - 1)
     i = int(np.floor(pos))
     j = min(i + 1, x.size - 1)
-    part = np.partition(x, (i, j))
-    return float(part[i] + (pos - i) * (part[j] - part[i]))
+    # one order statistic partitioned, the next one the least of those above it: numpy's
+    # partition with two kth runs ~5-7 times longer than with one (measured on 3-27 x 10^3
+    # float64 values: 0.02-0.29 ms against 0.007-0.04 ms); NaNs sort last, and a NaN above
+    # the i-th value takes the two-kth partition, whose j-th value it is only if too few
+    # values precede it
+    part = np.partition(x, i)
+    lo = part[i]
+    hi = part[i + 1:].min() if j > i else lo
+    if hi != hi:
+        hi = np.partition(x, (i, j))[j]
+    return float(lo + (pos - i) * (hi - lo))
 
 
 #: the largest fraction of the pixels above the cut that the loop's weak mask may hold:
