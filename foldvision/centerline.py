@@ -240,9 +240,9 @@ def _quantile(x: np.ndarray, q: float) -> float:
     j = min(i + 1, x.size - 1)
     # one order statistic partitioned, the next one the least of those above it: numpy's
     # partition with two kth runs ~5-7 times longer than with one (measured on 3-27 x 10^3
-    # float64 values: 0.02-0.29 ms against 0.007-0.04 ms); NaNs sort last, and a NaN above
-    # the i-th value takes the two-kth partition, whose j-th value it is only if too few
-    # values precede it
+    # float64 values: 0.02-0.29 ms against 0.007-0.04 ms). NaNs sort last, so the least
+    # above the i-th is NaN whenever any NaN lies above it, while the (i+1)-th order
+    # statistic is NaN only if no number does: that rare case takes the two-kth partition
     part = np.partition(x, i)
     lo = part[i]
     hi = part[i + 1:].min() if j > i else lo
