@@ -34,7 +34,7 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import FIBRE_BACKOFF_COLUMNS, band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
+from .band_edge import RISE_TOL_PX, band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
@@ -147,12 +147,13 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     return out
 
 
-#: the most times the edge's tracking is resumed along a resting stretch (each resumption
-#: follows one stop on level ground; more than a few means something else lies on the edge)
-MAX_REST_RESUMES = 4
+#: an edge stopped this close (px) to the resting level is on the resting stretch: the
+#: layer's tilt against the line (a few 1e-3 over ~100 px), the half-thickness's error
+#: (~0.25 px, three times over) and a dip's own depth (up to ~RISE_TOL_PX)
+REST_RESUME_TOL_PX = 1.5
 
 
-def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns):
+def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns, rest_v):
     """The upper edge from (u0, v0) towards the end (``tip_dir``) up to the end's corner.
 
     The tracker takes the edge for one that only descends towards the end and stops where it
@@ -160,39 +161,27 @@ def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns):
     the columns back to that lowest one. Along a resting end the edge is level, so a dip of a
     few tenths (a dark speck, noise on a long run, the layer's own tilt against the line)
     makes a later level column a "rise": seed 0 case 43 on the renderer's true table line,
-    a 33 px band, stopped 50 px short of its corner (a 0.6 px dip), no end face within reach,
+    a 33 px band, stopped 50 px short of its corner (a 0.8 px dip), no end face within reach,
     and the end fell to the columns' reading, its touch-down 27 px late with 1.2 px stated.
-    So where the edge stops on level ground (its last REST_MIN_COLUMNS within REST_TOL_PX
-    of their median), it is resumed from there; the corner's drop ends it (the tracker loses
-    the edge), and a fibre lifting the edge stops the resumption at once (the tracker drops
-    everything back to its lowest crossing: under REST_MIN_COLUMNS new columns). It resumes
-    just past that lowest crossing, leaving out the dip's columns; specks the resumed run
-    carries are the touch-down fit's to clip (:func:`_tied_touchdown`). The bare layer past
-    the end is level as well and is read the same way (:func:`_layer_beyond`)."""
+    So where the edge stops at the resting level ``rest_v`` (its last REST_MIN_COLUMNS'
+    median within REST_RESUME_TOL_PX of it: for the band's edge the layer's top h above the
+    line plus the band's 2 h, for the bare layer h), the level run is read on from there by
+    the tracker's other mode (walking along the edge with no monotone rule: it stops where
+    the edge jumps off its course or is lost, as at the corner's drop). The dropped columns
+    and any speck on them are then in the edge, for the touch-down fit to clip
+    (:func:`_tied_touchdown`). The bare layer past the end is level as well and is read the
+    same way (:func:`_layer_beyond`)."""
     ue, ve = track_upper_edge(img, table, u0, v0, -tip_dir, level=level, flat_columns=10**6,
                               max_columns=max_columns)
-    for _ in range(MAX_REST_RESUMES):
-        if ue.size < REST_MIN_COLUMNS or ue.size >= max_columns:
-            break
-        tail = ve[-REST_MIN_COLUMNS:]
-        lvl = float(np.median(tail))
-        if not np.all(np.abs(tail - lvl) < REST_TOL_PX):
-            break
-        # the columns the tracker dropped back to its lowest crossing are read again (a
-        # tracker that stops after them cannot see them as a rise), then the run goes on
-        # past that lowest crossing, where it is level again
-        lvl = float(np.median(tail))
-        ug, vg = track_upper_edge(img, table, float(ue[-1]) + tip_dir, lvl, -tip_dir, level=level,
-                                  flat_columns=10**6, max_columns=FIBRE_BACKOFF_COLUMNS + 1)
-        if ug.size < FIBRE_BACKOFF_COLUMNS + 1 or not abs(float(vg[0]) - lvl) < 1.0:
-            break
-        un, vn = track_upper_edge(img, table, float(ug[-1]) + tip_dir, float(np.median(vg)), -tip_dir,
-                                  level=level, flat_columns=10**6, max_columns=max_columns - ue.size - ug.size)
-        if un.size < REST_MIN_COLUMNS:
-            break
-        un, vn = np.concatenate([ug, un]), np.concatenate([vg, vn])
-        ue, ve = np.concatenate([ue, un]), np.concatenate([ve, vn])
-    return ue, ve
+    if ue.size < REST_MIN_COLUMNS or ue.size >= max_columns:
+        return ue, ve
+    if not abs(float(np.median(ve[-REST_MIN_COLUMNS:])) - rest_v) < REST_RESUME_TOL_PX:
+        return ue, ve
+    un, vn = track_upper_edge(img, table, float(ue[-1]) + tip_dir, float(ve[-1]), tip_dir, level=level,
+                              flat_columns=10**6, max_columns=max_columns - ue.size, towards_rise=True)
+    if un.size == 0 or not abs(float(vn[0]) - float(ve[-1])) < 1.0 + RISE_TOL_PX:
+        return ue, ve
+    return np.concatenate([ue, un]), np.concatenate([ve, vn])
 
 
 def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, *,
@@ -231,7 +220,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
         i0 += 1
     edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
     ue, ve = _track_to_corner(img, table, float(table.along(edge0)), float(table.height(edge0)), tip_dir,
-                              level, int(6 * t + 80))
+                              level, int(6 * t + 80), 3.0 * h)
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
     ue, ve = ue[:-drop], ve[:-drop]
@@ -347,7 +336,8 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     (fitted with the shape, a 19 px band read a 4 px dead length where none was)."""
     start = float(u_tip) + tip_dir * (2.0 * blur + 3.0)
     # (resumed past dips like the band's own resting edge: the layer is level too)
-    ul, vl = _track_to_corner(img, table, start, v_top, tip_dir, level, max(n_columns, LAYER_MIN_COLUMNS))
+    ul, vl = _track_to_corner(img, table, start, v_top, tip_dir, level, max(n_columns, LAYER_MIN_COLUMNS),
+                              v_top)
     if ul.size < LAYER_MIN_COLUMNS:
         return None
     keep = np.ones(ul.size, bool)
