@@ -161,7 +161,8 @@ def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns, rest_v):
     the columns back to that lowest one. Along a resting end the edge is level, so a dip of a
     few tenths (a dark speck, noise on a long run, the layer's own tilt against the line)
     makes a later level column a "rise": seed 0 case 43 on the renderer's true table line,
-    a 33 px band, stopped 50 px short of its corner (a 0.8 px dip), no end face within reach,
+    a 33 px band, stopped 50 px short of its corner (a level column 0.76 px over a dip next
+    to the touch-down), no end face within reach,
     and the end fell to the columns' reading, its touch-down 27 px late with 1.2 px stated.
     So where the edge stops at the resting level ``rest_v`` (its last REST_MIN_COLUMNS'
     median within REST_RESUME_TOL_PX of it: for the band's edge the layer's top h above the
