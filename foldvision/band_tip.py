@@ -34,7 +34,7 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
+from .band_edge import RISE_TOL_PX, band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset
 from .contacts import fit_onset
 from .kernels import Table
@@ -147,6 +147,44 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     return out
 
 
+#: an edge stopped this close (px) to the resting level is on the resting stretch: the
+#: layer's tilt against the line (a few 1e-3 over ~100 px), the half-thickness's error
+#: (~0.25 px, three times over) and a dip's own depth (up to ~RISE_TOL_PX)
+REST_RESUME_TOL_PX = 1.5
+
+
+def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns, rest_v):
+    """The upper edge from (u0, v0) towards the end (``tip_dir``) up to the end's corner.
+
+    The tracker takes the edge for one that only descends towards the end and stops where it
+    rises by RISE_TOL_PX over its lowest crossing (a fibre or a speck lifting it), dropping
+    the columns back to that lowest one. Along a resting end the edge is level, so a dip of a
+    few tenths (a dark speck, noise on a long run, the layer's own tilt against the line)
+    makes a later level column a "rise": seed 0 case 43 on the renderer's true table line,
+    a 33 px band, stopped 50 px short of its corner (a level column 0.76 px over a dip next
+    to the touch-down), no end face within reach,
+    and the end fell to the columns' reading, its touch-down 27 px late with 1.2 px stated.
+    So where the edge stops at the resting level ``rest_v`` (its last REST_MIN_COLUMNS'
+    median within REST_RESUME_TOL_PX of it: for the band's edge the layer's top h above the
+    line plus the band's 2 h, for the bare layer h), the level run is read on from there by
+    the tracker's other mode (walking along the edge with no monotone rule: it stops where
+    the edge jumps off its course or is lost, as at the corner's drop). The dropped columns
+    and any speck on them are then in the edge, for the touch-down fit to clip
+    (:func:`_tied_touchdown`). The bare layer past the end is level as well and is read the
+    same way (:func:`_layer_beyond`)."""
+    ue, ve = track_upper_edge(img, table, u0, v0, -tip_dir, level=level, flat_columns=10**6,
+                              max_columns=max_columns)
+    if ue.size < REST_MIN_COLUMNS or ue.size >= max_columns:
+        return ue, ve
+    if not abs(float(np.median(ve[-REST_MIN_COLUMNS:])) - rest_v) < REST_RESUME_TOL_PX:
+        return ue, ve
+    un, vn = track_upper_edge(img, table, float(ue[-1]) + tip_dir, float(ve[-1]), tip_dir, level=level,
+                              flat_columns=10**6, max_columns=max_columns - ue.size, towards_rise=True)
+    if un.size == 0 or not abs(float(vn[0]) - float(ve[-1])) < 1.0 + RISE_TOL_PX:
+        return ue, ve
+    return np.concatenate([ue, un]), np.concatenate([ve, vn])
+
+
 def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, *,
              l_eg_px: float | None = None, statics: FreeStatics | None = None) -> BandTip:
     """The end of a thick band from its upper edge and end face (see the module docstring).
@@ -182,8 +220,8 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
     edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
-    ue, ve = track_upper_edge(img, table, float(table.along(edge0)), float(table.height(edge0)), -tip_dir,
-                              level=level, flat_columns=10**6, max_columns=int(6 * t + 80))
+    ue, ve = _track_to_corner(img, table, float(table.along(edge0)), float(table.height(edge0)), tip_dir,
+                              level, int(6 * t + 80), 3.0 * h)
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
     ue, ve = ue[:-drop], ve[:-drop]
@@ -298,8 +336,9 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     0.6-1.8 px off, their sign the camera tilt's), and the short resting run cannot pin it
     (fitted with the shape, a 19 px band read a 4 px dead length where none was)."""
     start = float(u_tip) + tip_dir * (2.0 * blur + 3.0)
-    ul, vl = track_upper_edge(img, table, start, v_top, -tip_dir, level=level, flat_columns=10**6,
-                              max_columns=max(n_columns, LAYER_MIN_COLUMNS))
+    # (resumed past dips like the band's own resting edge: the layer is level too)
+    ul, vl = _track_to_corner(img, table, start, v_top, tip_dir, level, max(n_columns, LAYER_MIN_COLUMNS),
+                              v_top)
     if ul.size < LAYER_MIN_COLUMNS:
         return None
     keep = np.ones(ul.size, bool)
