@@ -3,7 +3,7 @@ import cv2
 import numpy as np
 import pytest
 
-from foldvision.centerline import COMPOSED_SQUARE_FROM, square_background
+from foldvision.square_background import COMPOSED_SQUARE_FROM, square_background
 
 
 @pytest.mark.parametrize("k", [COMPOSED_SQUARE_FROM - 2, COMPOSED_SQUARE_FROM, 53, 77, 101])

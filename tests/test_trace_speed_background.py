@@ -5,8 +5,8 @@ import cv2
 import numpy as np
 import pytest
 
-from foldvision.centerline import (COMPOSED_SQUARE_FROM, COMPOSED_SQUARE_FROM_8BIT,
-                                   EIGHT_BIT_FROM, _eight_bit_codes, square_background)
+from foldvision.square_background import (COMPOSED_SQUARE_FROM, COMPOSED_SQUARE_FROM_8BIT,
+                                          EIGHT_BIT_FROM, _eight_bit_codes, square_background)
 from foldvision.io.convert import to_gray_float
 
 
