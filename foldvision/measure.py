@@ -14,7 +14,7 @@ Each contact is located from the sheet near it, with only the mechanics that hol
   flat layer next to the contact (:mod:`foldvision.layer_level`: re-read there only where
   the line does not fit it; a frame whose table template fits no layer there ends
   ``table_mismatch``); bands from BAND_MIN_PX: their upper edge (:mod:`foldvision.band_onset`);
-* tip (:mod:`foldvision.contacts`): the middle of the step of the upper band's amplitude
+* tip (:mod:`foldvision.tip_step`): the middle of the step of the upper band's amplitude
   along the table, refitted on the end's own fall, on the layer's line under the loop
   (checked the same way); bands: :mod:`foldvision.band_tip`;
 * touch-down of an end resting flat past delta_+ (:mod:`foldvision.resting_end`):
@@ -63,7 +63,8 @@ from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, descent_amplitude, fit_onset, fit_tip_step, layer_heights, locate_tip, returns_at
+from .contacts import column_heights, fit_onset, layer_heights
+from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal

@@ -1,6 +1,6 @@
 """Is the reported tip the sheet's end? The sheet's signal must stop there.
 
-The tip is read from the column model's upper band (:func:`foldvision.contacts.locate_tip`),
+The tip is read from the column model's upper band (:func:`foldvision.tip_step.locate_tip`),
 which can lose a resting end that is still there: on a thin sheet whose layer thickness was
 over-read (2.6 px for 1 px) the model's band cannot sit as low as the resting stretch, and
 a resting stretch's amplitude can sag to half the free sheet's; the first fall then lies

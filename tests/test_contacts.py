@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.special import ndtr
 
-from foldvision.contacts import fit_tip_step, layer_heights, layer_thickness, locate_tip, with_thickness
+from foldvision.contacts import layer_heights, layer_thickness, with_thickness
+from foldvision.tip_step import fit_tip_step, locate_tip
 from foldvision.kernels import Table
 from foldvision.io import to_gray_float
 from foldvision.measure import measure_fold_frame
