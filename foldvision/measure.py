@@ -64,7 +64,7 @@ from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import column_heights, fit_onset, layer_heights
-from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at
+from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at, rooted_span
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
@@ -476,6 +476,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # (taking the symmetric step's middle where its fall is wider than the blur, as a thick
     # band's cap would make it, was tried: grazing thin ends sag as wide, and the sweeps'
     # b p90 went from 0.46% to 1.5%)
+    sym = step
     if step.success and TIP_ONE_SIDED:
         # near a grazing end the upper band shares its columns with the layer and its
         # amplitude sags before the end, which drags a symmetric step's middle short: refit
@@ -494,6 +495,29 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             step = step2
     if step.success:
         u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
+        if sym.success and step is not sym:
+            # the fall's two readings, its symmetric middle and its blur-wide edge, agree on
+            # a clean blurred end; where they differ the fall is not the end's alone (a sag
+            # where the band shares its columns with the layer, a fibre or a speck at the
+            # end), and which of them is right the columns cannot say: their difference is a
+            # systematic of the tip (own renders, 300 sheets of 0.5-1.5 px with fibres and
+            # specks, exact truth: the tip's 2-sigma coverage 0.980 -> 0.990 on the
+            # renderer's table line, 0.976 -> 0.993 on find_table's, at 2% more sigma in
+            # the median, 12-14% at the 90th percentile: the 3 and 5 frames it brings
+            # within 2 sigma were read 1.8-10.5 px past their ends, at 2.2-18 sigma)
+            tip_err = float(np.hypot(tip_err, sym.u_end - step.u_end))
+        if not band_end:
+            # a band leaving the layer from the end (a fibre rooted there) is one band with
+            # the sheet within a blur of the end: the sheet ended anywhere from its lowest
+            # point to the fall (tip_step.rooted_span); the stretch's middle, its uniform sigma
+            # (study case 1: -4.46 px at 0.66 -> -2.03 at 1.56; tests/test_thin_tip_end_rooted.py:
+            # 11 of 12 ends with such a fibre were 2.7-5.9 px misses at 0.6 px; on own
+            # renders with random fibres it moved 1 tip of 300, 1.34 -> 0.11 px, and no other)
+            span = rooted_span(ct, amp_t, tip_dir, u_tip, window=half,
+                               landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0, blur=table.blur_px)
+            if span > 0:
+                u_tip -= tip_dir * 0.5 * span
+                tip_err = float(np.hypot(tip_err, span / np.sqrt(12.0)))
     present = tip_dir * (ct.u - u_tip) < 0
     vt = ct.v[present]
     ut = ct.u[present]

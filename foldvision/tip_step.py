@@ -51,23 +51,14 @@ def descent_amplitude(ch: ColumnHeights, direction: int, *, u_guess: float, wind
     beside it). Columns from that lowest point to ``window`` px past the guess are held;
     the others, and any column whose band lies at or below that height, are unchanged."""
     a = ch.amplitude
-    order = np.argsort(direction * ch.u)
-    x, v, ao = direction * ch.u[order], ch.v[order], a[order]
-    head = ao[: min(len(ao), 10)]
-    plateau = median(head) if head.size else np.nan
-    if len(v) < 3 or not (plateau > 0 and np.isfinite(u_guess)):
+    found = _lowest_point(ch, direction, u_guess=u_guess, window=window)
+    if found is None:
         return a
-    xg = direction * u_guess
-    p, q, r = v[:-2], v[1:-1], v[2:]             # the median of three neighbours, unsorted
-    m3 = np.concatenate([v[:1], np.maximum(np.minimum(p, q), np.minimum(np.maximum(p, q), r)), v[-1:]])
-    clean = ch.rms[order] <= 2.0 * median(ch.rms)
-    near = (ao >= 0.5 * plateau) & clean & (x >= xg - window) & (x <= xg)
-    if not near.any():
-        return a
-    j = int(np.flatnonzero(near)[np.argmin(m3[near])])
-    low = float(m3[j])
+    order, j, low, plateau = found
     if low > landed:
         return a
+    x, v, ao = direction * ch.u[order], ch.v[order], a[order]
+    xg = direction * u_guess
     # (only where a band is seen: the bare layer's noise past the end is no sheet's)
     hold = (np.arange(len(v)) > j) & (x <= xg + window) & (v > low) & (ao >= 0.25 * plateau)
     if not hold.any():
@@ -79,6 +70,60 @@ def descent_amplitude(ch: ColumnHeights, direction: int, *, u_guess: float, wind
     # (a band held lower can fit a larger coefficient than the best one; holding only
     # ever takes away)
     return np.minimum(ch.amplitude_at(out), a)
+
+
+def _lowest_point(ch: ColumnHeights, direction: int, *, u_guess: float, window: float):
+    """The lowest height the sheet's band reaches within ``window`` px before ``u_guess``
+    (see :func:`descent_amplitude`): (the columns' order towards the end, the index of that
+    column in it, the height, the amplitude's plateau), or None."""
+    order = np.argsort(direction * ch.u)
+    x, v, ao = direction * ch.u[order], ch.v[order], ch.amplitude[order]
+    head = ao[: min(len(ao), 10)]
+    plateau = median(head) if head.size else np.nan
+    if len(v) < 3 or not (plateau > 0 and np.isfinite(u_guess)):
+        return None
+    xg = direction * u_guess
+    p, q, r = v[:-2], v[1:-1], v[2:]             # the median of three neighbours, unsorted
+    m3 = np.concatenate([v[:1], np.maximum(np.minimum(p, q), np.minimum(np.maximum(p, q), r)), v[-1:]])
+    clean = ch.rms[order] <= 2.0 * median(ch.rms)
+    near = (ao >= 0.5 * plateau) & clean & (x >= xg - window) & (x <= xg)
+    if not near.any():
+        return None
+    j = int(np.flatnonzero(near)[np.argmin(m3[near])])
+    return order, j, float(m3[j]), float(plateau)
+
+
+def rooted_span(ch: ColumnHeights, held: np.ndarray, direction: int, u_end: float, *,
+                window: float, landed: float, blur: float) -> float:
+    """How far (px) before the end read at ``u_end`` the sheet may end instead, where a band
+    leaves the layer from the end (0 where none does).
+
+    A fibre rooted at the end and rising from it, or lying across it, shares the end's
+    columns with the sheet: within a blur of the height the sheet came down to, the two
+    are one band in a column, and :func:`descent_amplitude` cannot take the fibre's share
+    away there; the step then falls where the fibre has risen clear of that height, not
+    where the sheet ends (study case 1: a 0.5 px end, a 1 px fibre rooted at its tip, the
+    end read 4.5 px past it at 7 sigma). That is what the columns just past the end say:
+    the band there is still strong (half the plateau, as in :func:`returns_at`) but lies
+    above the sheet's lowest height, at which nothing is left (``held``, the amplitude
+    read at that height, under half the plateau). The sheet, once down on the layer, never
+    rises again, so it ended between its lowest point and ``u_end``: anywhere in that
+    stretch for all the columns can tell."""
+    found = _lowest_point(ch, direction, u_guess=u_end, window=window)
+    if found is None:
+        return 0.0
+    order, j, low, plateau = found
+    if low > landed:
+        return 0.0
+    x = direction * ch.u[order]
+    xe = direction * u_end
+    past = np.flatnonzero((x > xe) & (x <= xe + 2.0 * max(blur, 0.3) + 1.0))[:2]
+    if past.size < 2:
+        return 0.0
+    raw, kept, v = ch.amplitude[order][past], np.asarray(held, float)[order][past], ch.v[order][past]
+    if not np.all((raw >= 0.5 * plateau) & (kept < 0.5 * plateau) & (v > low)):
+        return 0.0
+    return float(max(xe - x[j], 0.0))
 
 
 def locate_tip(u: np.ndarray, amplitude: np.ndarray, direction: int) -> tuple[float, float]:
