@@ -493,6 +493,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # half-plateau crossing stands (a symmetric step there put a thin end 2.5 px
             # short on a stress render with ten fibres, where the crossing was right)
             step = step2
+    u_far = None          # the farthest the end can lie, where that is not the tip (below)
     if step.success:
         u_tip, tip_err = step.u_end, float(np.hypot(step.u_err, TIP_SYSTEMATIC_PX))
         if sym.success and step is not sym:
@@ -516,6 +517,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             span = rooted_span(ct, amp_t, tip_dir, u_tip, window=half,
                                landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0, blur=table.blur_px)
             if span > 0:
+                u_far = u_tip
                 u_tip -= tip_dir * 0.5 * span
                 tip_err = float(np.hypot(tip_err, span / np.sqrt(12.0)))
     present = tip_dir * (ct.u - u_tip) < 0
@@ -612,10 +614,14 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     elif liftoff == "elastica" and np.isfinite(gain):
         lift_err = float(np.hypot(on.u0_err, gain * level_sigma))
     # the sheet's signal must stop at the tip (tip_check: a lost resting end, delta 20-50%
-    # short, passed every fit), against the bare layer under the traced loop
+    # short, passed every fit), against the bare layer under the traced loop; where the end
+    # lies anywhere in a stretch (a fibre rooted at it), by the stretch's far end (checked
+    # from the tip, a fibre lying low past it, 25 deg off the layer, read as the sheet going
+    # on: 4 of 4 1-1.4 px ends of tests/test_thin_tip_end_rooted.py's kind tip_not_end)
     B, S, _ = table.levels
     tip_ok = check_tip(gray, row0=table.row0, slope=table.slope, contrast=S - B, thickness_px=t,
-                       blur_px=table.blur_px, u_tip=u_tip, tip_dir=tip_dir, width=gray.shape[1],
+                       blur_px=table.blur_px, u_tip=u_tip if u_far is None else u_far, tip_dir=tip_dir,
+                       width=gray.shape[1],
                        trace_u=u, trace_v=v)
     # numbers that contradict each other (b shorter than the loop's rise and fall, most
     # of b not seen, ...) are not a measurement, whatever the fits said: fold_checks

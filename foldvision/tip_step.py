@@ -108,7 +108,7 @@ def rooted_span(ch: ColumnHeights, held: np.ndarray, direction: int, u_end: floa
     above the sheet's lowest height, at which nothing is left (``held``, the amplitude
     read at that height, under half the plateau). The sheet, once down on the layer, never
     rises again, so it ended between its lowest point and ``u_end``: anywhere in that
-    stretch for all the columns can tell."""
+    stretch for all the columns can tell. ``blur``: the edges' blur (px)."""
     found = _lowest_point(ch, direction, u_guess=u_end, window=window)
     if found is None:
         return 0.0
@@ -117,7 +117,10 @@ def rooted_span(ch: ColumnHeights, held: np.ndarray, direction: int, u_end: floa
         return 0.0
     x = direction * ch.u[order]
     xe = direction * u_end
-    past = np.flatnonzero((x > xe) & (x <= xe + 2.0 * max(blur, 0.3) + 1.0))[:2]
+    # (from half a blur past the end: a column at the fall's middle reads half the sheet
+    # whatever lies beyond it)
+    s = max(blur, 0.3)
+    past = np.flatnonzero((x > xe + 0.5 * s) & (x <= xe + 2.0 * s + 1.0))[:2]
     if past.size < 2:
         return 0.0
     raw, kept, v = ch.amplitude[order][past], np.asarray(held, float)[order][past], ch.v[order][past]

@@ -58,10 +58,12 @@ def _tip(f):
 
 @pytest.mark.parametrize("fibre_deg", [25.0, 40.0])
 @pytest.mark.parametrize("polarity, seed", [("bright", 3), ("dark", 4)])
-@pytest.mark.parametrize("thickness, psf", [(0.5, 1.35), (0.7, 1.2)])
+@pytest.mark.parametrize("thickness, psf", [(0.5, 1.35), (0.7, 1.2), (1.0, 0.8), (1.4, 1.0)])
 def test_a_fibre_rooted_at_the_end_is_held_by_the_tips_error(monkeypatch, thickness, psf, polarity, seed,
                                                              fibre_deg):
-    # (the step alone read these ends 2.7-5.9 px past the truth at 0.6 px of stated error)
+    # (the step alone read these ends 2.2-5.9 px past the truth at 0.5-0.65 px of stated
+    # error; the frame must stay a measurement: a fibre lying low past the end is not the
+    # sheet going on, _tip asserts "ok")
     f = _render(monkeypatch, thickness=thickness, psf=psf, polarity=polarity, seed=seed, fibre_deg=fibre_deg)
     past, err = _tip(f)
     # the truth lies within the stated 2 sigma
