@@ -6,7 +6,9 @@ that step, located to sub-pixel precision, is the tip. An end resting flat on th
 mirror image of a lift-off, fitted the same way. What lies at the end but is not the sheet
 (a fibre rising from it or lying past it, a speck) is told apart by the end's mechanics:
 once down on the layer the sheet is never seen higher again (:func:`descent_amplitude`),
-and past its end nothing of it comes back (:func:`returns_at`).
+and past its end nothing of it comes back (:func:`returns_at`); a band that leaves the layer
+from the end (a fibre rooted there) is one band with the sheet within a blur of it, and the
+end then lies anywhere in that stretch (:func:`rooted_span`).
 """
 from __future__ import annotations
 
