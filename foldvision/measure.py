@@ -63,7 +63,7 @@ from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import column_heights, fit_onset, layer_heights
+from .contacts import ColumnHeights, column_heights, fit_onset, layer_heights
 from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at
 from .kernels import NAN, FoldFrameResult, Table
 from .fastmedian import median
@@ -316,6 +316,10 @@ def _subset_at(ct, keep):
     return at
 
 
+#: the tip's columns where none are read (a band's end read from its edges, above)
+_NO_COLUMNS = ColumnHeights(u=np.empty(0), v=np.empty(0), amplitude=np.empty(0), rms=np.empty(0))
+
+
 def _onset_extras(on) -> dict:
     if hasattr(on, "lam"):
         return {"lambda_px": on.lam, "kappa": on.kappa, "nu": on.nu, "rms_px": on.rms, "n": on.n}
@@ -428,7 +432,6 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     foot_t = u[-1]
     v_top = max(float(v[-1]), trace.cut_height) + 6.0
     t_cols = np.arange(foot_t - tip_dir * 2.0, foot_t + tip_dir * (1.5 * H_trace + 6 * t + 10), tip_dir * 1.0)
-    ct = column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     # a thick band's end merges with the layer: read it from its upper edge and end face
     # the free part's statics (lift-off's lambda, b's estimate): gravity's share at the touch-down
     statics = free_statics(on, u, v)
@@ -436,6 +439,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # (a band's end read from its edges replaces everything the columns say of the end
     # below: their checks for what is not the sheet are not needed there)
     band_end = bt is not None and bt.success
+    # and then no column is read: every number below that comes from them (tip, touch-down,
+    # dead length, the centreline's tip-side points, the end's angle) is replaced by bt's,
+    # and their read was ~2 ms of a 30-40 px band's frame (500 columns, 200 heights)
+    ct = _NO_COLUMNS if band_end else column_heights(gray, table, t_cols, v_max=v_top, with_lower_layer=True)
     # columns that say nothing of the sheet: a band of the opposite polarity, strong (half
     # the plateau) and ill-fitted (twice the columns' typical residual), is another object
     # across the column (a fibre crossing it, brighter than the background it shifts), not
