@@ -53,6 +53,12 @@ NU_SIGMA = 0.05
 ONSET_SOLVERS = ("lm", "trf")
 #: beyond this tangent angle the along-table coordinate stops being a good abscissa
 THETA_MAX = 1.3
+#: the LM of the onset fits ("lm") also stops once an undamped step would move the
+#: parameters by less than this share of their standard errors (small_lm's sigma_tol, as
+#: the band fits do: band_onset.SIGMA_TOL): the contact is then within 0.1 sigma of the
+#: minimum, which adds 0.5% to its error in quadrature, where ftol (1e-8 of the cost) ran on
+#: for 1-9 more evaluations, ~0.1 ms each, of steps far below the data's precision
+ONSET_SIGMA_TOL = 0.02
 
 
 @lru_cache(maxsize=2)
@@ -386,7 +392,8 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
     x_scale = [1.0, lam_guess, 0.1] + ([0.1] if l_eg_px is None else []) + ([0.1] if free_offset else [])
     try:
         if solver == "lm":
-            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
+            res = small_lm(resid, jac, p0, bounds=(lo, hi), x_scale=x_scale, max_nfev=200,
+                           sigma_tol=ONSET_SIGMA_TOL)
         else:
             res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
     except ValueError as exc:
