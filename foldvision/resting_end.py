@@ -146,10 +146,20 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
     # left most of a resting stretch outside a band about t
     cap = 0.5 * t + 2.0 * blur + 1.0
     near_tip = (np.abs(ut - u_tip) < 0.2 * H_trace) & (tip_dir * (ut - u_tip) < -cap)
+    # read on the columns that continue the descent (as the touch-down fit is): a fibre or a
+    # speck lying on the resting stretch reads a band 1-5 px up over tens of columns, which
+    # moved the stretch's median off the layer and left too few columns about it, and the
+    # end was taken to meet the layer at its tip, its sigma under a pixel (own renders,
+    # 0.5-2 px sheets at gaps 2.45-2.7, seeds 777-778: three ends resting 18-41 px read
+    # with no dead length, b 7-17% of l_eg long; 1-3% with the descent's columns)
+    if descent is not None:
+        near_tip &= descent
     if near_tip.sum() <= 6:
         return none
     level = float(np.median(vt[near_tip]))
     resting = np.abs(vt - level) < max(0.6, 0.3 * t)
+    if descent is not None:
+        resting &= descent
     if resting.sum() <= 6 or abs(level - t) >= max(1.0, 0.5 * t) or resting[near_tip].mean() <= 0.8:
         return none
     fl = fit_onset(ut, vt, -tip_dir, base=level)          # first guess, and the fallback
