@@ -162,11 +162,17 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         resting &= descent
     if resting.sum() <= 6 or abs(level - t) >= max(1.0, 0.5 * t) or resting[near_tip].mean() <= 0.8:
         return none
-    fl = fit_onset(ut, vt, -tip_dir, base=level)          # first guess, and the fallback
-    u0, stat_err, method = fl.u0, fl.u0_err, "quintic"
-    err = float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * abs(u_tip - fl.u0)))
-    msg = "flat-base quintic"
-    if TOUCHDOWN_FIT == "elastica":
+
+    def quintic():
+        # the flat-base quintic's touch-down, its statistical and its full error: the fallback
+        # (and the method of TOUCHDOWN_FIT "quintic"), fitted only where it is used
+        fl = fit_onset(ut, vt, -tip_dir, base=level)
+        return fl.u0, fl.u0_err, float(np.hypot(fl.u0_err, TOUCHDOWN_SYSTEMATIC * abs(u_tip - fl.u0)))
+
+    method, msg = "quintic", "flat-base quintic"
+    if TOUCHDOWN_FIT != "elastica":
+        u0, stat_err, err = quintic()
+    else:
         keep_c = tip_dir * (ut - u_tip) < -cap
         if descent is not None:
             keep_c &= descent
@@ -186,7 +192,17 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         vv = np.concatenate([vt[keep_c], v[j:][keep_t]]) - level
         ww = np.concatenate([np.full(int(keep_c.sum()), 1.0 / column_sigma), np.cos(ang[keep_t]) / trace_sigma])
         lam0 = 1.1 * H_trace if l_eg_px is None else float(l_eg_px)     # starting point only
-        td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=fl.u0, lam_guess=lam0, l_eg_px=l_eg_px,
+        # the first guess from the cubic start of the series, x^3 = 6 lambda^2 v, on the lowest
+        # heights (as the lift-off's). The quintic's touch-down started it before (1.3-1.6 ms
+        # a frame): on the study's 34 resting ends the fit reaches the same minimum from
+        # either, within 0.05 sigma, and this guess lies closer to it on 26 (median 7.5 px
+        # off, the quintic's 14.4)
+        low = np.argsort(vv)[:8]
+        u0_guess = float(np.median(uu[low] + tip_dir * np.cbrt(6 * lam0**2 * np.clip(vv[low], 0.1, None)))) \
+            if uu.size else float("nan")
+        if not np.isfinite(u0_guess):
+            u0_guess = quintic()[0]
+        td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px,
                                     free_offset=True, weights=ww, solver=solver)
         # a touch-down past the tip by more than three sigma of the two (one just past it is
         # the tip: below) is the family extrapolated over bare layer, not a contact located:
@@ -222,6 +238,7 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
                 msg_extra = f"; its base {td.offset:+.2f} px off the resting stretch: error widened"
             msg = "local heavy elastica from the touch-down" + (msg_extra if abs(td.offset) > t else "")
         else:
+            u0, stat_err, err = quintic()
             msg = f"flat-base quintic (the touch-down's elastica: {td.message})"
     dead = float(tip_dir * (u_tip - u0))
     if method == "elastica":
