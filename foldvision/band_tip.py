@@ -352,6 +352,25 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     return float(m), float(np.sqrt(cov[0, 0]))
 
 
+#: gravity's share kappa = (lambda_T / l_eg)^3 the touch-down's scale is first guessed at:
+#: the touch-down fit's own start (fit_band_onset's kappa start on the "touchdown" table;
+#: the theory's delta_+ loop has 1.10)
+TOUCHDOWN_KAPPA_START = 1.0
+
+
+def _touchdown_scale(l_eg_px, statics, kappa=TOUCHDOWN_KAPPA_START):
+    """The touch-down's lambda_T where gravity's share is ``kappa``: l_eg kappa^(1/3) with
+    l_eg given; otherwise from the free part's vertical balance as well
+    (:func:`foldvision.resting_end.l_eg_from_statics`, l_eg^3 = b / (lambda_L^-2 +
+    lambda_T^-2)) with l_eg^3 = lambda_T^3 / kappa: lambda_T^3 / lambda_L^2 + lambda_T =
+    kappa b, a cubic rising monotonically from 0 (one real root, Cardano's)."""
+    if l_eg_px is not None:
+        return float(l_eg_px * np.cbrt(kappa))
+    p, q = statics.lam_liftoff ** 2, -kappa * statics.free_length * statics.lam_liftoff ** 2
+    root = np.sqrt(0.25 * q * q + p ** 3 / 27.0)
+    return float(np.cbrt(-0.5 * q + root) + np.cbrt(-0.5 * q - root))
+
+
 def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0, layer=None):
     """(u, sigma, centreline height) of a flat end's touchdown, or None for a sheet that
     meets the layer at its end. With l_eg or the free part's ``statics`` (and TOUCHDOWN_FIT
@@ -372,7 +391,11 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0,
     u0_guess = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
     sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
     if TOUCHDOWN_FIT == "statics" and (l_eg_px is not None or statics is not None):
-        tied = _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0, sigma, tip_err,
+        # the touch-down's own scale for the tied fits' start (the lift-off's, lam0, is about
+        # half of it: the free fit walked 5-29 evaluations along its valley from there)
+        lam_t0 = _touchdown_scale(l_eg_px, statics)
+        u0_t0 = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam_t0**2 * (ve[rise] - level))))
+        tied = _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_t0, lam_t0, sigma, tip_err,
                                layer() if layer is not None else None)
         if tied is not None:
             return tied if tied != "tip" else None
@@ -427,7 +450,13 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
                               lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
                               fit_tilt=False, sigma_tol=SIGMA_TOL)
 
-    first = fit(l_eg_px, u0_guess, lam0)           # (kappa free without l_eg)
+    # the first fit, for the specks and the start, is tied too: without l_eg, at the statics'
+    # l_eg for the start's lambda_T (lam0 at TOUCHDOWN_KAPPA_START: _touchdown_scale). With
+    # kappa free it ran along the valley u0 trades along with lambda and kappa (5-29
+    # evaluations on the study's resting bands, some ending at a bound), to a lambda the
+    # statics' iterations (tied_touchdown) then moved off again
+    l_eg0 = l_eg_px if l_eg_px is not None else lam0 / float(np.cbrt(TOUCHDOWN_KAPPA_START))
+    first = fit(l_eg0, u0_guess, lam0)
     if np.isfinite(first.u0) and np.isfinite(first.lam):
         # specks on the edge (dust lifts it by a few tenths over a few columns: seed 0 case
         # 41, a 14 px band, 4 px of touch-down): columns off the first fit by more than
