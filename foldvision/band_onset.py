@@ -113,6 +113,45 @@ class BandOnset:
                             self.kind)
 
 
+def _gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``np.gradient(f, x)`` of a 1-D ``f`` at coordinates ``x`` (first-order ends), the same
+    arithmetic in the same order (bit for bit), without its generic n-D set-up (~2/3 of its
+    cost on the few hundred edge points of a band fit)."""
+    dx = np.diff(x)
+    out = np.empty_like(f)
+    if (dx == dx[0]).all():
+        d = dx[0]
+        out[1:-1] = (f[2:] - f[:-2]) / (2.0 * d)
+        out[0] = (f[1] - f[0]) / d
+        out[-1] = (f[-1] - f[-2]) / d
+        return out
+    dx1, dx2 = dx[:-1], dx[1:]
+    a = -dx2 / (dx1 * (dx1 + dx2))
+    b = (dx2 - dx1) / (dx1 * dx2)
+    c = dx1 / (dx2 * (dx1 + dx2))
+    out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
+    out[0] = (f[1] - f[0]) / dx[0]
+    out[-1] = (f[-1] - f[-2]) / dx[-1]
+    return out
+
+
+def statics_kappa(lam: float, lam_liftoff: float, free_length: float) -> float:
+    """Gravity's share kappa = (lambda / l_eg)^3 at a touch-down of scale ``lam`` where l_eg
+    is the free part's vertical balance's (:func:`foldvision.resting_end.l_eg_from_statics`:
+    l_eg^3 = b / (lambda_L^-2 + lambda^-2)): kappa = (lambda^3 / lambda_L^2 + lambda) / b.
+    The touch-down fits at l_eg re-derived from the last fit's lambda converge to the fit
+    with this tie (their fixed point)."""
+    return (lam**3 / lam_liftoff**2 + lam) / free_length
+
+
+def statics_scale(kappa: float, lam_liftoff: float, free_length: float) -> float:
+    """The lambda where :func:`statics_kappa` is ``kappa``: lambda^3 / lambda_L^2 + lambda =
+    kappa b rises monotonically from 0, one real root (Cardano's)."""
+    p, q = lam_liftoff**2, -kappa * free_length * lam_liftoff**2
+    root = np.sqrt(0.25 * q * q + p**3 / 27.0)
+    return float(np.cbrt(-0.5 * q + root) + np.cbrt(-0.5 * q - root))
+
+
 def _failed(status: int, message: str, direction: int, u=None, v=None) -> BandOnset:
     nan = float("nan")
     return BandOnset(False, status, message, nan, nan, direction, nan, nan, nan, 0.0, nan, 0,
@@ -123,7 +162,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
                    u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                    edge_sigma: float = 0.1, free_length: float | None = None,
                    nu_sigma: float | None = NU_SIGMA, nu_mean: float = 0.0, fit_tilt: bool = True,
-                   kind: str = "liftoff", solver: str = "lm", sigma_tol: float | None = None) -> BandOnset:
+                   kind: str = "liftoff", solver: str = "lm", sigma_tol: float | None = None,
+                   statics_tie: tuple[float, float] | None = None) -> BandOnset:
     """Fit the local heavy elastica's upper edge (its centreline offset by ``half_thickness``
     along the normal) to edge heights ``v`` above the table line at ``u``.
 
@@ -141,23 +181,31 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
     (the default), or "trf", scipy's least_squares; both with the closed-form Jacobian.
     ``sigma_tol``: the LM also stops when its undamped step is below that share of the
     parameters' standard errors (None: at ftol, where it and "trf" agree to 0.01 sigma;
-    the fold measurement's fits pass SIGMA_TOL)."""
+    the fold measurement's fits pass SIGMA_TOL). ``statics_tie`` (lambda_L, b), without
+    ``l_eg_px``: kappa tied to lambda by the free part's vertical balance instead
+    (:func:`statics_kappa`), where l_eg itself comes from that balance."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     h = float(half_thickness)
-    free_kappa = l_eg_px is None
+    tie = statics_tie if l_eg_px is None else None
+    free_kappa = l_eg_px is None and tie is None
     npar = 4 + free_kappa + fit_tilt
     if u.size < npar + 6:
         return _failed(2, f"too few upper-edge points for the band onset fit ({u.size})", direction, u, v)
     # the edge's own slope sets the weights (fixed during the fit, as a column's precision is)
     order = np.argsort(u)
-    slope = np.gradient(v[order], u[order])
+    slope = _gradient(v[order], u[order])
     w = np.empty_like(v)
     w[order] = np.cos(np.arctan(np.abs(slope))) / edge_sigma
     minus_w = -w
 
     def unpack(p):
         u0, lam, nu, c = p[:4]
-        kappa = p[4] if free_kappa else (lam / l_eg_px) ** 3
+        if free_kappa:
+            kappa = p[4]
+        elif tie is not None:
+            kappa = statics_kappa(lam, *tie)
+        else:
+            kappa = (lam / l_eg_px) ** 3
         return u0, lam, kappa, nu, c
 
     def model(p, hh=h):
@@ -189,6 +237,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             out[-1] = (kappa - mean) / sd
         return out
 
+    last_jac = []
+
     def jac(p):
         """The Jacobian in closed form: u0, c and the tilt as the model shifts along x or is
         linear in them; lambda, kappa, nu through the edge's nodes (:func:`_edge_partials`).
@@ -199,6 +249,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         past = x > 0                 # (the flat rows: zero but for the level and the tilt)
         J = np.zeros((u.size + n_prior, npar))
         slope, d_lam, d_kappa, d_nu = _edge_partials(x, lam, kappa, nu, h, kind) * (w * past)
+        last_jac[:] = [np.array(p, float), d_kappa]     # (the tie's l_eg response reuses it)
         J[: u.size, 3] = minus_w
         if fit_tilt:
             J[: u.size, 0] = direction * (w * p[-1] + slope)
@@ -207,6 +258,8 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
             J[: u.size, 0] = direction * slope
         if free_kappa:
             J[: u.size, 4] = -d_kappa
+        elif tie is not None:                   # kappa = (lambda^3 / lambda_L^2 + lambda) / b
+            d_lam = d_lam + d_kappa * ((3.0 * lam**2 / tie[0] ** 2 + 1.0) / tie[1])
         else:                                   # kappa = (lambda / l_eg)^3 moves with lambda
             d_lam = d_lam + d_kappa * (3.0 * lam**2 / l_eg_px**3)
         J[: u.size, 1] = -d_lam
@@ -230,8 +283,12 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # shape is held at that row's, flat in lambda's gravity share while the Jacobian
         # still carries it (a touch-down tie started at lambda 2.3 l_eg, kappa 12, crawled
         # 39 evaluations into a false minimum there)
-        lam_lo = max(lam_lo, l_eg_px * float(np.cbrt(kappas[0])))
-        lam_hi = min(lam_hi, l_eg_px * float(np.cbrt(kappas[-1])))
+        if tie is not None:
+            lam_lo = max(lam_lo, statics_scale(kappas[0], *tie))
+            lam_hi = min(lam_hi, statics_scale(kappas[-1], *tie))
+        else:
+            lam_lo = max(lam_lo, l_eg_px * float(np.cbrt(kappas[0])))
+            lam_hi = min(lam_hi, l_eg_px * float(np.cbrt(kappas[-1])))
     lo = [-np.inf, lam_lo, _NU[0], -np.inf] + ([kappas[0]] if free_kappa else []) + ([-0.05] if fit_tilt else [])
     hi = [np.inf, lam_hi, _NU[-1], np.inf] + ([kappas[-1]] if free_kappa else []) + ([0.05] if fit_tilt else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
@@ -267,10 +324,15 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         if not free_kappa:
             # a tied fit's kappa = (lambda / l_eg)^3 moves with l_eg at fixed lambda by
             # -3 kappa / l_eg: the residuals w (v - model) by +3 kappa / l_eg w d model / d kappa
-            x = direction * (u - u0)
-            d_kappa = _edge_partials(x, lam, kappa, nu, h, kind)[2] * (w * (x > 0))
+            # (the statics' tie: the same, l_eg scaled at fixed lambda, kappa's balance with it)
+            l_eg = l_eg_px if tie is None else lam / float(np.cbrt(kappa))
+            if last_jac and np.array_equal(last_jac[0], res.x):
+                d_kappa = last_jac[1]            # the solver's last Jacobian was at res.x
+            else:
+                x = direction * (u - u0)
+                d_kappa = _edge_partials(x, lam, kappa, nu, h, kind)[2] * (w * (x > 0))
             dr_l = np.zeros(J.shape[0])
-            dr_l[: u.size] = d_kappa * (3.0 * kappa / l_eg_px)
+            dr_l[: u.size] = d_kappa * (3.0 * kappa / l_eg)
             u0_gain_l_eg = float(-(JtJ_inv[0] @ (J.T @ dr_l)))
     except np.linalg.LinAlgError:
         err, gain_h, u0_gain_v = float("inf"), float("inf"), None

@@ -35,10 +35,10 @@ import numpy as np
 
 from .band_model import _edge_curve
 from .band_edge import RISE_TOL_PX, band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
-from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset
+from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
-from .resting_end import FreeStatics, tied_touchdown
+from .resting_end import L_EG_STATICS_SIGMA, FreeStatics
 
 #: a cut end is square to the sheet; a face read more than this far off square is not
 #: an end face (a fibre, the layer's edge, a fold of the end) and the tip is not trusted
@@ -197,7 +197,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     elastica's offset curve fitted to the edge (:func:`foldvision.band_onset.fit_band_onset`
     on the touch-down's table: the sheet meets the layer tangentially with zero curvature
     there too), its gravity term tied to l_eg (given, or from the free part's ``statics``:
-    :func:`foldvision.resting_end.tied_touchdown`)."""
+    :func:`foldvision.band_onset.statics_kappa`)."""
     t, s = float(table.thickness_px), max(float(table.blur_px), 0.3)
     if not t >= MIN_THICKNESS_BLURS * s + 4.0:
         return _fail(2, f"band tip: a {t:.1f} px sheet is too thin for its edges to be read apart")
@@ -360,15 +360,11 @@ TOUCHDOWN_KAPPA_START = 1.0
 
 def _touchdown_scale(l_eg_px, statics, kappa=TOUCHDOWN_KAPPA_START):
     """The touch-down's lambda_T where gravity's share is ``kappa``: l_eg kappa^(1/3) with
-    l_eg given; otherwise from the free part's vertical balance as well
-    (:func:`foldvision.resting_end.l_eg_from_statics`, l_eg^3 = b / (lambda_L^-2 +
-    lambda_T^-2)) with l_eg^3 = lambda_T^3 / kappa: lambda_T^3 / lambda_L^2 + lambda_T =
-    kappa b, a cubic rising monotonically from 0 (one real root, Cardano's)."""
+    l_eg given; otherwise where the free part's vertical balance puts it as well
+    (:func:`foldvision.band_onset.statics_scale`)."""
     if l_eg_px is not None:
         return float(l_eg_px * np.cbrt(kappa))
-    p, q = statics.lam_liftoff ** 2, -kappa * statics.free_length * statics.lam_liftoff ** 2
-    root = np.sqrt(0.25 * q * q + p ** 3 / 27.0)
-    return float(np.cbrt(-0.5 * q + root) + np.cbrt(-0.5 * q - root))
+    return statics_scale(kappa, statics.lam_liftoff, statics.free_length)
 
 
 def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0, layer=None):
@@ -427,9 +423,11 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0,
 
 
 def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0, sigma, tip_err, layer=None):
-    """The touch-down on the touch-down family with kappa = (lambda / l_eg)^3 (l_eg given,
-    or from the statics): (u, sigma, centreline height), "tip" where the fit puts it at or
-    past the end, or None where it fails (the caller's fits take over).
+    """The touch-down on the touch-down family with kappa = (lambda / l_eg)^3, l_eg given or
+    from the free part's statics (kappa = (lambda^3 / lambda_L^2 + lambda) / b:
+    :func:`foldvision.band_onset.statics_kappa`): (u, sigma, centreline height), "tip" where
+    the fit puts it at or past the end, or None where it fails (the caller's fits take over).
+    Two fits: the first for the specks on the edge, the second without them.
 
     A short dead length leaves few flat edge columns between the touch-down and the end's
     corner (the fit's status 4: fewer than 5): the shape is still the touch-down's, so the
@@ -445,18 +443,21 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
     slope, slope_err = layer if layer is not None else (0.0, 0.0)
     keep = np.ones(ue.size, bool)
 
-    def fit(l_eg, u0, lam, g=slope):
-        return fit_band_onset(ue[keep], (ve - g * (ue - u_tip))[keep], -tip_dir, half_thickness=h, u0_guess=u0,
-                              lam_guess=lam, l_eg_px=l_eg, edge_sigma=sigma, kind="touchdown",
-                              fit_tilt=False, sigma_tol=SIGMA_TOL)
+    # without l_eg, kappa is tied to lambda by the free part's statics in the fit itself
+    # (band_onset.statics_kappa): the fixed point of fits at l_eg re-derived from the last
+    # one's lambda (resting_end.tied_touchdown, two of them, the second moving the contact
+    # by up to 0.4 px), in one fit
+    tie = None if l_eg_px is not None else (statics.lam_liftoff, statics.free_length)
 
-    # the first fit, for the specks and the start, is tied too: without l_eg, at the statics'
-    # l_eg for the start's lambda_T (lam0 at TOUCHDOWN_KAPPA_START: _touchdown_scale). With
-    # kappa free it ran along the valley u0 trades along with lambda and kappa (5-29
-    # evaluations on the study's resting bands, some ending at a bound), to a lambda the
-    # statics' iterations (tied_touchdown) then moved off again
-    l_eg0 = l_eg_px if l_eg_px is not None else lam0 / float(np.cbrt(TOUCHDOWN_KAPPA_START))
-    first = fit(l_eg0, u0_guess, lam0)
+    def fit(u0, lam, g=slope):
+        return fit_band_onset(ue[keep], (ve - g * (ue - u_tip))[keep], -tip_dir, half_thickness=h, u0_guess=u0,
+                              lam_guess=lam, l_eg_px=l_eg_px, edge_sigma=sigma, kind="touchdown",
+                              fit_tilt=False, sigma_tol=SIGMA_TOL, statics_tie=tie)
+
+    # the first fit, for the specks and the start, is tied too (with kappa free it ran along
+    # the valley u0 trades along with lambda and kappa: 5-29 evaluations on the study's
+    # resting bands, some ending at a bound), from the touch-down's own scale (lam0)
+    first = fit(u0_guess, lam0)
     if np.isfinite(first.u0) and np.isfinite(first.lam):
         # specks on the edge (dust lifts it by a few tenths over a few columns: seed 0 case
         # 41, a 14 px band, 4 px of touch-down): columns off the first fit by more than
@@ -465,14 +466,16 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
         x = -tip_dir * (ue - first.u0)
         r = ve - slope * (ue - u_tip) - first.edge_level - np.where(x > 0, np.interp(x, xe, ye), 0.0)
         keep = np.abs(r) < 4.0 * 1.4826 * float(np.median(np.abs(r))) + 0.05
-    if l_eg_px is not None:
-        l_eg = l_eg_px
-        on, sys = fit(l_eg, first.u0, first.lam), 0.0
-    else:
-        got = tied_touchdown(fit, statics, first)
-        if got is None:
+    if not (np.isfinite(first.u0) and np.isfinite(first.lam)):
+        return None
+    on, sys = fit(first.u0, first.lam), 0.0
+    if tie is not None:
+        if not (np.isfinite(on.u0) and np.isfinite(on.lam)):
             return None
-        on, l_eg, sys = got
+        # the contact's shift in a fit at l_eg (1 + its sigma), from the fit's linear
+        # response to l_eg (as resting_end.tied_touchdown states it)
+        gain = on.u0_gain_l_eg
+        sys = abs(gain) * on.l_eg_px * L_EG_STATICS_SIGMA if np.isfinite(gain) else float("inf")
     if slope_err > 0:
         # the shift of the contact in a fit at the slope + its sigma, from the fit's linear
         # response to the edge heights (the slope's sigma tilts them by a few hundredths of a
@@ -482,7 +485,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
         if on.u0_gain_v is not None:
             shift = float(on.u0_gain_v @ (-slope_err * (ue - u_tip))[keep])
         else:
-            shift = fit(l_eg, on.u0, on.lam, slope + slope_err).u0 - on.u0
+            shift = fit(on.u0, on.lam, slope + slope_err).u0 - on.u0
         sys = float(np.hypot(sys, abs(shift)))
     x = -tip_dir * (ue - on.u0)
     usable = on.success or (on.status == 4 and np.sum(x > 0) >= 10)
