@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, signed_image,
+from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, median, signed_image,
                         track_upper_edge, upper_normals)
 from .band_model import _edge_curve, _edge_partials
 from .band_phase import phase_corrected
@@ -275,7 +275,7 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
 
     kappas = _GRIDS[kind]
     flat = direction * (u - u0_guess) < 0
-    c0 = float(np.median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
+    c0 = float(median(v[flat])) if flat.sum() >= 3 else float(np.min(v))
     p0 = [u0_guess, lam_guess, 0.0, c0] + ([0.15 if kind == "liftoff" else 1.0] if free_kappa else []) + ([0.0] if fit_tilt else [])
     lam_lo, lam_hi = 0.05 * lam_guess, 20 * lam_guess
     if not free_kappa:
@@ -413,13 +413,13 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     # the flat layer's edge: its level and scatter, and the first guess of the contact from
     # the cubic start of the rise above it, x^3 = 6 lambda^2 dv
     n_flat = max(5, min(flat_cols, len(vo) // 3))
-    c0 = float(np.median(vo[:n_flat]))
-    edge_sigma = max(1.4826 * float(np.median(np.abs(vo[:n_flat] - c0))), 0.02)
+    c0 = float(median(vo[:n_flat]))
+    edge_sigma = max(1.4826 * float(median(np.abs(vo[:n_flat] - c0))), 0.02)
     lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9
     rise = (vo - c0 > 2.0) & (vo - c0 < 0.15 * H_trace)
     if rise.sum() < 3:
         return _failed(2, "band onset: the upper edge never rises off the flat layer", direction, uo, vo), table
-    u0_guess = float(np.median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
+    u0_guess = float(median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
     near_contact = direction * (uo - u0_guess) > -flat_cols
     uo, vo = uo[near_contact], vo[near_contact]
     arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))

@@ -34,7 +34,8 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import RISE_TOL_PX, band_level, band_width, sample_xy, signed_image, track_upper_edge, upper_normals
+from .band_edge import (RISE_TOL_PX, band_level, band_width, median, sample_xy, signed_image, track_upper_edge,
+                        upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -176,7 +177,7 @@ def _track_to_corner(img, table, u0, v0, tip_dir, level, max_columns, rest_v):
                               max_columns=max_columns)
     if ue.size < REST_MIN_COLUMNS or ue.size >= max_columns:
         return ue, ve
-    if not abs(float(np.median(ve[-REST_MIN_COLUMNS:])) - rest_v) < REST_RESUME_TOL_PX:
+    if not abs(float(median(ve[-REST_MIN_COLUMNS:])) - rest_v) < REST_RESUME_TOL_PX:
         return ue, ve
     un, vn = track_upper_edge(img, table, float(ue[-1]) + tip_dir, float(ve[-1]), tip_dir, level=level,
                               flat_columns=10**6, max_columns=max_columns - ue.size, towards_rise=True)
@@ -246,7 +247,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     for _ in range(3):            # clip specks on the face
         m, a, _ = _line_fit(hv[keep], uf[keep])
         r = uf - (a + m * hv)
-        mad = 1.4826 * np.median(np.abs(r[keep])) + 0.02
+        mad = 1.4826 * median(np.abs(r[keep])) + 0.02
         keep = np.abs(r) < 3.0 * mad
         if keep.sum() < 3:
             return _fail(2, f"band tip: only {int(keep.sum())} points of the end face lie on one line")
@@ -285,7 +286,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     cv = ve - h / norm
     # (the layer past the end is read only for an end that rests: ~1.5 ms)
     def layer():
-        return _layer_beyond(img, table, u_tip, tip_dir, level, float(np.median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
+        return _layer_beyond(img, table, u_tip, tip_dir, level, float(median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
                              s, int(ue.size))
 
     touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px, statics, u_err,
@@ -345,7 +346,7 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     for _ in range(3):          # clip specks on the layer
         m, a, cov = _line_fit(ul[keep], vl[keep])
         r = vl - (a + m * ul)
-        keep = np.abs(r) < 3.0 * (1.4826 * np.median(np.abs(r[keep])) + 0.02)
+        keep = np.abs(r) < 3.0 * (1.4826 * median(np.abs(r[keep])) + 0.02)
         if keep.sum() < LAYER_MIN_COLUMNS:
             return None
     m, a, cov = _line_fit(ul[keep], vl[keep])
@@ -372,7 +373,7 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0,
     meets the layer at its end. With l_eg or the free part's ``statics`` (and TOUCHDOWN_FIT
     "statics"): :func:`_tied_touchdown` on the layer's slope, ``layer()`` (:func:`_layer_beyond`,
     or None); where it fails, or without either, the former fits below."""
-    level = float(np.median(ve[-REST_MIN_COLUMNS:]))
+    level = float(median(ve[-REST_MIN_COLUMNS:]))
     flat = np.abs(ve - level) < REST_TOL_PX
     run = 0
     while run < len(flat) and flat[len(flat) - 1 - run]:
@@ -384,13 +385,13 @@ def _touchdown(ue, ve, tip_dir, h, u_tip, H, l_eg_px, statics=None, tip_err=0.0,
         return None
     lam0 = 0.56 * H if l_eg_px is None else l_eg_px / 1.9
     # the sheet rises from the touchdown towards -tip_dir
-    u0_guess = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
-    sigma = max(1.4826 * float(np.median(np.abs(ve[flat] - level))), 0.02)
+    u0_guess = float(median(ue[rise] + tip_dir * np.cbrt(6 * lam0**2 * (ve[rise] - level))))
+    sigma = max(1.4826 * float(median(np.abs(ve[flat] - level))), 0.02)
     if TOUCHDOWN_FIT == "statics" and (l_eg_px is not None or statics is not None):
         # the touch-down's own scale for the tied fits' start (the lift-off's, lam0, is about
         # half of it: the free fit walked 5-29 evaluations along its valley from there)
         lam_t0 = _touchdown_scale(l_eg_px, statics)
-        u0_t0 = float(np.median(ue[rise] + tip_dir * np.cbrt(6 * lam_t0**2 * (ve[rise] - level))))
+        u0_t0 = float(median(ue[rise] + tip_dir * np.cbrt(6 * lam_t0**2 * (ve[rise] - level))))
         tied = _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_t0, lam_t0, sigma, tip_err,
                                layer() if layer is not None else None)
         if tied is not None:
@@ -465,7 +466,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
         xe, ye, _ = _edge_curve(first.lam, first.kappa, first.nu, h, "touchdown")
         x = -tip_dir * (ue - first.u0)
         r = ve - slope * (ue - u_tip) - first.edge_level - np.where(x > 0, np.interp(x, xe, ye), 0.0)
-        keep = np.abs(r) < 4.0 * 1.4826 * float(np.median(np.abs(r))) + 0.05
+        keep = np.abs(r) < 4.0 * 1.4826 * float(median(np.abs(r))) + 0.05
     if not (np.isfinite(first.u0) and np.isfinite(first.lam)):
         return None
     on, sys = fit(first.u0, first.lam), 0.0
