@@ -469,11 +469,7 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
         keep = np.abs(r) < 4.0 * 1.4826 * float(median(np.abs(r))) + 0.05
     if not (np.isfinite(first.u0) and np.isfinite(first.lam)):
         return None
-    # refitted without the specks; where none was found the refit would fit the same
-    # columns with the same model from the first fit's own answer, and move it by under the
-    # solvers' stopping rule (SIGMA_TOL of its errors): the first fit is the answer (11 of
-    # the study's 12 resting band ends)
-    on, sys = (first if keep.all() else fit(first.u0, first.lam)), 0.0
+    on, sys = fit(first.u0, first.lam), 0.0
     if tie is not None:
         if not (np.isfinite(on.u0) and np.isfinite(on.lam)):
             return None
