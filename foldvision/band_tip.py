@@ -353,9 +353,9 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     return float(m), float(np.sqrt(cov[0, 0]))
 
 
-#: gravity's share kappa = (lambda_T / l_eg)^3 the touch-down's scale is first guessed at:
-#: the touch-down fit's own start (fit_band_onset's kappa start on the "touchdown" table;
-#: the theory's delta_+ loop has 1.10)
+#: gravity's share kappa = (lambda_T / l_eg)^3 at which the touch-down fits' first lambda_T
+#: is taken (a sheet carrying its own weight at its touch-down: the theory's delta_+ loop
+#: has 1.10; the former kappa-free fit started at 1.0 on the touch-down table)
 TOUCHDOWN_KAPPA_START = 1.0
 
 
