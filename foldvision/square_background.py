@@ -1,6 +1,6 @@
 """The background filter of the sheet signal: a grey opening or closing of the frame by a
 square wider than the sheet (:func:`square_background`), which removes the sheet and keeps
-the light. Used by :func:`foldvision.centerline.sheet_signal` on every frame and crop; its
+the light. Used by :func:`foldvision.loop_component.sheet_signal` on every frame and crop; its
 cost grows with the square, so wide squares are composed and 8-bit frames are filtered on
 their codes (the same image either way, bit for bit)."""
 from __future__ import annotations

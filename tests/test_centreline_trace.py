@@ -433,6 +433,7 @@ def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(mon
     # ~2.7 sigmas up, and a 3-sigma floor keeps ~40% of it, which percolates through the
     # frame (study case 108: one 270k-pixel component, a 300 ms skeleton)
     import foldvision.centerline as C
+    import foldvision.loop_component as LC
     from foldvision.kernels import Table
 
     rng = np.random.default_rng(3)
@@ -449,6 +450,6 @@ def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(mon
     # the arch (columns 90-310, rows from 170) and some fuzz, clear of the frame's edges
     assert 40 < bx < cx - r and cx + r < bx + bw < w - 40 and 100 < by < 280 - r
     assert np.count_nonzero(lab > 0) <= C.WEAK_DENSITY_MAX * np.count_nonzero(height > 0) + 1
-    monkeypatch.setattr(C, "WEAK_DENSITY_MAX", 1.0)         # the floor as it was
+    monkeypatch.setattr(LC, "WEAK_DENSITY_MAX", 1.0)        # the floor as it was
     lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
     assert bx == 0 or bx + bw == w or by == 0                 # the bare frame joined it
