@@ -367,8 +367,11 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
             ("left", bx <= 0 < x0), ("top", by <= 0 < y0),
             ("right", bx + bw >= sub.shape[1] and cols.stop < fw),
             ("bottom", by + bh >= sub.shape[0] and rows.stop < fh)) if touches)
-        if clipped:                 # (the caller grows the crop: nothing more is done here)
-            return None, "clipped: the loop runs into the crop's edge", clipped
+        # a component touching the crop's edge is traced on: where only its noise fuzz
+        # reaches the edge (a thin sheet's weak mask, study case 120: 50 px of it past the
+        # loop's side at 50-100 px above the layer) the loop itself lies clear of it, and
+        # the crop is grown only if the traced loop comes within reach of that edge
+        # (_clear_of), not traced twice for pixels that only make skeleton side branches
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
         path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t)
@@ -384,6 +387,11 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
+    # what a point's reading depends on, the wider of the refinement's profiles (half) and
+    # the loop's signal read downstream (layer_level.loop_signal: 0.5 t + 4 blur + 4 px)
+    reach = _background_kernel(tab) - 1 + max(half, 0.5 * t + 4.0 * sg + 4.0) + 1.0
+    if clipped and not _clear_of(coarse, clipped, sub.shape, reach):
+        return None, "clipped: the loop runs into the crop's edge", clipped
     window = int(max(7, 2 * t))
     xy, mass = refine_along_normals(sig, coarse, half_width=half, window=window,
                                     iterations=iterations, ridge_sigma=ridge_sigma)
@@ -413,8 +421,26 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     xy = _cut_end_kinks(xy, chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
     if len(xy) < 10:
         return None, "no_sheet: too few refined centreline points", clipped
+    if clipped:
+        if not _clear_of(xy, clipped, sub.shape, reach):
+            return None, "clipped: the loop runs into the crop's edge", clipped
+        clipped = frozenset()       # only fuzz reached the edge: this crop held the loop
     xy = xy + np.array([x0, y0], float)
     return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise, origin=(x0, y0)), "ok", clipped
+
+
+def _clear_of(xy: np.ndarray, sides, shape: tuple[int, int], reach: float) -> bool:
+    """Whether points (crop pixels) lie farther than ``reach`` from the crop's named sides.
+
+    ``reach`` is what a point's reading depends on: the profile along its normal (half
+    its length, plus a pixel of interpolation) of a signal whose grey opening or closing
+    reads k - 1 px around each pixel (an erosion and a dilation by the k px square, each
+    k // 2 px): points farther from an edge read the signal a wider crop gives."""
+    h, w = shape
+    x, y = xy[:, 0], xy[:, 1]
+    bad = {"left": x.min() < reach, "top": y.min() < reach,
+           "right": x.max() > w - 1 - reach, "bottom": y.max() > h - 1 - reach}
+    return not any(bad[side] for side in sides)
 
 
 def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float = 1.0,
