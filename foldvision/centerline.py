@@ -302,13 +302,13 @@ def _grown(roi, sides, shape):
             slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
 
 
-def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float, blur: float):
+def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float):
     """The skeleton's foot-to-foot path through a component (pixel coordinates of
     ``mask``, whose heights ``height`` gives). A band several pixels thick is thinned on a
-    copy shrunk k times (its skeleton only orders the points; their positions come from
-    the profiles), which keeps Zhang-Suen's iteration count, one per pixel of half-width,
-    and its pixel count small (:func:`_order_shrink`)."""
-    k = _order_shrink(t, blur)
+    copy shrunk ``k = t // 8`` times (its skeleton only orders the points; their positions
+    come from the profiles), which keeps Zhang-Suen's iteration count, one per pixel of
+    half-width, small."""
+    k = int(max(1, t // 8))
     if k > 1:
         hs, ws = mask.shape[0] // k, mask.shape[1] // k
         if min(hs, ws) < 8:
@@ -323,18 +323,6 @@ def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float, blur: float)
     if path is None:
         return None
     return path * k + 0.5 * (k - 1)
-
-
-def _order_shrink(t: float, blur: float) -> int:
-    """How many times a band's mask is shrunk for its skeleton: t // 8 (measured on the
-    thick bands), or more where the shrunk band stays at least 4 px thick (a clean,
-    unbroken skeleton through the fold's bends) and its skeleton stays within the first
-    refinement's spare of the band (3 blur + 2 px: the skeleton's shrunk pixel is up to
-    k / 2 off, and it wanders as much across the shrunk band, so that the profile's window,
-    0.5 t + 3 blur + 2 px each side, still holds the whole band). For the 8-16 px bands
-    t // 8 left the mask at full resolution (k = 1), and its thinning took 2-2.5 of the
-    trace's ~8 ms (study cases 144, 155)."""
-    return int(max(1, t // 8, min(t // 4, np.floor(3.0 * blur + 2.0))))
 
 
 def _skeleton_path_of(mask: np.ndarray, height):
@@ -386,7 +374,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         # (_clear_of), not traced twice for pixels that only make skeleton side branches
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
-        path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t, sg)
+        path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t)
         if path is None or len(path) < 10:
             return None, "no_sheet: the loop's skeleton has no path between two feet", clipped
         path[:, 0] += sl[1].start
