@@ -38,7 +38,7 @@ from scipy.interpolate import make_smoothing_spline
 from .kernels import Table
 from .fastmedian import median
 from .skeleton import skeleton_path, thin_pixels
-from .ridge import drop_strays, extend_feet, profile_step, refine_along_normals
+from .ridge import drop_strays, extend_feet, refine_along_normals
 from .smoothing import smooth_curve
 # the signal, heights and component (split out; the names stay importable from here)
 from .loop_component import (WEAK_DENSITY_MAX, _above, _background_kernel, _box,  # noqa: F401
@@ -393,9 +393,8 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     if clipped and not _clear_of(coarse, clipped, sub.shape, reach):
         return None, "clipped: the loop runs into the crop's edge", clipped
     window = int(max(7, 2 * t))
-    step = profile_step(t)
     xy, mass = refine_along_normals(sig, coarse, half_width=half, window=window,
-                                    iterations=iterations, ridge_sigma=ridge_sigma, step=step)
+                                    iterations=iterations, ridge_sigma=ridge_sigma)
     # a point over noise carries less signal than the sheet: keep points with a sheet's
     # mass under their profile, then the longest contiguous run of them
     keep = (mass > 0.45 * median(mass)) & (tab.height(xy) > cut)
@@ -415,7 +414,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         # where _trim_ends stops it), then trimmed as it is
         xy = extend_feet(sig, xy, tab, stop_height=cut + 2.0, min_mass=0.45 * median(mass),
                           half_width=half, window=window, iterations=iterations,
-                          ridge_sigma=ridge_sigma, step=step)
+                          ridge_sigma=ridge_sigma)
         xy = _trim_ends(xy, tab, cut, trim=trim)
     # fibres are thin: their kinks are a few px long whatever the sheet (chords of 2 t on
     # a 40 px band cut a third of its loop off as "kinks")

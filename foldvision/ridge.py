@@ -36,29 +36,10 @@ def profile_normals(xy: np.ndarray, window: int) -> np.ndarray:
     return np.stack([-t[:, 1], t[:, 0]], 1)
 
 
-#: the sheet thickness (px) from which the profiles are sampled every 1 px, not 0.5 px
-#: (profile_step): measure.BAND_MIN_PX, where a sheet is read as a band
-COARSE_PROFILE_FROM_PX = 8.0
-
-
-def profile_step(thickness_px: float) -> float:
-    """The sample spacing of the profiles across a sheet ``thickness_px`` thick (px).
-
-    0.5 px resolves a sub-pixel line's blurred profile (~2-3 px wide). A band's profile is
-    t px of plateau between two blurred edges, and the reading is a centroid, then a
-    Gaussian-weighted centroid of width >= t / sqrt(12) (>= 2.3 px from 8 px): sums that
-    1 px samples give to a small fraction of a pixel (an edge blurred by sigma >= 0.3 px,
-    plus the pixel's own 0.29, varies at 1 cycle / px by exp(-2 pi^2 sigma_eff^2) <= 0.03
-    of its step), at half the samples: on a 38 px band (789 points x 94 samples, three
-    passes) the profiles are most of the refinement's ~2.5 ms."""
-    return 1.0 if thickness_px >= COARSE_PROFILE_FROM_PX else 0.5
-
-
 def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
                          iterations: int = 3, window: int = 9,
                          ridge_sigma: float | None = None,
-                         along: float = 0.0, repair: bool = True,
-                         step: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+                         along: float = 0.0, repair: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Move points to the centroid of the (clipped) signal along their normals.
 
     The first move uses the whole window (it must capture the sheet from the skeleton's
@@ -82,20 +63,10 @@ def refine_along_normals(sig: np.ndarray, xy: np.ndarray, *, half_width: float,
     range frame 0 the slightly different trace moves contacts.layer_thickness across one
     of its jumps (1.95 <-> 4.85 px for a 2.2 px layer with a 0.05 px shift of its columns)
     and b goes from -0.26 to +3.6% of l_eg.
-    ``step``: the profile's sample spacing along the normal (px); see
-    :func:`profile_step` for a band's.
     Returns the refined points and the signal mass under each profile (a point with no
-    sheet under it has mass ~ 0 and is dropped by the caller; a sum of samples, so a
-    fraction of another's only at the same ``step``).
+    sheet under it has mass ~ 0 and is dropped by the caller).
     """
-    if step == 0.5:
-        offs = np.arange(-half_width, half_width + 1e-9, 0.5, dtype=np.float32)
-    else:
-        # coarser samples placed symmetrically about the point: a window running a step
-        # short on one side shifts the centroid where the profile there is not yet zero
-        # (a band's foot, merging with the layer: 0.1 px against the 0.5 px grid)
-        n = int(np.floor(half_width / step))
-        offs = (step * np.arange(-n, n + 1)).astype(np.float32)
+    offs = np.arange(-half_width, half_width + 1e-9, 0.5, dtype=np.float32)
     mass = np.zeros(len(xy))
     if ridge_sigma is not None:
         gauss = np.exp(-0.5 * (offs / ridge_sigma) ** 2)
@@ -229,7 +200,7 @@ def drop_strays(xy: np.ndarray, *, lam: float = 4.0**4, floor_px: float = 1.0) -
 
 
 def extend_feet(sig, xy, tab, *, stop_height, min_mass, half_width, window, iterations,
-                 ridge_sigma, batch=24, max_rounds=4, step=0.5):
+                 ridge_sigma, batch=24, max_rounds=4):
     """Grow both ends of refined, ordered points along the sheet at full resolution.
 
     Each round lays ``batch`` points 1 px apart on the end's tangent (over its last ~8 px),
@@ -252,8 +223,7 @@ def extend_feet(sig, xy, tab, *, stop_height, min_mass, half_width, window, iter
             new = pts[-1] + (d / nd)[None, :] * np.arange(1, batch + 1, dtype=float)[:, None]
             seq = np.vstack([pts[-min(len(pts), window):], new])
             ref, mass = refine_along_normals(sig, seq, half_width=half_width, window=window,
-                                             iterations=iterations, ridge_sigma=ridge_sigma,
-                                             step=step)
+                                             iterations=iterations, ridge_sigma=ridge_sigma)
             ref, mass = ref[-batch:], mass[-batch:]
             good = (mass > min_mass) & (tab.height(ref) > stop_height)
             n = batch if good.all() else int(np.argmin(good))
