@@ -283,11 +283,15 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
             # again in the crop reaching the frame's edge on those sides, which holds the
             # whole frame's component, at a fraction of the whole frame's cost; a side that
             # reaches the frame's edge is never clipped again, so five passes at most
-            for _ in range(5):
+            # The first growth is bounded (_first_growth): the loops that still run into the
+            # first crop (the study's 5 of 200) reach a few pixels past its margin along
+            # the layer, and a crop to the frame's edge cost them up to 2.4 times the
+            # first crop's pixels (study case 162: 374 -> 913 columns)
+            for i in range(6):
                 trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
                 if not clipped:
                     break
-                roi = _grown(roi, clipped, (h, w))
+                roi = _grown(roi, clipped, (h, w), by=_first_growth(table) if i == 0 else None)
                 exclude = _blown_up(small_mask, roi_factor, roi)
             if trace is not None:
                 return trace, msg
@@ -295,11 +299,26 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     return trace, msg
 
 
-def _grown(roi, sides, shape):
-    """The crop ``roi`` reaching the frame's edge (``shape``) on the named sides."""
+def _grown(roi, sides, shape, by: int | None = None):
+    """The crop ``roi`` reaching the frame's edge (``shape``) on the named sides, or
+    reaching ``by`` px farther there (within the frame)."""
     rows, cols = roi
-    return (slice(0 if "top" in sides else rows.start, shape[0] if "bottom" in sides else rows.stop),
-            slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
+    if by is None:
+        return (slice(0 if "top" in sides else rows.start, shape[0] if "bottom" in sides else rows.stop),
+                slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
+    by = int(by)
+    return (slice(max(0, rows.start - by) if "top" in sides else rows.start,
+                  min(shape[0], rows.stop + by) if "bottom" in sides else rows.stop),
+            slice(max(0, cols.start - by) if "left" in sides else cols.start,
+                  min(shape[1], cols.stop + by) if "right" in sides else cols.stop))
+
+
+def _first_growth(table: Table) -> int:
+    """How far a clipped crop is first grown (px): twice what a point's reading reaches
+    (:func:`_reading_reach`), so that a loop that ran up to the old edge lies that
+    reach clear of the new one; a loop still clipped there is traced in the crop reaching
+    the frame's edge (a side there is never clipped again: six passes at most)."""
+    return int(np.ceil(2.0 * _reading_reach(table)))
 
 
 def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float):
@@ -358,10 +377,10 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", frozenset()
     else:
-        picked = _loop_component(sig, noise, None, tab)
+        picked = _loop_component(sig, noise, None, tab, with_strong=True)
         if isinstance(picked, str):
             return None, picked, frozenset()
-        lab, k, (bx, by, bw, bh) = picked
+        lab, k, (bx, by, bw, bh), strong = picked
         fh, fw = gray.shape
         clipped = frozenset(side for side, touches in (
             ("left", bx <= 0 < x0), ("top", by <= 0 < y0),
@@ -371,7 +390,12 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         # reaches the edge (a thin sheet's weak mask, study case 120: 50 px of it past the
         # loop's side at 50-100 px above the layer) the loop itself lies clear of it, and
         # the crop is grown only if the traced loop comes within reach of that edge
-        # (_clear_of), not traced twice for pixels that only make skeleton side branches
+        # (_clear_of), not traced twice for pixels that only make skeleton side branches.
+        # Where the loop's strong pixels (noise fuzz holds next to none: they stand 6 sigmas
+        # and half the sheet's peak out) come within that reach, the loop itself does, and
+        # the crop is grown at once, without its skeleton (the study's 5 such frames)
+        if clipped and _strong_near(sig, lab, k, strong, clipped, _reading_reach(tab)):
+            return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
         path = _ordered_path(lab[sl] == k, _HeightsAt(tab, sl[0].start, sl[1].start), t)
@@ -387,9 +411,7 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
-    # what a point's reading depends on, the wider of the refinement's profiles (half) and
-    # the loop's signal read downstream (layer_level.loop_signal: 0.5 t + 4 blur + 4 px)
-    reach = _background_kernel(tab) - 1 + max(half, 0.5 * t + 4.0 * sg + 4.0) + 1.0
+    reach = _reading_reach(tab)
     if clipped and not _clear_of(coarse, clipped, sub.shape, reach):
         return None, "clipped: the loop runs into the crop's edge", clipped
     window = int(max(7, 2 * t))
@@ -427,6 +449,25 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         clipped = frozenset()       # only fuzz reached the edge: this crop held the loop
     xy = xy + np.array([x0, y0], float)
     return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise, origin=(x0, y0)), "ok", clipped
+
+
+def _reading_reach(tab: Table) -> float:
+    """How far from a trace point the signal it is read from reaches (px): the wider of
+    the refinement's profiles (0.5 t + 3 blur + 2 px) and the loop's signal read
+    downstream (layer_level.loop_signal: 0.5 t + 4 blur + 4 px), a pixel of interpolation,
+    and the background filter's k - 1 px (:func:`_clear_of`)."""
+    t, sg = tab.thickness_px, tab.blur_px
+    return _background_kernel(tab) - 1 + max(0.5 * t + 3.0 * sg + 2.0, 0.5 * t + 4.0 * sg + 4.0) + 1.0
+
+
+def _strong_near(sig, lab, k, strong: float, sides, reach: float) -> bool:
+    """Whether component ``k`` holds a strong pixel (sig > ``strong``) within ``reach``
+    px of the image's named sides (only those strips are looked at)."""
+    h, w = sig.shape
+    r = int(np.ceil(reach))
+    strips = {"left": (slice(None), slice(0, r)), "right": (slice(None), slice(max(0, w - r), w)),
+              "top": (slice(0, r), slice(None)), "bottom": (slice(max(0, h - r), h), slice(None))}
+    return any(np.any((lab[strips[s]] == k) & (sig[strips[s]] > strong)) for s in sides)
 
 
 def _clear_of(xy: np.ndarray, sides, shape: tuple[int, int], reach: float) -> bool:

@@ -136,12 +136,13 @@ WEAK_DENSITY_MAX = 0.3
 
 
 def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table,
-                    *, with_floor: bool = False):
+                    *, with_floor: bool = False, with_strong: bool = False):
     """The loop's connected component in the thresholded signal: the one with most strong
     pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
     height) or a reason. ``height``: the image's _height_grid, or None to leave it
     unbuilt (the same masks from :func:`_above` and the grid's rows near the cut).
-    ``with_floor`` adds a fourth value: the weak mask's floor (its pixels are sig > floor)."""
+    ``with_floor`` adds a fourth value: the weak mask's floor (its pixels are sig > floor);
+    ``with_strong`` a last one: the strong pixels' level (theirs are sig > it)."""
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = _above(table, sig.shape, cut) if height is None else height > cut
@@ -149,7 +150,8 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
     peak = _quantile(vals, 0.9)
-    hi = (sig > max(0.5 * peak, 6 * noise)) & above
+    strong_level = max(0.5 * peak, 6 * noise)
+    hi = (sig > strong_level) & above
     lo = (sig > max(0.25 * peak, 3 * noise)) & above
     # a grey opening or closing runs along the noise's extremes, so the bare background's
     # signal sits ~2-3 sigmas off zero and a faint sheet's 3-sigma floor keeps up to a
@@ -179,9 +181,8 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
-    if with_floor:
-        return lab, k, _box(lab == k), floor
-    return lab, k, _box(lab == k)
+    out = (lab, k, _box(lab == k)) + ((floor,) if with_floor else ())
+    return out + (strong_level,) if with_strong else out
 
 
 def _rows_between(table: Table, shape: tuple[int, int], lo: float, hi: float) -> tuple[int, int]:

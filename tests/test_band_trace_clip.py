@@ -51,8 +51,8 @@ def test_fuzz_at_the_crops_edge_does_not_trace_it_again(thin_frame, monkeypatch)
         out = real(sig, noise, height, tab, **kw)
         if kw.get("with_floor") or isinstance(out, str):
             return out                              # (the shrunk frame's: left alone)
-        lab, k, (bx, by, bw, bh) = out
-        return lab, k, (bx, by, sig.shape[1] - bx, bh)
+        lab, k, (bx, by, bw, bh), *rest = out
+        return (lab, k, (bx, by, sig.shape[1] - bx, bh), *rest)
 
     monkeypatch.setattr(C, "_loop_component", fuzzed)
     calls = _spied(monkeypatch)
@@ -80,3 +80,35 @@ def test_clear_of_names_only_the_sides_asked_about():
     assert not C._clear_of(xy, {"right"}, (100, 100), 10.0)
     assert C._clear_of(xy, {"top", "bottom"}, (100, 100), 10.0)
     assert C._clear_of(xy, {"left", "right"}, (100, 100), 4.0)
+
+
+def test_a_first_growth_is_bounded_and_stays_in_the_frame():
+    roi = (slice(100, 300), slice(30, 700))
+    shape = (1024, 1280)
+    assert C._grown(roi, frozenset({"left", "top"}), shape, by=50) == (slice(50, 300), slice(0, 700))
+    assert C._grown(roi, frozenset({"right", "bottom"}), shape, by=50) == (slice(100, 350), slice(30, 750))
+    assert C._grown(roi, frozenset(), shape, by=50) == roi
+
+
+def test_the_first_growth_clears_twice_a_points_reach(thin_frame):
+    # a loop that ran up to the old edge lies at least its reading's reach from the new one
+    _, table = thin_frame
+    t, sg = table.thickness_px, table.blur_px
+    reach = C._background_kernel(table) - 1 + 0.5 * t + 4.0 * sg + 4.0 + 1.0
+    assert C._reading_reach(table) >= reach
+    assert C._first_growth(table) >= 2 * reach
+
+
+def test_only_the_loops_strong_pixels_near_a_side_grow_the_crop_at_once():
+    sig = np.zeros((50, 80), np.float32)
+    lab = np.zeros((50, 80), np.int32)
+    lab[20, 2:70] = 1                       # the component: a line to the left edge
+    sig[20, 2:70] = 0.2                     # weak (fuzz-like) everywhere...
+    assert not C._strong_near(sig, lab, 1, 0.5, {"left"}, 10.0)
+    sig[20, 40:70] = 1.0                    # ...strong only away from the left edge
+    assert not C._strong_near(sig, lab, 1, 0.5, {"left"}, 10.0)
+    assert C._strong_near(sig, lab, 1, 0.5, {"right"}, 15.0)
+    lab[30, 0:5], sig[30, 0:5] = 2, 1.0     # another component's strong pixels do not count
+    assert not C._strong_near(sig, lab, 1, 0.5, {"left"}, 10.0)
+    sig[20, 5] = 1.0
+    assert C._strong_near(sig, lab, 1, 0.5, {"left"}, 10.0)

@@ -145,9 +145,13 @@ def test_a_crop_cutting_the_loop_is_widened_to_the_frames_edge_not_redone_whole(
     assert grown is not None, msg
     whole, msg = C.trace_loop(g, table, roi_factor=1)
     assert whole is not None, msg
-    # the cut crop, then the same rows reaching the frame's left edge; never the whole frame
-    assert crops[0][1].start > 0 and crops[1][1].start == 0 and crops[1][0] == crops[0][0]
-    assert crops[1][1].stop == crops[0][1].stop and len(crops) == 3     # (3: the roi_factor=1 call)
+    # the cut crop, grown first by C._first_growth (half the loop is more than that), then
+    # the same rows reaching the frame's left edge; never the whole frame
+    assert crops[0][1].start > 0 and crops[2][1].start == 0
+    assert crops[1][1].start == max(0, crops[0][1].start - C._first_growth(table))
+    assert crops[1][0] == crops[2][0] == crops[0][0]
+    assert crops[1][1].stop == crops[2][1].stop == crops[0][1].stop
+    assert len(crops) == 4                                              # (4: the roi_factor=1 call)
     assert grown.origin == (0, crops[0][0].start)
     d_grown, _ = _distances(truth, grown.xy)
     d_whole, _ = _distances(truth, whole.xy)
