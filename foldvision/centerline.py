@@ -18,9 +18,11 @@ Order and position are found separately, because they need different things:
 Only a region around the loop is worked on at full resolution: the loop is found first on
 the frame shrunk 4 times and followed there down along the layer as low as the
 full-resolution loop reaches (:func:`_reach_along_layer`; of the study's 200 frames 28
-were traced twice without it, 7 with it); where the loop still reaches the region's edge, the region is
-widened to the frame's edge on that side, and the whole frame is used only if the loop is
-not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
+were traced twice without it, 7 with it, 5 once only the loop itself, not its component's
+noise fuzz, counts as reaching the region's edge: :func:`_clear_of`); where the loop still
+reaches the region's edge, the region is widened on that side (first by twice what a
+point's reading reaches, then to the frame's edge), and the whole frame is used only if
+the loop is not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
 trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
 
@@ -247,8 +249,9 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
 
     ``roi_factor`` > 1 finds the loop first on the frame shrunk that many times and works
     at full resolution only in a region around it (1: the whole frame). If the loop runs
-    into the region's edge, the region reaches to the frame's edge on that side and the
-    loop is traced again; if it is not found there, the whole frame is traced instead. ``refine_iterations``: moves to the
+    into the region's edge, the region is widened on that side (:func:`_first_growth`,
+    then to the frame's edge) and the loop is traced again; if it is not found there, the
+    whole frame is traced instead. ``refine_iterations``: moves to the
     profile's centroid along the normals (0: the skeleton's pixel path, unrefined);
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
     the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
