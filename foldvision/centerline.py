@@ -18,9 +18,11 @@ Order and position are found separately, because they need different things:
 Only a region around the loop is worked on at full resolution: the loop is found first on
 the frame shrunk 4 times and followed there down along the layer as low as the
 full-resolution loop reaches (:func:`_reach_along_layer`; of the study's 200 frames 28
-were traced twice without it, 7 with it); where the loop still reaches the region's edge, the region is
-widened to the frame's edge on that side, and the whole frame is used only if the loop is
-not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
+were traced twice without it, 7 with it, 5 once only the loop itself, not its component's
+noise fuzz, counts as reaching the region's edge: :func:`_clear_of`); where the loop still
+reaches the region's edge, the region is widened on that side (first by twice what a
+point's reading reaches, then to the frame's edge), and the whole frame is used only if
+the loop is not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
 RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
 trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
 
@@ -40,7 +42,10 @@ from .fastmedian import median
 from .skeleton import skeleton_path, thin_pixels
 from .ridge import drop_strays, extend_feet, refine_along_normals
 from .smoothing import smooth_curve
-from .square_background import square_background
+# the signal, heights and component (split out; the names stay importable from here)
+from .loop_component import (WEAK_DENSITY_MAX, _above, _background_kernel, _box,  # noqa: F401
+                             _height_grid, _heights, _HeightsAt, _loop_component, _quantile,
+                             _rows_between, sheet_signal)
 
 
 @dataclass(frozen=True)
@@ -53,188 +58,6 @@ class LoopTrace:
     noise: float            # noise of the signal image (robust sigma)
     origin: tuple = (0, 0)  # frame column, row of the residual's pixel (0, 0) (a crop)
 
-
-def sheet_signal(gray: np.ndarray, table: Table, *,
-                 exclude: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """Polarity-corrected sheet signal: the image minus its local background (a grey
-    closing or opening wider than the sheet removes the sheet and keeps the light).
-
-    The noise is a robust sigma of the signal on a sparse grid; ``exclude`` (a boolean
-    image, True on the sheet) keeps the sheet's own pixels out of it when the image is a
-    small region around the sheet, where they are no longer a negligible fraction.
-    """
-    k = _background_kernel(table)
-    if table.polarity < 0:
-        sig = square_background(gray, k, closing=True) - gray
-    else:
-        sig = gray - square_background(gray, k, closing=False)
-    sub = sig[::5, ::5]
-    if exclude is not None:
-        free = ~exclude[::5, ::5]
-        if free.sum() >= 50:
-            sub = sub[free]
-    sub = np.asarray(sub, float).ravel()
-    noise = 1.4826 * _quantile(np.abs(sub - _quantile(sub, 0.5)), 0.5) + 1e-6
-    return sig, noise
-
-
-def _background_kernel(table: Table) -> int:
-    return int(2 * np.ceil(table.thickness_px + 4 * table.blur_px) + 5) | 1
-
-
-def _height_grid(table: Table, shape: tuple[int, int], rows: slice = slice(None),
-                 cols: slice = slice(None)) -> np.ndarray:
-    """Height above the table line of every pixel centre (float32, by broadcasting); of
-    the rows and columns ``rows``, ``cols`` of the image only, the same numbers as the
-    whole grid's there."""
-    r = np.arange(shape[0], dtype=np.float32)[rows][:, None]
-    c = np.arange(shape[1], dtype=np.float32)[cols][None, :]
-    return _heights(table, r, c)
-
-
-def _heights(table: Table, r: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Height above the table line at float32 rows ``r`` and columns ``c`` (broadcast): the
-    one expression the grid, its point reads (:class:`_HeightsAt`) and :func:`_above` share,
-    so that they give the same float32 numbers."""
-    return ((np.float32(table.row0) + np.float32(table.slope) * c - r)
-            / np.float32(np.hypot(1.0, table.slope)))
-
-
-class _HeightsAt:
-    """The height grid's numbers (:func:`_height_grid`) at the pixels an index picks,
-    computed at those pixels only: ``self[ys, xs]`` is the grid's value at row
-    ``row0 + step ys``, column ``col0 + step xs`` (the same float32 operations on the same
-    operands). The skeleton reads heights only at its end points, a few of a box's
-    thousands of pixels."""
-
-    def __init__(self, table: Table, row0: int = 0, col0: int = 0, step: int = 1):
-        self.table, self.row0, self.col0, self.step = table, int(row0), int(col0), int(step)
-
-    def __getitem__(self, index):
-        ys, xs = index
-        r = (self.row0 + self.step * np.asarray(ys)).astype(np.float32)
-        c = (self.col0 + self.step * np.asarray(xs)).astype(np.float32)
-        return _heights(self.table, r, c)
-
-
-def _above(table: Table, shape: tuple[int, int], cut: float) -> np.ndarray:
-    """``_height_grid(table, shape) > cut`` without the grid: in each column the height
-    falls with the row (float32 rounding is monotone, so it never rises), so the mask is
-    the rows above one per column, found by evaluating the grid's own expression on the
-    few rows around the line's estimate there (the whole grid where those rows do not
-    hold the change, which exact arithmetic puts within a hundredth of a row)."""
-    h, w = shape
-    hyp = float(np.hypot(1.0, table.slope))
-    col = np.arange(w, dtype=np.float64)
-    # the first row at or below the cut, column by column, in exact arithmetic
-    est = np.floor(table.row0 + table.slope * col - cut * hyp) + 1.0
-    spare = 3
-    r = np.clip(est[None, :] + np.arange(-spare, spare + 1)[:, None], 0, h - 1).astype(np.intp)
-    c = np.broadcast_to(np.arange(w), r.shape)
-    hgt = _heights(table, r.astype(np.float32), c.astype(np.float32))
-    up = hgt > cut
-    # the change lies inside the rows tried unless they reach past the image on that side
-    inside = ((~up[-1]) | (r[-1] == h - 1)) & (up[0] | (r[0] == 0))
-    if not inside.all():
-        return _height_grid(table, shape) > cut
-    # rows above: every row before the first one tried that is not up (none: all tried up)
-    first_down = np.where(up.all(axis=0), r[-1] + 1, r[np.argmin(up, axis=0), np.arange(w)])
-    first_down = np.where(up[0], first_down, r[0])
-    # (a broadcast comparison of int16 costs a fifth of int64's: 0.07 against 0.38 ms on
-    # a 545 x 918 crop)
-    kind = np.int16 if h < 2**15 - 1 else np.int64
-    return np.arange(h, dtype=kind)[:, None] < first_down.astype(kind)[None, :]
-
-
-def _quantile(x: np.ndarray, q: float) -> float:
-    """np.quantile's default (linear) estimate by a partial sort: the same number, without
-    its full sort and call overhead on the ~10^4 pixels of a frame."""
-    pos = q * (x.size - 1)
-    i = int(np.floor(pos))
-    j = min(i + 1, x.size - 1)
-    # one order statistic partitioned, the next one the least of those above it: numpy's
-    # partition with two kth runs ~5-7 times longer than with one (measured on 3-27 x 10^3
-    # float64 values: 0.02-0.29 ms against 0.007-0.04 ms). NaNs sort last, so the least
-    # above the i-th is NaN whenever any NaN lies above it, while the (i+1)-th order
-    # statistic is NaN only if no number does: that rare case takes the two-kth partition
-    part = np.partition(x, i)
-    lo = part[i]
-    hi = part[i + 1:].min() if j > i else lo
-    if hi != hi:
-        hi = np.partition(x, (i, j))[j]
-    return float(lo + (pos - i) * (hi - lo))
-
-
-#: the largest fraction of the pixels above the cut that the loop's weak mask may hold:
-#: three quarters of the 8-connected site-percolation density (0.407), so that noise
-#: pixels over the floor make specks and a fuzz along the sheet, not one spanning cluster
-WEAK_DENSITY_MAX = 0.3
-
-
-def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, table: Table,
-                    *, with_floor: bool = False):
-    """The loop's connected component in the thresholded signal: the one with most strong
-    pixels that reaches down to the layer. Returns (labels, index, its box as x, y, width,
-    height) or a reason. ``height``: the image's _height_grid, or None to leave it
-    unbuilt (the same masks from :func:`_above` and the grid's rows near the cut).
-    ``with_floor`` adds a fourth value: the weak mask's floor (its pixels are sig > floor)."""
-    t, sg = table.thickness_px, table.blur_px
-    cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
-    above = _above(table, sig.shape, cut) if height is None else height > cut
-    vals = sig[above & (sig > 6 * noise)]
-    if vals.size == 0:
-        return "no_sheet: nothing above the lower layer stands out of the noise"
-    peak = _quantile(vals, 0.9)
-    hi = (sig > max(0.5 * peak, 6 * noise)) & above
-    lo = (sig > max(0.25 * peak, 3 * noise)) & above
-    # a grey opening or closing runs along the noise's extremes, so the bare background's
-    # signal sits ~2-3 sigmas off zero and a faint sheet's 3-sigma floor keeps up to a
-    # third of the bare pixels; past ~0.41 (8-connected site percolation) they form one
-    # component over the whole frame, which the skeleton then thins pixel by pixel. The
-    # floor is raised where the weak mask would pass WEAK_DENSITY_MAX of the pixels
-    floor = max(0.25 * peak, 3 * noise)
-    n_above = np.count_nonzero(above)
-    if np.count_nonzero(lo) > WEAK_DENSITY_MAX * n_above:
-        floor = _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)
-        lo = (sig > floor) & above
-    # Grana's block-based labelling, the same labels as the default algorithm; no per-label
-    # statistics (a noisy frame has thousands of specks), only the loop's box, below
-    n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
-    if n <= 1:
-        return "no_sheet: no component above the lower layer"
-    strong = np.bincount(lab[hi], minlength=n)
-    strong[0] = 0
-    reach = np.zeros(n, bool)
-    # the band just above the cut, where a component reaches down to the layer: only the
-    # rows it crosses are looked at (the height grid is a plane in row and column)
-    top = cut + 3 * sg + 3
-    r0, r1 = _rows_between(table, sig.shape, cut, top)
-    near = _height_grid(table, sig.shape, rows=slice(r0, r1)) if height is None else height[r0:r1]
-    reach[lab[r0:r1][lo[r0:r1] & (near <= top)]] = True
-    score = np.where(reach, strong, 0)
-    k = int(np.argmax(score))
-    if score[k] < 20:
-        return "no_sheet: no sheet-like component reaches the lower layer"
-    if with_floor:
-        return lab, k, _box(lab == k), floor
-    return lab, k, _box(lab == k)
-
-
-def _rows_between(table: Table, shape: tuple[int, int], lo: float, hi: float) -> tuple[int, int]:
-    """Rows of an image of ``shape`` holding every pixel whose height above the table line
-    lies in (lo, hi], with two rows to spare for the height grid's float32 rounding."""
-    hyp = float(np.hypot(1.0, table.slope))
-    edge = table.row0 + table.slope * np.array([0.0, shape[1] - 1.0])
-    r0 = int(np.floor(edge.min() - hi * hyp)) - 2
-    r1 = int(np.ceil(edge.max() - lo * hyp)) + 3
-    return min(max(r0, 0), shape[0]), min(max(r1, 0), shape[0])
-
-
-def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
-    """Left column, top row, width and height of a mask's bounding box (as OpenCV's stats)."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    return int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)
 
 
 def shifted_table(table: Table, x0: float, y0: float) -> Table:
@@ -426,8 +249,9 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
 
     ``roi_factor`` > 1 finds the loop first on the frame shrunk that many times and works
     at full resolution only in a region around it (1: the whole frame). If the loop runs
-    into the region's edge, the region reaches to the frame's edge on that side and the
-    loop is traced again; if it is not found there, the whole frame is traced instead. ``refine_iterations``: moves to the
+    into the region's edge, the region is widened on that side (:func:`_first_growth`,
+    then to the frame's edge) and the loop is traced again; if it is not found there, the
+    whole frame is traced instead. ``refine_iterations``: moves to the
     profile's centroid along the normals (0: the skeleton's pixel path, unrefined);
     ``ridge``: after the first move, a Gaussian-weighted (mode-seeking) centroid as wide as
     the sheet's blurred profile (see :func:`refine_along_normals`). ``coarse_order``: the
@@ -462,11 +286,15 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
             # again in the crop reaching the frame's edge on those sides, which holds the
             # whole frame's component, at a fraction of the whole frame's cost; a side that
             # reaches the frame's edge is never clipped again, so five passes at most
-            for _ in range(5):
+            # The first growth is bounded (_first_growth): the loops that still run into the
+            # first crop (the study's 5 of 200) reach a few pixels past its margin along
+            # the layer, and a crop to the frame's edge cost them up to 2.4 times the
+            # first crop's pixels (study case 162: 374 -> 913 columns)
+            for i in range(6):
                 trace, msg, clipped = _trace(gray, table, roi, exclude, refine_iterations, rs)
                 if not clipped:
                     break
-                roi = _grown(roi, clipped, (h, w))
+                roi = _grown(roi, clipped, (h, w), by=_first_growth(table) if i == 0 else None)
                 exclude = _blown_up(small_mask, roi_factor, roi)
             if trace is not None:
                 return trace, msg
@@ -474,11 +302,26 @@ def trace_loop(gray: np.ndarray, table: Table, *, roi_factor: int = 4,
     return trace, msg
 
 
-def _grown(roi, sides, shape):
-    """The crop ``roi`` reaching the frame's edge (``shape``) on the named sides."""
+def _grown(roi, sides, shape, by: int | None = None):
+    """The crop ``roi`` reaching the frame's edge (``shape``) on the named sides, or
+    reaching ``by`` px farther there (within the frame)."""
     rows, cols = roi
-    return (slice(0 if "top" in sides else rows.start, shape[0] if "bottom" in sides else rows.stop),
-            slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
+    if by is None:
+        return (slice(0 if "top" in sides else rows.start, shape[0] if "bottom" in sides else rows.stop),
+                slice(0 if "left" in sides else cols.start, shape[1] if "right" in sides else cols.stop))
+    by = int(by)
+    return (slice(max(0, rows.start - by) if "top" in sides else rows.start,
+                  min(shape[0], rows.stop + by) if "bottom" in sides else rows.stop),
+            slice(max(0, cols.start - by) if "left" in sides else cols.start,
+                  min(shape[1], cols.stop + by) if "right" in sides else cols.stop))
+
+
+def _first_growth(table: Table) -> int:
+    """How far a clipped crop is first grown (px): twice what a point's reading reaches
+    (:func:`_reading_reach`), so that a loop that ran up to the old edge lies that
+    reach clear of the new one; a loop still clipped there is traced in the crop reaching
+    the frame's edge (a side there is never clipped again: six passes at most)."""
+    return int(np.ceil(2.0 * _reading_reach(table)))
 
 
 def _ordered_path(mask: np.ndarray, height: "_HeightsAt", t: float):
@@ -537,16 +380,24 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
         if len(path) < 3:
             return None, "no_sheet: the shrunk frame's skeleton has no path between two feet", frozenset()
     else:
-        picked = _loop_component(sig, noise, None, tab)
+        picked = _loop_component(sig, noise, None, tab, with_strong=True)
         if isinstance(picked, str):
             return None, picked, frozenset()
-        lab, k, (bx, by, bw, bh) = picked
+        lab, k, (bx, by, bw, bh), strong = picked
         fh, fw = gray.shape
         clipped = frozenset(side for side, touches in (
             ("left", bx <= 0 < x0), ("top", by <= 0 < y0),
             ("right", bx + bw >= sub.shape[1] and cols.stop < fw),
             ("bottom", by + bh >= sub.shape[0] and rows.stop < fh)) if touches)
-        if clipped:                 # (the caller grows the crop: nothing more is done here)
+        # a component touching the crop's edge is traced on: where only its noise fuzz
+        # reaches the edge (a thin sheet's weak mask, study case 120: 50 px of it past the
+        # loop's side at 50-100 px above the layer) the loop itself lies clear of it, and
+        # the crop is grown only if the traced loop comes within reach of that edge
+        # (_clear_of), not traced twice for pixels that only make skeleton side branches.
+        # Where the loop's strong pixels (noise fuzz holds next to none: they stand 6 sigmas
+        # and half the sheet's peak out) come within that reach, the loop itself does, and
+        # the crop is grown at once, without its skeleton (the study's 5 such frames)
+        if clipped and _strong_near(sig, lab, k, strong, clipped, _reading_reach(tab)):
             return None, "clipped: the loop runs into the crop's edge", clipped
         pad = 2
         sl = (slice(max(0, by - pad), by + bh + pad), slice(max(0, bx - pad), bx + bw + pad))
@@ -563,6 +414,9 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     if len(coarse) < 10:
         return None, "no_sheet: the loop's path is too short once its ends are trimmed", clipped
     half = 0.5 * t + 3.0 * sg + 2.0
+    reach = _reading_reach(tab)
+    if clipped and not _clear_of(coarse, clipped, sub.shape, reach):
+        return None, "clipped: the loop runs into the crop's edge", clipped
     window = int(max(7, 2 * t))
     xy, mass = refine_along_normals(sig, coarse, half_width=half, window=window,
                                     iterations=iterations, ridge_sigma=ridge_sigma)
@@ -592,8 +446,45 @@ def _trace(gray, table, roi, exclude, iterations, ridge_sigma, order=None, order
     xy = _cut_end_kinks(xy, chord=max(5.0, min(2.0 * t, 12.0)), reach=40.0 + min(2.0 * t, 24.0))
     if len(xy) < 10:
         return None, "no_sheet: too few refined centreline points", clipped
+    if clipped:
+        if not _clear_of(xy, clipped, sub.shape, reach):
+            return None, "clipped: the loop runs into the crop's edge", clipped
+        clipped = frozenset()       # only fuzz reached the edge: this crop held the loop
     xy = xy + np.array([x0, y0], float)
     return LoopTrace(xy=xy, residual=sig, cut_height=cut, noise=noise, origin=(x0, y0)), "ok", clipped
+
+
+def _reading_reach(tab: Table) -> float:
+    """How far from a trace point the signal it is read from reaches (px): the wider of
+    the refinement's profiles (0.5 t + 3 blur + 2 px) and the loop's signal read
+    downstream (layer_level.loop_signal: 0.5 t + 4 blur + 4 px), a pixel of interpolation,
+    and the background filter's k - 1 px (:func:`_clear_of`)."""
+    t, sg = tab.thickness_px, tab.blur_px
+    return _background_kernel(tab) - 1 + max(0.5 * t + 3.0 * sg + 2.0, 0.5 * t + 4.0 * sg + 4.0) + 1.0
+
+
+def _strong_near(sig, lab, k, strong: float, sides, reach: float) -> bool:
+    """Whether component ``k`` holds a strong pixel (sig > ``strong``) within ``reach``
+    px of the image's named sides (only those strips are looked at)."""
+    h, w = sig.shape
+    r = int(np.ceil(reach))
+    strips = {"left": (slice(None), slice(0, r)), "right": (slice(None), slice(max(0, w - r), w)),
+              "top": (slice(0, r), slice(None)), "bottom": (slice(max(0, h - r), h), slice(None))}
+    return any(np.any((lab[strips[s]] == k) & (sig[strips[s]] > strong)) for s in sides)
+
+
+def _clear_of(xy: np.ndarray, sides, shape: tuple[int, int], reach: float) -> bool:
+    """Whether points (crop pixels) lie farther than ``reach`` from the crop's named sides.
+
+    ``reach`` is what a point's reading depends on: the profile along its normal (half
+    its length, plus a pixel of interpolation) of a signal whose grey opening or closing
+    reads k - 1 px around each pixel (an erosion and a dilation by the k px square, each
+    k // 2 px): points farther from an edge read the signal a wider crop gives."""
+    h, w = shape
+    x, y = xy[:, 0], xy[:, 1]
+    bad = {"left": x.min() < reach, "top": y.min() < reach,
+           "right": x.max() > w - 1 - reach, "bottom": y.max() > h - 1 - reach}
+    return not any(bad[side] for side in sides)
 
 
 def smooth_centreline(xy: np.ndarray, *, lam: float | None = None, step: float = 1.0,

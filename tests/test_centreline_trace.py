@@ -145,9 +145,13 @@ def test_a_crop_cutting_the_loop_is_widened_to_the_frames_edge_not_redone_whole(
     assert grown is not None, msg
     whole, msg = C.trace_loop(g, table, roi_factor=1)
     assert whole is not None, msg
-    # the cut crop, then the same rows reaching the frame's left edge; never the whole frame
-    assert crops[0][1].start > 0 and crops[1][1].start == 0 and crops[1][0] == crops[0][0]
-    assert crops[1][1].stop == crops[0][1].stop and len(crops) == 3     # (3: the roi_factor=1 call)
+    # the cut crop, grown first by C._first_growth (half the loop is more than that), then
+    # the same rows reaching the frame's left edge; never the whole frame
+    assert crops[0][1].start > 0 and crops[2][1].start == 0
+    assert crops[1][1].start == max(0, crops[0][1].start - C._first_growth(table))
+    assert crops[1][0] == crops[2][0] == crops[0][0]
+    assert crops[1][1].stop == crops[2][1].stop == crops[0][1].stop
+    assert len(crops) == 4                                              # (4: the roi_factor=1 call)
     assert grown.origin == (0, crops[0][0].start)
     d_grown, _ = _distances(truth, grown.xy)
     d_whole, _ = _distances(truth, whole.xy)
@@ -433,6 +437,7 @@ def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(mon
     # ~2.7 sigmas up, and a 3-sigma floor keeps ~40% of it, which percolates through the
     # frame (study case 108: one 270k-pixel component, a 300 ms skeleton)
     import foldvision.centerline as C
+    import foldvision.loop_component as LC
     from foldvision.kernels import Table
 
     rng = np.random.default_rng(3)
@@ -449,6 +454,6 @@ def test_a_faint_sheets_noise_floor_does_not_join_the_bare_frame_to_the_loop(mon
     # the arch (columns 90-310, rows from 170) and some fuzz, clear of the frame's edges
     assert 40 < bx < cx - r and cx + r < bx + bw < w - 40 and 100 < by < 280 - r
     assert np.count_nonzero(lab > 0) <= C.WEAK_DENSITY_MAX * np.count_nonzero(height > 0) + 1
-    monkeypatch.setattr(C, "WEAK_DENSITY_MAX", 1.0)         # the floor as it was
+    monkeypatch.setattr(LC, "WEAK_DENSITY_MAX", 1.0)        # the floor as it was
     lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, height, tab)
     assert bx == 0 or bx + bw == w or by == 0                 # the bare frame joined it
