@@ -8,8 +8,8 @@ centreline's curvature.
 Each contact is located from the sheet near it, with only the mechanics that holds there
 (``DESIGN.md``, "Beware circularity"; the global fold solution is never fitted here):
 
-* lift-off (:mod:`foldvision.onset`): the local heavy elastica from a free contact (zero
-  curvature, gravity, an axial force), fitted to the refined trace and to column heights
+* lift-off (:mod:`foldvision.liftoff`, :mod:`foldvision.onset`): the local heavy elastica
+  from a free contact (zero curvature, gravity, an axial force), fitted to the refined trace and to column heights
   where the gap under the sheet is resolved, on the substrate's joint line checked on the
   flat layer next to the contact (:mod:`foldvision.layer_level`: re-read there only where
   the line does not fit it; a frame whose table template fits no layer there ends
@@ -28,29 +28,9 @@ sigma; the tip step's offsets;
 a measured 0.6 px for a resting end's touch-down, half the dead length where only the
 quintic located it).
 
-Status. ``foldvision bench vision`` (13 rendered 1280 x 1024 frames, 0.5-40 px), medians
-and 90th percentiles in % of l_eg: b 0.30 / 0.83, delta 0.21 / 0.55, H 0.03 / 0.07; 13
-of 13 ok, ~22-23 CPU ms a frame (median; ~0.9 of the previous kernel's time frame by frame, the
-same numbers). Sample sweeps (32 frames): 31 ok (one frame's table is fitted
-3.4 px off by find_table: no_liftoff), b p90 0.53%, delta p90 0.36%. The random study
-(``--study 200``, the whole range, gaps to 2.7 l_eg) is the honest figure (seed 0):
-b within 1% of l_eg on 142 of 200 frames, delta 158; on the renderer's table line
-(``--true-table``, the contacts alone) b 181 and delta 195 of 200 (199 ok), so most of
-what is left is the table fit's. Ends resting flat past delta_+
-(``python -m foldvision.bench.flat_ends``, 1-4 px): b within 1% on 13 of the 14 frames
-whose tip is found; four of the six 1 px ends are not (delta 21-53% short): three on a
-table whose thickness was read 2.5-2.6 px for 1 px (the column model's upper band cannot
-sit lower than one read thickness above the layer, so the resting stretch reads as bare
-layer), one (dark, gap 2.6) where the resting stretch's amplitude sags to half the free
-sheet's and the first fall under half the plateau lies 70 px before the end (a search
-for the last fall instead, tried, broke 5-7 of the study's thin frames: not kept). The
-sheet's summed contrast past such a tip says it goes on (:mod:`foldvision.tip_check`):
-those four, three of the study's (delta 19-62% short) and none of its good frames are
-``tip_not_end``, never ``ok``.
-Short of the issue there: sheets under ~1.2 px (a joint thickness misread by a pixel puts
-the level half that off, which the local check cannot see), thin ends resting past
-delta_+ (their touch-down is seen only 70-120 px past it), and frames
-whose table fit ran on the bare table (table_mismatch, no_table).
+Its figures against exact synthetic truth (error beside time, the random study, the sweeps,
+flat resting ends, bands) are in the README, each with the ``foldvision bench`` command that
+made it; the limits the code knows of are named where they arise (tip_check, fold_checks).
 """
 from __future__ import annotations
 
@@ -63,22 +43,18 @@ from . import fold_checks
 from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
-from .contacts import ColumnHeights, column_heights, fit_onset, layer_heights
+from .contacts import ColumnHeights, column_heights
 from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at, rooted_span
 from .kernels import NAN, FoldFrameResult, Table
+from .liftoff import COLUMN_SIGMA_PX, ELASTICA_THETA, TRACE_SIGMA_PX, layer_line, liftoff_elastica, liftoff_quintic
 from .fastmedian import median
 from .layer_level import JOINT_LEVEL_SIGMA_PX, MISFIT_MAX, layer_reference, loop_signal
 from .loop_top import loop_top
-from .onset import fit_elastica_onset, level_shifts, nu_fold_mean
 from .resting_end import free_statics, resting_end
 from .segment import find_table
 from .tip_check import check_tip
 
 log = logging.getLogger(__name__)
-
-#: the onset fit uses heights below this fraction of H, where theta stays under ~25 deg and
-#: the quintic in the along-table coordinate still describes the heavy elastica
-ONSET_WINDOW = 0.15
 
 CONTACT_OUTPUTS = frozenset({"contacts", "b", "delta", "area", "end_angle", "last_stable",
                              "centerline", "curvature", "l_eg"})
@@ -93,41 +69,11 @@ CONTACT_METHODS = {
 }
 
 
-def _liftoff_quintic(gray, table, u, v, direction, H_trace):
-    """The older cubic-onset fit: heights in columns around the foot, quintic from a flat base."""
-    up = 0.35 * H_trace
-    foot = u[0]
-    run_l = int(np.argmax(v >= up)) if np.any(v >= up) else len(v)
-    reach_in = float(u[max(run_l - 1, 0)])
-    u_cols = np.arange(foot - direction * 0.5 * H_trace, reach_in + direction * 1.0, direction * 1.0)
-    ch = column_heights(gray, table, u_cols, v_max=up + 6, with_lower_layer=False)
-    ok = (ch.rms < 4 * median(ch.rms)) & (ch.v < ONSET_WINDOW * H_trace)
-    return fit_onset(ch.u[ok], ch.v[ok], direction)
-
-
 #: one-sigma systematic of the tip from the amplitude step (its offsets from the truth
 #: over the sample sweeps, where its statistical error is ~0.2 px)
 TIP_SYSTEMATIC_PX = 0.5
 TIP_ONE_SIDED = True
 
-#: one-sigma scatter of single heights (px): refined trace points across the sheet, and
-#: column fits (weights of the onset fit, against which its priors are weighed)
-TRACE_SIGMA_PX = 0.15
-COLUMN_SIGMA_PX = 0.2
-
-#: the elastica onset uses the sheet up to this tangent angle (radians): far enough up that
-#: the contact is pinned by many heights read to a tenth of a pixel, below onset.THETA_MAX
-ELASTICA_THETA = 1.15
-#: up to this tangent angle the onset fit reads the sheet's heights in columns across the
-#: table (contacts.column_heights: a band template with the substrate's blur, fitted to
-#: every pixel of the column), above it off the refined trace. On noisy thin sheets the
-#: trace's points scatter 0.2-0.4 px and lean 0.03-0.09 px towards the loop's inside, where
-#: the columns read 0.07-0.2 px and lean under 0.02 (own renders, exact truth, 0.5-1 px
-#: sheets, noise 4%: the trace's lean alone put those lift-offs 0.2 px early). A column
-#: crosses the sheet over 1 / cos(theta) of its thickness and blur, sqrt(2) at pi / 4; its
-#: cost grows as the square of the rise's height it covers: up to pi / 3 the lift-offs'
-#: scatter on own renders with fibres was the same (0.248 against 0.249 px) at ~1 ms more
-COLUMN_THETA = np.pi / 4
 SMOOTH_PX = 4.0
 #: from this thickness on both contacts are read from the band's upper edge first
 #: (:mod:`foldvision.band_onset`, :mod:`foldvision.band_tip`), the centreline models
@@ -147,126 +93,6 @@ def _band_method(method: str, band_lift: bool, band_tip_used: bool) -> str:
     return f"{lift}; tip: {tip}"
 
 
-
-
-#: the level's sigma from which the lift-off's share of it is refitted rather than taken
-#: through the onset's linear gain. The response is linear: on the theory's exact rises the
-#: gain holds to 3% out to 1 px of level and to 15% out to 3 px (tests/test_onset.py), and
-#: on the study's frames the refit's shift and gain x sigma agree within 0.5% at sigma
-#: 0.06-2.0 px; refits cost two fits (~2 ms each), so only the rare large sigma (a template
-#: thickness the loop contradicts, layer_level.thickness_level_sigma) pays them
-REFIT_LEVEL_SIGMA_PX = 0.5
-
-
-def _liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, solver="lm", loop_mass=None):
-    """Lift-off from the local heavy elastica, fitted to the sheet where its height is read
-    cleanly: column heights where the gap under the sheet is resolved (> 2 blur + 1 px;
-    lower down a thin sheet's band and the table edge trade off and read ~0.25 px low) up
-    to a tangent of COLUMN_THETA, the refined trace above. The contact itself, where the
-    sheet merges with the layer, is extrapolated by the model: no height threshold is
-    involved."""
-    s = max(table.blur_px, 0.3)
-    # the trace from the lift-off foot up to ELASTICA_THETA
-    # the tangent's angle over chords of ~2k points: point-to-point angles of a noisy trace
-    # spike past any limit long before the sheet does
-    k = 4
-    pad_u = np.concatenate([np.repeat(u[:1], k), u, np.repeat(u[-1:], k)])     # (np.pad's "edge",
-    pad_v = np.concatenate([np.repeat(v[:1], k), v, np.repeat(v[-1:], k)])     # without its overhead)
-    ang = np.arctan2(pad_v[2 * k:] - pad_v[:-2 * k], direction * (pad_u[2 * k:] - pad_u[:-2 * k]))
-    steep = np.flatnonzero(ang > ELASTICA_THETA)
-    stop = int(steep[0]) if steep.size else len(u)
-    if stop < 8:
-        stop = min(len(u), 8)
-    tu, tv = u[:stop], v[:stop]
-    tw = np.cos(np.clip(ang[:stop], 0, ELASTICA_THETA)) / TRACE_SIGMA_PX
-    lam0 = 0.56 * H_trace if l_eg_px is None else l_eg_px / 1.9   # starting point only
-    # a first contact from the cubic start of the series, x^3 = 6 lambda^2 v
-    u0_guess = float(median(tu[:8] - direction * np.cbrt(6 * lam0**2 * np.clip(tv[:8], 0.1, None))))
-    # the flat layer just before the contact: its own level and slope, read from column
-    # heights. The global table line can be off here by a pixel or two (a short stretch of
-    # visible layer, extrapolated), and a cubic onset turns a height offset into a contact
-    # many pixels away; fitted only where the sheet surely lies flat, the baseline cannot
-    # trade off with the onset (a jointly fitted tilt does, and was measured worse)
-    flat_u = np.arange(u0_guess - direction * (0.45 * H_trace + 10), u0_guess - direction * 10.0,
-                       direction * 1.0)
-    # the substrate's joint line, checked on that stretch (re-read there only where it does
-    # not fit: a local thickness is poorly determined, and a wrong one moves the level;
-    # foldvision.layer_level)
-    level = layer_reference(gray, table, flat_u, u0_guess, local_line=_layer_line, loop_mass=loop_mass)
-    if level.table is not table:
-        table = level.table
-        u, v = table.along(xy), table.height(xy)
-        tu, tv = u[:stop], v[:stop]
-    # column heights from the first guess up to where the sheet's tangent reaches
-    # COLUMN_THETA (the trace above), where the gap under the sheet is resolved
-    v_lo = 2.0 * s + 1.0
-    steep_c = np.flatnonzero(ang[:stop] > COLUMN_THETA)
-    j0 = min(int(steep_c[0]) if steep_c.size else stop, max(stop - 8, 0))
-    tu_c, tv_c, tw_c = tu[j0:], tv[j0:], tw[j0:]
-    uu, vv, ww = tu, tv, tw
-    v_hi = float(tv_c[0])          # the trace may start well above its cut (trimmed feet)
-    u_cols = np.arange(u0_guess - direction * 0.1 * H_trace, tu_c[0], direction * 1.0)
-    if v_hi > v_lo + 0.5 and u_cols.size >= 3:
-        ch = column_heights(gray, table, u_cols, v_max=v_hi + 4, with_lower_layer=False)
-        good = (ch.rms < 4 * median(ch.rms)) & (ch.v > v_lo) & (ch.v < v_hi)
-        if j0 > 0:
-            # a column takes the strongest band in its window, which may be a fibre or a
-            # speck: where the trace (which follows the sheet) runs, a column counts only
-            # near it, within the sheet's half thickness, two blurs and a pixel
-            order = np.argsort(direction * tu[:j0])
-            dist = direction * ch.u
-            on_trace = (dist >= direction * tu[0]) & (dist <= direction * tu[j0 - 1])
-            v_tr = np.interp(dist, direction * tu[:j0][order], tv[:j0][order])
-            near = np.abs(ch.v - v_tr) < 1.0 + 0.5 * table.thickness_px + 2.0 * s
-            # before the trace's first point, below it (the rise is monotonic)
-            good &= np.where(on_trace, near, ch.v < float(tv[0]))
-            # and the trace's own points stand in where no column does
-            cu = np.sort(direction * ch.u[good])
-            k = np.clip(np.searchsorted(cu, direction * tu[:j0]), 1, max(cu.size - 1, 1))
-            gap = np.full(j0, np.inf) if cu.size < 2 else np.minimum(
-                np.abs(direction * tu[:j0] - cu[k - 1]), np.abs(direction * tu[:j0] - cu[k]))
-            fill = gap > 1.5
-            tu_c = np.concatenate([tu[:j0][fill], tu_c])
-            tv_c = np.concatenate([tv[:j0][fill], tv_c])
-            tw_c = np.concatenate([tw[:j0][fill], tw_c])
-        uu = np.concatenate([ch.u[good], tu_c])
-        vv = np.concatenate([ch.v[good], tv_c])
-        ww = np.concatenate([np.full(int(good.sum()), 1.0 / COLUMN_SIGMA_PX), tw_c])
-    # the free loop's length, for gravity's share of the shape when l_eg is not given: the
-    # trace's arc length plus the stretches to either contact it does not reach
-    arc = float(np.sum(np.hypot(np.diff(u), np.diff(v))))
-    b_est = arc + abs(float(u[0]) - u0_guess) + float(v[0]) + float(v[-1])
-    # the axial force's prior, centred where a fold's statics put it (onset.nu_fold_mean:
-    # the end's friction and its height; centred on 0 it pulled nu up and the contact
-    # ~0.1 px early on every thickness)
-    fit_options = dict(u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px, weights=ww,
-                       free_length=b_est, solver=solver,
-                       nu_mean=nu_fold_mean(0.5 * table.thickness_px, b_est))
-    on = fit_elastica_onset(uu, vv, direction, **fit_options)
-    # a large level error is propagated by refitting at the level moved by -+ its sigma
-    # (onset.level_shifts: two more fits, ~4 ms); below REFIT_LEVEL_SIGMA_PX the fit's own
-    # linear gain says the same (see there)
-    if on.success and level.sigma_px > REFIT_LEVEL_SIGMA_PX:
-        on = replace(on, level_shift=level_shifts(uu, vv, direction, on, level.sigma_px, **fit_options))
-    return on, table, level
-
-
-def _layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
-    """Height of the flat layer's centreline above the table line along ``flat_u``: a robust
-    straight line (slope, offset at ``u_ref``); zero where too little of it is seen."""
-    if flat_u.size < 10:
-        return np.zeros(2)
-    y, rms = layer_heights(gray, table, flat_u, step=0.1)
-    x = flat_u - u_ref
-    keep = np.isfinite(y) & (rms < 4 * median(rms))
-    for _ in range(3):                 # clip fibres and specks lying on the layer
-        if keep.sum() < 10:
-            return np.zeros(2)
-        c = np.polyfit(x[keep], y[keep], 1)
-        r = y - np.polyval(c, x)
-        mad = 1.4826 * median(np.abs(r[keep])) + 1e-3
-        keep &= np.abs(r) < 3 * mad
-    return c
 
 
 def _smooth_descent(ut, vt, u, v, tip_dir, t) -> np.ndarray:
@@ -390,7 +216,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # a thick band hides its onset under its own thickness, but not its upper edge
             on, lift_table = band_liftoff(gray, table, xy_path, direction, H_trace, l_eg_px=l_eg_px)
         if on is None or not on.success:
-            on, lift_table, level = _liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
+            on, lift_table, level = liftoff_elastica(gray, table, trace, xy_path, u, v, direction, H_trace,
                                                       l_eg_px, onset_solver, loop_mass)
             if level.source == "mismatch":
                 # (H too is measured from that line: not reported either)
@@ -407,7 +233,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
                                            f"above the layer, {float(v[0]) / H_trace:.0%} of H, for a "
                                            f"{table.thickness_px:.1f} px thick sheet)")
     else:
-        on, lift_table, level = _liftoff_quintic(gray, table, u, v, direction, H_trace), table, None
+        on, lift_table, level = liftoff_quintic(gray, table, u, v, direction, H_trace), table, None
     # --- tip: the upper band over the lower layer ----------------------------------------
     # with the layer's thickness as read by the lift-off (the substrate's can be far off
     # under a few pixels, and a two-band model with the wrong one puts an "upper band"
@@ -423,7 +249,7 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     w_img = gray.shape[1]
     xs = table.point(span, np.zeros_like(span))[:, 0]
     span = span[(xs > 2) & (xs < w_img - 3)]
-    tip_level = layer_reference(gray, table, span, lift_u, local_line=_layer_line, loop_mass=loop_mass)
+    tip_level = layer_reference(gray, table, span, lift_u, local_line=layer_line, loop_mass=loop_mass)
     if tip_level.table is not table:
         table = tip_level.table
         u, v = table.along(xy_path), table.height(xy_path)

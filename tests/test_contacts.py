@@ -272,7 +272,7 @@ def test_a_layer_thinner_than_its_blur_states_the_level_its_edges_cannot_tell(fr
     # under the blur the layer's edges do not tell its thickness, and a template of a
     # misread one puts the level half the misread off, unseen by the check that uses it
     from foldvision.layer_level import UNRESOLVED_LEVEL_SIGMA, layer_reference, unresolved_level_sigma
-    from foldvision.measure import _layer_line
+    from foldvision.liftoff import layer_line as _layer_line
     thin = Table(row0=0.0, slope=0.0, thickness_px=0.6, blur_px=1.0, polarity=-1, rms_px=0.0)
     assert unresolved_level_sigma(thin) == pytest.approx(1.5 / (2 * np.sqrt(12)))
     assert unresolved_level_sigma(replace(thin, thickness_px=1.2)) == 0.0

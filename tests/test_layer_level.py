@@ -127,7 +127,7 @@ def test_a_thickness_the_loop_contradicts_widens_the_liftoff_error_to_cover_it(d
     assert abs(err) > 5.0                                # the wrong level moves the contact
     assert abs(err) < 2 * r.liftoff_err                  # and the stated error says so
     assert r.extras["layer_level"]["sigma_px"] > 1.0
-    # a level sigma that large is propagated by refits (measure.REFIT_LEVEL_SIGMA_PX): the
+    # a level sigma that large is propagated by refits (liftoff.REFIT_LEVEL_SIGMA_PX): the
     # contact moves back as the level drops and forward as it rises, and the larger shift
     # is in the stated error
     lo, hi = r.extras["layer_level"]["liftoff_shift_px"]

@@ -130,7 +130,7 @@ def test_claimed_uncertainty_matches_the_scatter_under_noise():
 
 def test_a_level_error_moves_the_contact_linearly_as_the_gain_says():
     # the lift-off's level error is propagated through offset_gain below
-    # measure.REFIT_LEVEL_SIGMA_PX and by refits above it: on exact rises (heights read
+    # liftoff.REFIT_LEVEL_SIGMA_PX and by refits above it: on exact rises (heights read
     # from 1.5 and from 4 px up) the refitted shift is the gain's to 1% at 0.1 px of level,
     # 3% out to 1 px and 15% out to 3 px (a shape parameter then at its bound), symmetric,
     # the contact moving back as the level drops

@@ -1,6 +1,6 @@
 """The lift-off of thin, noisy sheets, rendered with their exact truth (foldvision.synth via
 the study's renderer, on the renderer's own table line): heights below
-measure.COLUMN_THETA read in columns, not off the trace, and a fibre or speck crossing
+liftoff.COLUMN_THETA read in columns, not off the trace, and a fibre or speck crossing
 those columns never taken for the sheet.
 """
 import numpy as np

@@ -50,7 +50,7 @@ def test_the_end_height_adds_its_own_share():
 
 def _kernel_points(sol, u0):
     """Exact heights as the kernel sees a rise: every px from 2 px up to a 1.15 rad tangent
-    (onset's window in measure.ELASTICA_THETA), each weighted as a trace point."""
+    (onset's window in liftoff.ELASTICA_THETA), each weighted as a trace point."""
     sm = sol.sample(20000)
     stop = int(np.argmax(sm["theta"] > 1.15))
     x, y = sm["x"][:stop] * L, sm["y"][:stop] * L

@@ -40,11 +40,11 @@ from .vision import WANT
 STAGES = {
     "trace": ("centerline.py", "trace_loop"),
     "band_liftoff": ("band_onset.py", "band_liftoff"),
-    "liftoff_elastica": ("measure.py", "_liftoff_elastica"),
+    "liftoff_elastica": ("liftoff.py", "liftoff_elastica"),
     "layer_reference": ("layer_level.py", "layer_reference"),
     "column_heights": ("contacts.py", "column_heights"),
     "band_tip": ("band_tip.py", "band_tip"),
-    "tip_step": ("contacts.py", "fit_tip_step"),
+    "tip_step": ("tip_step.py", "fit_tip_step"),
     "resting_end": ("resting_end.py", "resting_end"),
     "tip_check": ("tip_check.py", "check_tip"),
     "smoothing": ("centerline.py", "smooth_centreline"),
