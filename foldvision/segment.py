@@ -354,7 +354,38 @@ def _table_on(gray, sheet, first, r_mid, slope, polarity, column_step, bound_sli
 
 def _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, bound):
     """:func:`_table_on`'s fit, with the sheet's grey bounded or not (``bound``): (Table or
-    None, message, whether the last fit's sheet grey lies outside what a pixel can hold)."""
+    None, message, whether the last fit's sheet grey lies outside what a pixel can hold).
+
+    Where pass 1 found no band on the layer's side (a stair) and this fit finds no layer,
+    it is redone in a window that holds the band seen from either of its edges. With no
+    band there is no line through band centres: the line is the coarse vote's, on the
+    stair's stronger edge, which is the layer's BOTTOM edge where the sheet's step off the
+    background is the smaller one (a dark sheet at low contrast), and the window of a
+    thickness read from the loop's width (0.3-0.6 of a thick band's) then ends at or
+    inside the band's top edge (a 38 px sheet at contrast 0.16, read 23 px wide: its +-35
+    px window took the sheet's grey for the background and slid to a 0.05 px band,
+    ``no_table``). Only as a retry: the study's 55 stair frames whose fit finds the layer
+    are left as they were (the wider window takes in more of the loop's feet)."""
+    table, msg, slid = _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound)
+    if table is None and _no_band_on_layer(first, sheet, gray.shape[1]):
+        t2, m2, s2 = _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound,
+                                   wide=True)
+        if t2 is not None:
+            return t2, m2, s2
+    return table, msg, slid
+
+
+def _no_band_on_layer(first, sheet, w: int) -> bool:
+    """Whether pass 1 found fewer than 6 band columns where the layer can lie."""
+    if isinstance(first, str):
+        return True
+    lo, hi = layer_columns(sheet, w)
+    good = first[2]
+    return int(((good >= lo) & (good <= hi)).sum()) < 6
+
+
+def _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound, wide=False):
+    """One joint fit of :func:`_table_fit` (``wide``: the window of the retry)."""
     h, w = gray.shape
     cm = 0.5 * (w - 1)
     if not isinstance(first, str):
@@ -390,6 +421,9 @@ def _table_fit(gray, sheet, first, r_mid, slope, polarity, column_step, bound):
     # 40 px dark band, read 25.7 px, is now read 40.2 px)
     t_win = _thickness_from_loop(gray, sheet, r_mid, slope)
     hw = int(np.ceil(max(t_med, t_win) + 6 * s_med + 6))
+    if wide:
+        # the band seen from either edge, as pass 1's window holds it (:func:`_table_fit`)
+        hw = max(hw, int(np.ceil(max(60.0, 2.0 * max(t_med, t_win) + 20.0))))
     fine = np.arange(column_step // 4, w, max(column_step // 2, 1))
     ok, c_all, rr_all, offs, Y_all = _profiles(gray, fine, r_mid + slope * (fine - cm), hw)
     in_run = (c_all >= run[0] - column_step) & (c_all <= run[1] + column_step)
