@@ -146,6 +146,16 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     t, sg = table.thickness_px, table.blur_px
     cut = t + 2.5 * sg + 1.0          # above this the loop is clear of the lower layer
     above = _above(table, sig.shape, cut) if height is None else height > cut
+    # the rows wholly below the cut (a crop reaches t + its margin below the table line:
+    # a third of a band's crop) hold no pixel of any mask here, so the masks, counts and
+    # labels are made on the rows above them only: the same pixels in the same order, and
+    # the same labels (a raster scan meets no pixel past them). The bound (the cut's
+    # lowest row, two to spare) is checked on the mask, and dropped if it fails
+    h_rows = _rows_between(table, sig.shape, cut, cut)[1]
+    if h_rows < sig.shape[0] and above[h_rows:].any():
+        h_rows = sig.shape[0]
+    full_shape = sig.shape
+    sig, above = sig[:h_rows], above[:h_rows]
     vals = sig[above & (sig > 6 * noise)]
     if vals.size == 0:
         return "no_sheet: nothing above the lower layer stands out of the noise"
@@ -164,8 +174,11 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
         floor = _quantile(sig[above], 1.0 - WEAK_DENSITY_MAX)
         lo = (sig > floor) & above
     # Grana's block-based labelling, the same labels as the default algorithm; no per-label
-    # statistics (a noisy frame has thousands of specks), only the loop's box, below
-    n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    # statistics (a noisy frame has thousands of specks), only the loop's box, below. The
+    # labels are written into the first rows of the image's label array (zero below)
+    lab_image = np.zeros(full_shape, np.int32)
+    n, lab = cv2.connectedComponentsWithAlgorithm(lo.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA,
+                                                  labels=lab_image[:h_rows])
     if n <= 1:
         return "no_sheet: no component above the lower layer"
     strong = np.bincount(lab[hi], minlength=n)
@@ -174,14 +187,18 @@ def _loop_component(sig: np.ndarray, noise: float, height: np.ndarray | None, ta
     # the band just above the cut, where a component reaches down to the layer: only the
     # rows it crosses are looked at (the height grid is a plane in row and column)
     top = cut + 3 * sg + 3
-    r0, r1 = _rows_between(table, sig.shape, cut, top)
-    near = _height_grid(table, sig.shape, rows=slice(r0, r1)) if height is None else height[r0:r1]
+    r0, r1 = _rows_between(table, full_shape, cut, top)
+    r1 = max(r0, min(r1, h_rows))
+    near = _height_grid(table, full_shape, rows=slice(r0, r1)) if height is None else height[r0:r1]
     reach[lab[r0:r1][lo[r0:r1] & (near <= top)]] = True
     score = np.where(reach, strong, 0)
     k = int(np.argmax(score))
     if score[k] < 20:
         return "no_sheet: no sheet-like component reaches the lower layer"
-    out = (lab, k, _box(lab == k)) + ((floor,) if with_floor else ())
+    box = _box(lab == k)
+    if not np.shares_memory(lab, lab_image):     # (OpenCV wrote a fresh array after all)
+        lab_image[:h_rows] = lab
+    out = (lab_image, k, box) + ((floor,) if with_floor else ())
     return out + (strong_level,) if with_strong else out
 
 
