@@ -231,7 +231,8 @@ class ElasticaOnset:
     """A contact located with the local heavy elastica (see the module docstring)."""
 
     success: bool
-    status: int          # 0 ok; 1 the fit did not converge; 2 too few points; 3 at a bound
+    status: int          # 0 ok; 1 the fit did not converge; 2 too few points; 3 at a bound;
+                         # 4 stopped by the caller's test (ABANDONED)
     message: str
     u0: float            # contact position along the table, px
     u0_err: float        # one sigma, from the fit's covariance
@@ -289,7 +290,8 @@ def fit_elastica_onset(u: np.ndarray, v: np.ndarray, direction: int, *,
 def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
                            u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                            free_offset: bool = False, weights: np.ndarray | None = None,
-                           nu_sigma: float | None = NU_SIGMA, solver: str = "lm") -> ElasticaOnset:
+                           nu_sigma: float | None = NU_SIGMA, solver: str = "lm",
+                           abandon=None) -> ElasticaOnset:
     """Locate where a resting end's sheet comes down onto the layer (past delta_+): the same
     local heavy elastica, fitted from the touch-down into the loop (``direction``: the sheet
     rises towards ``direction * u`` from it, away from the tip).
@@ -312,14 +314,23 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
     R down to 0.54 w g l_eg). There is no loop-length prior on kappa here: the touch-down's
     share of the weight is not the lift-off's. Same fields, statuses and uncertainty as
     :func:`fit_elastica_onset` (``kind == "touchdown"``).
+
+    ``abandon(u0, u0_err)`` (None: not used): a test of each accepted
+    iterate, its contact and that contact's sigma as the fit would state them were it to stop
+    there; where it holds the fit stops with status 4 (ABANDONED) and that iterate's u0 and
+    u0_err, the other fields NaN. For a caller that would reject the converged contact by the
+    same test (a resting end's touch-down lying beyond 3 sigma past the tip: the fit had
+    walked 19-30 evaluations on, 4-6 ms, to a contact 230-265 px past it).
     """
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
-                      free_length=None, solver=solver, kind="touchdown", kappa_guess=1.0)
+                      free_length=None, solver=solver, kind="touchdown", kappa_guess=1.0,
+                      abandon=abandon)
 
 
 def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,
-               free_length, solver, kind, kappa_guess, start=None, nu_mean=0.0) -> ElasticaOnset:
+               free_length, solver, kind, kappa_guess, start=None, nu_mean=0.0,
+               abandon=None) -> ElasticaOnset:
     """The fit of :func:`fit_elastica_onset` on the table of ``kind``."""
     if solver not in ONSET_SOLVERS:
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
@@ -379,7 +390,14 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
             r_ = np.zeros(J.shape[1])
             r_[1], r_[3] = -kappa / (lam * sd), 1.0 / sd
             rows.append(r_)
-        return np.vstack([J] + rows) if rows else J
+        J = np.vstack([J] + rows) if rows else J
+        if abandon is not None:
+            # the iterate's contact and its sigma, computed as for the result (below)
+            r = w * (v - off - vm)
+            err = _u0_sigma(J, float(r @ r) / max(u.size - npar, 1))
+            if abandon(u0, err):
+                raise _Abandoned(u0, err)
+        return J
 
     kappas = _GRIDS[kind]
     p0 = [u0_guess, lam_guess, nu_mean] + ([kappa_guess] if l_eg_px is None else []) + ([0.0] if free_offset else [])
@@ -398,6 +416,11 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
             res = least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale=x_scale, max_nfev=200)
     except ValueError as exc:
         return _failed(1, f"{kind} fit failed: {exc}", direction, kind)
+    except _Abandoned as ab:
+        nan = float("nan")
+        return ElasticaOnset(False, ABANDONED, "abandoned: the caller's test held at an iterate",
+                             float(ab.u0), float(ab.u0_err), direction, nan, nan, nan, nan, nan,
+                             int(u.size), kind=kind)
     u0, lam, kappa, nu, off = unpack(res.x)
     r = res.fun[: u.size]
     dof = max(u.size - npar, 1)
@@ -488,6 +511,26 @@ def kappa_from_statics(lam: float, free_length: float,
     f, sf = end_reaction_fraction
     mean = lam / (free_length * (1.0 - f))
     return mean, mean * sf / (1.0 - f)
+
+
+#: status of a fit stopped by its caller's ``abandon`` test (fit_elastica_touchdown)
+ABANDONED = 4
+
+
+class _Abandoned(Exception):
+    """Raised from the Jacobian when the caller's ``abandon`` test holds at an iterate."""
+
+    def __init__(self, u0, u0_err):
+        super().__init__()
+        self.u0, self.u0_err = u0, u0_err
+
+
+def _u0_sigma(J, s2):
+    """The contact's one sigma, sqrt(s^2 (J^T J)^-1 [0, 0]) (inf where J^T J is singular)."""
+    try:
+        return float(np.sqrt(np.linalg.inv(J.T @ J)[0, 0] * s2))
+    except np.linalg.LinAlgError:
+        return float("inf")
 
 
 def _failed(status, message, direction, kind="liftoff") -> ElasticaOnset:

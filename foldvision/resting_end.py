@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contacts import fit_onset
-from .onset import fit_elastica_touchdown
+from .onset import ABANDONED, fit_elastica_touchdown
 
 #: how a resting end's touch-down is located: "elastica", the local heavy elastica from the
 #: touch-down (the quintic where it fails), or "quintic", the flat-base quintic alone (the
@@ -202,8 +202,20 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
             if uu.size else float("nan")
         if not np.isfinite(u0_guess):
             u0_guess = quintic()[0]
+
+        def reach(u0_err):
+            return 3.0 * float(np.hypot(np.hypot(tip_err, u0_err), TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
+
+        def beyond_tip(u0, u0_err):
+            return tip_dir * (u0 - u_tip) > reach(u0_err)
+
+        # the test below, also made at each of the fit's iterates: a fit whose contact has
+        # walked past the tip beyond 3 sigma is on the bare layer's valley (where the heights'
+        # shape trades the contact with lambda and the base) and walks on along it: stopped
+        # there, it gives the answer it would have given 15-25 evaluations on (study seed 0
+        # cases 45, 90, 102)
         td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px,
-                                    free_offset=True, weights=ww, solver=solver)
+                                    free_offset=True, weights=ww, solver=solver, abandon=beyond_tip)
         # a touch-down past the tip by more than three sigma of the two (one just past it is
         # the tip: below) is the family extrapolated over bare layer, not a contact located:
         # the end's shape says it comes down at its tip, and nothing rests (study seed 0
@@ -211,15 +223,14 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         # put it 200-230 px past the tip, its base 17 px off, and the error widened from it
         # made b's sigma 140-190% of l_eg; the quintic's touch-down instead, tried, put one
         # thin end's 70 px before its tip on a stress render)
-        if td.success:
+        if td.success or td.status == ABANDONED:
             past = tip_dir * (td.u0 - u_tip)
-            reach = 3.0 * float(np.hypot(np.hypot(tip_err, td.u0_err), TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
-            if past > reach:
+            if td.status == ABANDONED or beyond_tip(td.u0, td.u0_err):
                 # (with the touch-down's measured systematic: a short dead length is not
                 # excluded)
                 return RestingEnd(float(u_tip), float(np.hypot(tip_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX)), 0.0, "",
                                   f"the elastica's touch-down lies {past:.0f} px past the tip (beyond "
-                                  f"3 sigma, {reach:.1f} px): the end comes down at its tip")
+                                  f"3 sigma, {reach(td.u0_err):.1f} px): the end comes down at its tip")
         if td.success:
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
