@@ -315,12 +315,14 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
     share of the weight is not the lift-off's. Same fields, statuses and uncertainty as
     :func:`fit_elastica_onset` (``kind == "touchdown"``).
 
-    ``abandon(u0, u0_err)`` (None: not used): a test of each accepted
-    iterate, its contact and that contact's sigma as the fit would state them were it to stop
-    there; where it holds the fit stops with status 4 (ABANDONED) and that iterate's u0 and
-    u0_err, the other fields NaN. For a caller that would reject the converged contact by the
-    same test (a resting end's touch-down lying beyond 3 sigma past the tip: the fit had
-    walked 19-30 evaluations on, 4-6 ms, to a contact 230-265 px past it).
+    ``abandon(u0, u0_err)`` (None: not used): a test of each accepted iterate, its contact
+    and that contact's sigma as the fit would state them were it to stop there; where it
+    holds the fit stops with status 4 (ABANDONED) and that iterate's u0 and u0_err, the other
+    fields NaN. The test must not hold at a sigma where it fails at a smaller one: it is
+    asked at sigma 0 first, which spares the covariance where it fails there (at every
+    iterate of a fit that ends accepted). For a caller that would reject the converged
+    contact by the same test (a resting end's touch-down lying beyond 3 sigma past the tip:
+    the fit had walked 19-30 evaluations on, 4-6 ms, to a contact 230-265 px past it).
     """
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
@@ -391,8 +393,9 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
             r_[1], r_[3] = -kappa / (lam * sd), 1.0 / sd
             rows.append(r_)
         J = np.vstack([J] + rows) if rows else J
-        if abandon is not None:
-            # the iterate's contact and its sigma, computed as for the result (below)
+        if abandon is not None and abandon(u0, 0.0):
+            # the iterate's contact's sigma, computed as for the result (below), only where
+            # the test could hold (it is asked at sigma 0 first: see fit_elastica_touchdown)
             r = w * (v - off - vm)
             err = _u0_sigma(J, float(r @ r) / max(u.size - npar, 1))
             if abandon(u0, err):
