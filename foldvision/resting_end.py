@@ -209,11 +209,15 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         def beyond_tip(u0, u0_err):
             return tip_dir * (u0 - u_tip) > reach(u0_err)
 
-        # the test below, also made at each of the fit's iterates: a fit whose contact has
-        # walked past the tip beyond 3 sigma is on the bare layer's valley (where the heights'
-        # shape trades the contact with lambda and the base) and walks on along it: stopped
-        # there, it gives the answer it would have given 15-25 evaluations on (study seed 0
-        # cases 45, 90, 102)
+        # the test below, also made at each of the fit's iterates: a contact past the tip
+        # beyond 3 sigma leaves every height used on the family's rise (none is read past
+        # the tip), where the contact trades with lambda and the base along a valley that
+        # nothing in the data closes, and the fit walks on along it. Stopped there it gives
+        # the answer it would have given up to 27 evaluations on (study seed 0 cases 45, 90,
+        # 102: 19-30 evaluations, 4-6 ms, to 230-265 px past the tip). On the study's 34
+        # resting ends the test held at no iterate of the 20 fits accepted (their contacts
+        # stayed before the tip) and, on the 14 rejected, from the 2nd or 3rd iterate to the
+        # last; the message then gives the iterate's distance, not the converged one's
         td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px,
                                     free_offset=True, weights=ww, solver=solver, abandon=beyond_tip)
         # a touch-down past the tip by more than three sigma of the two (one just past it is
