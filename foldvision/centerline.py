@@ -22,9 +22,9 @@ were traced twice without it, 7 with it, 5 once only the loop itself, not its co
 noise fuzz, counts as reaching the region's edge: :func:`_clear_of`); where the loop still
 reaches the region's edge, the region is widened on that side (first by twice what a
 point's reading reaches, then to the frame's edge), and the whole frame is used only if
-the loop is not found in it. Measured by ``foldvision bench vision`` (1280 x 1024, 0.5 to 40 px): trace
-RMS to the truth 0.04-0.31 px, ~12 CPU ms a frame (15 under the profiler; the previous
-trace, whole frame and plain centroid: 0.06-0.76 px, 84 ms under the profiler).
+the loop is not found in it. Its figures (RMS to the exact centreline by thickness, time by
+stage) are in the README's ``foldvision bench vision`` section, with the commands that make
+them.
 
 Near the lower layer the sheet's profile merges with the layer's, so points there are left
 to the contact models of :mod:`foldvision.measure`.
