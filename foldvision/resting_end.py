@@ -31,6 +31,11 @@ TOUCHDOWN_SYSTEMATIC = 0.5
 #: error's RMS is 0.62 px on seed 12 and 1.2 px on seed 11 (one frame 3.3 px off); with
 #: this term 94% of them are within 2 stated sigma
 TOUCHDOWN_ELASTICA_SYSTEMATIC_PX = 0.6
+#: a touch-down fit's free base further than this (px) off the resting stretch's level is not
+#: that stretch (the level read on the stretch's own columns misses its centre by a few tenths
+#: of a pixel: 0.06 px on the stress bench's size_2048 seed 0 case 18); the contact with the
+#: base pinned to the level then bounds the touch-down's systematic
+BASE_SEEN_PX = 0.5
 #: the touch-down fit uses the trace's descent below this fraction of H: there the family
 #: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
 #: delta_+ loop spans 1.7 lambda to half its height, with tangents under 0.56 rad)
@@ -238,20 +243,28 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         if td.success:
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
-            if abs(td.offset) > t:
-                # the fitted base lies more than a sheet's thickness off the stretch seen
-                # resting: the merged bands read that stretch a fraction of t off, never
-                # more, so the base is not that stretch (a rising end taken for resting, the
-                # offset trading with the rise's shape). The contact with the base where it
-                # was seen is the other reading, and their difference an error not excluded
-                # (vision study seed 0 case 167, 0.95 px: offset 1.06 px, touch-down 8.4 px
-                # off with 2.3 px stated; the base pinned puts it -1.4 px off)
+            off_base = abs(td.offset) > min(t, BASE_SEEN_PX)
+            if off_base:
+                # the fitted base lies off the stretch seen resting by more than the merged
+                # bands misread its level (a few tenths of a pixel: the level is read on the
+                # stretch itself), so the base is not that stretch: a rising end taken for
+                # resting, or a rise seen only far from the layer (the heights within
+                # 2 blurs and a pixel of it are left out above), where the offset trades
+                # with the contact along the rise's shape. The contact with the base where
+                # it was seen is the other reading, and their difference an error not
+                # excluded (vision study seed 0 case 167, 0.95 px: offset 1.06 px,
+                # touch-down 8.4 px off with 2.3 px stated; the base pinned puts it -1.4 px
+                # off. Stress bench size_2048, seed 0 case 18, a 2 px sheet at l_eg 167 px:
+                # only 3 columns clear of the layer, offset 1.86 px, touch-down 15.8 px off
+                # at 1.8 px stated; the pinned base's contact lies 19 px from it). The pinned
+                # contact as the value instead was measured worse: the study's b within
+                # target 191 -> 190 (seed 0 cases 99, 156: b -4.6 -> -11.8%, -0.1 -> -3.6%)
                 seen = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam,
                                               l_eg_px=l_eg_px, free_offset=False, weights=ww, solver=solver)
                 gap = abs(seen.u0 - td.u0) if np.isfinite(seen.u0) else abs(u_tip - td.u0)
                 err = float(np.hypot(err, gap))
                 msg_extra = f"; its base {td.offset:+.2f} px off the resting stretch: error widened"
-            msg = "local heavy elastica from the touch-down" + (msg_extra if abs(td.offset) > t else "")
+            msg = "local heavy elastica from the touch-down" + (msg_extra if off_base else "")
         else:
             u0, stat_err, err = quintic()
             msg = f"flat-base quintic (the touch-down's elastica: {td.message})"
