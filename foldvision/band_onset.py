@@ -20,12 +20,9 @@ the rest of the fold measurement (:func:`band_liftoff` returns both, like the ce
 onset does). Where the trace starts beyond the model's window (theta > 1.15), the centreline
 in between is the upper edge followed across the bulge, moved h into the band.
 
-Measured (``python -m foldvision.bench.bands``, 40 rendered frames, 9-40 px, both
-polarities, tilt -3 / +2 deg, gaps 1.5 and 2.0 l_eg): 40 of 40 ok, all with both
-contacts from the band, b within 0.40% and delta within 0.39% of l_eg, centreline RMS
-<= 0.10 px (on the final main of session 5). Median 27 CPU ms a frame, trace included
-(36 before this fit's closed-form Jacobian and small LM and the edge readers' leaner
-sampling; 67 before the edge tracker and the Jacobian were vectorised).
+Measured with ``python -m foldvision.bench.bands`` (46 rendered frames, 9-40 px, both
+polarities, tilt, gaps 1.5, 2.0 and resting ends at 2.6 l_eg): its figures are in the
+README's band paragraph, rerun with the code.
 
 Only the mechanics near the contact enters (no global fold solution: ``DESIGN.md``,
 "Beware circularity").
