@@ -92,7 +92,12 @@ def tied_touchdown(fit, statics: FreeStatics, first):
     onset whose contact trades off with lambda and kappa along a valley (the free fit's
     sigma 2-8 px on the study's resting bands; pinned at the lift-off table's kappa 1 it
     sat 3-10 px off); the vertical balance fixes kappa = (lambda_T / l_eg)^3.
-    Returns (fit, l_eg used, the contact's systematic from l_eg's own error) or None."""
+    Returns (fit, l_eg used, the contact's systematic from l_eg's own error) or None.
+
+    No measurement calls it any more: a band's touch-down (band_tip._tied_touchdown) solves
+    this iteration's fixed point inside its fit (band_onset.statics_kappa). It stays as the
+    reference the tests hold that tie to (tests/test_band_fit_speed_statics.py,
+    tests/test_tie_speed_gain.py)."""
     lam_t, u0 = first.lam, first.u0
     if not (np.isfinite(lam_t) and np.isfinite(u0)):
         return None
