@@ -95,9 +95,9 @@ def tied_touchdown(fit, statics: FreeStatics, first):
     Returns (fit, l_eg used, the contact's systematic from l_eg's own error) or None.
 
     No measurement calls it any more: a band's touch-down (band_tip._tied_touchdown) solves
-    this iteration's fixed point inside its fit (band_onset.statics_kappa). It stays as the
-    reference the tests hold that tie to (tests/test_band_fit_speed_statics.py,
-    tests/test_tie_speed_gain.py)."""
+    this iteration's fixed point inside its fit (band_onset.statics_kappa; its test against
+    l_eg_from_statics: tests/test_band_fit_speed_statics.py). It stays for the linear
+    response of the contact to l_eg that tests/test_tie_speed_gain.py checks on it."""
     lam_t, u0 = first.lam, first.u0
     if not (np.isfinite(lam_t) and np.isfinite(u0)):
         return None
