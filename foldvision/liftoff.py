@@ -47,6 +47,9 @@ COLUMN_THETA = np.pi / 4
 #: 0.06-2.0 px; refits cost two fits (~2 ms each), so only the rare large sigma (a template
 #: thickness the loop contradicts, layer_level.thickness_level_sigma) pays them
 REFIT_LEVEL_SIGMA_PX = 0.5
+#: passes of _clip_strays at most: a fit pulled by a run of strays sits between them and
+#: the sheet, and each pass frees it of those now farthest off (the 12 px fibre below took 5)
+STRAY_PASSES = 8
 
 
 def liftoff_quintic(gray, table, u, v, direction, H_trace):
@@ -146,12 +149,45 @@ def liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, 
                        free_length=b_est, solver=solver,
                        nu_mean=nu_fold_mean(0.5 * table.thickness_px, b_est))
     on = fit_elastica_onset(uu, vv, direction, **fit_options)
+    on, uu, vv, ww, fit_options = _clip_strays(on, uu, vv, ww, direction, fit_options,
+                                               1.0 + 0.5 * table.thickness_px + s)
     # a large level error is propagated by refitting at the level moved by -+ its sigma
     # (onset.level_shifts: two more fits, ~4 ms); below REFIT_LEVEL_SIGMA_PX the fit's own
     # linear gain says the same (see there)
     if on.success and level.sigma_px > REFIT_LEVEL_SIGMA_PX:
         on = replace(on, level_shift=level_shifts(uu, vv, direction, on, level.sigma_px, **fit_options))
     return on, table, level
+
+
+def _clip_strays(on, uu, vv, ww, direction, fit_options, tol_px):
+    """The onset refitted without heights that lie off the fitted rise by more than
+    ``tol_px`` (the sheet's half thickness, two blurs and a pixel: the same tolerance within
+    which a column counts as on the trace), until none does.
+
+    Why: a column reads the strongest band in its window, and a fibre or speck lying across
+    the rise (brighter than a thin sheet) gives a run of columns on it, several px off the
+    sheet. Where the trace covers the rise they are dropped against it; where the trace
+    starts above COLUMN_THETA (a foot trimmed at a crossing fibre) nothing checks them, and
+    weighted as heights read to 0.2 px they pull the contact many px (a 0.5 px sheet in a
+    640 px frame, a fibre 12 px up: lift-off 15 px early at a stated 4.5). A sheet's own
+    heights lie within a fraction of a pixel of the local elastica, so a height px off it
+    is not the sheet's. At most a third of the heights are dropped (more off the rise means
+    the fit itself is wrong, and dropping would only make it agree with itself)."""
+    if not on.success:
+        return on, uu, vv, ww, fit_options
+    keep = np.ones(uu.size, bool)
+    for _ in range(STRAY_PASSES):
+        trial = keep & (np.abs(vv - on.height(uu)) <= tol_px)
+        if trial.sum() == keep.sum() or trial.sum() < max(8, 2 * uu.size // 3):
+            break
+        refit = fit_elastica_onset(uu[trial], vv[trial], direction, start=on,
+                                   **dict(fit_options, weights=fit_options["weights"][trial]))
+        if not refit.success:
+            break
+        on, keep = refit, trial
+    if keep.all():
+        return on, uu, vv, ww, fit_options
+    return on, uu[keep], vv[keep], ww[keep], dict(fit_options, weights=fit_options["weights"][keep])
 
 
 def layer_line(gray, table, flat_u, u_ref) -> np.ndarray:
