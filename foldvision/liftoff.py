@@ -161,8 +161,10 @@ def liftoff_elastica(gray, table, trace, xy, u, v, direction, H_trace, l_eg_px, 
 
 def _clip_strays(on, uu, vv, ww, direction, fit_options, tol_px):
     """The onset refitted without heights that lie off the fitted rise by more than
-    ``tol_px`` (the sheet's half thickness, two blurs and a pixel: the same tolerance within
-    which a column counts as on the trace), until none does.
+    ``tol_px`` (a pixel, the sheet's half thickness and one blur: the tolerance within which
+    a column counts as on the trace, less the second blur that covers the trace's own
+    lean; here a height is held against the fitted model, not against another reading),
+    until none does.
 
     Why: a column reads the strongest band in its window, and a fibre or speck lying across
     the rise (brighter than a thin sheet) gives a run of columns on it, several px off the
