@@ -160,8 +160,10 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
 
 #: functions whose cumulative CPU time makes the per-stage breakdown
 STAGES = {"trace_loop": "centreline: trace_loop", "smooth_centreline": "centreline: smoothing",
-          "_liftoff_elastica": "contacts: lift-off (elastica onset)",
-          "_liftoff_quintic": "contacts: lift-off (quintic onset)",
+          "liftoff_elastica": "contacts: lift-off (elastica onset)",
+          "liftoff_quintic": "contacts: lift-off (quintic onset)",
+          "band_liftoff": "contacts: band lift-off (upper edge)",
+          "band_tip": "contacts: band end (upper edge, end face)",
           "column_heights": "contacts: column_heights (lift-off and tip)",
           "fit_tip_step": "contacts: tip step", "locate_tip": "contacts: tip step",
           "layer_reference": "contacts: layer level (joint line checked, lift-off and tip)",
