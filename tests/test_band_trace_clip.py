@@ -5,41 +5,18 @@ import numpy as np
 import pytest
 
 import foldvision.centerline as C
-from foldvision.bench import vision_study as vs
 from foldvision.segment import find_table
 
 
 @pytest.fixture(scope="module")
-def thin_frame():
-    rng = np.random.default_rng(1)
-    k = 0
-    while True:
-        case = vs.draw_case(rng)
-        f = vs.render_case(case)
-        if f is None:
-            continue
-        if k == 1:                      # a 1.7 px sheet (tests/test_thin_trace_crop.py)
-            break
-        k += 1
+def thin_frame(study_draw):
+    f = study_draw(1, 1)                # a 1.7 px sheet (tests/test_thin_trace_crop.py)
     table, msg = find_table(f["gray"])
     assert table is not None, msg
     return f["gray"], table
 
 
-def _spied(monkeypatch):
-    calls = []
-    real = C._trace
-
-    def spy(gray, tab, roi, *a, **kw):
-        out = real(gray, tab, roi, *a, **kw)
-        calls.append((roi, out[1], out[2]))
-        return out
-
-    monkeypatch.setattr(C, "_trace", spy)
-    return calls
-
-
-def test_fuzz_at_the_crops_edge_does_not_trace_it_again(thin_frame, monkeypatch):
+def test_fuzz_at_the_crops_edge_does_not_trace_it_again(thin_frame, monkeypatch, trace_calls):
     g, table = thin_frame
     plain, msg = C.trace_loop(g, table)
     assert plain is not None, msg
@@ -55,10 +32,10 @@ def test_fuzz_at_the_crops_edge_does_not_trace_it_again(thin_frame, monkeypatch)
         return (lab, k, (bx, by, sig.shape[1] - bx, bh), *rest)
 
     monkeypatch.setattr(C, "_loop_component", fuzzed)
-    calls = _spied(monkeypatch)
+    n_before = len(trace_calls)
     trace, msg = C.trace_loop(g, table)
     assert trace is not None, msg
-    assert len(calls) == 1 and calls[0][2] == frozenset()   # traced once, in the first crop
+    assert len(trace_calls) - n_before == 1 and trace_calls[-1][2] == frozenset()   # traced once, in the first crop
     assert np.array_equal(trace.xy, plain.xy)
 
 

@@ -5,58 +5,29 @@ import numpy as np
 import pytest
 
 import foldvision.centerline as C
-from foldvision.bench import vision_study as vs
 from foldvision.segment import find_table
 
 
-def _rendered(seed: int, index: int):
-    """Frame ``index`` of the random study's draw with ``seed`` (not the study's seed 0)."""
-    rng = np.random.default_rng(seed)
-    k = 0
-    while True:
-        case = vs.draw_case(rng)
-        f = vs.render_case(case)
-        if f is None:
-            continue
-        if k == index:
-            return f
-        k += 1
-
-
 @pytest.fixture(scope="module")
-def resting_end_frame():
+def resting_end_frame(study_draw):
     # a 1.7 px sheet whose left end rests low along the layer: the shrunk loop's box
     # stopped ~10 shrunk pixels short of where the full-resolution loop runs
-    f = _rendered(1, 1)
+    f = study_draw(1, 1)
     table, msg = find_table(f["gray"])
     assert table is not None, msg
     return f["gray"], table
 
 
-def _spied(monkeypatch):
-    crops = []
-    real = C._trace
-
-    def spy(gray, tab, roi, *a, **kw):
-        out = real(gray, tab, roi, *a, **kw)
-        crops.append((roi, out[2]))
-        return out
-
-    monkeypatch.setattr(C, "_trace", spy)
-    return crops
-
-
-def test_the_shrunk_box_alone_clips_a_resting_end(resting_end_frame, monkeypatch):
+def test_the_shrunk_box_alone_clips_a_resting_end(resting_end_frame, monkeypatch, trace_calls):
     # the premise: without following the loop down, the first crop cuts the loop
     g, table = resting_end_frame
     monkeypatch.setattr(C, "_reach_along_layer", lambda sig, lab, k, box, *a: box)
-    crops = _spied(monkeypatch)
     trace, msg = C.trace_loop(g, table)
     assert trace is not None, msg
-    assert len(crops) == 2 and crops[0][1]            # clipped, then traced again
+    assert len(trace_calls) == 2 and trace_calls[0][2]     # clipped, then traced again
 
 
-def test_the_first_crop_holds_the_full_resolution_loop(resting_end_frame, monkeypatch):
+def test_the_first_crop_holds_the_full_resolution_loop(resting_end_frame, trace_calls):
     g, table = resting_end_frame
     (rows, cols), _ = C.sheet_roi(g, table, factor=4)
     # the loop's component on the whole frame lies strictly inside the crop
@@ -64,10 +35,10 @@ def test_the_first_crop_holds_the_full_resolution_loop(resting_end_frame, monkey
     lab, k, (bx, by, bw, bh) = C._loop_component(sig, noise, None, table)
     assert cols.start < bx and bx + bw < cols.stop
     assert rows.start < by and by + bh < rows.stop
-    crops = _spied(monkeypatch)
+    n_before = len(trace_calls)
     trace, msg = C.trace_loop(g, table)
     assert trace is not None, msg
-    assert len(crops) == 1 and not crops[0][1]        # one pass, not clipped
+    assert len(trace_calls) - n_before == 1 and not trace_calls[-1][2]   # one pass, not clipped
     whole, msg = C.trace_loop(g, table, roi_factor=1)
     assert whole is not None, msg
     # the same loop as the whole frame's trace
