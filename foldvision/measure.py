@@ -284,10 +284,10 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
     # before that first guess; down where its band merges with the layer's (two blurs and a
     # pixel above a resting end)
     half = 12.0 + 2.0 * t + 3.0 * table.blur_px
+    landed = t + 2.0 * max(table.blur_px, 0.3) + 1.0
     amp_t = ct.amplitude
     if not band_end:
-        amp_t = descent_amplitude(ct, tip_dir, u_guess=u_tip, window=half,
-                                  landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0)
+        amp_t = descent_amplitude(ct, tip_dir, u_guess=u_tip, window=half, landed=landed)
         if amp_t is not ct.amplitude:
             u_tip, tip_err = locate_tip(ct.u, amp_t, tip_dir)
     if not np.isfinite(u_tip) and bt is not None and bt.success:
@@ -347,8 +347,8 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # (study case 1: -4.46 px at 0.66 -> -2.03 at 1.56; tests/test_thin_tip_end_rooted.py:
             # 11 of 12 ends with such a fibre were 2.7-5.9 px misses at 0.6 px; on own
             # renders with random fibres it moved 1 tip of 300, 1.34 -> 0.11 px, and no other)
-            span = rooted_span(ct, amp_t, tip_dir, u_tip, window=half,
-                               landed=t + 2.0 * max(table.blur_px, 0.3) + 1.0, blur=table.blur_px)
+            span = rooted_span(ct, amp_t, tip_dir, u_tip, window=half, landed=landed,
+                               blur=table.blur_px)
             if span > 0:
                 u_far = u_tip
                 u_tip -= tip_dir * 0.5 * span
