@@ -44,7 +44,7 @@ from .band_onset import BandOnset, band_liftoff
 from .band_tip import band_tip
 from .centerline import smooth_centreline, trace_loop
 from .contacts import ColumnHeights, column_heights
-from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at, rooted_span
+from .tip_step import descent_amplitude, fit_tip_step, locate_tip, returns_at, rooted_span, sag_bias
 from .kernels import NAN, FoldFrameResult, Table
 from .liftoff import COLUMN_SIGMA_PX, ELASTICA_THETA, TRACE_SIGMA_PX, layer_line, liftoff_elastica, liftoff_quintic
 from .fastmedian import median
@@ -339,7 +339,13 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # renderer's table line, 0.976 -> 0.993 on find_table's, at 2% more sigma in
             # the median, 12-14% at the 90th percentile: the 3 and 5 frames it brings
             # within 2 sigma were read 1.8-10.5 px past their ends, at 2.2-18 sigma)
-            tip_err = float(np.hypot(tip_err, sym.u_end - step.u_end))
+            # -- except where the columns show a grazing end's sag (tip_step.sag_bias): there
+            # the one-sided refit is the end's reading, short by what its flat plateau makes
+            # of the sag, and that offset is the systematic (the shipped sweep
+            # sweep_pet_125um, frame 0: the readings 4.6 px apart, the refit 0.8 px short)
+            sag = sag_bias(ct.u, amp_t, tip_dir, step, sym, width=w, half_window=half,
+                           before=2.0 * w + 1.0, after=after2)
+            tip_err = float(np.hypot(tip_err, sym.u_end - step.u_end if sag is None else sag))
         if not band_end:
             # a band leaving the layer from the end (a fibre rooted there) is one band with
             # the sheet within a blur of the end: the sheet ended anywhere from its lowest

@@ -259,3 +259,84 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
     return TipStep(not at_edge, "ok" if not at_edge else "the step lies at the window's edge",
                    float(direction * e), err, float(widths[j]), float(floor[i, j] + step[i, j]),
                    float(floor[i, j]))
+
+
+#: the stretch a grazing end's sag is judged on reaches this many columns further back than
+#: the symmetric middle's own blurred fall (2 blurs and a pixel), so that a step there, a
+#: distractor's, has columns of the sheet's plateau before it
+SAG_MARGIN_COLUMNS = 2.0
+#: trial ends for the refit's offset on a sag (each a fixed-width step fit; they converge to
+#: 0.05 px in 2-4 on the sweeps' frames)
+SAG_ITERATIONS = 6
+
+
+def sag_bias(u: np.ndarray, amplitude: np.ndarray, direction: int, step: TipStep, sym: TipStep, *,
+             width: float, half_window: float, before: float, after: float) -> float | None:
+    """The one-sided refit's offset (px, along ``direction``) on the sag its columns show
+    before the end, where a sag explains why its two readings differ; None where the
+    columns cannot tell a sag from something else at the end.
+
+    ``step``: the one-sided refit of the end's own fall with the blur's ``width`` (its
+    other arguments, ``half_window``, ``before``, ``after``, as it was fitted); ``sym``: the
+    symmetric step's middle, which was its first guess. Near a GRAZING end the upper band
+    shares its columns with the layer ever more as it comes down, so its amplitude declines
+    steadily towards the end (a ramp) before the blur-wide fall; that drags the symmetric
+    middle short of the end (only short). A fibre or a speck at the end adds a band of its
+    own instead: a stretch at its own level, entered by a blur-wide step where the sheet
+    ends. On the stretch from the symmetric middle's fall to the refit's, a ramp that
+    declines towards the end and fits at least as well as any blur-wide step is the sag;
+    anything else (a step fits better, too few columns, the symmetric middle past the
+    refit) is for the image undecided. Where it is the sag, the refit's flat plateau still
+    reads it short: the offset is how far before the end the refit reads on the noiseless
+    ramp and fall measured there, at the same columns and window (negative: short)."""
+    x = direction * np.asarray(u, float)
+    a = np.asarray(amplitude, float)
+    e1, es = direction * step.u_end, direction * sym.u_end
+    s = max(width, 0.3)
+    if not es < e1:
+        return None
+    lo, hi = es - (2.0 * s + 1.0) - SAG_MARGIN_COLUMNS, e1 - 2.0 * s
+    m = (x >= lo) & (x <= hi)
+    if m.sum() < 5:
+        return None
+    xx, aa = x[m] - e1, a[m]
+    slope, level = np.polyfit(xx, aa, 1)                 # the ramp: level at the refit's end
+    if not slope < 0:
+        return None
+    rss_ramp = float(np.sum((aa - (level + slope * xx)) ** 2))
+    # the best blur-wide step on the same columns (floor + height * Phi), closed form per
+    # position; positions with a blur of columns either side
+    ends = np.arange(xx.min() + s, xx.max() - s + 1e-9, 0.1)
+    if ends.size == 0:
+        return None
+    phi = ndtr((ends[:, None] - xx[None]) / s)
+    n = xx.size
+    sp, spp, sa, spa = phi.sum(1), (phi * phi).sum(1), aa.sum(), phi @ aa
+    det = n * spp - sp * sp
+    ok = np.abs(det) > 1e-12
+    height = np.where(ok, (n * spa - sp * sa) / np.where(ok, det, 1.0), 0.0)
+    floor = (sa - height * sp) / n
+    rss_step = (aa @ aa) - floor * sa - height * spa
+    rss_step = np.where(ok & (height > 0), rss_step, np.inf)
+    if rss_step.min() < rss_ramp:
+        return None
+    # the end that would make the refit read where it did on that ramp, cut off by the
+    # blurred fall there (the ramp held at the floor where it reaches it): found by moving
+    # a trial end by the refit's miss on it. (Taking the refit's offset with the end at its
+    # own reading was tried: on own renders of grazing ends drawn thicker than their end
+    # height, 92 with a sag, it covered 0.935 of the tips at 2 sigma, this 0.989; the ramp
+    # seen before the fall goes on past the reading, so the end lies further than one
+    # offset)
+    e = e1
+    for _ in range(SAG_ITERATIONS):
+        model = step.floor + (np.maximum(level + slope * (x - e1) - step.floor, 0.0)
+                              * ndtr((e - x) / s))
+        again = fit_tip_step(u, model, direction, sym.u_end, half_window=half_window, width=width,
+                             before=before, after=after)
+        if not again.success:
+            return None
+        miss = direction * again.u_end - e1
+        e -= miss
+        if abs(miss) < 0.05:
+            break
+    return float(e1 - e)
