@@ -341,8 +341,13 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # within 2 sigma were read 1.8-10.5 px past their ends, at 2.2-18 sigma)
             # -- except where the columns show a grazing end's sag (tip_step.sag_bias): there
             # the one-sided refit is the end's reading, short by what its flat plateau makes
-            # of the sag, and that offset is the systematic (the shipped sweep
-            # sweep_pet_125um, frame 0: the readings 4.6 px apart, the refit 0.8 px short)
+            # of the sag, and that offset is the systematic. (Own renders of grazing ends drawn
+            # thicker than their end height, as the shipped sweeps are, 198 measured, half
+            # with fibres and specks: the tip's median sigma 2.1 -> 1.4 px, its 2-sigma
+            # coverage 0.989 -> 0.989 with distractors, 0.990 -> 0.981 without (one end read
+            # 3 px short); on 1575 renders of the study's kind, grazing or with fibres, no
+            # sigma moved. Checked on sweep_pet_125um, frame 0: b +-2.12 -> +-1.16 mm for a
+            # 0.47 mm error)
             sag = sag_bias(ct.u, amp_t, tip_dir, step, sym, width=w, half_window=half,
                            before=2.0 * w + 1.0, after=after2)
             tip_err = float(np.hypot(tip_err, sym.u_end - step.u_end if sag is None else sag))
