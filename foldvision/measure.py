@@ -343,11 +343,12 @@ def _measure(gray, want, l_eg_px, table, liftoff, trace_opts, smoother, onset_so
             # the one-sided refit is the end's reading, short by what its flat plateau makes
             # of the sag, and that offset is the systematic. (Own renders of grazing ends drawn
             # thicker than their end height, as the shipped sweeps are, 198 measured, half
-            # with fibres and specks: the tip's median sigma 2.1 -> 1.4 px, its 2-sigma
-            # coverage 0.989 -> 0.989 with distractors, 0.990 -> 0.981 without (one end read
-            # 3 px short); on 1575 renders of the study's kind, grazing or with fibres, no
-            # sigma moved. Checked on sweep_pet_125um, frame 0: b +-2.12 -> +-1.16 mm for a
-            # 0.47 mm error)
+            # with fibres and specks: 64 tip sigmas moved, median 2.1 -> 1.5 px; the tip's
+            # 2-sigma coverage 0.989 -> 0.989 with distractors, 0.990 -> 0.981 without (one
+            # end read 3 px short at 3.2 sigma); no tip value moved. On 1575 renders of the
+            # study's kind, grazing or with fibres, no sigma moved by 0.05 px. Checked on
+            # sweep_pet_125um: frame 2's b +-0.80 -> +-0.51 mm for a 0.39 mm error; frames 0-1,
+            # where no end on the ramp reproduces the refit's reading, keep the difference)
             sag = sag_bias(ct.u, amp_t, tip_dir, step, sym, width=w, half_window=half,
                            before=2.0 * w + 1.0, after=after2)
             tip_err = float(np.hypot(tip_err, sym.u_end - step.u_end if sag is None else sag))

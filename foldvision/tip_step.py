@@ -265,9 +265,9 @@ def fit_tip_step(u: np.ndarray, amplitude: np.ndarray, direction: int, u_guess: 
 #: the symmetric middle's own blurred fall (2 blurs and a pixel), so that a step there, a
 #: distractor's, has columns of the sheet's plateau before it
 SAG_MARGIN_COLUMNS = 2.0
-#: trial ends for the refit's offset on a sag (each a fixed-width step fit; they converge to
-#: 0.05 px in 2-4 on the sweeps' frames)
-SAG_ITERATIONS = 6
+#: the sag's end is bisected to this (px; each trial a fixed-width step fit, 6-8 of them
+#: for the 3-10 px a ramp reaches past the refit's reading)
+SAG_TOLERANCE_PX = 0.05
 
 
 def sag_bias(u: np.ndarray, amplitude: np.ndarray, direction: int, step: TipStep, sym: TipStep, *,
@@ -321,22 +321,38 @@ def sag_bias(u: np.ndarray, amplitude: np.ndarray, direction: int, step: TipStep
     if rss_step.min() < rss_ramp:
         return None
     # the end that would make the refit read where it did on that ramp, cut off by the
-    # blurred fall there (the ramp held at the floor where it reaches it): found by moving
-    # a trial end by the refit's miss on it. (Taking the refit's offset with the end at its
-    # own reading was tried: on own renders of grazing ends drawn thicker than their end
-    # height, 92 with a sag, it covered 0.935 of the tips at 2 sigma, this 0.989; the ramp
-    # seen before the fall goes on past the reading, so the end lies further than one
-    # offset)
-    e = e1
-    for _ in range(SAG_ITERATIONS):
+    # blurred fall there: between the reading and where the ramp meets the floor (past
+    # that the model has no band left to end), by bisection on the refit's reading of the
+    # model. Where no end there makes the refit read as far as it did, the ramp does not
+    # describe this fall (it is sharper than a sag's), and the image is undecided again.
+    # (Taking the refit's offset with the end at its own reading was tried: on own renders
+    # of grazing ends drawn thicker than their end height, 92 with a sag, it covered 0.935
+    # of their tips at 2 sigma, this 0.978-1.000; letting a trial end walk on past the
+    # ramp's reach made the offset depend on how many steps it was given)
+    reach = (level - step.floor) / -slope
+
+    def short_of_reading(d):
+        """The refit's reading on the model ending ``d`` px past the reading, minus it."""
         model = step.floor + (np.maximum(level + slope * (x - e1) - step.floor, 0.0)
-                              * ndtr((e - x) / s))
-        again = fit_tip_step(u, model, direction, sym.u_end, half_window=half_window, width=width,
-                             before=before, after=after)
-        if not again.success:
+                              * ndtr((e1 + d - x) / s))
+        f = fit_tip_step(u, model, direction, sym.u_end, half_window=half_window, width=width,
+                         before=before, after=after)
+        return direction * f.u_end - e1 if f.success else np.nan
+
+    if not reach > 0:
+        return None
+    r0 = short_of_reading(0.0)
+    if not np.isfinite(r0):
+        return None
+    if r0 >= 0.0:
+        return 0.0                      # the model's own end already reads no shorter
+    if not short_of_reading(reach) >= 0.0:
+        return None
+    lo_d, hi_d = 0.0, reach
+    while hi_d - lo_d > SAG_TOLERANCE_PX:
+        mid = 0.5 * (lo_d + hi_d)
+        r = short_of_reading(mid)
+        if not np.isfinite(r):
             return None
-        miss = direction * again.u_end - e1
-        e -= miss
-        if abs(miss) < 0.05:
-            break
-    return float(e1 - e)
+        lo_d, hi_d = (mid, hi_d) if r < 0.0 else (lo_d, mid)
+    return float(-0.5 * (lo_d + hi_d))

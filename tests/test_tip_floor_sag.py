@@ -75,8 +75,9 @@ def test_a_shelf_past_the_end_keeps_the_two_readings(seed):
 
 @pytest.mark.parametrize("gap,t_px,h_mm", [(2.4, 2.0, 0.1), (2.4, 2.8, 0.2)])
 def test_grazing_render_tip_sigma_follows_its_error(monkeypatch, gap, t_px, h_mm):
-    """A clean grazing end: the stated tip sigma covers the error at 2 sigma without the
-    readings' difference in it (it was the whole sigma before, several times the error)."""
+    """A clean grazing end: the stated tip sigma covers the error at 2 sigma, and is never
+    more than the readings' difference made it (the sag's offset replaces that only where the
+    measured ramp reproduces the refit's reading; elsewhere the difference stays)."""
     calls = []
     real = measure.fit_tip_step
 
@@ -99,4 +100,5 @@ def test_grazing_render_tip_sigma_follows_its_error(monkeypatch, gap, t_px, h_mm
     err = vs._along_err(r.tip_xy, truth.tip_x_px, truth.tip_y_px, truth.table_slope)
     sigma = np.sqrt(r.delta_err**2 - r.liftoff_err**2)
     assert abs(err) <= 2.0 * sigma
-    assert sigma < abs(sym.u_end - step.u_end)
+    with_difference = np.hypot(np.hypot(step.u_err, measure.TIP_SYSTEMATIC_PX), sym.u_end - step.u_end)
+    assert sigma <= with_difference + 1e-9
