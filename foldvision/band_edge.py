@@ -109,6 +109,45 @@ def upper_normals(xy: np.ndarray, table: Table, start: int = 0, stop: int | None
     return nrm
 
 
+def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Where the polyline ``xy`` crosses the frame's pixel columns and rows (x or y a
+    multiple of ``every``), with the normals ``nrm`` interpolated there (unit length), in
+    the trace's order.
+
+    Why: the band's level and width are medians over profiles read at trace points. At
+    the trace's own points every sub-pixel detail of the trace (where its first point
+    lies, its spacing) moves every profile, and each then reads other pixel noise: the
+    median moves by noise, and the contacts with it. The curve's crossings of the pixel
+    grid depend only on the curve: a trace shifted along itself, resampled or cut short by
+    a point reads the same profiles (shifted across, the same lines, moved along
+    themselves)."""
+    xy = np.asarray(xy, float)
+    if len(xy) < 2:
+        return xy[:0], nrm[:0]
+    seg, frac = [], []
+    for c in (0, 1):
+        a, b = xy[:-1, c] / every, xy[1:, c] / every
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        # the multiples k in (lo, hi]: (a segment's far end belongs to it, not the next)
+        k0 = np.floor(lo) + 1.0
+        cnt = np.maximum(np.floor(hi) - k0 + 1.0, 0).astype(int)
+        if not cnt.any():
+            continue
+        i = np.repeat(np.arange(len(a)), cnt)
+        k = k0[i] + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+        seg.append(i)
+        frac.append((k - a[i]) / (b[i] - a[i]))
+    if not seg:
+        return xy[:0], nrm[:0]
+    i, f = np.concatenate(seg), np.concatenate(frac)
+    order = np.lexsort((f, i))
+    i, f = i[order], f[order][:, None]
+    pts = xy[i] + f * (xy[i + 1] - xy[i])
+    n = nrm[i] + f * (nrm[i + 1] - nrm[i])
+    n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
+    return pts, n
+
+
 def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.ndarray:
     """start[:, None] + offs[None, :] * direction[:, None], in place in one array: a freed
     temporary of this size (100-200 kB, past malloc's mmap threshold) is handed back to the

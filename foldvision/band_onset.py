@@ -34,8 +34,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, median, signed_image,
-                        track_upper_edge, upper_normals)
+from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, grid_crossings, median,
+                        signed_image, track_upper_edge, upper_normals)
 from .band_model import _edge_curve, _edge_partials
 from .band_phase import phase_corrected
 from .band_prior import nu_end_height
@@ -372,23 +372,29 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     xy = np.asarray(xy_path, float)
     near = slice(0, max(10, len(xy) // 3))
     nrm = upper_normals(xy, table, 0, near.stop)            # (the trace's first third only)
-    level = band_level(img, xy[near], nrm[near], 0.5 * t + 3.0 * s + 3.0)
+    # read where the trace crosses the pixel grid, not at its points (see grid_crossings)
+    gxy, gn = grid_crossings(xy[near], nrm[near])
+    level = band_level(img, gxy, gn, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table
     # the half-thickness from the free band itself (see band_width)
-    width = band_width(img, xy[near][::3], nrm[near][::3], level, t + 6.0 * s + 6.0,
-                       inner_reach=0.5 * t + 3.0 * s + 4.0)   # every 3rd: a median
+    wxy, wn = grid_crossings(xy[near], nrm[near], 3)        # every 3rd row and column: a median
+    width = band_width(img, wxy, wn, level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
-    # the tracker starts on the upper edge next to the trace's first point
+    # the tracker starts on the upper edge next to the trace's first point, on the table's
+    # integer columns: it reads columns u_start + k, and a start off that grid would move
+    # every one of them with any sub-pixel change of the trace's first point (each column
+    # then reads other pixel noise: the contact moved by up to its sigma)
     edge0 = xy[0] + h * nrm[0]
-    u_start, v_start = float(table.along(edge0)), float(table.height(edge0))
+    u_start, v_start = float(np.round(table.along(edge0))), float(table.height(edge0))
     flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
     ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level, flat_columns=flat_cols)
     if ue.size < 20 or np.sum(ve < np.min(ve, initial=np.inf) + 1.0) < 10:
         # no rising upper edge next to the trace's start (it starts past 90 deg) or the
         # walk down never reached the flat layer: walk up from the layer instead, from
-        # half-way between the trace's feet (under the loop, between the end and the rise)
-        u_mid = 0.5 * (float(table.along(xy[0])) + float(table.along(xy[-1])))
+        # half-way between the trace's feet (under the loop, between the end and the rise;
+        # on the integer columns, as above)
+        u_mid = float(np.round(0.5 * (float(table.along(xy[0])) + float(table.along(xy[-1])))))
         ue, ve = track_upper_edge(img, table, u_mid, h, direction, level=level, flat_columns=flat_cols,
                                   towards_rise=True)
     if ue.size < 20:

@@ -34,8 +34,8 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import (RISE_TOL_PX, band_level, band_width, median, sample_xy, signed_image, track_upper_edge,
-                        upper_normals)
+from .band_edge import (RISE_TOL_PX, band_level, band_width, grid_crossings, median, sample_xy, signed_image,
+                        track_upper_edge, upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -206,11 +206,13 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     img = signed_image(gray, table)
     tail = slice(max(len(xy) - max(10, len(xy) // 3), 0), len(xy))
     nrm = upper_normals(xy, table, tail.start)              # (the trace's last third only)
-    level = band_level(img, xy[tail], nrm, 0.5 * t + 3.0 * s + 3.0)
+    # read where the trace crosses the pixel grid, not at its points (band_edge.grid_crossings)
+    gxy, gn = grid_crossings(xy[tail], nrm)
+    level = band_level(img, gxy, gn, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0,
-                       inner_reach=0.5 * t + 3.0 * s + 4.0)
+    wxy, wn = grid_crossings(xy[tail], nrm, 3)
+    width = band_width(img, wxy, wn, level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet
@@ -221,7 +223,8 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
     edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
-    ue, ve = _track_to_corner(img, table, float(table.along(edge0)), float(table.height(edge0)), tip_dir,
+    # (on the table's integer columns: see band_onset.band_liftoff's start)
+    ue, ve = _track_to_corner(img, table, float(np.round(table.along(edge0))), float(table.height(edge0)), tip_dir,
                               level, int(6 * t + 80), 3.0 * h)
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
@@ -235,7 +238,9 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     v_lo, v_hi = h + 1.5 * s + 1.0, float(ve[-1]) - 1.5 * s - 1.0
     if v_hi - v_lo < 3.0:
         return _fail(2, "band tip: the end face shows less than 3 px clear of the layer and the corner")
-    heights = np.arange(v_lo, v_hi, 0.5)
+    # on a fixed grid of heights above the table line (not one from v_lo, which moves with h
+    # and so with the trace: every row would then sample other noise)
+    heights = np.arange(np.ceil(v_lo / 0.5) * 0.5, v_hi, 0.5)
     # from inside the band: behind the corner by the band's width along the table
     start = float(ue[-1]) - tip_dir * (t + 4.0)
     uf = _face_points(img, table, heights, start, tip_dir, level, reach=2.0 * t + 12.0)

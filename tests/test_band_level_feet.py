@@ -1,0 +1,102 @@
+"""A band's contacts do not hang on the refined trace's sub-pixel details.
+
+band_liftoff and band_tip start from the trace (its first / last third gives the level and
+the half-thickness, a point on it the edge tracker's start), but what they measure is the
+band's upper edge and end face in the frame. A trace shifted by 0.3 px along or across
+itself, resampled at another spacing or a few points short at its ends is the same sheet:
+the contacts must stay put to a small fraction of their stated sigma.
+
+Why not exactly: the fits' windows still end where the trace starts (the lift-off's rising
+edge is read from the trace's first point down; the touch-down's from a point 2 t of arc
+before the trace's end), so a perturbation that moves those points by a column adds or
+drops a column at the window's far end, and the medians of the level and width take a
+few other profiles where the trace's end moves. Measured on these renders with this code:
+up to 0.25 sigma (lift-off), 0.28 (touch-down), 0.19 (tip); main's code (profiles at the
+trace's points, the tracker's columns at u_start + k from the trace's first point, the
+face's rows from h) moved them by up to 1.1, 0.9 and 0.9 sigma.
+"""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from foldvision.band_onset import band_liftoff
+from foldvision.band_tip import band_tip
+from foldvision.centerline import trace_loop
+from foldvision.io import to_gray_float
+from foldvision.segment import find_table
+from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
+from foldvision.synth.imaging import Imaging
+
+MPP, L_EG = 0.2, 37.1          # l_eg = 185.5 px
+#: the bound on a contact's move, in its stated sigmas (see the module docstring)
+MAX_MOVE_SIGMA = 0.35
+
+
+def _render(t_px, polarity, tilt, gap, seed):
+    im = Imaging(size=(640, 1000), mm_per_px=MPP, thickness_px=t_px, polarity=polarity, tilt_deg=tilt,
+                 noise_pct=3.0, psf_sigma_px=1.0, background=0.55 if polarity == "bright" else 0.78,
+                 contrast=0.4, fibres=0, dust=0)
+    img, row, _ = render_fold_frame(fold_for_gap(gap, t_px * MPP / L_EG), L_EG, im, thickness_mm=t_px * MPP,
+                                    rng=seed)
+    return to_gray_float(img), row
+
+
+def _path(g, table):
+    trace, msg = trace_loop(g, table)
+    assert trace is not None, msg
+    xy, u = trace.xy, table.along(trace.xy)
+    ext = (u.min(), u.max())
+    if min(abs(u[-1] - e) for e in ext) > min(abs(u[0] - e) for e in ext):
+        xy, u = xy[::-1], u[::-1]
+    return xy, (1 if u[0] > u[-1] else -1), float(table.height(xy).max())
+
+
+def _resampled(xy, spacing, start=0.0):
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    q = np.arange(start, s[-1] + 1e-9, spacing)
+    return np.stack([np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])], 1)
+
+
+def _shifted_across(xy, d):
+    tng = np.gradient(xy, axis=0)
+    tng /= np.hypot(*tng.T)[:, None]
+    return xy + d * np.stack([-tng[:, 1], tng[:, 0]], 1)
+
+
+def _perturbed(xy):
+    sp = float(np.median(np.hypot(*np.diff(xy, axis=0).T)))
+    return {"along 0.3 px": _resampled(xy, sp, 0.3), "across +0.3 px": _shifted_across(xy, 0.3),
+            "across -0.3 px": _shifted_across(xy, -0.3), "spacing x0.7": _resampled(xy, 0.7 * sp),
+            "spacing x1.6": _resampled(xy, 1.6 * sp), "3 points off each end": xy[3:-3],
+            "1 + 2 points off the ends": xy[1:-2]}
+
+
+def _contacts(g, table, xy, direction, H):
+    on, lift_table = band_liftoff(g, table, xy, direction, H)
+    assert on.success, on.message
+    bt = band_tip(g, replace(table, thickness_px=lift_table.thickness_px), xy, -direction, l_eg_px=L_EG / MPP)
+    assert bt.success, bt.message
+    return on, bt
+
+
+@pytest.mark.parametrize("t_px, polarity, tilt, gap, seed", [
+    (12.0, "bright", 2.0, 1.5, 3),      # the end meets the layer at an angle
+    (20.0, "dark", -1.0, 2.6, 4),       # a resting end: a touch-down fit
+    (30.0, "bright", -3.0, 2.0, 5),
+    (40.0, "bright", 1.0, 1.7, 6),
+    (25.0, "bright", 0.0, 2.5, 8),      # resting, the layer along the pixel rows
+])
+def test_band_contacts_stay_put_when_the_trace_moves_by_a_fraction_of_a_pixel(t_px, polarity, tilt, gap, seed):
+    g, _ = _render(t_px, polarity, tilt, gap, seed)
+    table = find_table(g)[0]
+    xy, direction, H = _path(g, table)
+    on, bt = _contacts(g, table, xy, direction, H)
+    for name, p in _perturbed(xy).items():
+        on2, bt2 = _contacts(g, table, p, direction, H)
+        assert abs(on2.u0 - on.u0) < MAX_MOVE_SIGMA * on.u0_err, (name, on2.u0 - on.u0, on.u0_err)
+        assert abs(bt2.touch_u - bt.touch_u) < MAX_MOVE_SIGMA * bt.touch_err, (name, bt2.touch_u - bt.touch_u,
+                                                                               bt.touch_err)
+        assert abs(bt2.u_tip - bt.u_tip) < MAX_MOVE_SIGMA * bt.u_err, (name, bt2.u_tip - bt.u_tip, bt.u_err)
+        # the same band: its half-thickness within a few hundredths of a pixel
+        assert on2.half_thickness == pytest.approx(on.half_thickness, abs=0.05)
