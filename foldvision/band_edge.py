@@ -124,23 +124,21 @@ def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1) -> tuple[np.
     xy = np.asarray(xy, float)
     if len(xy) < 2:
         return xy[:0], nrm[:0]
-    seg, frac = [], []
-    for c in (0, 1):
-        a, b = xy[:-1, c] / every, xy[1:, c] / every
-        lo, hi = np.minimum(a, b), np.maximum(a, b)
-        # the multiples k in (lo, hi]: (a segment's far end belongs to it, not the next)
-        k0 = np.floor(lo) + 1.0
-        cnt = np.maximum(np.floor(hi) - k0 + 1.0, 0).astype(int)
-        if not cnt.any():
-            continue
-        i = np.repeat(np.arange(len(a)), cnt)
-        k = k0[i] + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
-        seg.append(i)
-        frac.append((k - a[i]) / (b[i] - a[i]))
-    if not seg:
-        return xy[:0], nrm[:0]
-    i, f = np.concatenate(seg), np.concatenate(frac)
-    order = np.lexsort((f, i))
+    a, b = xy[:-1] / every, xy[1:] / every          # (segments, x and y)
+    # the multiples k in (lo, hi] of each segment (its far end belongs to it, not the next)
+    k0 = np.floor(np.minimum(a, b)) + 1.0
+    cnt = np.floor(np.maximum(a, b)) - k0 + 1.0
+    flat = np.flatnonzero(cnt > 0)
+    reps = cnt.ravel()[flat].astype(int)
+    if reps.size and reps.max() > 1:               # (a segment longer than the grid's step)
+        flat = np.repeat(flat, reps)
+        k = k0.ravel()[flat] + (np.arange(flat.size) - np.repeat(np.cumsum(reps) - reps, reps))
+    else:
+        k = k0.ravel()[flat]
+    i = flat // 2
+    av, bv = a.ravel()[flat], b.ravel()[flat]
+    f = (k - av) / (bv - av)
+    order = np.argsort(i + f, kind="stable")       # along the trace
     i, f = i[order], f[order][:, None]
     pts = xy[i] + f * (xy[i + 1] - xy[i])
     n = nrm[i] + f * (nrm[i + 1] - nrm[i])
@@ -238,6 +236,11 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     """For each column at ``u_cols`` (across the table line), the sub-pixel heights between
     ``v_lo`` and ``v_hi`` where the signed frame falls from band (>= ``level``, below) to
     background (above): one bilinear remap over all the columns' samples."""
+    # on a fixed grid of heights (multiples of TRACK_DV), not one from v_lo, which follows
+    # the course: a column's crossing is then the same number whichever chunk reads it
+    # (the linear interpolation between samples moves with their offsets by ~0.01 px,
+    # enough to flip the tracker's flat-run and rise tests on a borderline column)
+    v_lo = np.floor(v_lo / TRACK_DV) * TRACK_DV
     heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
     x, y = _image_points(table, u_cols[:, None], heights[None, :])
     p = sample_xy(img, x, y)                                     # (columns, heights)
@@ -254,7 +257,8 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
 
 def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
                      level: float, flat_columns: int, max_columns: int = 2000,
-                     towards_rise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                     towards_rise: bool = False, chunk_columns: int = TRACK_CHUNK_COLUMNS
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """The band's upper edge, column by column (columns across the table line, 1 px apart),
     from a point near it on the rising sheet (``u_start``, ``v_start``) towards the flat
     layer (``-direction``), until ``flat_columns`` columns of flat layer are read, the edge
@@ -276,7 +280,10 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
 
     ``towards_rise``: start on the flat layer instead and walk towards ``+direction``, up
     the rise, until the edge is steeper than BAND_THETA (for a band whose trace starts past
-    90 deg, with no rising upper edge next to it to start from)."""
+    90 deg, with no rising upper edge next to it to start from).
+
+    ``chunk_columns``: the columns sampled at once; a walk expected to be short up a steep
+    edge takes fewer (each chunk's height range grows with the edge's step times its width)."""
     max_step = float(np.tan(BAND_THETA + 0.05))
     move = direction if towards_rise else -direction
     us: list[float] = []
@@ -284,13 +291,13 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     u, pred, step = float(u_start), float(v_start), 0.0
     lowest = np.inf
     flat_run, flat_level = 0, np.nan
-    cands, k, lo, hi = [], TRACK_CHUNK_COLUMNS, 0.0, 0.0
+    cands, k, lo, hi = [], chunk_columns, 0.0, 0.0
     for _ in range(max_columns):
         half = 4.0 + 3.0 * abs(step) if us else 12.0
         if k >= len(cands) or pred - half < lo or pred + half > hi:
-            reach = half + TRACK_CHUNK_COLUMNS * (abs(step) + 3.0 * TRACK_DV) + 4.0
+            reach = half + chunk_columns * (abs(step) + 3.0 * TRACK_DV) + 4.0
             lo, hi = pred - reach, pred + reach
-            cols = u + move * np.arange(TRACK_CHUNK_COLUMNS, dtype=float)
+            cols = u + move * np.arange(chunk_columns, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
         col = cands[k]
         k += 1

@@ -51,8 +51,13 @@ MIN_THICKNESS_BLURS = 4.0
 #: band's width reads 20.02-20.03 px for a 40 px band on the renders, 0.25 px is a loose
 #: bound; its effect on u0 goes into the contact's uncertainty through the gain d u0 / d h
 HALF_THICKNESS_SIGMA_PX = 0.25
-#: columns of flat layer the tracker reads past the contact, in units of H and of t
+#: columns of flat layer the lift-off fit takes past the contact, in units of H and of t
 FLAT_H, FLAT_T = 0.3, 3.0
+#: ... of which the tracker reads this many times as long a flat run (see band_liftoff)
+FLAT_READ = 2
+#: columns sampled at once by the walk up from the trace's start to BAND_THETA (a few to a
+#: few tens of columns on a steep edge: band_edge.track_upper_edge's chunk_columns)
+UP_CHUNK_COLUMNS = 8
 #: the fold measurement's band fits (band_liftoff, band_tip's touch-down tie) stop once an
 #: undamped step would move their parameters by less than this many of their standard
 #: errors (small_lm's sigma_tol; fit_band_onset's default stops at ftol): 0.1 sigma adds
@@ -388,7 +393,24 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     edge0 = xy[0] + h * nrm[0]
     u_start, v_start = float(np.round(table.along(edge0))), float(table.height(edge0))
     flat_cols = int(max(FLAT_H * H_trace, FLAT_T * t))
-    ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level, flat_columns=flat_cols)
+    # the tracker counts a flat run from where the edge first comes within a pixel of its
+    # level, up the rise's cubic foot ((6 lambda^2 px)^(1/3), ~40 px at lambda = 100 px)
+    # short of the contact and wherever noise first lets it: it reads twice flat_cols, and
+    # the fit's window is cut at flat_cols past the contact's first guess below, so that
+    # the window's flat end is the image's, not where that run happened to start (one
+    # column of level more or less at a time moved the contact by a tenth of its sigma)
+    ue, ve = track_upper_edge(img, table, u_start, v_start, direction, level=level,
+                              flat_columns=FLAT_READ * flat_cols)
+    if ue.size >= 3:
+        # and up from there until the edge is steeper than BAND_THETA, where the fit's window
+        # ends: the window's top is then the edge's own, not the trace's first point (a
+        # start one column up or down, a sub-pixel change of that point, added or dropped
+        # the rise's highest column, the most telling of lambda: 0.1-0.15 sigma of contact)
+        up_u, up_v = track_upper_edge(img, table, float(ue[0]) + direction, float(2.0 * ve[0] - ve[1]), direction,
+                                      level=level, flat_columns=10**6, max_columns=max(int(H_trace), 20),
+                                      towards_rise=True, chunk_columns=UP_CHUNK_COLUMNS)
+        if up_u.size and abs(float(up_v[0]) - float(ve[0])) < 4.0 + 3.0 * abs(float(ve[0] - ve[1])):
+            ue, ve = np.concatenate([up_u[::-1], ue]), np.concatenate([up_v[::-1], ve])
     if ue.size < 20 or np.sum(ve < np.min(ve, initial=np.inf) + 1.0) < 10:
         # no rising upper edge next to the trace's start (it starts past 90 deg) or the
         # walk down never reached the flat layer: walk up from the layer instead, from
@@ -425,6 +447,12 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     u0_guess = float(median(uo[rise] - direction * np.cbrt(6 * lam0**2 * (vo[rise] - c0))))
     near_contact = direction * (uo - u0_guess) > -flat_cols
     uo, vo = uo[near_contact], vo[near_contact]
+    # the crossings' scatter from the window's own flat columns (the same columns whatever
+    # the tracker's run read beyond them)
+    flat_win = direction * (uo - u0_guess) < 0
+    if flat_win.sum() >= 5:
+        c_win = float(median(vo[flat_win]))
+        edge_sigma = max(1.4826 * float(median(np.abs(vo[flat_win] - c_win))), 0.02)
     arc = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
     # the free loop's length for the statics prior on kappa: the trace, plus the stretch
     # from the contact to its first point, plus the last point's drop to the end; the end

@@ -6,14 +6,15 @@ band's upper edge and end face in the frame. A trace shifted by 0.3 px along or 
 itself, resampled at another spacing or a few points short at its ends is the same sheet:
 the contacts must stay put to a small fraction of their stated sigma.
 
-Why not exactly: the fits' windows still end where the trace starts (the lift-off's rising
-edge is read from the trace's first point down; the touch-down's from a point 2 t of arc
-before the trace's end), so a perturbation that moves those points by a column adds or
-drops a column at the window's far end, and the medians of the level and width take a
-few other profiles where the trace's end moves. Measured on these renders with this code:
-up to 0.25 sigma (lift-off), 0.28 (touch-down), 0.19 (tip); main's code (profiles at the
-trace's points, the tracker's columns at u_start + k from the trace's first point, the
-face's rows from h) moved them by up to 1.1, 0.9 and 0.9 sigma.
+Why not exactly: the touch-down's window still starts at a trace point 2 t of arc before
+the trace's end (a trace a few points shorter there adds or drops a column at its far end),
+the lift-off window's flat end is cut at a distance from the contact's first guess (a
+median that moves with the level by a hundredth of a pixel, and now and then a column with
+it), and the medians of level and width take other profiles where the trace's ends move.
+Measured on these renders: up to 0.20 sigma (lift-off), 0.14 (touch-down, tip); main's code
+(profiles at the trace's points, the tracker's columns at u_start + k from the trace's first
+point, the lift-off window's top at that point, the face's rows from h) moved them by up to
+1.19, 0.66 and 0.66 sigma.
 """
 from dataclasses import replace
 
@@ -30,7 +31,7 @@ from foldvision.synth.imaging import Imaging
 
 MPP, L_EG = 0.2, 37.1          # l_eg = 185.5 px
 #: the bound on a contact's move, in its stated sigmas (see the module docstring)
-MAX_MOVE_SIGMA = 0.35
+MAX_MOVE_SIGMA = 0.25
 
 
 def _render(t_px, polarity, tilt, gap, seed):
