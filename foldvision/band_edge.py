@@ -295,7 +295,7 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     for _ in range(max_columns):
         half = 4.0 + 3.0 * abs(step) if us else 12.0
         if k >= len(cands) or pred - half < lo or pred + half > hi:
-            reach = half + chunk_columns * (abs(step) + 3.0 * TRACK_DV) + 4.0
+            reach = half + chunk_columns * (abs(step) + TRACK_DV) + 4.0
             lo, hi = pred - reach, pred + reach
             cols = u + move * np.arange(chunk_columns, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
@@ -379,3 +379,63 @@ def follow_edge(img: np.ndarray, start: np.ndarray, tangent: np.ndarray, level: 
         if np.hypot(*(p - stop_offset * n - stop)) < 1.5 * step:
             break
     return np.asarray(pts), np.asarray(nrms)
+
+
+#: columns over which a tracked edge's local half level is smoothed (a running median):
+#: a soft shadow or a lighting gradient changes the light over tens to hundreds of pixels,
+#: while the level of one column, read from a few samples, carries their noise
+LOCAL_LEVEL_COLUMNS = 15
+
+
+def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur: float) -> np.ndarray:
+    """The half level next to each column of a tracked upper edge (``u``, heights ``v``):
+    half-way between the band's plateau, read h along the edge's inward normal (the band's
+    middle, inside it up to a square end face's corner, where a column would leave the
+    band through the face), and the background 3 blur sigmas + 2 px out along the outward
+    normal, each the median of three samples a pixel apart along the normal, then a running
+    median over LOCAL_LEVEL_COLUMNS. Why: the edge is the half-level crossing, exact only
+    at the level half-way between the light on both sides of it where it is read; under
+    uneven light (a shadow's penumbra, a gradient, vignetting) one level for the whole edge
+    moves each crossing by ~2.5 blur sigmas times the level's error in units of the
+    contrast."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    n = u.size
+    if n < 3:
+        return np.full(n, np.nan)
+    order = np.argsort(u)
+    slope = np.empty(n)
+    slope[order] = np.gradient(v[order], u[order])
+    norm = np.hypot(1.0, slope)
+    nu, nv = -slope / norm, 1.0 / norm                 # the outward normal (away from the band)
+    spread = float(np.clip(h - 3.0 * blur - 1.0, 0.0, 1.0))
+    d = 3.0 * blur + 2.0
+    offs = np.array([-h - spread, -h, -h + spread, d, d + 1.0, d + 2.0])
+    x, y = _image_points(table, u[:, None] + offs[None, :] * nu[:, None], v[:, None] + offs[None, :] * nv[:, None])
+    p = sample_xy(img, x, y)
+    lev = 0.5 * (np.median(p[:, :3], axis=1) + np.median(p[:, 3:], axis=1))
+    w = min(LOCAL_LEVEL_COLUMNS, n - (1 - n % 2))
+    half = w // 2
+    padded = np.pad(lev, half, mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(padded, w)
+    return np.nanmedian(win, axis=1)
+
+
+def recross(img, table: Table, u: np.ndarray, v: np.ndarray, levels: np.ndarray, reach: float = 3.0) -> np.ndarray:
+    """Each column's band -> background crossing (falling upwards through ``levels``, per
+    column) nearest its former height ``v``, within ``reach`` px; the former height where
+    none is found (or the level is NaN)."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    offs = np.arange(-reach, reach + 1e-9, TRACK_DV)
+    hts = np.floor(v / TRACK_DV)[:, None] * TRACK_DV + offs[None, :]
+    x, y = _image_points(table, np.repeat(u[:, None], offs.size, 1), hts)
+    p = sample_xy(img, x, y)
+    L = np.asarray(levels, float)[:, None]
+    cross = (p[:, :-1] >= L) & (p[:, 1:] < L)
+    a, b = p[:, :-1], p[:, 1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = hts[:, :-1] + (a - L) / (a - b) * TRACK_DV
+    dist = np.where(cross, np.abs(e - v[:, None]), np.inf)
+    j = np.argmin(dist, axis=1)
+    rows = np.arange(u.size)
+    out = np.where(np.isfinite(dist[rows, j]), e[rows, j], v)
+    return out

@@ -34,8 +34,8 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import (RISE_TOL_PX, band_level, band_width, grid_crossings, median, sample_xy, signed_image,
-                        track_upper_edge, upper_normals)
+from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, grid_crossings, local_levels, median,
+                        recross, sample_xy, signed_image, track_upper_edge, upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -44,6 +44,8 @@ from .resting_end import L_EG_STATICS_SIGMA, FreeStatics
 #: a cut end is square to the sheet; a face read more than this far off square is not
 #: an end face (a fibre, the layer's edge, a fold of the end) and the tip is not trusted
 MAX_FACE_SKEW_DEG = 20.0
+#: re-read the tracked edges at the light next to each column (band_edge.local_levels)
+LOCAL_LEVEL = True
 
 
 @dataclass(frozen=True)
@@ -148,6 +150,20 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     return out
 
 
+def _face_level(img, table, heights, uf, tip_dir, h, blur, fallback):
+    """The half level at the end face: half-way between the band h behind the face and the
+    background 3 blur sigmas + 2 px beyond it, along the face's rows (their median)."""
+    ok = np.isfinite(uf)
+    hv, u = heights[ok], uf[ok]
+    inside = u - tip_dir * h
+    outside = u + tip_dir * (3.0 * blur + 2.0)
+    x, y = _image_points(table, np.stack([inside, outside], 1), np.stack([hv, hv], 1))
+    p = sample_xy(img, x, y)
+    lev = 0.5 * (p[:, 0] + p[:, 1])
+    lev = lev[np.isfinite(lev)]
+    return float(median(lev)) if lev.size >= 3 else fallback
+
+
 #: an edge stopped this close (px) to the resting level is on the resting stretch: the
 #: layer's tilt against the line (a few 1e-3 over ~100 px), the half-thickness's error
 #: (~0.25 px, three times over) and a dip's own depth (up to ~RISE_TOL_PX)
@@ -229,6 +245,24 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
     ue, ve = ue[:-drop], ve[:-drop]
+    face_level = level
+    if LOCAL_LEVEL and ue.size >= 3:
+        # each column's crossing at the light next to it (band_edge.local_levels)
+        # read over half a smoothing window more of the edge before its first column, so
+        # that no column's level depends on where the walk began (a trace point: the
+        # running median's end would otherwise move with it, and the touch-down with that)
+        bu, bv = track_upper_edge(img, table, float(ue[0]) - tip_dir, float(2.0 * ve[0] - ve[1]), -tip_dir,
+                                  level=level, flat_columns=10**6, max_columns=LOCAL_LEVEL_COLUMNS // 2,
+                                  towards_rise=True, chunk_columns=LOCAL_LEVEL_COLUMNS // 2)
+        if bu.size and not abs(float(bv[0]) - float(2.0 * ve[0] - ve[1])) < 1.5 + abs(float(ve[0] - ve[1])):
+            bu = bu[:0]
+        # (the touch-down fit keeps its own window: fitted up to BAND_THETA like the
+        # lift-off, its start the edge's own, the flat-ends bench's touch-downs read 1.07 px
+        # off (median) where they read 0.76)
+        lv = local_levels(img, table, np.concatenate([bu[::-1], ue]), np.concatenate([bv[::-1], ve]), h,
+                          s)[bu.size:]
+        ve = recross(img, table, ue, ve, lv)
+        face_level = float(median(lv[-LOCAL_LEVEL_COLUMNS:]))
     if ue.size < 8:
         return _fail(2, f"band tip: only {ue.size} columns of upper edge before the end")
     # the edge near the corner: a quadratic over the last stretch
@@ -243,7 +277,13 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     heights = np.arange(np.ceil(v_lo / 0.5) * 0.5, v_hi, 0.5)
     # from inside the band: behind the corner by the band's width along the table
     start = float(ue[-1]) - tip_dir * (t + 4.0)
-    uf = _face_points(img, table, heights, start, tip_dir, level, reach=2.0 * t + 12.0)
+    uf = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
+    if LOCAL_LEVEL and np.isfinite(uf).sum() >= 6:
+        # and again at the light next to the face itself: a shadow's edge or a gradient
+        # across the end changes it within the few pixels between the last edge columns
+        # and the face (a penumbra over the end put it 0.2 px off with their level)
+        face_level = _face_level(img, table, heights, uf, tip_dir, h, s, face_level)
+        uf = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
     ok = np.isfinite(uf)
     if ok.sum() < 6:
         return _fail(2, f"band tip: only {int(ok.sum())} points of the end face were read")
@@ -292,7 +332,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # (the layer past the end is read only for an end that rests: ~1.5 ms)
     def layer():
         return _layer_beyond(img, table, u_tip, tip_dir, level, float(median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
-                             s, int(ue.size))
+                             s, int(ue.size), h)
 
     touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px, statics, u_err,
                        layer)
@@ -331,7 +371,7 @@ BAND_TOUCHDOWN_SYSTEMATIC_PX = 0.84
 LAYER_MIN_COLUMNS = 20
 
 
-def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
+def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns, h=None):
     """The lower layer's slope against the table line past the end (d v / d u and its one
     sigma), from its top edge tracked away from the loop over ``n_columns`` (the touch-down
     fit's span); None where too little of it is read (a frame's edge, a speck).
@@ -345,6 +385,8 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     # (resumed past dips like the band's own resting edge: the layer is level too)
     ul, vl = _track_to_corner(img, table, start, v_top, tip_dir, level, max(n_columns, LAYER_MIN_COLUMNS),
                               v_top)
+    if LOCAL_LEVEL and h is not None and ul.size >= 3:
+        vl = recross(img, table, ul, vl, local_levels(img, table, ul, vl, h, blur))
     if ul.size < LAYER_MIN_COLUMNS:
         return None
     keep = np.ones(ul.size, bool)
