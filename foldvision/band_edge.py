@@ -417,7 +417,8 @@ def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur
     half = w // 2
     padded = np.pad(lev, half, mode="edge")
     win = np.lib.stride_tricks.sliding_window_view(padded, w)
-    return np.nanmedian(win, axis=1)
+    # (np.median where no sample fell outside the frame: nanmedian cost ~0.5 ms a call)
+    return np.nanmedian(win, axis=1) if np.isnan(lev).any() else np.median(win, axis=1)
 
 
 def recross(img, table: Table, u: np.ndarray, v: np.ndarray, levels: np.ndarray, reach: float = 3.0) -> np.ndarray:

@@ -34,8 +34,8 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, grid_crossings, local_levels, median,
-                        recross, sample_xy, signed_image, track_upper_edge, upper_normals)
+from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, grid_crossings,
+                        local_levels, median, recross, sample_xy, signed_image, track_upper_edge, upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -126,19 +126,24 @@ def _fail(status: int, message: str) -> BandTip:
     return BandTip(False, status, message)
 
 
-def _face_points(img, table, heights, u_from, tip_dir, level, reach):
+def _face_points(img, table, heights, u_from, tip_dir, level, reach, profiles=None):
     """Where profiles along the table at ``heights`` leave the band towards ``tip_dir``,
-    starting ``u_from`` (inside the band); NaN where no crossing is found within reach."""
+    starting ``u_from`` (inside the band); NaN where no crossing is found within reach.
+    Returns those and the profiles (u, samples), which ``profiles`` passes back for
+    another level on the same samples."""
     du = 0.25
-    uu = u_from + tip_dir * np.arange(0.0, reach, du)
-    c = 1.0 / np.hypot(1.0, table.slope)
-    # (n_heights, n_u) image points, each array built in place (see band_edge._along)
-    x = np.add(uu[None, :], (heights * table.slope)[:, None])
-    x *= c
-    y = np.subtract((uu * table.slope)[None, :], heights[:, None])
-    y *= c
-    y += table.row0
-    p = sample_xy(img, x, y)
+    if profiles is None:
+        uu = u_from + tip_dir * np.arange(0.0, reach, du)
+        c = 1.0 / np.hypot(1.0, table.slope)
+        # (n_heights, n_u) image points, each array built in place (see band_edge._along)
+        x = np.add(uu[None, :], (heights * table.slope)[:, None])
+        x *= c
+        y = np.subtract((uu * table.slope)[None, :], heights[:, None])
+        y *= c
+        y += table.row0
+        p = sample_xy(img, x, y)
+    else:
+        uu, p = profiles
     out = np.full(heights.shape, np.nan)
     cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
     has = cross.any(axis=1)
@@ -147,7 +152,7 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     jj = j[rows]
     f = (p[rows, jj] - level) / (p[rows, jj] - p[rows, jj + 1])
     out[rows] = uu[jj] + tip_dir * f * du
-    return out
+    return out, (uu, p)
 
 
 def _face_level(img, table, heights, uf, tip_dir, h, blur, fallback):
@@ -277,13 +282,14 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     heights = np.arange(np.ceil(v_lo / 0.5) * 0.5, v_hi, 0.5)
     # from inside the band: behind the corner by the band's width along the table
     start = float(ue[-1]) - tip_dir * (t + 4.0)
-    uf = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
+    uf, prof = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
     if LOCAL_LEVEL and np.isfinite(uf).sum() >= 6:
         # and again at the light next to the face itself: a shadow's edge or a gradient
         # across the end changes it within the few pixels between the last edge columns
         # and the face (a penumbra over the end put it 0.2 px off with their level)
         face_level = _face_level(img, table, heights, uf, tip_dir, h, s, face_level)
-        uf = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
+        uf, _ = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0,
+                             profiles=prof)
     ok = np.isfinite(uf)
     if ok.sum() < 6:
         return _fail(2, f"band tip: only {int(ok.sum())} points of the end face were read")
