@@ -109,10 +109,12 @@ def upper_normals(xy: np.ndarray, table: Table, start: int = 0, stop: int | None
     return nrm
 
 
-def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1, *, also_every: int | None = None):
     """Where the polyline ``xy`` crosses the frame's pixel columns and rows (x or y a
     multiple of ``every``), with the normals ``nrm`` interpolated there (unit length), in
-    the trace's order.
+    the trace's order. With ``also_every`` (a multiple of ``every``), a third array: which
+    of them lie on a multiple of that too (the sparser grid's crossings, without a second
+    pass).
 
     Why: the band's level and width are medians over profiles read at trace points. At
     the trace's own points every sub-pixel detail of the trace (where its first point
@@ -123,7 +125,7 @@ def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1) -> tuple[np.
     themselves)."""
     xy = np.asarray(xy, float)
     if len(xy) < 2:
-        return xy[:0], nrm[:0]
+        return (xy[:0], nrm[:0]) if also_every is None else (xy[:0], nrm[:0], np.zeros(0, bool))
     a, b = xy[:-1] / every, xy[1:] / every          # (segments, x and y)
     # the multiples k in (lo, hi] of each segment (its far end belongs to it, not the next)
     k0 = np.floor(np.minimum(a, b)) + 1.0
@@ -143,7 +145,9 @@ def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1) -> tuple[np.
     pts = xy[i] + f * (xy[i + 1] - xy[i])
     n = nrm[i] + f * (nrm[i + 1] - nrm[i])
     n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
-    return pts, n
+    if also_every is None:
+        return pts, n
+    return pts, n, (k[order] * every) % also_every == 0
 
 
 def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.ndarray:
@@ -291,41 +295,52 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     u, pred, step = float(u_start), float(v_start), 0.0
     lowest = np.inf
     flat_run, flat_level = 0, np.nan
-    cands, k, lo, hi = [], chunk_columns, 0.0, 0.0
+    cands, k, n_cands, lo, hi = [], chunk_columns, 0, 0.0, 0.0
+    n = 0                                     # (len(es), kept by hand: the loop is per column)
     for _ in range(max_columns):
-        half = 4.0 + 3.0 * abs(step) if us else 12.0
-        if k >= len(cands) or pred - half < lo or pred + half > hi:
-            reach = half + chunk_columns * (abs(step) + TRACK_DV) + 4.0
+        a_step = abs(step)
+        half = 4.0 + 3.0 * a_step if n else 12.0
+        if k >= n_cands or pred - half < lo or pred + half > hi:
+            reach = half + chunk_columns * (a_step + TRACK_DV) + 4.0
             lo, hi = pred - reach, pred + reach
             cols = u + move * np.arange(chunk_columns, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
+            n_cands = len(cands)
         col = cands[k]
         k += 1
         # the crossing nearest the course (the first of equals), if it is within half of it
-        e = col[0] if len(col) == 1 else min(col, key=lambda c: abs(c - pred)) if col else None
-        if e is None or abs(e - pred) > half:
+        if len(col) == 1:
+            e = col[0]
+        elif col:
+            e = min(col, key=lambda c: abs(c - pred))
+        else:
             break
-        if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
+        off = abs(e - pred)
+        if off > half:
+            break
+        if n >= 3 and off > 1.5 + 0.5 * a_step:
             break          # off the edge's own course: another band joins this column
         if towards_rise:
             us.append(u)
             es.append(e)
-            step = (es[-1] - es[max(0, len(es) - 4)]) / max(min(len(es) - 1, 3), 1)
-            pred = e + (es[-1] - es[-2] if len(es) >= 2 else 0.0)
+            n += 1
+            step = (es[-1] - es[max(0, n - 4)]) / max(min(n - 1, 3), 1)
+            pred = e + (es[-1] - es[-2] if n >= 2 else 0.0)
             if step > max_step:
                 break
             u += direction
             continue
-        if es and e > lowest + RISE_TOL_PX:
+        if n and e > lowest + RISE_TOL_PX:
             # towards the contact the edge only ever descends (the sheet's height is
             # monotone below theta = 90 deg): a rise is a fibre or a speck lying on it;
             # the columns where it began to lift the crossing are dropped as well
             j0 = int(np.argmin(es))
             back = max(0, j0 - FIBRE_BACKOFF_COLUMNS)
             return np.asarray(us[:back]), np.asarray(es[:back])
-        step = e - es[-1] if es else 0.0
+        step = e - es[-1] if n else 0.0
         us.append(u)
         es.append(e)
+        n += 1
         if e < lowest:
             lowest = e
         pred = e + step

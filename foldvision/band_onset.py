@@ -378,13 +378,13 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     near = slice(0, max(10, len(xy) // 3))
     nrm = upper_normals(xy, table, 0, near.stop)            # (the trace's first third only)
     # read where the trace crosses the pixel grid, not at its points (see grid_crossings)
-    gxy, gn = grid_crossings(xy[near], nrm[near])
+    gxy, gn, third = grid_crossings(xy[near], nrm[near], also_every=3)
     level = band_level(img, gxy, gn, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _failed(2, "band onset: the band does not stand out of its background", direction), table
     # the half-thickness from the free band itself (see band_width)
-    wxy, wn = grid_crossings(xy[near], nrm[near], 3)        # every 3rd row and column: a median
-    width = band_width(img, wxy, wn, level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
+    # (every 3rd row and column: a median)
+    width = band_width(img, gxy[third], gn[third], level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the tracker starts on the upper edge next to the trace's first point, on the table's
     # integer columns: it reads columns u_start + k, and a start off that grid would move

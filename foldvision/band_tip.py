@@ -228,12 +228,11 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     tail = slice(max(len(xy) - max(10, len(xy) // 3), 0), len(xy))
     nrm = upper_normals(xy, table, tail.start)              # (the trace's last third only)
     # read where the trace crosses the pixel grid, not at its points (band_edge.grid_crossings)
-    gxy, gn = grid_crossings(xy[tail], nrm)
+    gxy, gn, third = grid_crossings(xy[tail], nrm, also_every=3)
     level = band_level(img, gxy, gn, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    wxy, wn = grid_crossings(xy[tail], nrm, 3)
-    width = band_width(img, wxy, wn, level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
+    width = band_width(img, gxy[third], gn[third], level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet
