@@ -109,6 +109,47 @@ def upper_normals(xy: np.ndarray, table: Table, start: int = 0, stop: int | None
     return nrm
 
 
+def grid_crossings(xy: np.ndarray, nrm: np.ndarray, every: int = 1, *, also_every: int | None = None):
+    """Where the polyline ``xy`` crosses the frame's pixel columns and rows (x or y a
+    multiple of ``every``), with the normals ``nrm`` interpolated there (unit length), in
+    the trace's order. With ``also_every`` (a multiple of ``every``), a third array: which
+    of them lie on a multiple of that too (the sparser grid's crossings, without a second
+    pass).
+
+    Why: the band's level and width are medians over profiles read at trace points. At
+    the trace's own points every sub-pixel detail of the trace (where its first point
+    lies, its spacing) moves every profile, and each then reads other pixel noise: the
+    median moves by noise, and the contacts with it. The curve's crossings of the pixel
+    grid depend only on the curve: a trace shifted along itself, resampled or cut short by
+    a point reads the same profiles (shifted across, the same lines, moved along
+    themselves)."""
+    xy = np.asarray(xy, float)
+    if len(xy) < 2:
+        return (xy[:0], nrm[:0]) if also_every is None else (xy[:0], nrm[:0], np.zeros(0, bool))
+    a, b = xy[:-1] / every, xy[1:] / every          # (segments, x and y)
+    # the multiples k in (lo, hi] of each segment (its far end belongs to it, not the next)
+    k0 = np.floor(np.minimum(a, b)) + 1.0
+    cnt = np.floor(np.maximum(a, b)) - k0 + 1.0
+    flat = np.flatnonzero(cnt > 0)
+    reps = cnt.ravel()[flat].astype(int)
+    if reps.size and reps.max() > 1:               # (a segment longer than the grid's step)
+        flat = np.repeat(flat, reps)
+        k = k0.ravel()[flat] + (np.arange(flat.size) - np.repeat(np.cumsum(reps) - reps, reps))
+    else:
+        k = k0.ravel()[flat]
+    i = flat // 2
+    av, bv = a.ravel()[flat], b.ravel()[flat]
+    f = (k - av) / (bv - av)
+    order = np.argsort(i + f, kind="stable")       # along the trace
+    i, f = i[order], f[order][:, None]
+    pts = xy[i] + f * (xy[i + 1] - xy[i])
+    n = nrm[i] + f * (nrm[i + 1] - nrm[i])
+    n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
+    if also_every is None:
+        return pts, n
+    return pts, n, (k[order] * every) % also_every == 0
+
+
 def _along(start: np.ndarray, direction: np.ndarray, offs: np.ndarray) -> np.ndarray:
     """start[:, None] + offs[None, :] * direction[:, None], in place in one array: a freed
     temporary of this size (100-200 kB, past malloc's mmap threshold) is handed back to the
@@ -199,6 +240,11 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     """For each column at ``u_cols`` (across the table line), the sub-pixel heights between
     ``v_lo`` and ``v_hi`` where the signed frame falls from band (>= ``level``, below) to
     background (above): one bilinear remap over all the columns' samples."""
+    # on a fixed grid of heights (multiples of TRACK_DV), not one from v_lo, which follows
+    # the course: a column's crossing is then the same number whichever chunk reads it
+    # (the linear interpolation between samples moves with their offsets by ~0.01 px,
+    # enough to flip the tracker's flat-run and rise tests on a borderline column)
+    v_lo = np.floor(v_lo / TRACK_DV) * TRACK_DV
     heights = v_lo + TRACK_DV * np.arange(int(np.ceil((v_hi - v_lo) / TRACK_DV)) + 1)
     x, y = _image_points(table, u_cols[:, None], heights[None, :])
     p = sample_xy(img, x, y)                                     # (columns, heights)
@@ -215,7 +261,8 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
 
 def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
                      level: float, flat_columns: int, max_columns: int = 2000,
-                     towards_rise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                     towards_rise: bool = False, chunk_columns: int = TRACK_CHUNK_COLUMNS
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """The band's upper edge, column by column (columns across the table line, 1 px apart),
     from a point near it on the rising sheet (``u_start``, ``v_start``) towards the flat
     layer (``-direction``), until ``flat_columns`` columns of flat layer are read, the edge
@@ -237,7 +284,10 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
 
     ``towards_rise``: start on the flat layer instead and walk towards ``+direction``, up
     the rise, until the edge is steeper than BAND_THETA (for a band whose trace starts past
-    90 deg, with no rising upper edge next to it to start from)."""
+    90 deg, with no rising upper edge next to it to start from).
+
+    ``chunk_columns``: the columns sampled at once; a walk expected to be short up a steep
+    edge takes fewer (each chunk's height range grows with the edge's step times its width)."""
     max_step = float(np.tan(BAND_THETA + 0.05))
     move = direction if towards_rise else -direction
     us: list[float] = []
@@ -245,41 +295,52 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     u, pred, step = float(u_start), float(v_start), 0.0
     lowest = np.inf
     flat_run, flat_level = 0, np.nan
-    cands, k, lo, hi = [], TRACK_CHUNK_COLUMNS, 0.0, 0.0
+    cands, k, n_cands, lo, hi = [], chunk_columns, 0, 0.0, 0.0
+    n = 0                                     # (len(es), kept by hand: the loop is per column)
     for _ in range(max_columns):
-        half = 4.0 + 3.0 * abs(step) if us else 12.0
-        if k >= len(cands) or pred - half < lo or pred + half > hi:
-            reach = half + TRACK_CHUNK_COLUMNS * (abs(step) + 3.0 * TRACK_DV) + 4.0
+        a_step = abs(step)
+        half = 4.0 + 3.0 * a_step if n else 12.0
+        if k >= n_cands or pred - half < lo or pred + half > hi:
+            reach = half + chunk_columns * (a_step + TRACK_DV) + 4.0
             lo, hi = pred - reach, pred + reach
-            cols = u + move * np.arange(TRACK_CHUNK_COLUMNS, dtype=float)
+            cols = u + move * np.arange(chunk_columns, dtype=float)
             cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
+            n_cands = len(cands)
         col = cands[k]
         k += 1
         # the crossing nearest the course (the first of equals), if it is within half of it
-        e = col[0] if len(col) == 1 else min(col, key=lambda c: abs(c - pred)) if col else None
-        if e is None or abs(e - pred) > half:
+        if len(col) == 1:
+            e = col[0]
+        elif col:
+            e = min(col, key=lambda c: abs(c - pred))
+        else:
             break
-        if len(es) >= 3 and abs(e - pred) > 1.5 + 0.5 * abs(step):
+        off = abs(e - pred)
+        if off > half:
+            break
+        if n >= 3 and off > 1.5 + 0.5 * a_step:
             break          # off the edge's own course: another band joins this column
         if towards_rise:
             us.append(u)
             es.append(e)
-            step = (es[-1] - es[max(0, len(es) - 4)]) / max(min(len(es) - 1, 3), 1)
-            pred = e + (es[-1] - es[-2] if len(es) >= 2 else 0.0)
+            n += 1
+            step = (es[-1] - es[max(0, n - 4)]) / max(min(n - 1, 3), 1)
+            pred = e + (es[-1] - es[-2] if n >= 2 else 0.0)
             if step > max_step:
                 break
             u += direction
             continue
-        if es and e > lowest + RISE_TOL_PX:
+        if n and e > lowest + RISE_TOL_PX:
             # towards the contact the edge only ever descends (the sheet's height is
             # monotone below theta = 90 deg): a rise is a fibre or a speck lying on it;
             # the columns where it began to lift the crossing are dropped as well
             j0 = int(np.argmin(es))
             back = max(0, j0 - FIBRE_BACKOFF_COLUMNS)
             return np.asarray(us[:back]), np.asarray(es[:back])
-        step = e - es[-1] if es else 0.0
+        step = e - es[-1] if n else 0.0
         us.append(u)
         es.append(e)
+        n += 1
         if e < lowest:
             lowest = e
         pred = e + step
@@ -333,3 +394,64 @@ def follow_edge(img: np.ndarray, start: np.ndarray, tangent: np.ndarray, level: 
         if np.hypot(*(p - stop_offset * n - stop)) < 1.5 * step:
             break
     return np.asarray(pts), np.asarray(nrms)
+
+
+#: columns over which a tracked edge's local half level is smoothed (a running median):
+#: a soft shadow or a lighting gradient changes the light over tens to hundreds of pixels,
+#: while the level of one column, read from a few samples, carries their noise
+LOCAL_LEVEL_COLUMNS = 15
+
+
+def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur: float) -> np.ndarray:
+    """The half level next to each column of a tracked upper edge (``u``, heights ``v``):
+    half-way between the band's plateau, read h along the edge's inward normal (the band's
+    middle, inside it up to a square end face's corner, where a column would leave the
+    band through the face), and the background 3 blur sigmas + 2 px out along the outward
+    normal, each the median of three samples a pixel apart along the normal, then a running
+    median over LOCAL_LEVEL_COLUMNS. Why: the edge is the half-level crossing, exact only
+    at the level half-way between the light on both sides of it where it is read; under
+    uneven light (a shadow's penumbra, a gradient, vignetting) one level for the whole edge
+    moves each crossing by ~2.5 blur sigmas times the level's error in units of the
+    contrast."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    n = u.size
+    if n < 3:
+        return np.full(n, np.nan)
+    order = np.argsort(u)
+    slope = np.empty(n)
+    slope[order] = np.gradient(v[order], u[order])
+    norm = np.hypot(1.0, slope)
+    nu, nv = -slope / norm, 1.0 / norm                 # the outward normal (away from the band)
+    spread = float(np.clip(h - 3.0 * blur - 1.0, 0.0, 1.0))
+    d = 3.0 * blur + 2.0
+    offs = np.array([-h - spread, -h, -h + spread, d, d + 1.0, d + 2.0])
+    x, y = _image_points(table, u[:, None] + offs[None, :] * nu[:, None], v[:, None] + offs[None, :] * nv[:, None])
+    p = sample_xy(img, x, y)
+    lev = 0.5 * (np.median(p[:, :3], axis=1) + np.median(p[:, 3:], axis=1))
+    w = min(LOCAL_LEVEL_COLUMNS, n - (1 - n % 2))
+    half = w // 2
+    padded = np.pad(lev, half, mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(padded, w)
+    # (np.median where no sample fell outside the frame: nanmedian cost ~0.5 ms a call)
+    return np.nanmedian(win, axis=1) if np.isnan(lev).any() else np.median(win, axis=1)
+
+
+def recross(img, table: Table, u: np.ndarray, v: np.ndarray, levels: np.ndarray, reach: float = 3.0) -> np.ndarray:
+    """Each column's band -> background crossing (falling upwards through ``levels``, per
+    column) nearest its former height ``v``, within ``reach`` px; the former height where
+    none is found (or the level is NaN)."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    offs = np.arange(-reach, reach + 1e-9, TRACK_DV)
+    hts = np.floor(v / TRACK_DV)[:, None] * TRACK_DV + offs[None, :]
+    x, y = _image_points(table, np.repeat(u[:, None], offs.size, 1), hts)
+    p = sample_xy(img, x, y)
+    L = np.asarray(levels, float)[:, None]
+    cross = (p[:, :-1] >= L) & (p[:, 1:] < L)
+    a, b = p[:, :-1], p[:, 1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = hts[:, :-1] + (a - L) / (a - b) * TRACK_DV
+    dist = np.where(cross, np.abs(e - v[:, None]), np.inf)
+    j = np.argmin(dist, axis=1)
+    rows = np.arange(u.size)
+    out = np.where(np.isfinite(dist[rows, j]), e[rows, j], v)
+    return out

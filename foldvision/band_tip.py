@@ -34,8 +34,8 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import (RISE_TOL_PX, band_level, band_width, median, sample_xy, signed_image, track_upper_edge,
-                        upper_normals)
+from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, grid_crossings,
+                        local_levels, median, recross, sample_xy, signed_image, track_upper_edge, upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -44,6 +44,8 @@ from .resting_end import L_EG_STATICS_SIGMA, FreeStatics
 #: a cut end is square to the sheet; a face read more than this far off square is not
 #: an end face (a fibre, the layer's edge, a fold of the end) and the tip is not trusted
 MAX_FACE_SKEW_DEG = 20.0
+#: re-read the tracked edges at the light next to each column (band_edge.local_levels)
+LOCAL_LEVEL = True
 
 
 @dataclass(frozen=True)
@@ -124,19 +126,24 @@ def _fail(status: int, message: str) -> BandTip:
     return BandTip(False, status, message)
 
 
-def _face_points(img, table, heights, u_from, tip_dir, level, reach):
+def _face_points(img, table, heights, u_from, tip_dir, level, reach, profiles=None):
     """Where profiles along the table at ``heights`` leave the band towards ``tip_dir``,
-    starting ``u_from`` (inside the band); NaN where no crossing is found within reach."""
+    starting ``u_from`` (inside the band); NaN where no crossing is found within reach.
+    Returns those and the profiles (u, samples), which ``profiles`` passes back for
+    another level on the same samples."""
     du = 0.25
-    uu = u_from + tip_dir * np.arange(0.0, reach, du)
-    c = 1.0 / np.hypot(1.0, table.slope)
-    # (n_heights, n_u) image points, each array built in place (see band_edge._along)
-    x = np.add(uu[None, :], (heights * table.slope)[:, None])
-    x *= c
-    y = np.subtract((uu * table.slope)[None, :], heights[:, None])
-    y *= c
-    y += table.row0
-    p = sample_xy(img, x, y)
+    if profiles is None:
+        uu = u_from + tip_dir * np.arange(0.0, reach, du)
+        c = 1.0 / np.hypot(1.0, table.slope)
+        # (n_heights, n_u) image points, each array built in place (see band_edge._along)
+        x = np.add(uu[None, :], (heights * table.slope)[:, None])
+        x *= c
+        y = np.subtract((uu * table.slope)[None, :], heights[:, None])
+        y *= c
+        y += table.row0
+        p = sample_xy(img, x, y)
+    else:
+        uu, p = profiles
     out = np.full(heights.shape, np.nan)
     cross = (p[:, :-1] >= level) & (p[:, 1:] < level)
     has = cross.any(axis=1)
@@ -145,7 +152,21 @@ def _face_points(img, table, heights, u_from, tip_dir, level, reach):
     jj = j[rows]
     f = (p[rows, jj] - level) / (p[rows, jj] - p[rows, jj + 1])
     out[rows] = uu[jj] + tip_dir * f * du
-    return out
+    return out, (uu, p)
+
+
+def _face_level(img, table, heights, uf, tip_dir, h, blur, fallback):
+    """The half level at the end face: half-way between the band h behind the face and the
+    background 3 blur sigmas + 2 px beyond it, along the face's rows (their median)."""
+    ok = np.isfinite(uf)
+    hv, u = heights[ok], uf[ok]
+    inside = u - tip_dir * h
+    outside = u + tip_dir * (3.0 * blur + 2.0)
+    x, y = _image_points(table, np.stack([inside, outside], 1), np.stack([hv, hv], 1))
+    p = sample_xy(img, x, y)
+    lev = 0.5 * (p[:, 0] + p[:, 1])
+    lev = lev[np.isfinite(lev)]
+    return float(median(lev)) if lev.size >= 3 else fallback
 
 
 #: an edge stopped this close (px) to the resting level is on the resting stretch: the
@@ -206,11 +227,12 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     img = signed_image(gray, table)
     tail = slice(max(len(xy) - max(10, len(xy) // 3), 0), len(xy))
     nrm = upper_normals(xy, table, tail.start)              # (the trace's last third only)
-    level = band_level(img, xy[tail], nrm, 0.5 * t + 3.0 * s + 3.0)
+    # read where the trace crosses the pixel grid, not at its points (band_edge.grid_crossings)
+    gxy, gn, third = grid_crossings(xy[tail], nrm, also_every=3)
+    level = band_level(img, gxy, gn, 0.5 * t + 3.0 * s + 3.0)
     if not np.isfinite(level):
         return _fail(2, "band tip: the band does not stand out of its background")
-    width = band_width(img, xy[tail][::3], nrm[::3], level, t + 6.0 * s + 6.0,
-                       inner_reach=0.5 * t + 3.0 * s + 4.0)
+    width = band_width(img, gxy[third], gn[third], level, t + 6.0 * s + 6.0, inner_reach=0.5 * t + 3.0 * s + 4.0)
     h = 0.5 * (width if np.isfinite(width) else t)
     # the edge is tracked from a trace point some way before the end (the trace stops where
     # the band meets the layer, often only a few columns before the end), where the sheet
@@ -221,11 +243,30 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
     edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
-    ue, ve = _track_to_corner(img, table, float(table.along(edge0)), float(table.height(edge0)), tip_dir,
+    # (on the table's integer columns: see band_onset.band_liftoff's start)
+    ue, ve = _track_to_corner(img, table, float(np.round(table.along(edge0))), float(table.height(edge0)), tip_dir,
                               level, int(6 * t + 80), 3.0 * h)
     # the last columns before the drop see the corner blurred into them
     drop = int(np.ceil(2.0 * s)) + 1
     ue, ve = ue[:-drop], ve[:-drop]
+    face_level = level
+    if LOCAL_LEVEL and ue.size >= 3:
+        # each column's crossing at the light next to it (band_edge.local_levels)
+        # read over half a smoothing window more of the edge before its first column, so
+        # that no column's level depends on where the walk began (a trace point: the
+        # running median's end would otherwise move with it, and the touch-down with that)
+        bu, bv = track_upper_edge(img, table, float(ue[0]) - tip_dir, float(2.0 * ve[0] - ve[1]), -tip_dir,
+                                  level=level, flat_columns=10**6, max_columns=LOCAL_LEVEL_COLUMNS // 2,
+                                  towards_rise=True, chunk_columns=LOCAL_LEVEL_COLUMNS // 2)
+        if bu.size and not abs(float(bv[0]) - float(2.0 * ve[0] - ve[1])) < 1.5 + abs(float(ve[0] - ve[1])):
+            bu = bu[:0]
+        # (the touch-down fit keeps its own window: fitted up to BAND_THETA like the
+        # lift-off, its start the edge's own, the flat-ends bench's touch-downs read 1.07 px
+        # off (median) where they read 0.76)
+        lv = local_levels(img, table, np.concatenate([bu[::-1], ue]), np.concatenate([bv[::-1], ve]), h,
+                          s)[bu.size:]
+        ve = recross(img, table, ue, ve, lv)
+        face_level = float(median(lv[-LOCAL_LEVEL_COLUMNS:]))
     if ue.size < 8:
         return _fail(2, f"band tip: only {ue.size} columns of upper edge before the end")
     # the edge near the corner: a quadratic over the last stretch
@@ -235,10 +276,19 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     v_lo, v_hi = h + 1.5 * s + 1.0, float(ve[-1]) - 1.5 * s - 1.0
     if v_hi - v_lo < 3.0:
         return _fail(2, "band tip: the end face shows less than 3 px clear of the layer and the corner")
-    heights = np.arange(v_lo, v_hi, 0.5)
+    # on a fixed grid of heights above the table line (not one from v_lo, which moves with h
+    # and so with the trace: every row would then sample other noise)
+    heights = np.arange(np.ceil(v_lo / 0.5) * 0.5, v_hi, 0.5)
     # from inside the band: behind the corner by the band's width along the table
     start = float(ue[-1]) - tip_dir * (t + 4.0)
-    uf = _face_points(img, table, heights, start, tip_dir, level, reach=2.0 * t + 12.0)
+    uf, prof = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0)
+    if LOCAL_LEVEL and np.isfinite(uf).sum() >= 6:
+        # and again at the light next to the face itself: a shadow's edge or a gradient
+        # across the end changes it within the few pixels between the last edge columns
+        # and the face (a penumbra over the end put it 0.2 px off with their level)
+        face_level = _face_level(img, table, heights, uf, tip_dir, h, s, face_level)
+        uf, _ = _face_points(img, table, heights, start, tip_dir, face_level, reach=2.0 * t + 12.0,
+                             profiles=prof)
     ok = np.isfinite(uf)
     if ok.sum() < 6:
         return _fail(2, f"band tip: only {int(ok.sum())} points of the end face were read")
@@ -287,7 +337,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # (the layer past the end is read only for an end that rests: ~1.5 ms)
     def layer():
         return _layer_beyond(img, table, u_tip, tip_dir, level, float(median(ve[-REST_MIN_COLUMNS:])) - 2.0 * h,
-                             s, int(ue.size))
+                             s, int(ue.size), h)
 
     touch = _touchdown(ue, ve, tip_dir, h, u_tip, float(table.height(xy).max()), l_eg_px, statics, u_err,
                        layer)
@@ -326,7 +376,7 @@ BAND_TOUCHDOWN_SYSTEMATIC_PX = 0.84
 LAYER_MIN_COLUMNS = 20
 
 
-def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
+def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns, h=None):
     """The lower layer's slope against the table line past the end (d v / d u and its one
     sigma), from its top edge tracked away from the loop over ``n_columns`` (the touch-down
     fit's span); None where too little of it is read (a frame's edge, a speck).
@@ -340,6 +390,8 @@ def _layer_beyond(img, table, u_tip, tip_dir, level, v_top, blur, n_columns):
     # (resumed past dips like the band's own resting edge: the layer is level too)
     ul, vl = _track_to_corner(img, table, start, v_top, tip_dir, level, max(n_columns, LAYER_MIN_COLUMNS),
                               v_top)
+    if LOCAL_LEVEL and h is not None and ul.size >= 3:
+        vl = recross(img, table, ul, vl, local_levels(img, table, ul, vl, h, blur))
     if ul.size < LAYER_MIN_COLUMNS:
         return None
     keep = np.ones(ul.size, bool)
