@@ -51,6 +51,7 @@ import numpy as np
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
 from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
+from .layer_signal import doubled_columns
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
@@ -214,6 +215,32 @@ def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
         return ref
     lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
     return agree & (cols >= lo) & (cols <= hi)
+
+
+def _without_second_sheet(Y, rows, cols, cm, fit, sel, bare, polarity, sheet, s_range):
+    """(fit, columns) refitted without the layer columns where a second sheet lies on the
+    layer (the free end's resting stretch or its low tail: twice one sheet's cross-section
+    signal, :mod:`foldvision.layer_signal`), which the template would take for a thicker,
+    fainter band; as it was where none does or the fit fails."""
+    # again with each refit's template: the doubled stretch's signal, read through a
+    # template that took it in, is split between t and S (a 0.4 px sheet: 2.0 px read
+    # after one pass, 1.2 px after the next)
+    for _ in range(3):
+        if not fit.success:
+            return fit, sel
+        idx = np.flatnonzero(sel)
+        dbl = doubled_columns(fit, cols[idx], fit.used & ~bare[idx], polarity)
+        if not dbl.any() or (fit.used & ~bare[idx] & ~dbl).sum() < 6:
+            return fit, sel
+        sel2 = sel.copy()
+        sel2[idx[dbl]] = False
+        f2 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=fit.a, b0=fit.b,
+                            t0=fit.thickness, s0=fit.sigma, bare=bare[sel2], s_range=s_range)
+        if not (f2.success and stands_out(f2, f2.used & ~bare[sel2], Y[sel2], polarity,
+                                          sheet.mass_per_px)):
+            return fit, sel
+        fit, sel = f2, sel2
+    return fit, sel
 
 
 def _layer_only(fit, keep: np.ndarray):
@@ -481,6 +508,8 @@ def _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound
                   if c > 0]
         fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
                                   polarity, t_loop + [t_med], t_max, s_range=s_range)
+        fit, sel = _without_second_sheet(Y_all, rr_all, c_all, cm, fit, sel, bare_all, polarity,
+                                         sheet, s_range)
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
         # is checked against the joint fit, and the fit repeated on the longest run that

@@ -16,7 +16,8 @@ read against the true one, and a cause for each miss:
 - ``no_table``: no line (the status says why).
 
 CPU time per frame (``time.process_time``, one thread) beside it, and the error of the
-coarse edge vote's angle that seeds the fit (``coarse_angle_err_deg``).
+coarse edge vote's angle that seeds the fit (``coarse_angle_err_deg``). The report gives the
+thickness read against the true one by true thickness (:func:`thickness_by_bin`).
 """
 from __future__ import annotations
 
@@ -81,6 +82,31 @@ def table_frame(case: dict, frame: dict) -> dict:
     return row
 
 
+#: true-thickness bins of the report (px): under the blur (the study's blur is 0.5-1.5 px),
+#: about the blur, a few blurs, resolved
+THICKNESS_BINS_PX = (0.0, 1.0, 2.0, 5.0, np.inf)
+
+
+def thickness_by_bin(ok: pd.DataFrame) -> list[str]:
+    """Lines of the report: per true-thickness bin, the read thickness over the true one
+    (median, p10-p90) and |line offset| p90; below about two blurs the band's thickness
+    trades against its grey and the ratio spreads, while the line should not."""
+    out = []
+    if not len(ok):
+        return out
+    ratio = ok.thickness_read_px / ok.thickness_px
+    for lo, hi in zip(THICKNESS_BINS_PX[:-1], THICKNESS_BINS_PX[1:]):
+        m = (ok.thickness_px >= lo) & (ok.thickness_px < hi)
+        if not m.any():
+            continue
+        r = ratio[m]
+        out.append(f"  true t {lo:g}-{hi:g} px: {int(m.sum())} frames, t read / true median "
+                   f"{r.median():.2f} (p10 {r.quantile(0.1):.2f}, p90 {r.quantile(0.9):.2f}), "
+                   f"|t read - t| p90 {(ok.thickness_read_px - ok.thickness_px)[m].abs().quantile(0.9):.2f} px, "
+                   f"|line offset| p90 {ok.line_off_px[m].abs().quantile(0.9):.3f} px")
+    return out
+
+
 def run_table_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
     """The study's first ``n`` frames for ``seed``, table fit only; writes table_frames.csv."""
     cv2.setNumThreads(1)
@@ -104,6 +130,8 @@ def run_table_study(out_dir, n: int, *, seed: int = 0) -> pd.DataFrame:
         print(f"|line offset| px over {len(ok)} fitted frames: median {off.median():.3f}, "
               f"p90 {off.quantile(0.9):.3f}; within {LINE_TOL_PX} px: {int((off <= LINE_TOL_PX).sum())}; "
               f"CPU ms median {df.table_cpu_ms.median():.0f}")
+    for line in thickness_by_bin(ok):
+        print(line)
     ang = df.coarse_angle_err_deg.abs()
     print(f"|coarse angle error| deg: median {ang.median():.2f}, p90 {ang.quantile(0.9):.2f}, "
           f"max {ang.max():.2f}")
