@@ -30,25 +30,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from .substrate import _design, _project
+
 #: a column's signal over one sheet's at which it counts as holding two (midway)
 DOUBLED_RATIO = 1.5
 
 
-def column_signal(fit, polarity: int) -> np.ndarray:
+def column_signal(Y, rows, cols, x_mid: float, fit, bare, polarity: int) -> np.ndarray:
     """Each column's cross-section signal under the joint fit's template: its thickness
-    times the column's own sheet contrast, in the sheet's polarity (grey x px)."""
-    return polarity * fit.thickness * (fit.levels[:, 1] - fit.levels[:, 0])
+    times the column's own sheet contrast, in the sheet's polarity (grey x px).
+
+    The levels are solved with the sheet's grey free: held to the greys a pixel can hold
+    (the fit's bound on the sub-blur slide) a template at the thickness floor caps the
+    product at t (1 - B), and the columns under the loop, where the layer shows alone, then
+    read 2-3 times the median one (the study's case 80, its fit at 0.05 px before a restart)."""
+    centre = fit.a + fit.b * (np.asarray(cols, float) - x_mid)
+    lv, _ = _project(np.asarray(Y, float), _design(np.asarray(rows, float), centre,
+                                                   fit.thickness, fit.sigma, bare))
+    return polarity * fit.thickness * (lv[:, 1] - lv[:, 0])
 
 
-def doubled_columns(fit, cols: np.ndarray, layer: np.ndarray, polarity: int) -> np.ndarray:
-    """Mask over ``cols`` of the layer columns (``layer``, among the fit's used ones) whose
-    signal says a second sheet lies there (see the module docstring)."""
+def doubled_columns(sig: np.ndarray, cols: np.ndarray, layer: np.ndarray) -> np.ndarray:
+    """Mask over ``cols`` of the layer columns (``layer``) whose signal ``sig``
+    (:func:`column_signal`) says a second sheet lies there (see the module docstring)."""
     out = np.zeros(len(cols), bool)
     idx = np.flatnonzero(layer)
     if idx.size < 6:
         return out
     idx = idx[np.argsort(cols[idx])]
-    sig = column_signal(fit, polarity)[idx]
+    sig = np.asarray(sig)[idx]
     one = float(np.median(sig))
     if not one > 0:
         return out

@@ -51,7 +51,7 @@ import numpy as np
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
 from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
-from .layer_signal import doubled_columns
+from .layer_signal import column_signal, doubled_columns
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
@@ -225,12 +225,20 @@ def _without_second_sheet(Y, rows, cols, cm, fit, sel, bare, polarity, sheet, s_
     # again with each refit's template: the doubled stretch's signal, read through a
     # template that took it in, is split between t and S (a 0.4 px sheet: 2.0 px read
     # after one pass, 1.2 px after the next)
+    lo_g, hi_g = _grey_range(None)
     for _ in range(3):
         if not fit.success:
             return fit, sel
         idx = np.flatnonzero(sel)
-        dbl = doubled_columns(fit, cols[idx], fit.used & ~bare[idx], polarity)
-        if not dbl.any() or (fit.used & ~bare[idx] & ~dbl).sum() < 6:
+        lay = fit.used & ~bare[idx]
+        if s_range is None and lay.any() and not lo_g <= np.median(fit.levels[lay, 1]) <= hi_g:
+            # a template slid to a grey no pixel holds is not the layer's (its signal is
+            # split anyhow): the fit is redone with the grey bounded, and checked then
+            # (rescued here, the study's case 80 kept a 0.76 px band for 0.99, 0.1 px low)
+            return fit, sel
+        sig = column_signal(Y[idx], rows[idx], cols[idx], cm, fit, bare[idx], polarity)
+        dbl = doubled_columns(sig, cols[idx], lay)
+        if not dbl.any() or (lay & ~dbl).sum() < 6:
             return fit, sel
         sel2 = sel.copy()
         sel2[idx[dbl]] = False

@@ -8,16 +8,9 @@ import pytest
 from scipy.special import ndtr
 
 from foldvision.bench import vision_study as vs
-from foldvision.layer_signal import doubled_columns
+from foldvision.layer_signal import column_signal, doubled_columns
 from foldvision.segment import _without_second_sheet, find_table
 from foldvision.substrate import fit_layer_line
-
-
-def _fit_like(signal, t=0.5):
-    """A joint fit's stand-in whose columns carry ``signal`` (t (S - B), bright sheet)."""
-    B = np.full(len(signal), 0.55)
-    levels = np.stack([B, B + np.asarray(signal) / t, np.full(len(signal), 0.42)], 1)
-    return SimpleNamespace(thickness=t, sigma=1.0, levels=levels)
 
 
 def test_a_stretch_of_two_sheets_is_flagged_and_a_single_noisy_column_is_not():
@@ -27,7 +20,7 @@ def test_a_stretch_of_two_sheets_is_flagged_and_a_single_noisy_column_is_not():
     sig[30:42] *= 2.0                       # a resting end: two sheets on 12 columns
     sig[10] *= 2.2                          # a speck: one column
     cols = np.arange(n) * 8.0
-    flagged = doubled_columns(_fit_like(sig), cols, np.ones(n, bool), polarity=1)
+    flagged = doubled_columns(sig, cols, np.ones(n, bool))
     assert flagged[30:42].sum() >= 11 and not flagged[:29].any() and not flagged[43:].any()
 
 
@@ -36,7 +29,7 @@ def test_nothing_is_dropped_where_most_of_the_layer_holds_two_sheets():
     # layer leaves the fit as it was (no reference of one sheet to count against)
     sig = np.full(40, 0.4)
     sig[:10] = 0.2
-    assert not doubled_columns(_fit_like(sig), np.arange(40) * 8.0, np.ones(40, bool), 1).any()
+    assert not doubled_columns(sig, np.arange(40) * 8.0, np.ones(40, bool)).any()
 
 
 def _profiles(t, s, B, S, T, *, doubled, bare_from=900.0, noise=0.004, seed=0):
@@ -56,6 +49,22 @@ def _profiles(t, s, B, S, T, *, doubled, bare_from=900.0, noise=0.004, seed=0):
     pt = np.where(bare[:, None], pb, pt)
     Y = B * (1 - pt) + S * (pt - pb) + T * pb + rng.normal(0, noise, rows.shape)
     return Y, rows, cols, x_mid, bare, a, b
+
+
+def test_the_column_signal_is_one_sheets_whatever_the_template_thickness():
+    # under the blur only t (S - B) is fixed: a template at the fit's 0.05 px floor or at
+    # three times the truth reads the same signal per column, one sheet's on the layer
+    # alone and two sheets' under the resting end (the grey is left free for it)
+    t, s, B, S, T = 0.5, 1.0, 0.78, 0.38, 0.42
+    doubled = lambda c: (c > 300) & (c < 460)
+    Y, rows, cols, x_mid, bare, a, b = _profiles(t, s, B, S, T, doubled=doubled, noise=0.0)
+    for t_tpl in (0.05, 1.5):
+        tpl = SimpleNamespace(a=a - 0.5 * (t_tpl - t), b=b, thickness=t_tpl, sigma=s)
+        sig = column_signal(Y, rows, cols, x_mid, tpl, bare, -1)
+        one = t * (B - S)
+        lay = ~bare
+        assert np.median(sig[lay & ~doubled(cols)]) == pytest.approx(one, rel=0.15)
+        assert np.median(sig[lay & doubled(cols)]) == pytest.approx(2 * one, rel=0.15)
 
 
 def test_the_joint_fit_without_the_resting_stretch_reads_the_layer_alone():
