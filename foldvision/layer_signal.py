@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .substrate import _design, _project
+from .layer_fits import stands_out
+from .substrate import _design, _project, fit_layer_line
 
 #: a column's signal over one sheet's at which it counts as holding two (midway)
 DOUBLED_RATIO = 1.5
@@ -67,3 +68,41 @@ def doubled_columns(sig: np.ndarray, cols: np.ndarray, layer: np.ndarray) -> np.
     smooth = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
     out[idx] = smooth > DOUBLED_RATIO * one
     return out
+
+
+def without_second_sheet(Y, rows, cols, cm, fit, sel, bare, polarity, loop_mass, s_range,
+                         grey_range):
+    """(fit, columns) refitted without the layer columns where a second sheet lies on the
+    layer (the free end's resting stretch or its low tail: twice one sheet's cross-section
+    signal: see the module docstring), which the template would take for a thicker,
+    fainter band; as it was where none does or the fit fails. ``loop_mass``: the free loop's
+    cross-section signal (a refit must still show the sheet, :func:`stands_out`);
+    ``s_range``: the joint fit's bound on the sheet's grey or None; ``grey_range``: the
+    greys a pixel can hold (:func:`foldvision.segment._grey_range`)."""
+    # again with each refit's template: the doubled stretch's signal, read through a
+    # template that took it in, is split between t and S (a 0.4 px sheet: 2.0 px read
+    # after one pass, 1.2 px after the next)
+    lo_g, hi_g = grey_range
+    for _ in range(3):
+        if not fit.success:
+            return fit, sel
+        idx = np.flatnonzero(sel)
+        lay = fit.used & ~bare[idx]
+        if s_range is None and lay.any() and not lo_g <= np.median(fit.levels[lay, 1]) <= hi_g:
+            # a template slid to a grey no pixel holds is not the layer's (its signal is
+            # split anyhow): the fit is redone with the grey bounded, and checked then
+            # (rescued here, the study's case 80 kept a 0.76 px band for 0.99, 0.1 px low)
+            return fit, sel
+        sig = column_signal(Y[idx], rows[idx], cols[idx], cm, fit, bare[idx], polarity)
+        dbl = doubled_columns(sig, cols[idx], lay)
+        if not dbl.any() or (lay & ~dbl).sum() < 6:
+            return fit, sel
+        sel2 = sel.copy()
+        sel2[idx[dbl]] = False
+        f2 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=fit.a, b0=fit.b,
+                            t0=fit.thickness, s0=fit.sigma, bare=bare[sel2], s_range=s_range)
+        if not (f2.success and stands_out(f2, f2.used & ~bare[sel2], Y[sel2], polarity,
+                                          loop_mass)):
+            return fit, sel
+        fit, sel = f2, sel2
+    return fit, sel

@@ -35,7 +35,9 @@ Measured on the random study's 200 frames (``python -m foldvision.bench.table_st
 over-read; 193 before the sheet's grey was bounded after a sub-blur slide and a thin
 loop's pieces joined, 187 before the first guesses were made robust, 150 before the side
 and the bare table), the other a 0.52 px bright sheet read 2.0 px thick, its line 0.36 px
-high; |line offset| median 0.012 px, p90 0.061 px over the 200 fitted; the coarse vote's
+high, until the columns where the free end rests on the layer were dropped
+(:mod:`foldvision.layer_signal`; now 200, that one 0.61 px thick, 0.01 px off); |line
+offset| median 0.012 px, p90 0.053 px over the 200 fitted (0.061 before); the coarse vote's
 tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 100-130 CPU ms
 a frame at the median (under load; 5% over the version before the grey bound, paired), so
 the pipeline finds the table once per scene (the camera and table are fixed) and reuses it
@@ -51,7 +53,7 @@ import numpy as np
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
 from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
-from .layer_signal import column_signal, doubled_columns
+from .layer_signal import without_second_sheet
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
@@ -215,40 +217,6 @@ def _agreeing_run(Y, rows, cols, cm, fit, ref, column_step, w, allowed):
         return ref
     lo, hi = _longest_run(cols[agree], max_gap=max(4 * column_step, 0.1 * w))
     return agree & (cols >= lo) & (cols <= hi)
-
-
-def _without_second_sheet(Y, rows, cols, cm, fit, sel, bare, polarity, sheet, s_range):
-    """(fit, columns) refitted without the layer columns where a second sheet lies on the
-    layer (the free end's resting stretch or its low tail: twice one sheet's cross-section
-    signal, :mod:`foldvision.layer_signal`), which the template would take for a thicker,
-    fainter band; as it was where none does or the fit fails."""
-    # again with each refit's template: the doubled stretch's signal, read through a
-    # template that took it in, is split between t and S (a 0.4 px sheet: 2.0 px read
-    # after one pass, 1.2 px after the next)
-    lo_g, hi_g = _grey_range(None)
-    for _ in range(3):
-        if not fit.success:
-            return fit, sel
-        idx = np.flatnonzero(sel)
-        lay = fit.used & ~bare[idx]
-        if s_range is None and lay.any() and not lo_g <= np.median(fit.levels[lay, 1]) <= hi_g:
-            # a template slid to a grey no pixel holds is not the layer's (its signal is
-            # split anyhow): the fit is redone with the grey bounded, and checked then
-            # (rescued here, the study's case 80 kept a 0.76 px band for 0.99, 0.1 px low)
-            return fit, sel
-        sig = column_signal(Y[idx], rows[idx], cols[idx], cm, fit, bare[idx], polarity)
-        dbl = doubled_columns(sig, cols[idx], lay)
-        if not dbl.any() or (lay & ~dbl).sum() < 6:
-            return fit, sel
-        sel2 = sel.copy()
-        sel2[idx[dbl]] = False
-        f2 = fit_layer_line(Y[sel2], rows[sel2], cols[sel2], x_mid=cm, a0=fit.a, b0=fit.b,
-                            t0=fit.thickness, s0=fit.sigma, bare=bare[sel2], s_range=s_range)
-        if not (f2.success and stands_out(f2, f2.used & ~bare[sel2], Y[sel2], polarity,
-                                          sheet.mass_per_px)):
-            return fit, sel
-        fit, sel = f2, sel2
-    return fit, sel
 
 
 def _layer_only(fit, keep: np.ndarray):
@@ -516,8 +484,11 @@ def _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound
                   if c > 0]
         fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
                                   polarity, t_loop + [t_med], t_max, s_range=s_range)
-        fit, sel = _without_second_sheet(Y_all, rr_all, c_all, cm, fit, sel, bare_all, polarity,
-                                         sheet, s_range)
+        # nor where the free end rests on the layer or its tail hangs just above it: under
+        # the blur no offset shows them, their doubled signal does (a 0.52 px sheet read
+        # 2.0 px thick, its line 0.36 px high)
+        fit, sel = without_second_sheet(Y_all, rr_all, c_all, cm, fit, sel, bare_all, polarity,
+                                        sheet.mass_per_px, s_range, _grey_range(gray))
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
         # is checked against the joint fit, and the fit repeated on the longest run that

@@ -8,8 +8,8 @@ import pytest
 from scipy.special import ndtr
 
 from foldvision.bench import vision_study as vs
-from foldvision.layer_signal import column_signal, doubled_columns
-from foldvision.segment import _without_second_sheet, find_table
+from foldvision.layer_signal import column_signal, doubled_columns, without_second_sheet
+from foldvision.segment import find_table
 from foldvision.substrate import fit_layer_line
 
 
@@ -78,8 +78,8 @@ def test_the_joint_fit_without_the_resting_stretch_reads_the_layer_alone():
                          s_range=(0.0, 1.0))
     assert fit.success
     sel = np.ones(len(cols), bool)
-    sheet = SimpleNamespace(mass_per_px=t * (S - B))
-    f2, sel2 = _without_second_sheet(Y, rows, cols, x_mid, fit, sel, bare, 1, sheet, (0.0, 1.0))
+    f2, sel2 = without_second_sheet(Y, rows, cols, x_mid, fit, sel, bare, 1, t * (S - B),
+                                    (0.0, 1.0), (0.0, 1.0))
     dropped = cols[~sel2]
     assert dropped.size and dropped.min() > 290 and dropped.max() < 470
     assert f2.thickness == pytest.approx(t, abs=0.1)
