@@ -24,7 +24,12 @@ the template's t (S - B) is no longer the sheet's signal (the layer's bottom edg
 and a misread t moves the step's share into it: 0.34 for a loop's 0.20, the study's case
 132). A column holds a second sheet where its signal, smoothed over three neighbouring
 columns (a resting end covers a stretch; a speck or a noisy column is one), exceeds one
-sheet's by half of it: midway between one sheet and two.
+sheet's by half of it: midway between one sheet and two. No margin for the noise: a column
+of the layer alone dropped costs the fit a column, one of two sheets kept biases it (with
+a margin of three scatters of a median of three, a 0.45 px sheet under 1.4 px of blur lost
+3 columns of 90 where it had lost 12 to its noise, but a 0.5 px dark sheet at 4% noise kept
+its resting end, its line 0.25 px off at the lift-off, and the study's case 169 read
+0.74 px thick, its line 0.05 px high)
 """
 from __future__ import annotations
 
