@@ -110,3 +110,17 @@ def test_a_thin_layer_under_a_resting_end_keeps_its_line_at_the_liftoff(t, polar
     off = (table.row0 + table.slope * x) - (tt.row0 + tt.slope * x)
     assert abs(off) < 0.1
     assert 0.2 * t < table.thickness_px < 1.5 * t + 0.3
+
+
+def test_the_table_study_reports_the_thickness_read_by_true_thickness():
+    import pandas as pd
+
+    from foldvision.bench.table_study import thickness_by_bin
+    ok = pd.DataFrame({"thickness_px": [0.5, 0.6, 1.5, 30.0],
+                       "thickness_read_px": [1.0, 0.6, 1.5, 30.3],
+                       "line_off_px": [0.2, -0.1, 0.0, 0.01]})
+    lines = thickness_by_bin(ok)
+    assert len(lines) == 3                      # no frame of 2-5 px: no line for it
+    assert lines[0].startswith("  true t 0-1 px: 2 frames") and "median 1.50" in lines[0]
+    assert "|line offset| p90 0.190 px" in lines[0]
+    assert lines[2].startswith("  true t 5-inf px: 1 frames") and "median 1.01" in lines[2]
