@@ -69,7 +69,7 @@ def sheet_above_table(gray: np.ndarray, above_row, *, with_mass: bool = True) ->
     # the cross-section signal needs a background that the sheet itself did not raise
     free = region & ~cv2.dilate(mask, np.ones((7, 7), np.uint8)).astype(bool)
     res2 = np.where(region, polarity * (small - _masked_background(small, free)), 0.0)
-    mass, span, side = _mass_per_length(res2, mask, region, f, above)
+    mass, span, side = _mass_per_length(res2, mask, region, f, above, width / f)
     return SheetAbove(polarity, width, mass, span, side)
 
 
@@ -86,7 +86,7 @@ def _masked_background(img: np.ndarray, valid: np.ndarray) -> np.ndarray:
                       interpolation=cv2.INTER_LINEAR)
 
 
-def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray) -> int:
+def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray, thickness: float = 0.0) -> int:
     """Which side of the loop the lower layer runs to: -1 left, +1 right, 0 unclear.
 
     The fold's bulb, at the lift-off, is the loop's tallest part (it rises to H); the free
@@ -94,7 +94,14 @@ def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray) -> int:
     Compared: the loop's greatest height over the outer quarter of its span at each end
     (``comp`` the loop's pixels in a crop starting at column ``x0``, ``base`` the row of
     the table line per column of the frame, both at half resolution). A 2:1 ratio or
-    nothing is decided (a sheet rising straight up, as in an unfolding clip, is not a fold)."""
+    nothing is decided (a sheet rising straight up, as in an unfolding clip, is not a fold).
+
+    The heights are of the loop's lower face: its top less the sheet's ``thickness`` (half
+    resolution). The free end resting on the layer has its top a thickness up, and so does
+    the bulb: a sheet as thick as a fair part of H reads both ends tall (a 36 px sheet on a
+    640 px frame, H 91 px: 27 and 50 half-res px, undecided; its lower face 10 and 33).
+    Taking the same amount off both ends never turns a 2:1 ratio round, so a side read on
+    the top's heights stays."""
     rr, cc = np.nonzero(comp)
     if cc.size < 20:
         return 0
@@ -103,7 +110,8 @@ def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray) -> int:
     cols = np.flatnonzero(height > 0)
     first, last = cols[0], cols[-1]
     q = max(1, (last - first) // 4)
-    left, right = height[first:first + q + 1].max(), height[last - q:last + 1].max()
+    left, right = (max(float(height[sl].max()) - thickness, 0.0)
+                   for sl in (slice(first, first + q + 1), slice(last - q, last + 1)))
     if left > 2.0 * right:
         return +1
     if right > 2.0 * left:
@@ -111,11 +119,12 @@ def _layer_side(comp: np.ndarray, x0: int, base: np.ndarray) -> int:
     return 0
 
 
-def _mass_per_length(res, mask, region, f, base):
+def _mass_per_length(res, mask, region, f, base, thickness=0.0):
     """Residual summed over the largest component of ``mask`` (grown by 3 px) per px of
     its skeleton's length, in full-resolution units (NaN when there is no clear loop), the
     component's first and last column (full resolution) and the layer's side
-    (:func:`_layer_side`; ``base`` the table line's row per column, half resolution).
+    (:func:`_layer_side`; ``base`` the table line's row per column, ``thickness`` the
+    sheet's rough width, both half resolution).
 
     A thin sheet's loop is a one-pixel line at half resolution, which the noise can break
     into pieces a pixel apart (a 0.53 px sheet under 1.2 px of blur at 4.8% noise: 39
@@ -125,14 +134,15 @@ def _mass_per_length(res, mask, region, f, base):
     one pixel wide) and the largest taken again: its own pixels give the signal and the
     length (the gaps, a few percent, are left out of both). A loop whose side is read in
     one piece is left as it is."""
-    first = _largest(res, mask, region, f, base, mask)
+    first = _largest(res, mask, region, f, base, mask, thickness)
     if first[2] != 0:
         return first
-    joined = _largest(res, mask, region, f, base, cv2.dilate(mask, np.ones((3, 3), np.uint8)))
+    joined = _largest(res, mask, region, f, base, cv2.dilate(mask, np.ones((3, 3), np.uint8)),
+                      thickness)
     return joined if joined[2] != 0 else first
 
 
-def _largest(res, mask, region, f, base, links):
+def _largest(res, mask, region, f, base, links, thickness=0.0):
     """:func:`_mass_per_length` on the largest component of ``links`` (the mask, or the
     mask grown to join its pieces), counted in the mask's own pixels."""
     n, lab, stats, _ = cv2.connectedComponentsWithStats(links, connectivity=8)
@@ -147,7 +157,7 @@ def _largest(res, mask, region, f, base, links):
     comp = (lab[sl] == k).astype(np.uint8)
     cc = np.flatnonzero(comp.any(axis=0)) + sl[1].start
     # rows of the crop are frame rows minus the crop's first row
-    side = _layer_side(comp, sl[1].start, np.asarray(base, float) - sl[0].start)
+    side = _layer_side(comp, sl[1].start, np.asarray(base, float) - sl[0].start, thickness)
     span = (float(f * cc[0]), float(f * cc[-1] + f - 1))
     grown = cv2.dilate(comp, np.ones((7, 7), np.uint8)).astype(bool) & region[sl]
     skel = thin(comp.astype(bool)).astype(np.uint8)
