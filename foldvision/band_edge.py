@@ -42,6 +42,42 @@ def median(a: np.ndarray):
     return part[h] if n % 2 else (part[h - 1] + part[h]) / 2
 
 
+def _finite_median(a: np.ndarray):
+    """``np.nanmedian`` of a 1-D array (the median of its non-NaN values; NaN where there
+    are none, without the warning), by :func:`median`."""
+    a = np.asarray(a)
+    return median(a[~np.isnan(a)])
+
+
+def _median3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The middle of three arrays, elementwise: ``np.median(np.stack([a, b, c], 1), axis=1)``
+    (an odd count's median is its middle value itself, no arithmetic), NaN wherever one is
+    NaN (np.minimum and np.maximum carry it), without the partition's per-call set-up."""
+    return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+
+
+def gradient_1d(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``np.gradient(f, x)`` of a 1-D ``f`` at coordinates ``x`` (first-order ends), the same
+    arithmetic in the same order (bit for bit), without its generic n-D set-up (~2/3 of its
+    cost on the few hundred edge points of a band fit; the band readers take a few a frame)."""
+    dx = np.diff(x)
+    out = np.empty_like(f)
+    if (dx == dx[0]).all():
+        d = dx[0]
+        out[1:-1] = (f[2:] - f[:-2]) / (2.0 * d)
+        out[0] = (f[1] - f[0]) / d
+        out[-1] = (f[-1] - f[-2]) / d
+        return out
+    dx1, dx2 = dx[:-1], dx[1:]
+    a = -dx2 / (dx1 * (dx1 + dx2))
+    b = (dx2 - dx1) / (dx1 * dx2)
+    c = dx1 / (dx2 * (dx1 + dx2))
+    out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
+    out[0] = (f[1] - f[0]) / dx[0]
+    out[-1] = (f[-1] - f[-2]) / dx[-1]
+    return out
+
+
 def _image_points(table: Table, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Image x, y of points at position u along the table line and height v above it."""
     c = 1.0 / np.hypot(1.0, table.slope)
@@ -224,8 +260,10 @@ def band_level(img: np.ndarray, xy: np.ndarray, nrm: np.ndarray, reach: float) -
     not stand out. Both are read next to the edge they serve, so slow illumination
     gradients along the frame cancel."""
     n = nrm
-    plateau = float(np.nanmedian(sample(img, xy)))
-    background = float(np.nanmedian(sample(img, xy + reach * n)))
+    # (the median of the samples inside the frame: np.nanmedian's number, which on a few
+    # hundred samples goes through a masked array at ~0.2 ms a call)
+    plateau = float(_finite_median(sample(img, xy)))
+    background = float(_finite_median(sample(img, xy + reach * n)))
     return 0.5 * (plateau + background) if plateau > background else float("nan")
 
 
@@ -419,7 +457,7 @@ def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur
         return np.full(n, np.nan)
     order = np.argsort(u)
     slope = np.empty(n)
-    slope[order] = np.gradient(v[order], u[order])
+    slope[order] = gradient_1d(v[order], u[order])
     norm = np.hypot(1.0, slope)
     nu, nv = -slope / norm, 1.0 / norm                 # the outward normal (away from the band)
     spread = float(np.clip(h - 3.0 * blur - 1.0, 0.0, 1.0))
@@ -427,13 +465,16 @@ def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur
     offs = np.array([-h - spread, -h, -h + spread, d, d + 1.0, d + 2.0])
     x, y = _image_points(table, u[:, None] + offs[None, :] * nu[:, None], v[:, None] + offs[None, :] * nv[:, None])
     p = sample_xy(img, x, y)
-    lev = 0.5 * (np.median(p[:, :3], axis=1) + np.median(p[:, 3:], axis=1))
-    w = min(LOCAL_LEVEL_COLUMNS, n - (1 - n % 2))
+    lev = 0.5 * (_median3(p[:, 0], p[:, 1], p[:, 2]) + _median3(p[:, 3], p[:, 4], p[:, 5]))
+    w = min(LOCAL_LEVEL_COLUMNS, n - (1 - n % 2))         # (odd)
     half = w // 2
     padded = np.pad(lev, half, mode="edge")
     win = np.lib.stride_tricks.sliding_window_view(padded, w)
-    # (np.median where no sample fell outside the frame: nanmedian cost ~0.5 ms a call)
-    return np.nanmedian(win, axis=1) if np.isnan(lev).any() else np.median(win, axis=1)
+    # (where no sample fell outside the frame the middle order statistic of each window,
+    # np.median's number for an odd count without its wrapper; nanmedian cost ~0.5 ms a call)
+    if np.isnan(lev).any():
+        return np.nanmedian(win, axis=1)
+    return np.partition(win, half, axis=1)[:, half]
 
 
 def recross(img, table: Table, u: np.ndarray, v: np.ndarray, levels: np.ndarray, reach: float = 3.0) -> np.ndarray:

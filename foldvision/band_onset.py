@@ -36,6 +36,7 @@ from scipy.optimize import least_squares
 
 from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, grid_crossings, median,
                         signed_image, track_upper_edge, upper_normals)
+from .band_edge import gradient_1d as _gradient        # (defined here before: its callers' name)
 from .band_model import _edge_curve, _edge_partials
 from .band_phase import phase_corrected
 from .band_prior import nu_end_height
@@ -113,28 +114,6 @@ class BandOnset:
         """The centreline's height above the layer's centreline at ``u`` (returned table)."""
         return onset_height(self.direction * (np.asarray(u, float) - self.u0), self.lam, self.kappa, self.nu,
                             self.kind)
-
-
-def _gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``np.gradient(f, x)`` of a 1-D ``f`` at coordinates ``x`` (first-order ends), the same
-    arithmetic in the same order (bit for bit), without its generic n-D set-up (~2/3 of its
-    cost on the few hundred edge points of a band fit)."""
-    dx = np.diff(x)
-    out = np.empty_like(f)
-    if (dx == dx[0]).all():
-        d = dx[0]
-        out[1:-1] = (f[2:] - f[:-2]) / (2.0 * d)
-        out[0] = (f[1] - f[0]) / d
-        out[-1] = (f[-1] - f[-2]) / d
-        return out
-    dx1, dx2 = dx[:-1], dx[1:]
-    a = -dx2 / (dx1 * (dx1 + dx2))
-    b = (dx2 - dx1) / (dx1 * dx2)
-    c = dx1 / (dx2 * (dx1 + dx2))
-    out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
-    out[0] = (f[1] - f[0]) / dx[0]
-    out[-1] = (f[-1] - f[-2]) / dx[-1]
-    return out
 
 
 def statics_kappa(lam: float, lam_liftoff: float, free_length: float) -> float:

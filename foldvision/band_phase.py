@@ -24,6 +24,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.special import erf
 
+from .band_edge import gradient_1d
+
 
 
 def _pixel_step(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -83,7 +85,7 @@ def phase_corrected(table, u: np.ndarray, v: np.ndarray, blur_px: float) -> np.n
     x, y = xy[:, 0], xy[:, 1]
     order = np.argsort(x)
     m = np.empty_like(x)
-    m[order] = np.gradient(y[order], x[order])
+    m[order] = gradient_1d(y[order], x[order])        # (np.gradient's numbers)
     m = np.convolve(np.pad(m, 2, mode="edge"), np.ones(5) / 5.0, mode="valid")   # the local slope
     # the table's blur is the edges' sigma in the frame, the pixel's width (variance 1/12)
     # included; the crossing model integrates over the pixel itself

@@ -34,8 +34,9 @@ from functools import lru_cache
 import numpy as np
 
 from .band_model import _edge_curve
-from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, grid_crossings,
-                        local_levels, median, recross, sample_xy, signed_image, track_upper_edge, upper_normals)
+from .band_edge import (LOCAL_LEVEL_COLUMNS, RISE_TOL_PX, _image_points, band_level, band_width, gradient_1d,
+                        grid_crossings, local_levels, median, recross, sample_xy, signed_image, track_upper_edge,
+                        upper_normals)
 from .band_onset import MIN_THICKNESS_BLURS, SIGMA_TOL, fit_band_onset, statics_scale
 from .contacts import fit_onset
 from .kernels import Table
@@ -239,7 +240,7 @@ def band_tip(gray: np.ndarray, table: Table, xy_path: np.ndarray, tip_dir: int, 
     # still runs at a shallow angle
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[::-1], axis=0).T))])
     i0 = len(xy) - 1 - int(np.searchsorted(arc, max(2.0 * t, 30.0)))
-    ang = np.arctan(np.abs(np.gradient(table.height(xy), table.along(xy))))
+    ang = np.arctan(np.abs(gradient_1d(table.height(xy), table.along(xy))))
     while i0 < len(xy) - 1 and not ang[i0] < 0.9:
         i0 += 1
     edge0 = xy[i0] + h * upper_normals(xy, table, i0, i0 + 1)[0]
