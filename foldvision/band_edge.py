@@ -277,7 +277,19 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
                     level: float) -> list[list[float]]:
     """For each column at ``u_cols`` (across the table line), the sub-pixel heights between
     ``v_lo`` and ``v_hi`` where the signed frame falls from band (>= ``level``, below) to
-    background (above): one bilinear remap over all the columns' samples."""
+    background (above) (:func:`_column_crossings`, as a list per column)."""
+    e, b = _column_crossings(img, table, u_cols, v_lo, v_hi, level)
+    return [e[b[k]:b[k + 1]] for k in range(len(u_cols))]
+
+
+def _column_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: float, v_hi: float,
+                      level: float) -> tuple[list[float], list[int]]:
+    """For each column at ``u_cols`` (across the table line), the sub-pixel heights between
+    ``v_lo`` and ``v_hi`` where the signed frame falls from band (>= ``level``, below) to
+    background (above): one bilinear remap over all the columns' samples. Returned as all
+    the crossings (columns in turn, heights rising) and each column's start in them (and
+    the end's): column k's are ``e[b[k]:b[k + 1]]``, sliced only for the columns a walk
+    reaches (it often stops or resamples within a chunk)."""
     # on a fixed grid of heights (multiples of TRACK_DV), not one from v_lo, which follows
     # the course: a column's crossing is then the same number whichever chunk reads it
     # (the linear interpolation between samples moves with their offsets by ~0.01 px,
@@ -292,9 +304,7 @@ def _edge_crossings(img: np.ndarray, table: Table, u_cols: np.ndarray, v_lo: flo
     pf = p.ravel()
     a, b = pf[f + ci], pf[f + ci + 1]                            # p[ci, hj], p[ci, hj + 1]
     e = heights[hj] + (a - level) / (a - b) * TRACK_DV
-    bounds = np.searchsorted(ci, np.arange(len(u_cols) + 1))
-    e = e.tolist()
-    return [e[bounds[k]:bounds[k + 1]] for k in range(len(u_cols))]
+    return e.tolist(), np.searchsorted(ci, np.arange(len(u_cols) + 1)).tolist()
 
 
 def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: float, direction: int, *,
@@ -333,7 +343,7 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
     u, pred, step = float(u_start), float(v_start), 0.0
     lowest = np.inf
     flat_run, flat_level = 0, np.nan
-    cands, k, n_cands, lo, hi = [], chunk_columns, 0, 0.0, 0.0
+    cands, bounds, k, n_cands, lo, hi = [], [], chunk_columns, 0, 0.0, 0.0
     n = 0                                     # (len(es), kept by hand: the loop is per column)
     for _ in range(max_columns):
         a_step = abs(step)
@@ -342,9 +352,9 @@ def track_upper_edge(img: np.ndarray, table: Table, u_start: float, v_start: flo
             reach = half + chunk_columns * (a_step + TRACK_DV) + 4.0
             lo, hi = pred - reach, pred + reach
             cols = u + move * np.arange(chunk_columns, dtype=float)
-            cands, k = _edge_crossings(img, table, cols, lo, hi, level), 0
-            n_cands = len(cands)
-        col = cands[k]
+            (cands, bounds), k = _column_crossings(img, table, cols, lo, hi, level), 0
+            n_cands = chunk_columns
+        col = cands[bounds[k]:bounds[k + 1]]
         k += 1
         # the crossing nearest the course (the first of equals), if it is within half of it
         if len(col) == 1:
