@@ -522,7 +522,10 @@ def _tied_touchdown(ue, ve, tip_dir, h, u_tip, l_eg_px, statics, u0_guess, lam0,
         keep = np.abs(r) < 4.0 * 1.4826 * float(median(np.abs(r))) + 0.05
     if not (np.isfinite(first.u0) and np.isfinite(first.lam)):
         return None
-    on, sys = fit(first.u0, first.lam), 0.0
+    # where no column was left out the second fit's data are the first's, whose solution
+    # already meets the stopping rule (an undamped step under SIGMA_TOL of its errors):
+    # refitted from there it only moved within that (2-4 more evaluations)
+    on, sys = (first if keep.all() else fit(first.u0, first.lam)), 0.0
     if tie is not None:
         if not (np.isfinite(on.u0) and np.isfinite(on.lam)):
             return None
