@@ -27,7 +27,6 @@ from scipy.special import erf
 from .band_edge import gradient_1d
 
 
-
 def _pixel_step(x: np.ndarray, sigma: float) -> np.ndarray:
     """A unit step (1 below x = 0) blurred by a Gaussian of ``sigma`` and integrated over
     the pixel [x - 1/2, x + 1/2]: the antiderivative of erfc, differenced."""
