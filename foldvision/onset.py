@@ -291,7 +291,7 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
                            u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                            free_offset: bool = False, weights: np.ndarray | None = None,
                            nu_sigma: float | None = NU_SIGMA, solver: str = "lm",
-                           abandon=None) -> ElasticaOnset:
+                           abandon=None, offset_prior: tuple[float, float] | None = None) -> ElasticaOnset:
     """Locate where a resting end's sheet comes down onto the layer (past delta_+): the same
     local heavy elastica, fitted from the touch-down into the loop (``direction``: the sheet
     rises towards ``direction * u`` from it, away from the tip).
@@ -327,13 +327,15 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
                       free_length=None, solver=solver, kind="touchdown", kappa_guess=1.0,
-                      abandon=abandon)
+                      abandon=abandon, offset_prior=offset_prior)
 
 
 def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,
                free_length, solver, kind, kappa_guess, start=None, nu_mean=0.0,
-               abandon=None) -> ElasticaOnset:
-    """The fit of :func:`fit_elastica_onset` on the table of ``kind``."""
+               abandon=None, offset_prior=None) -> ElasticaOnset:
+    """The fit of :func:`fit_elastica_onset` on the table of ``kind``; ``offset_prior``
+    (mean, sigma) of the free offset, where there is one (None: the offset is free)."""
+    prior_off = offset_prior if (free_offset and offset_prior is not None) else None
     if solver not in ONSET_SOLVERS:
         raise ValueError(f"solver must be one of {ONSET_SOLVERS}, got {solver!r}")
     u, v = np.asarray(u, float), np.asarray(v, float)
@@ -368,6 +370,8 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
         if free_length is not None and l_eg_px is None:
             mean, sd = kappa_from_statics(lam, free_length)
             extra.append((kappa - mean) / sd)
+        if prior_off is not None:
+            extra.append((off - prior_off[0]) / prior_off[1])
         return np.concatenate((r, extra)) if extra else r
 
     def jac(p):
@@ -391,6 +395,10 @@ def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, we
             mean, sd = kappa_from_statics(lam, free_length)
             r_ = np.zeros(J.shape[1])
             r_[1], r_[3] = -kappa / (lam * sd), 1.0 / sd
+            rows.append(r_)
+        if prior_off is not None:
+            r_ = np.zeros(J.shape[1])
+            r_[-1] = 1.0 / prior_off[1]
             rows.append(r_)
         J = np.vstack([J] + rows) if rows else J
         if abandon is not None and abandon(u0, 0.0):

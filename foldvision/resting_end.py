@@ -40,6 +40,18 @@ BASE_SEEN_PX = 0.5
 #: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
 #: delta_+ loop spans 1.7 lambda to half its height, with tangents under 0.56 rad)
 TOUCHDOWN_WINDOW = 0.5
+#: one-sigma prior (px) on the touch-down fit's free base about the level read on the
+#: resting stretch. The fit sees the rise only from 2 blurs and a pixel above that stretch,
+#: where the base trades with the contact along the rise's shape at ~9 px of contact per px
+#: of base (study seed 0 cases 18, 99, 162, 167), so a base left free states the contact at
+#: 2-3 px and reads it several px off; yet the stretch's own level is known to a tenth or
+#: two of a pixel: on own renders (0.5-5 px sheets, gaps 2.4-2.75, noise to 5%, fibres and
+#: specks, seeds 901-902) its RMS against the true base was 0.10 px with the exact table
+#: (0.085 of it the columns' floor at t + 0.05, column_heights, which reads no lower), 0.07
+#: px for 2-5 px tables found, and 0.3-0.5 px only on found tables whose thickness a thin
+#: sheet's doubled layer columns misread (segment.find_table: fixed beside this). A free
+#: offset further than BASE_SEEN_PX from the level still widens the error (below)
+BASE_PRIOR_PX = 0.2
 
 
 #: one-sigma relative error of l_eg from the free part's statics (:func:`l_eg_from_statics`):
@@ -229,7 +241,8 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         # stayed before the tip) and, on the 14 rejected, from the 2nd or 3rd iterate to the
         # last; the message then gives the iterate's distance, not the converged one's
         td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px,
-                                    free_offset=True, weights=ww, solver=solver, abandon=beyond_tip)
+                                    free_offset=True, weights=ww, solver=solver, abandon=beyond_tip,
+                                    offset_prior=(0.0, BASE_PRIOR_PX))
         # a touch-down past the tip by more than three sigma of the two (one just past it is
         # the tip: below) is the family extrapolated over bare layer, not a contact located:
         # the end's shape says it comes down at its tip, and nothing rests (study seed 0
