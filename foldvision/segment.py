@@ -35,7 +35,9 @@ Measured on the random study's 200 frames (``python -m foldvision.bench.table_st
 over-read; 193 before the sheet's grey was bounded after a sub-blur slide and a thin
 loop's pieces joined, 187 before the first guesses were made robust, 150 before the side
 and the bare table), the other a 0.52 px bright sheet read 2.0 px thick, its line 0.36 px
-high; |line offset| median 0.012 px, p90 0.061 px over the 200 fitted; the coarse vote's
+high, until the columns where the free end rests on the layer were dropped
+(:mod:`foldvision.layer_signal`; now 200, that one 0.61 px thick, 0.01 px off); |line
+offset| median 0.012 px, p90 0.053 px over the 200 fitted (0.061 before); the coarse vote's
 tilt within 0.27 deg on 90% (1.76 before its bins were spread). Cost about 100-130 CPU ms
 a frame at the median (under load; 5% over the version before the grey bound, paired), so
 the pipeline finds the table once per scene (the camera and table are fixed) and reuses it
@@ -51,6 +53,7 @@ import numpy as np
 from .column_fit import fit_columns, seed_extreme, seed_step_excess
 from .kernels import Table
 from .layer_fits import bare_columns, fit_from_starts, from_the_edge, layer_columns, stands_out
+from .layer_signal import without_second_sheet
 from .sheet_above import sheet_above_table
 from .substrate import centre_scatter, column_offsets, fit_layer_line
 
@@ -481,6 +484,11 @@ def _table_fit_in(gray, sheet, first, r_mid, slope, polarity, column_step, bound
                   if c > 0]
         fit, sel = from_the_edge(Y_all, rr_all, c_all, cm, fit, sel, bare_all, sheet, w,
                                   polarity, t_loop + [t_med], t_max, s_range=s_range)
+        # nor where the free end rests on the layer or its tail hangs just above it: under
+        # the blur no offset shows them, their doubled signal does (a 0.52 px sheet read
+        # 2.0 px thick, its line 0.36 px high)
+        fit, sel = without_second_sheet(Y_all, rr_all, c_all, cm, fit, sel, bare_all, polarity,
+                                        sheet.mass_per_px, s_range, _grey_range(gray))
     elif fit.success:
         # the run from pass 1 can be short, or the bare table beside the fold: every column
         # is checked against the joint fit, and the fit repeated on the longest run that
