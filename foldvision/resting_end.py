@@ -49,8 +49,11 @@ TOUCHDOWN_WINDOW = 0.5
 #: specks, seeds 901-902) its RMS against the true base was 0.10 px with the exact table
 #: (0.085 of it the columns' floor at t + 0.05, column_heights, which reads no lower), 0.07
 #: px for 2-5 px tables found, and 0.3-0.5 px only on found tables whose thickness a thin
-#: sheet's doubled layer columns misread (segment.find_table: fixed beside this). A free
-#: offset further than BASE_SEEN_PX from the level still widens the error (below)
+#: sheet's doubled layer columns misread (segment.find_table: fixed beside this). On own
+#: renders of that kind (seeds 901, 903; 80 resting ends, tables found) the touch-down's
+#: RMS error 2.46 -> 1.37 px, within 2 stated sigma 0.938 -> 0.938, median sigma 0.95 ->
+#: 0.84 px (exact tables: 2.28 -> 1.35 px, 0.938 -> 0.963). A free offset further than
+#: BASE_SEEN_PX from the level still widens the error (below)
 BASE_PRIOR_PX = 0.2
 
 
@@ -241,8 +244,7 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
         # stayed before the tip) and, on the 14 rejected, from the 2nd or 3rd iterate to the
         # last; the message then gives the iterate's distance, not the converged one's
         td = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=u0_guess, lam_guess=lam0, l_eg_px=l_eg_px,
-                                    free_offset=True, weights=ww, solver=solver, abandon=beyond_tip,
-                                    offset_prior=(0.0, BASE_PRIOR_PX))
+                                    free_offset=True, weights=ww, solver=solver, abandon=beyond_tip)
         # a touch-down past the tip by more than three sigma of the two (one just past it is
         # the tip: below) is the family extrapolated over bare layer, not a contact located:
         # the end's shape says it comes down at its tip, and nothing rests (study seed 0
@@ -259,6 +261,16 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
                                   f"the elastica's touch-down lies {past:.0f} px past the tip (beyond "
                                   f"3 sigma, {reach(td.u0_err):.1f} px): the end comes down at its tip")
         if td.success:
+            # the base's prior (BASE_PRIOR_PX) in a refit from the free fit's minimum: the
+            # free fit, with its test at each iterate, says whether the end rests at all (with
+            # the prior from the first guess an iterate walked 67 px past the tip at a sigma
+            # the prior had narrowed, and a 30 px dead length of exact heights was abandoned:
+            # tests/test_resting_speed_abandon.py)
+            known = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam, l_eg_px=l_eg_px,
+                                           free_offset=True, weights=ww, solver=solver,
+                                           offset_prior=(0.0, BASE_PRIOR_PX))
+            if known.success and not beyond_tip(known.u0, known.u0_err):
+                td = known
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
             off_base = abs(td.offset) > min(t, BASE_SEEN_PX)
