@@ -291,7 +291,8 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
                            u0_guess: float, lam_guess: float, l_eg_px: float | None = None,
                            free_offset: bool = False, weights: np.ndarray | None = None,
                            nu_sigma: float | None = NU_SIGMA, solver: str = "lm",
-                           abandon=None, offset_prior: tuple[float, float] | None = None) -> ElasticaOnset:
+                           abandon=None, offset_prior: tuple[float, float] | None = None,
+                           start: ElasticaOnset | None = None) -> ElasticaOnset:
     """Locate where a resting end's sheet comes down onto the layer (past delta_+): the same
     local heavy elastica, fitted from the touch-down into the loop (``direction``: the sheet
     rises towards ``direction * u`` from it, away from the tip).
@@ -323,11 +324,14 @@ def fit_elastica_touchdown(u: np.ndarray, v: np.ndarray, direction: int, *,
     iterate of a fit that ends accepted). For a caller that would reject the converged
     contact by the same test (a resting end's touch-down lying beyond 3 sigma past the tip:
     the fit had walked 19-30 evaluations on, 4-6 ms, to a contact 230-265 px past it).
+    ``offset_prior`` (mean, sigma): what is known of the free offset (the resting stretch's
+    level: resting_end.BASE_PRIOR_PX); ``start``: a successful fit whose parameters start
+    this one (a refit of the same heights with the prior added).
     """
     return _fit_local(u, v, direction, u0_guess=u0_guess, lam_guess=lam_guess, l_eg_px=l_eg_px,
                       free_offset=free_offset, weights=weights, nu_sigma=nu_sigma,
                       free_length=None, solver=solver, kind="touchdown", kappa_guess=1.0,
-                      abandon=abandon, offset_prior=offset_prior)
+                      abandon=abandon, offset_prior=offset_prior, start=start)
 
 
 def _fit_local(u, v, direction, *, u0_guess, lam_guess, l_eg_px, free_offset, weights, nu_sigma,

@@ -265,10 +265,12 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
             # free fit, with its test at each iterate, says whether the end rests at all (with
             # the prior from the first guess an iterate walked 67 px past the tip at a sigma
             # the prior had narrowed, and a 30 px dead length of exact heights was abandoned:
-            # tests/test_resting_speed_abandon.py)
+            # tests/test_resting_speed_abandon.py); started at all of the free fit's
+            # parameters, which a refit from its contact and lambda alone took ~1 ms to regain
+            # (study_ab: the 21 resting ends' kernel 7.7% slower)
             known = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam, l_eg_px=l_eg_px,
                                            free_offset=True, weights=ww, solver=solver,
-                                           offset_prior=(0.0, BASE_PRIOR_PX))
+                                           offset_prior=(0.0, BASE_PRIOR_PX), start=td)
             if known.success and not beyond_tip(known.u0, known.u0_err):
                 td = known
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
