@@ -40,6 +40,21 @@ BASE_SEEN_PX = 0.5
 #: holds (no other contact, constant N_x) and the tables reach (sigma < 3: the theory's
 #: delta_+ loop spans 1.7 lambda to half its height, with tangents under 0.56 rad)
 TOUCHDOWN_WINDOW = 0.5
+#: one-sigma prior (px) on the touch-down fit's free base about the level read on the
+#: resting stretch. The fit sees the rise only from 2 blurs and a pixel above that stretch,
+#: where the base trades with the contact along the rise's shape at ~9 px of contact per px
+#: of base (study seed 0 cases 18, 99, 162, 167), so a base left free states the contact at
+#: 2-3 px and reads it several px off; yet the stretch's own level is known to a tenth or
+#: two of a pixel: on own renders (0.5-5 px sheets, gaps 2.4-2.75, noise to 5%, fibres and
+#: specks, seeds 901-902) its RMS against the true base was 0.10 px with the exact table
+#: (0.085 of it the columns' floor at t + 0.05, column_heights, which reads no lower), 0.07
+#: px for 2-5 px tables found, and 0.3-0.5 px only on found tables whose thickness a thin
+#: sheet's doubled layer columns misread (segment.find_table: fixed beside this). On own
+#: renders of that kind (seeds 901, 903; 80 resting ends, tables found) the touch-down's
+#: RMS error 2.46 -> 1.37 px, within 2 stated sigma 0.938 -> 0.938, median sigma 0.95 ->
+#: 0.84 px (exact tables: 2.28 -> 1.35 px, 0.938 -> 0.963). A free offset further than
+#: BASE_SEEN_PX from the level still widens the error (below)
+BASE_PRIOR_PX = 0.2
 
 
 #: one-sigma relative error of l_eg from the free part's statics (:func:`l_eg_from_statics`):
@@ -246,6 +261,18 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
                                   f"the elastica's touch-down lies {past:.0f} px past the tip (beyond "
                                   f"3 sigma, {reach(td.u0_err):.1f} px): the end comes down at its tip")
         if td.success:
+            # the base's prior (BASE_PRIOR_PX) in a refit from the free fit's minimum: the
+            # free fit, with its test at each iterate, says whether the end rests at all (with
+            # the prior from the first guess an iterate walked 67 px past the tip at a sigma
+            # the prior had narrowed, and a 30 px dead length of exact heights was abandoned:
+            # tests/test_resting_speed_abandon.py); started at all of the free fit's
+            # parameters, which a refit from its contact and lambda alone took ~1 ms to regain
+            # (study_ab: the 21 resting ends' kernel 7.7% slower)
+            known = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam, l_eg_px=l_eg_px,
+                                           free_offset=True, weights=ww, solver=solver,
+                                           offset_prior=(0.0, BASE_PRIOR_PX), start=td)
+            if known.success and not beyond_tip(known.u0, known.u0_err):
+                td = known
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
             err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
             off_base = abs(td.offset) > min(t, BASE_SEEN_PX)
