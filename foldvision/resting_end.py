@@ -55,6 +55,21 @@ TOUCHDOWN_WINDOW = 0.5
 #: 0.84 px (exact tables: 2.28 -> 1.35 px, 0.938 -> 0.963). A free offset further than
 #: BASE_SEEN_PX from the level still widens the error (below)
 BASE_PRIOR_PX = 0.2
+#: the lowest band centre column_heights reads above the layer's thickness as read (px): its
+#: first candidate height, t + 0.05 (contacts.column_heights)
+COLUMN_FLOOR_PX = 0.05
+#: a resting stretch read at that floor has no level of its own: the floor is the table's
+#: thickness, an upper bound on the stretch's centre. Where the sheet spans fewer than
+#: FLOOR_BLURS blurs its band's width trades with the blur and the thickness reads high: on
+#: own small renders (640 x 512, l_eg 80-125 px, 0.5-5 px sheets, gaps 2.4-2.75, seeds
+#: 1301-1302) the true base lay below such a floored level by RMS 0.29 px (mean 0.21, p90
+#: 0.59; 39 ends), against 0.075 px (30 ends) for sheets of more blurs, which BASE_PRIOR_PX
+#: covers. There the contact's shift with the base prior lowered by FLOOR_MISREAD_PX is a
+#: systematic the fit cannot see (stress bench size_640, seed 0 case 29: a 3.2 px sheet
+#: under a 1.7 px blur read 3.61 px thick, every resting column at 3.66, true base 0.45 px
+#: lower; the prior moved the touch-down from 0.06 px to 4.85 px off, at 1.05 px stated)
+FLOOR_BLURS = 2.6
+FLOOR_MISREAD_PX = 0.3
 
 
 #: one-sigma relative error of l_eg from the free part's statics (:func:`l_eg_from_statics`):
@@ -182,6 +197,9 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
     if near_tip.sum() <= 6:
         return none
     level = float(np.median(vt[near_tip]))
+    # the level is the table's floor, not a reading, for a sheet whose thickness the blur
+    # hides (FLOOR_MISREAD_PX)
+    floored = level <= t + COLUMN_FLOOR_PX + 0.01 and t < FLOOR_BLURS * max(blur, 0.3)
     resting = np.abs(vt - level) < max(0.6, 0.3 * t)
     if descent is not None:
         resting &= descent
@@ -271,10 +289,21 @@ def resting_end(ut, vt, u, v, *, tip_dir, t, u_tip, tip_err, H_trace, blur, l_eg
             known = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam, l_eg_px=l_eg_px,
                                            free_offset=True, weights=ww, solver=solver,
                                            offset_prior=(0.0, BASE_PRIOR_PX), start=td)
+            floor_sys = 0.0
             if known.success and not beyond_tip(known.u0, known.u0_err):
                 td = known
+                if floored:
+                    # the true base lies below a floored level (one side): the contact with
+                    # the prior there, from this fit's minimum. Only the sigma: the value
+                    # with the prior widened instead (hypot(0.2, 0.3) px about the level) was
+                    # measured no better on own renders (seeds 1301-1304: touch-down RMS
+                    # error 1.77/2.55/1.40/1.41 -> 1.67/2.70/1.38/1.53 px)
+                    low = fit_elastica_touchdown(uu, vv, -tip_dir, u0_guess=td.u0, lam_guess=td.lam,
+                                                 l_eg_px=l_eg_px, free_offset=True, weights=ww, solver=solver,
+                                                 offset_prior=(-FLOOR_MISREAD_PX, BASE_PRIOR_PX), start=td)
+                    floor_sys = abs(low.u0 - td.u0) if low.success and np.isfinite(low.u0) else 0.0
             u0, stat_err, method = td.u0, td.u0_err, "elastica"
-            err = float(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX))
+            err = float(np.hypot(np.hypot(td.u0_err, TOUCHDOWN_ELASTICA_SYSTEMATIC_PX), floor_sys))
             off_base = abs(td.offset) > min(t, BASE_SEEN_PX)
             if off_base:
                 # the fitted base lies off the stretch seen resting by more than the merged
