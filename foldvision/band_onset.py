@@ -34,7 +34,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .band_edge import (BAND_THETA, _image_points, band_level, band_width, follow_edge, grid_crossings, median,
+from .band_edge import (BAND_THETA, _finite_median, _image_points, band_level, band_width, follow_edge, grid_crossings,
+                        local_levels, median, sample,
                         signed_image, track_upper_edge, upper_normals)
 from .band_edge import gradient_1d as _gradient        # (defined here before: its callers' name)
 from .band_model import _edge_curve, _edge_partials
@@ -298,6 +299,17 @@ def fit_band_onset(u: np.ndarray, v: np.ndarray, direction: int, *, half_thickne
         # how far u0 moves per unit change of each edge height (the residuals move by w dv;
         # the linearised refit's step is -(J^T J)^-1 J^T of that)
         u0_gain_v = -(JtJ_inv[0] @ J[: u.size].T) * w
+        # the covariance spreads one residual scale over every column, set by the rise's
+        # hundred-odd; a flat run of a few columns carries the level c and the tilt at
+        # gains of a few px of contact per px of height, with a scatter of its own (a
+        # column a few tenths off, where the layer's light or the pixel phase differs).
+        # The sandwich estimate, each column's own residual through its own gain (and
+        # its leverage undone: a short flat run's residuals shrink onto the fitted c and
+        # tilt), carries that; the stated sigma is the larger of the two
+        Ju = J[: u.size]
+        lev = np.clip(np.einsum("ij,jk,ik->i", Ju, JtJ_inv, Ju), 0.0, 0.9)
+        err_sandwich = float(np.sqrt(np.sum((u0_gain_v * r / w / (1.0 - lev)) ** 2)))
+        err = max(err, err_sandwich)
         # how far u0 moves per px of error in h: the linearised response to the residuals'
         # change with h
         dr = resid(res.x, h + 0.5) - resid(res.x, h - 0.5)
@@ -445,6 +457,7 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
                         nu_mean=nu_end_height(h, free_length), sigma_tol=SIGMA_TOL)
     if not on.success:
         return on, table
+    on = _with_level_systematic(on, img, table, gxy, level, s)
     # the layer's centreline lies h below its top edge: the table line moved onto it (its
     # level and tilt at the contact); u0 is then re-read along the moved line
     e0 = on.edge_level - h
@@ -454,6 +467,46 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
     lift_table = replace(table, slope=slope, row0=float(y1[0] - slope * x1[0]), thickness_px=2.0 * h)
     on = replace(on, u0=float(lift_table.along(np.array([x1[0], y1[0]]))))
     return _with_bridge(on, img, lift_table, xy, level), lift_table
+
+
+#: an erf edge of blur sigma s read at a level off its half-way by a fraction f of the
+#: contrast crosses sqrt(2 pi) f s away (Phi'(0) = 1 / sqrt(2 pi))
+LEVEL_SHIFT_BLURS = float(np.sqrt(2.0 * np.pi))
+#: share of the rise's columns (at its top) whose local half level is compared with the
+#: flat layer's
+LEVEL_TOP_SHARE = 0.15
+
+
+def _with_level_systematic(on: BandOnset, img, table: Table, gxy: np.ndarray, level: float, blur: float) -> BandOnset:
+    """The contact's error from reading the whole edge at one level: under a shadow or a
+    light gradient the half level next to the edge differs between the flat layer and the
+    rise's top, and each crossing moves by LEVEL_SHIFT_BLURS blur sigmas per contrast
+    fraction of that difference. A level per column re-read the crossings with noise of its
+    own; here only the medians at the bottom (flat columns) and the top of the rise are
+    read, their difference ramped along the rise (a constant or a ramp over the whole
+    window the fit's level and tilt take up; a kink at the contact they cannot), pushed
+    through the fit's linear response d u0 / d v, and added to the contact's sigma."""
+    if on.u0_gain_v is None or on.edge_u is None:
+        return on
+    u, v = on.edge_u, on.edge_v
+    x = on.direction * (u - on.u0)
+    flat, rise = x <= 0, x > 0
+    if flat.sum() < 3 or rise.sum() < 10:
+        return on
+    plateau = float(_finite_median(sample(img, gxy)))
+    contrast = 2.0 * (plateau - level)
+    if not contrast > 0:
+        return on
+    lv = local_levels(img, table, u, v, on.half_thickness, blur)
+    xr = x[rise]
+    top = rise & (x >= np.quantile(xr, 1.0 - LEVEL_TOP_SHARE))
+    lb, lt = float(_finite_median(lv[flat])), float(_finite_median(lv[top]))
+    if not (np.isfinite(lb) and np.isfinite(lt)):
+        return on
+    ramp = np.clip(x / float(np.max(xr)), 0.0, 1.0)
+    dv = LEVEL_SHIFT_BLURS * blur * (lt - lb) / contrast * ramp
+    sys = float(abs(on.u0_gain_v @ dv))
+    return replace(on, u0_err=float(np.hypot(on.u0_err, sys)))
 
 
 def _with_bridge(on: BandOnset, img, lift_table: Table, xy: np.ndarray, level: float) -> BandOnset:
