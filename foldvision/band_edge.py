@@ -461,6 +461,12 @@ def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur
     uneven light (a shadow's penumbra, a gradient, vignetting) one level for the whole edge
     moves each crossing by ~2.5 blur sigmas times the level's error in units of the
     contrast."""
+    return smoothed_levels(column_levels(img, table, u, v, h, blur))
+
+
+def column_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur: float) -> np.ndarray:
+    """Each column's own half level, before :func:`local_levels`'s running median (its
+    scatter is the levels' noise; NaN for every column when fewer than 3)."""
     u, v = np.asarray(u, float), np.asarray(v, float)
     n = u.size
     if n < 3:
@@ -475,7 +481,14 @@ def local_levels(img, table: Table, u: np.ndarray, v: np.ndarray, h: float, blur
     offs = np.array([-h - spread, -h, -h + spread, d, d + 1.0, d + 2.0])
     x, y = _image_points(table, u[:, None] + offs[None, :] * nu[:, None], v[:, None] + offs[None, :] * nv[:, None])
     p = sample_xy(img, x, y)
-    lev = 0.5 * (_median3(p[:, 0], p[:, 1], p[:, 2]) + _median3(p[:, 3], p[:, 4], p[:, 5]))
+    return 0.5 * (_median3(p[:, 0], p[:, 1], p[:, 2]) + _median3(p[:, 3], p[:, 4], p[:, 5]))
+
+
+def smoothed_levels(lev: np.ndarray) -> np.ndarray:
+    """The running median over LOCAL_LEVEL_COLUMNS of per-column levels (column order)."""
+    n = lev.size
+    if n < 3:
+        return lev
     w = min(LOCAL_LEVEL_COLUMNS, n - (1 - n % 2))         # (odd)
     half = w // 2
     padded = np.pad(lev, half, mode="edge")

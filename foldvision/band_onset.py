@@ -34,8 +34,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .band_edge import (BAND_THETA, _finite_median, _image_points, band_level, band_width, follow_edge, grid_crossings,
-                        local_levels, median, sample,
+from .band_edge import (BAND_THETA, LOCAL_LEVEL_COLUMNS, _finite_median, _image_points, band_level, band_width,
+                        column_levels, follow_edge, grid_crossings, median, sample, smoothed_levels,
                         signed_image, track_upper_edge, upper_normals)
 from .band_edge import gradient_1d as _gradient        # (defined here before: its callers' name)
 from .band_model import _edge_curve, _edge_partials
@@ -472,41 +472,49 @@ def band_liftoff(gray: np.ndarray, table: Table, xy_path: np.ndarray, direction:
 #: an erf edge of blur sigma s read at a level off its half-way by a fraction f of the
 #: contrast crosses sqrt(2 pi) f s away (Phi'(0) = 1 / sqrt(2 pi))
 LEVEL_SHIFT_BLURS = float(np.sqrt(2.0 * np.pi))
-#: share of the rise's columns (at its top) whose local half level is compared with the
-#: flat layer's
-LEVEL_TOP_SHARE = 0.15
 
 
 def _with_level_systematic(on: BandOnset, img, table: Table, gxy: np.ndarray, level: float, blur: float) -> BandOnset:
-    """The contact's error from reading the whole edge at one level: under a shadow or a
-    light gradient the half level next to the edge differs between the flat layer and the
-    rise's top, and each crossing moves by LEVEL_SHIFT_BLURS blur sigmas per contrast
-    fraction of that difference. A level per column re-read the crossings with noise of its
-    own; here only the medians at the bottom (flat columns) and the top of the rise are
-    read, their difference ramped along the rise (a constant or a ramp over the whole
-    window the fit's level and tilt take up; a kink at the contact they cannot), pushed
-    through the fit's linear response d u0 / d v, and added to the contact's sigma."""
+    """The contact's error from reading the whole edge at one level, added to its sigma.
+
+    Under a shadow or a light gradient the half level next to the edge changes along it,
+    and each crossing moves by LEVEL_SHIFT_BLURS blur sigmas per contrast fraction of the
+    level's error there. Re-reading the crossings at a level per column added noise of its
+    own (0.5-1 sigma of contact); here the local half levels (band_edge.local_levels, a
+    running median) only estimate that shift, pushed through the fit's linear response
+    d u0 / d v (a constant or a ramp along u the fit's level c and tilt take up: the
+    response sums to nil against both). Columns within a blur reach of the contact are
+    bridged over: there the background sample next to the layer sees the rising sheet's
+    blurred side, whatever the light. The estimate carries the levels' own noise, which is
+    no error of the contact (its crossings do not use them): its variance, from the
+    per-column levels' scatter through the running mean of the response (a median's
+    pi / 2 in variance), is taken out of the estimate's square."""
     if on.u0_gain_v is None or on.edge_u is None:
         return on
-    u, v = on.edge_u, on.edge_v
+    u, v, g = on.edge_u, on.edge_v, on.u0_gain_v
     x = on.direction * (u - on.u0)
-    flat, rise = x <= 0, x > 0
-    if flat.sum() < 3 or rise.sum() < 10:
-        return on
     plateau = float(_finite_median(sample(img, gxy)))
     contrast = 2.0 * (plateau - level)
     if not contrast > 0:
         return on
-    lv = local_levels(img, table, u, v, on.half_thickness, blur)
-    xr = x[rise]
-    top = rise & (x >= np.quantile(xr, 1.0 - LEVEL_TOP_SHARE))
-    lb, lt = float(_finite_median(lv[flat])), float(_finite_median(lv[top]))
-    if not (np.isfinite(lb) and np.isfinite(lt)):
+    raw = column_levels(img, table, u, v, on.half_thickness, blur)
+    lv = smoothed_levels(raw)
+    use = np.isfinite(lv) & (np.abs(x) > 3.0 * blur + 4.0)
+    if use.sum() < 10:
         return on
-    ramp = np.clip(x / float(np.max(xr)), 0.0, 1.0)
-    dv = LEVEL_SHIFT_BLURS * blur * (lt - lb) / contrast * ramp
-    sys = float(abs(on.u0_gain_v @ dv))
-    return replace(on, u0_err=float(np.hypot(on.u0_err, sys)))
+    k = LEVEL_SHIFT_BLURS * blur / contrast
+    shift = float(g @ (k * (np.interp(x, x[use], lv[use]) - level)))
+    # (differences a few blur sigmas apart: the pixel noise the PSF blurred is shared by
+    # neighbouring columns, and their first differences would cancel part of it)
+    lag = int(np.ceil(3.0 * blur)) + 1
+    fin = raw[np.isfinite(raw)]
+    d = fin[lag:] - fin[:-lag]
+    noise = 1.4826 * float(median(np.abs(d - median(d)))) / np.sqrt(2.0) if d.size >= 5 else 0.0
+    w = min(LOCAL_LEVEL_COLUMNS, g.size)
+    g_run = np.convolve(g, np.ones(w) / w, mode="same")
+    var_noise = 0.5 * np.pi * (k * noise) ** 2 * float(g_run @ g_run)
+    sys2 = max(shift * shift - var_noise, 0.0)
+    return replace(on, u0_err=float(np.sqrt(on.u0_err**2 + sys2)))
 
 
 def _with_bridge(on: BandOnset, img, lift_table: Table, xy: np.ndarray, level: float) -> BandOnset:
