@@ -6,7 +6,6 @@ import pytest
 from foldvision.band_model import _edge_curve
 from foldvision.band_onset import band_liftoff, fit_band_onset
 from foldvision.band_tip import band_tip
-from foldvision.centerline import trace_loop
 from foldvision.io import to_gray_float
 from foldvision.measure import measure_fold_frame
 from foldvision.segment import find_table
@@ -66,21 +65,10 @@ def test_mirrored_frame_gives_the_same_fold():
     assert abs(a.delta_px - b.delta_px) < 0.004 * L_PX
 
 
-def _loop_path(g, table):
-    trace, msg = trace_loop(g, table)
-    assert trace is not None, msg
-    u = table.along(trace.xy)
-    xy = trace.xy
-    ext = (u.min(), u.max())
-    if min(abs(u[-1] - e) for e in ext) > min(abs(u[0] - e) for e in ext):
-        xy, u = xy[::-1], u[::-1]
-    return xy, (1 if u[0] > u[-1] else -1), float(table.height(trace.xy).max())
-
-
-def test_band_liftoff_alone_recovers_the_contact_and_the_layer_line():
+def test_band_liftoff_alone_recovers_the_contact_and_the_layer_line(loop_path):
     g, row, _ = _render(40.0, "bright", 1.0, 1.7)
     table = find_table(g)[0]
-    xy, direction, H = _loop_path(g, table)
+    xy, direction, H = loop_path(g, table)
     on, lift_table = band_liftoff(g, table, xy, direction, H)
     assert on.success, on.message
     true_lift = np.array([row["liftoff_x_px"], row["liftoff_y_px"]])
@@ -93,10 +81,10 @@ def test_band_liftoff_alone_recovers_the_contact_and_the_layer_line():
     assert 0.35 * L_PX < on.lam < 0.75 * L_PX
 
 
-def test_band_tip_alone_finds_the_end_face_square_to_the_sheet():
+def test_band_tip_alone_finds_the_end_face_square_to_the_sheet(loop_path):
     g, row, _ = _render(20.0, "bright", -2.0, 1.6)
     table = find_table(g)[0]
-    xy, direction, _ = _loop_path(g, table)
+    xy, direction, _ = loop_path(g, table)
     bt = band_tip(g, table, xy, -direction)
     assert bt.success, bt.message
     assert abs(bt.u_tip - table.along(np.array([row["tip_x_px"], row["tip_y_px"]]))) < 3 * bt.u_err + 0.1
@@ -124,10 +112,10 @@ def test_offset_curve_fit_recovers_exact_parameters():
     assert not flat.success
 
 
-def test_thin_sheets_are_refused_with_a_reason():
+def test_thin_sheets_are_refused_with_a_reason(loop_path):
     g, row, _ = _render(2.2, "dark", 1.0, 1.7, psf=0.8)
     table = find_table(g)[0]
-    xy, direction, H = _loop_path(g, table)
+    xy, direction, H = loop_path(g, table)
     on, same = band_liftoff(g, table, xy, direction, H)
     assert not on.success and on.status == 2 and "too thin" in on.message
     assert same is table

@@ -26,7 +26,6 @@ import pytest
 
 from foldvision.band_onset import band_liftoff
 from foldvision.band_tip import band_tip
-from foldvision.centerline import trace_loop
 from foldvision.io import to_gray_float
 from foldvision.segment import find_table
 from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
@@ -45,16 +44,6 @@ def _render(t_px, polarity, tilt, gap, seed):
     img, row, _ = render_fold_frame(fold_for_gap(gap, t_px * MPP / L_EG), L_EG, im, thickness_mm=t_px * MPP,
                                     rng=seed)
     return to_gray_float(img), row
-
-
-def _path(g, table):
-    trace, msg = trace_loop(g, table)
-    assert trace is not None, msg
-    xy, u = trace.xy, table.along(trace.xy)
-    ext = (u.min(), u.max())
-    if min(abs(u[-1] - e) for e in ext) > min(abs(u[0] - e) for e in ext):
-        xy, u = xy[::-1], u[::-1]
-    return xy, (1 if u[0] > u[-1] else -1), float(table.height(xy).max())
 
 
 def _resampled(xy, spacing, start=0.0):
@@ -92,10 +81,11 @@ def _contacts(g, table, xy, direction, H):
     (40.0, "bright", 1.0, 1.7, 6),
     (25.0, "bright", 0.0, 2.5, 8),      # resting, the layer along the pixel rows
 ])
-def test_band_contacts_stay_put_when_the_trace_moves_by_a_fraction_of_a_pixel(t_px, polarity, tilt, gap, seed):
+def test_band_contacts_stay_put_when_the_trace_moves_by_a_fraction_of_a_pixel(t_px, polarity, tilt, gap, seed,
+                                                                             loop_path):
     g, _ = _render(t_px, polarity, tilt, gap, seed)
     table = find_table(g)[0]
-    xy, direction, H = _path(g, table)
+    xy, direction, H = loop_path(g, table)
     on, bt = _contacts(g, table, xy, direction, H)
     for name, p in _perturbed(xy).items():
         on2, bt2 = _contacts(g, table, p, direction, H)

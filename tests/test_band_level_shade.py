@@ -65,39 +65,15 @@ def test_recross_keeps_the_former_height_where_no_crossing_is_within_reach():
     np.testing.assert_array_equal(recross(img, table, u, v, np.full(u.size, 0.65)), v)
 
 
-def _shadowed_fold(t_px, polarity, tilt, gap, depth, centre_dx, seed=5):
-    """A rendered fold (noise 2%, blur 1 px) with a soft shadow's edge (light falling by
-    ``depth`` over ~80 px, centred ``centre_dx`` px from the end along x) laid across its
-    end: the frame times that field, as the stress renderer's shadow multiplies it."""
-    from foldvision.io import to_gray_float
-    from foldvision.synth.fold_scenes import fold_for_gap, render_fold_frame
-    from foldvision.synth.imaging import Imaging
-    mpp, l_eg = 0.2, 37.1
-    im = Imaging(size=(640, 1000), mm_per_px=mpp, thickness_px=t_px, polarity=polarity, tilt_deg=tilt,
-                 noise_pct=2.0, psf_sigma_px=1.0, background=0.55 if polarity == "bright" else 0.78,
-                 contrast=0.4, fibres=0, dust=0)
-    img, row, _ = render_fold_frame(fold_for_gap(gap, t_px * mpp / l_eg), l_eg, im, thickness_mm=t_px * mpp,
-                                    rng=seed)
-    g = to_gray_float(img)
-    x = np.arange(g.shape[1], dtype=float)
-    g = g * (1.0 - depth * ndtr((x - (row["tip_x_px"] + centre_dx)) / 25.0))[None, :].astype(g.dtype)
-    return g, row
-
-
-def test_band_end_under_a_shadow_edge_lands_within_its_sigma():
+def test_band_end_under_a_shadow_edge_lands_within_its_sigma(shadowed_fold, loop_path):
     from foldvision.band_tip import band_tip
-    from foldvision.centerline import trace_loop
     from foldvision.segment import find_table
     for polarity, dx in (("bright", 0.0), ("bright", -30.0), ("dark", 0.0)):
-        g, row = _shadowed_fold(22.0, polarity, 1.0, 1.6, 0.3, dx)
+        # (the shadow's edge across the end: centred dx px from the true tip)
+        g, row = shadowed_fold(22.0, 1.6, 0.3, dx, at="tip_x_px", polarity=polarity, tilt=1.0)
         table = find_table(g)[0]
-        trace, msg = trace_loop(g, table)
-        assert trace is not None, msg
-        xy, u = trace.xy, table.along(trace.xy)
-        ext = (u.min(), u.max())
-        if min(abs(u[-1] - e) for e in ext) > min(abs(u[0] - e) for e in ext):
-            xy, u = xy[::-1], u[::-1]
-        tip_dir = -1 if u[0] > u[-1] else 1
+        xy, direction, _ = loop_path(g, table)
+        tip_dir = -direction
         bt = band_tip(g, table, xy, tip_dir)
         assert bt.success, bt.message
         true_u = table.along(np.array([row["tip_x_px"], row["tip_y_px"]]))
